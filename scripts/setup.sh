@@ -1,0 +1,110 @@
+#!/usr/bin/env bash
+# Installs every native piece smoke_seg needs, by package name from the registries, into .cache/.
+# Idempotent: a second run finds everything in place and downloads nothing.
+#
+#   .cache/dl/           downloaded wheels (kept, so a re-unpack needs no network)
+#   .cache/libtorch/     libtorch CPU for tch 0.26 (from the PyPI torch 2.13.0 wheel)
+#   .cache/onnxruntime/  libonnxruntime.so.1.31.1 (from the PyPI onnxruntime 1.31.1 wheel)
+#   .cache/venv/         Python with the real ROS 2 peers used by the interop tests
+#
+# Nothing outside the repository is touched, except Debian packages (iproute2 for the
+# network-namespace DDS tests) when they are missing.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cache="$root/.cache"
+dl="$cache/dl"
+mkdir -p "$dl"
+PY="${PYTHON:-python3}"
+
+TORCH_VERSION=2.13.0
+CUDA_RUNTIME_VERSION=13.0.96   # the versions torch 2.13.0's cuda-toolkit==13.0.3 pins
+CUDA_CUPTI_VERSION=13.0.85
+ORT_VERSION=1.31.1
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+# pip download NAME==VERSION into .cache/dl unless a wheel of that name and version is there.
+fetch_wheel() {
+  local name="$1" version="$2" stem
+  stem="$(echo "$name" | tr '-' '_')-$version"
+  if ! ls "$dl/$stem"-*.whl >/dev/null 2>&1; then
+    log "downloading $name==$version"
+    "$PY" -m pip download --quiet --no-deps --only-binary=:all: "$name==$version" -d "$dl"
+  fi
+  ls "$dl/$stem"-*.whl | head -n 1
+}
+
+# --- Debian packages -------------------------------------------------------------------------
+need_apt=()
+command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
+command -v unshare >/dev/null 2>&1 || need_apt+=(util-linux)
+if [ "${#need_apt[@]}" -gt 0 ]; then
+  log "installing Debian packages: ${need_apt[*]}"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
+fi
+
+# --- libtorch ----------------------------------------------------------------------------------
+lt="$cache/libtorch"
+if [ ! -f "$lt/.complete-$TORCH_VERSION" ]; then
+  whl="$(fetch_wheel torch "$TORCH_VERSION")"
+  rt="$(fetch_wheel nvidia-cuda-runtime "$CUDA_RUNTIME_VERSION")"
+  cupti="$(fetch_wheel nvidia-cuda-cupti "$CUDA_CUPTI_VERSION")"
+  log "unpacking libtorch (CPU libraries only) into $lt"
+  rm -rf "$lt" "$lt.tmp"; mkdir -p "$lt.tmp"
+  "$PY" - "$whl" "$rt" "$cupti" "$lt.tmp" <<'PYEOF'
+import sys, zipfile, os, re, shutil
+torch_whl, rt_whl, cupti_whl, out = sys.argv[1:]
+keep_lib = re.compile(r"^torch/lib/(libtorch_cpu\.so|libtorch\.so|libc10\.so|libgomp[^/]*\.so[^/]*|libshm\.so)$")
+with zipfile.ZipFile(torch_whl) as z:
+    for n in z.namelist():
+        if n.startswith("torch/include/") or keep_lib.match(n) or n in ("torch/share/cmake/Torch/TorchConfig.cmake",):
+            if n.endswith("/"):
+                continue
+            dst = os.path.join(out, n[len("torch/"):])
+            os.makedirs(os.path.dirname(dst), exist_ok=True)
+            with z.open(n) as src, open(dst, "wb") as f:
+                shutil.copyfileobj(src, f)
+    version = z.read("torch/version.py").decode()
+open(os.path.join(out, "build-version"), "w").write(re.search(r"__version__ = '([^']+)'", version).group(1) + "\n")
+for whl, lib in ((rt_whl, "libcudart.so.13"), (cupti_whl, "libcupti.so.13")):
+    with zipfile.ZipFile(whl) as z:
+        names = [n for n in z.namelist() if n.endswith("/" + lib)]
+        if not names:
+            sys.exit(f"{whl} holds no {lib}")
+        with z.open(names[0]) as src, open(os.path.join(out, "lib", lib), "wb") as f:
+            shutil.copyfileobj(src, f)
+PYEOF
+  touch "$lt.tmp/.complete-$TORCH_VERSION"
+  mv "$lt.tmp" "$lt"
+fi
+
+# --- ONNX Runtime --------------------------------------------------------------------------------
+ort="$cache/onnxruntime"
+if [ ! -f "$ort/libonnxruntime.so.$ORT_VERSION" ]; then
+  whl="$(fetch_wheel onnxruntime "$ORT_VERSION")"
+  log "unpacking libonnxruntime.so.$ORT_VERSION into $ort"
+  mkdir -p "$ort"
+  "$PY" - "$whl" "$ort" "$ORT_VERSION" <<'PYEOF'
+import sys, zipfile, os, shutil
+whl, out, v = sys.argv[1:]
+with zipfile.ZipFile(whl) as z:
+    name = f"onnxruntime/capi/libonnxruntime.so.{v}"
+    with z.open(name) as src, open(os.path.join(out, f".tmp.so"), "wb") as f:
+        shutil.copyfileobj(src, f)
+os.replace(os.path.join(out, ".tmp.so"), os.path.join(out, f"libonnxruntime.so.{v}"))
+PYEOF
+fi
+
+# --- Python peers ----------------------------------------------------------------------------------
+venv="$cache/venv"
+req="$root/scripts/requirements-peers.txt"
+stamp="$venv/.requirements.sha256"
+want="$(sha256sum "$req" | cut -d' ' -f1)"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  log "creating the Python environment $venv"
+  [ -x "$venv/bin/python" ] || "$PY" -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
+  echo "$want" > "$stamp"
+fi
+
+log "ready: LIBTORCH=$lt, ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION, Python=$venv/bin/python"

@@ -1,0 +1,54 @@
+//! The `geometry_msgs` parts that `vision_msgs` embeds.
+
+use serde::{Deserialize, Serialize};
+use serde_big_array::BigArray;
+
+use crate::ros_message;
+
+/// `geometry_msgs/msg/Point`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+ros_message!(Point, "geometry_msgs", "Point");
+
+/// `geometry_msgs/msg/Quaternion` (ROS's default is the identity, w = 1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+ros_message!(Quaternion, "geometry_msgs", "Quaternion");
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+    }
+}
+
+/// `geometry_msgs/msg/Pose`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+ros_message!(Pose, "geometry_msgs", "Pose");
+
+/// `geometry_msgs/msg/PoseWithCovariance`: `float64[36] covariance`, row-major 6x6.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    #[serde(with = "BigArray")]
+    pub covariance: [f64; 36],
+}
+ros_message!(PoseWithCovariance, "geometry_msgs", "PoseWithCovariance");
+
+impl Default for PoseWithCovariance {
+    fn default() -> Self {
+        PoseWithCovariance { pose: Pose::default(), covariance: [0.0; 36] }
+    }
+}

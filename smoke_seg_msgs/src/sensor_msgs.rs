@@ -1,0 +1,63 @@
+//! `sensor_msgs`: camera images and calibration.
+
+use serde::{Deserialize, Serialize};
+
+use crate::ros_message;
+use crate::std_msgs::Header;
+
+/// `sensor_msgs/msg/Image`. `data` is `step * height` bytes, rows top to bottom.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Image {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub encoding: String,
+    pub is_bigendian: u8,
+    pub step: u32,
+    #[serde(with = "serde_bytes")]
+    pub data: Vec<u8>,
+}
+ros_message!(Image, "sensor_msgs", "Image", |m| 128 + m.encoding.len() + m.header.frame_id.len() + m.data.len());
+
+/// `sensor_msgs/msg/CompressedImage`. `format` is e.g. `jpeg`, `png` or
+/// `bgr8; jpeg compressed bgr8`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    pub header: Header,
+    pub format: String,
+    #[serde(with = "serde_bytes")]
+    pub data: Vec<u8>,
+}
+ros_message!(CompressedImage, "sensor_msgs", "CompressedImage", |m| 64
+    + m.format.len()
+    + m.header.frame_id.len()
+    + m.data.len());
+
+/// `sensor_msgs/msg/RegionOfInterest`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RegionOfInterest {
+    pub x_offset: u32,
+    pub y_offset: u32,
+    pub height: u32,
+    pub width: u32,
+    pub do_rectify: bool,
+}
+ros_message!(RegionOfInterest, "sensor_msgs", "RegionOfInterest");
+
+/// `sensor_msgs/msg/CameraInfo`: intrinsics `k` (3x3), rectification `r` (3x3) and projection
+/// `p` (3x4), all row-major.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CameraInfo {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub distortion_model: String,
+    pub d: Vec<f64>,
+    pub k: [f64; 9],
+    pub r: [f64; 9],
+    pub p: [f64; 12],
+    pub binning_x: u32,
+    pub binning_y: u32,
+    pub roi: RegionOfInterest,
+}
+ros_message!(CameraInfo, "sensor_msgs", "CameraInfo");
