@@ -1,4 +1,3 @@
 fn main() {
-    let t = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.0]);
-    println!("{}", t.sum(tch::Kind::Float).double_value(&[]));
+    println!("smoke_seg_train {}: training is not built yet; see ARCHITECTURE.md.", env!("CARGO_PKG_VERSION"));
 }
