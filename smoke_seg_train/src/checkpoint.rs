@@ -1,0 +1,236 @@
+//! Checkpoints as safetensors files: every variable of the var store under its reference name,
+//! plus string metadata (variant, training data, date, ...). Loading reports missing,
+//! unexpected and shape-mismatched tensors by name and refuses a partial load unless asked.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use safetensors::{Dtype, SafeTensors};
+use tch::nn::VarStore;
+use tch::{Kind, Tensor};
+
+use crate::pidnet::Variant;
+
+/// Metadata key holding the PIDNet variant (`s`, `m`, `l`).
+pub const META_VARIANT: &str = "smoke_seg.variant";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read checkpoint {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path} is not a valid safetensors file ({message}); re-export or re-download it")]
+    Format { path: PathBuf, message: String },
+    #[error("tensor {name} in {path} has unsupported dtype {dtype:?}")]
+    Dtype { path: PathBuf, name: String, dtype: Dtype },
+    #[error("cannot write checkpoint {path}: {message}")]
+    Write { path: PathBuf, message: String },
+    #[error("libtorch: {0}")]
+    Tch(#[from] tch::TchError),
+    #[error(
+        "{path} does not match the model: {report}\nPass --allow-partial to load only the matching tensors \
+         (for example a backbone-only checkpoint)."
+    )]
+    Mismatch { path: PathBuf, report: LoadReport },
+    #[error("cannot tell the PIDNet variant of {path}: no {META_VARIANT} metadata and no conv1.0.weight; pass --variant")]
+    UnknownVariant { path: PathBuf },
+}
+
+/// What a load found, by tensor name.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct LoadReport {
+    pub loaded: usize,
+    /// In the model, not in the file.
+    pub missing: Vec<String>,
+    /// In the file, not in the model.
+    pub unexpected: Vec<String>,
+    /// In both, with different shapes: (name, model shape, file shape).
+    pub mismatched: Vec<(String, Vec<i64>, Vec<i64>)>,
+}
+
+impl LoadReport {
+    pub fn is_complete(&self) -> bool {
+        self.missing.is_empty() && self.unexpected.is_empty() && self.mismatched.is_empty()
+    }
+}
+
+impl std::fmt::Display for LoadReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} loaded", self.loaded)?;
+        let list = |v: &[String]| -> String {
+            let shown: Vec<&str> = v.iter().take(8).map(String::as_str).collect();
+            let more = if v.len() > 8 { format!(", ... ({} more)", v.len() - 8) } else { String::new() };
+            format!("{}{more}", shown.join(", "))
+        };
+        if !self.missing.is_empty() {
+            write!(f, "; {} missing: {}", self.missing.len(), list(&self.missing))?;
+        }
+        if !self.unexpected.is_empty() {
+            write!(f, "; {} unexpected: {}", self.unexpected.len(), list(&self.unexpected))?;
+        }
+        for (name, want, got) in self.mismatched.iter().take(8) {
+            write!(f, "; {name}: model {want:?}, file {got:?}")?;
+        }
+        Ok(())
+    }
+}
+
+/// A checkpoint read into memory: tensors by name and metadata.
+pub struct Checkpoint {
+    pub path: PathBuf,
+    pub tensors: BTreeMap<String, Tensor>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+fn kind_of(dtype: Dtype) -> Option<Kind> {
+    Some(match dtype {
+        Dtype::F32 => Kind::Float,
+        Dtype::F64 => Kind::Double,
+        Dtype::F16 => Kind::Half,
+        Dtype::BF16 => Kind::BFloat16,
+        Dtype::I64 => Kind::Int64,
+        Dtype::I32 => Kind::Int,
+        Dtype::U8 => Kind::Uint8,
+        _ => return None,
+    })
+}
+
+fn dtype_of(kind: Kind) -> Option<Dtype> {
+    Some(match kind {
+        Kind::Float => Dtype::F32,
+        Kind::Double => Dtype::F64,
+        Kind::Half => Dtype::F16,
+        Kind::BFloat16 => Dtype::BF16,
+        Kind::Int64 => Dtype::I64,
+        Kind::Int => Dtype::I32,
+        Kind::Uint8 => Dtype::U8,
+        _ => return None,
+    })
+}
+
+impl Checkpoint {
+    pub fn read(path: &Path) -> Result<Self, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read { path: path.into(), source })?;
+        let format = |e: safetensors::SafeTensorError| CheckpointError::Format { path: path.into(), message: e.to_string() };
+        let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(format)?;
+        let st = SafeTensors::deserialize(&bytes).map_err(format)?;
+        let mut tensors = BTreeMap::new();
+        for (name, view) in st.tensors() {
+            let kind = kind_of(view.dtype()).ok_or_else(|| CheckpointError::Dtype {
+                path: path.into(),
+                name: name.clone(),
+                dtype: view.dtype(),
+            })?;
+            let shape: Vec<i64> = view.shape().iter().map(|&d| d as i64).collect();
+            tensors.insert(name, Tensor::f_from_data_size(view.data(), &shape, kind)?);
+        }
+        let metadata = meta.metadata().clone().unwrap_or_default().into_iter().collect();
+        Ok(Checkpoint { path: path.into(), tensors, metadata })
+    }
+
+    /// The variant recorded in the metadata, else inferred from the tensors (for converted
+    /// reference checkpoints): L has DAPPM's `spp.process1`, S has 32 stem channels, M 64.
+    pub fn variant(&self) -> Result<Variant, CheckpointError> {
+        if let Some(v) = self.metadata.get(META_VARIANT).and_then(|v| v.parse().ok()) {
+            return Ok(v);
+        }
+        if self.tensors.keys().any(|k| k.starts_with("spp.process1.")) {
+            return Ok(Variant::L);
+        }
+        match self.tensors.get("conv1.0.weight").map(|t| t.size()[0]) {
+            Some(32) => Ok(Variant::S),
+            Some(64) => Ok(Variant::M),
+            _ => Err(CheckpointError::UnknownVariant { path: self.path.clone() }),
+        }
+    }
+
+    /// Copies the tensors into `vs` by name. Refuses (and changes nothing) when anything is
+    /// missing, unexpected or mis-shaped, unless `allow_partial`, which loads what matches.
+    pub fn load_into(&self, vs: &VarStore, allow_partial: bool) -> Result<LoadReport, CheckpointError> {
+        let vars = vs.variables();
+        let mut report = LoadReport::default();
+        for (name, var) in &vars {
+            match self.tensors.get(name) {
+                None => report.missing.push(name.clone()),
+                Some(t) if t.size() != var.size() => report.mismatched.push((name.clone(), var.size(), t.size())),
+                Some(_) => report.loaded += 1,
+            }
+        }
+        report.unexpected = self.tensors.keys().filter(|k| !vars.contains_key(*k)).cloned().collect();
+        report.missing.sort();
+        report.mismatched.sort();
+        if !report.is_complete() && !allow_partial {
+            return Err(CheckpointError::Mismatch { path: self.path.clone(), report });
+        }
+        tch::no_grad(|| -> Result<(), CheckpointError> {
+            for (name, var) in &vars {
+                if let Some(t) = self.tensors.get(name).filter(|t| t.size() == var.size()) {
+                    var.shallow_clone().f_copy_(&t.f_to_kind(var.kind())?.f_to_device(var.device())?)?;
+                }
+            }
+            Ok(())
+        })?;
+        Ok(report)
+    }
+}
+
+/// Writes every variable of `vs` and `metadata` to `path`, atomically (a temporary file renamed
+/// into place), so a crash never leaves a truncated checkpoint.
+pub fn save(vs: &VarStore, metadata: &BTreeMap<String, String>, path: &Path) -> Result<(), CheckpointError> {
+    let write_err = |message: String| CheckpointError::Write { path: path.into(), message };
+    let mut named: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+    for (name, t) in vs.variables() {
+        let t = t.detach().to_device(tch::Device::Cpu).contiguous();
+        let dtype = dtype_of(t.kind()).ok_or_else(|| write_err(format!("{name} has unsupported kind {:?}", t.kind())))?;
+        let numel = t.numel();
+        let mut data = vec![0u8; numel * t.kind().elt_size_in_bytes()];
+        t.f_copy_data_u8(&mut data, numel)?;
+        let shape = t.size().iter().map(|&d| d as usize).collect();
+        named.push((name, dtype, shape, data));
+    }
+    let views = named
+        .iter()
+        .map(|(name, dtype, shape, data)| {
+            safetensors::tensor::TensorView::new(*dtype, shape.clone(), data).map(|v| (name.clone(), v))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| write_err(e.to_string()))?;
+    let meta: HashMap<String, String> = metadata.clone().into_iter().collect();
+    let tmp = path.with_extension("safetensors.tmp");
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| write_err(e.to_string()))?;
+    }
+    safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(|e| write_err(e.to_string()))?;
+    std::fs::rename(&tmp, path).map_err(|e| write_err(e.to_string()))?;
+    Ok(())
+}
+
+/// Replaces every BatchNorm's affine parameters and running statistics with random values
+/// (weight and running_var in [0.5, 1.5], bias and running_mean ~ N(0, 0.1)), so tests of
+/// inference-mode paths (BatchNorm folding, export parity) see non-trivial statistics.
+pub fn randomize_batchnorm(vs: &VarStore, seed: i64) {
+    tch::manual_seed(seed);
+    let vars = vs.variables();
+    tch::no_grad(|| {
+        for (name, var) in &vars {
+            let Some((prefix, leaf)) = name.rsplit_once('.') else { continue };
+            if !vars.contains_key(&format!("{prefix}.running_var")) {
+                continue; // not a BatchNorm member
+            }
+            let mut v = var.shallow_clone();
+            match leaf {
+                "weight" | "running_var" => {
+                    let _ = v.uniform_(0.5, 1.5);
+                }
+                "bias" | "running_mean" => {
+                    let _ = v.normal_(0.0, 0.1);
+                }
+                _ => {}
+            }
+        }
+    });
+}
+
+/// Number of trainable parameters (running statistics and counters excluded).
+pub fn count_parameters(vs: &VarStore) -> i64 {
+    vs.trainable_variables().iter().map(Tensor::numel).map(|n| n as i64).sum()
+}

@@ -1,0 +1,9 @@
+//! smoke_seg training: PIDNet S/M/L in tch, checkpoints, and ONNX export.
+//!
+//! * [`pidnet`]: the network, one file per reference file (`pidnet.py`, `model_utils.py`).
+//! * [`checkpoint`]: safetensors checkpoints loaded by reference name, with a report.
+//! * [`onnx`]: the inference graph written in pure Rust (BatchNorm folded, opset 17).
+
+pub mod checkpoint;
+pub mod onnx;
+pub mod pidnet;

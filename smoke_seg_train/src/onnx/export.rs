@@ -1,0 +1,161 @@
+//! The exported graph: `image` (float32 NCHW RGB, normalised with the ImageNet mean and std,
+//! H and W dynamic multiples of 8) -> `smoke_prob` (float32 N x 1 x H x W), the sigmoid of the
+//! main logit upsampled bilinearly to the input size. BatchNorm is folded away; opset 17.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use onnx_protobuf::tensor_proto::DataType;
+use onnx_protobuf::tensor_shape_proto::{dimension, Dimension};
+use onnx_protobuf::type_proto::{self, Tensor as TypeTensor};
+use onnx_protobuf::{
+    Message, ModelProto, OperatorSetIdProto, StringStringEntryProto, TensorShapeProto, TypeProto, ValueInfoProto,
+};
+
+use super::graph::{Graph, OnnxError, OnnxResult, Precision};
+use crate::pidnet::PidNet;
+
+pub const INPUT_NAME: &str = "image";
+pub const OUTPUT_NAME: &str = "smoke_prob";
+pub const OPSET: i64 = 17;
+/// ONNX IR version matching opset 17.
+pub const IR_VERSION: i64 = 8;
+
+/// ImageNet normalisation the network is trained with.
+pub const MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+pub const STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Export settings. `metadata` is merged over the defaults (variant, normalisation, threshold).
+#[derive(Clone, Debug)]
+pub struct ExportOptions {
+    pub precision: Precision,
+    pub threshold: f32,
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions { precision: Precision::F32, threshold: 0.5, metadata: BTreeMap::new() }
+    }
+}
+
+fn dim(name: &str) -> Dimension {
+    Dimension { value: Some(dimension::Value::DimParam(name.into())), ..Default::default() }
+}
+
+fn dim_fixed(v: i64) -> Dimension {
+    Dimension { value: Some(dimension::Value::DimValue(v)), ..Default::default() }
+}
+
+fn value_info(name: &str, dims: Vec<Dimension>) -> ValueInfoProto {
+    let tensor = TypeTensor {
+        elem_type: DataType::FLOAT as i32,
+        shape: protobuf::MessageField::some(TensorShapeProto { dim: dims, ..Default::default() }),
+        ..Default::default()
+    };
+    ValueInfoProto {
+        name: name.into(),
+        type_: protobuf::MessageField::some(TypeProto {
+            value: Some(type_proto::Value::TensorType(tensor)),
+            ..Default::default()
+        }),
+        ..Default::default()
+    }
+}
+
+/// The metadata properties every export carries (keys prefixed `smoke_seg.`).
+pub fn default_metadata(net: &PidNet, opts: &ExportOptions) -> BTreeMap<String, String> {
+    let join = |v: &[f32]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    let mut m = BTreeMap::new();
+    m.insert("smoke_seg.format".into(), "1".into());
+    m.insert("smoke_seg.variant".into(), net.variant.to_string());
+    m.insert(
+        "smoke_seg.input".into(),
+        format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of 8"),
+    );
+    m.insert("smoke_seg.mean".into(), join(&MEAN));
+    m.insert("smoke_seg.std".into(), join(&STD));
+    m.insert(
+        "smoke_seg.output".into(),
+        format!("{OUTPUT_NAME}: float32 N x 1 x H x W, sigmoid of the main logit, bilinear to the input size"),
+    );
+    m.insert("smoke_seg.threshold".into(), opts.threshold.to_string());
+    m.insert("smoke_seg.size_multiple".into(), "8".into());
+    m.insert(
+        "smoke_seg.precision".into(),
+        match opts.precision {
+            Precision::F32 => "fp32",
+            Precision::F16 => "fp16",
+        }
+        .into(),
+    );
+    m.insert("smoke_seg.training_data".into(), "untrained".into());
+    m.insert("smoke_seg.trained".into(), "never".into());
+    m
+}
+
+/// Builds the ONNX model of `net`'s inference path.
+pub fn export_pidnet(net: &PidNet, opts: &ExportOptions) -> OnnxResult<ModelProto> {
+    let mut g = Graph::new(opts.precision);
+    let x = match opts.precision {
+        Precision::F32 => INPUT_NAME.to_string(),
+        Precision::F16 => g.node("Cast", &[INPUT_NAME], vec![cast_to(DataType::FLOAT16)]),
+    };
+    let hw = g.shape(INPUT_NAME, 2, 4);
+    let eight = g.int64_initializer("eight", &[8]);
+    let hw8 = g.node("Div", &[&hw, &eight], vec![]);
+    let logit = net.onnx(&mut g, &x, &hw8)?;
+    let up = g.resize_to_hw(&logit, &hw);
+    match opts.precision {
+        Precision::F32 => g.node_named("Sigmoid", &[&up], vec![], OUTPUT_NAME),
+        Precision::F16 => {
+            let prob = g.sigmoid(&up);
+            g.node_named("Cast", &[&prob], vec![cast_to(DataType::FLOAT)], OUTPUT_NAME);
+        }
+    }
+
+    let mut metadata = default_metadata(net, opts);
+    metadata.extend(opts.metadata.clone());
+    let graph = onnx_protobuf::GraphProto {
+        name: format!("pidnet_{}_smoke", net.variant),
+        node: g.nodes,
+        initializer: g.initializers,
+        input: vec![value_info(INPUT_NAME, vec![dim("batch"), dim_fixed(3), dim("height"), dim("width")])],
+        output: vec![value_info(OUTPUT_NAME, vec![dim("batch"), dim_fixed(1), dim("height"), dim("width")])],
+        ..Default::default()
+    };
+    Ok(ModelProto {
+        ir_version: IR_VERSION,
+        opset_import: vec![OperatorSetIdProto { domain: String::new(), version: OPSET, ..Default::default() }],
+        producer_name: "smoke_seg_train".into(),
+        producer_version: env!("CARGO_PKG_VERSION").into(),
+        doc_string: format!("PIDNet-{} binary smoke segmentation (smoke_seg)", net.variant.as_str().to_uppercase()),
+        graph: protobuf::MessageField::some(graph),
+        metadata_props: metadata
+            .into_iter()
+            .map(|(key, value)| StringStringEntryProto { key, value, ..Default::default() })
+            .collect(),
+        ..Default::default()
+    })
+}
+
+fn cast_to(to: DataType) -> onnx_protobuf::AttributeProto {
+    onnx_protobuf::AttributeProto {
+        name: "to".into(),
+        i: to as i64,
+        type_: onnx_protobuf::attribute_proto::AttributeType::INT.into(),
+        ..Default::default()
+    }
+}
+
+/// Serialises `model` to `path` atomically (temporary file, then rename).
+pub fn write_model(model: &ModelProto, path: &Path) -> OnnxResult<()> {
+    let io = |source| OnnxError::Io { path: path.into(), source };
+    let bytes = model.write_to_bytes()?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let tmp = path.with_extension("onnx.tmp");
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
