@@ -9,7 +9,7 @@ use safetensors::{Dtype, SafeTensors};
 use tch::nn::VarStore;
 use tch::{Kind, Tensor};
 
-use crate::pidnet::Variant;
+use crate::pidnet::{PidNet, Variant};
 
 /// Metadata key holding the PIDNet variant (`s`, `m`, `l`).
 pub const META_VARIANT: &str = "smoke_seg.variant";
@@ -204,31 +204,70 @@ pub fn save(vs: &VarStore, metadata: &BTreeMap<String, String>, path: &Path) -> 
     Ok(())
 }
 
-/// Replaces every BatchNorm's affine parameters and running statistics with random values
-/// (weight and running_var in [0.5, 1.5], bias and running_mean ~ N(0, 0.1)), so tests of
-/// inference-mode paths (BatchNorm folding, export parity) see non-trivial statistics.
-pub fn randomize_batchnorm(vs: &VarStore, seed: i64) {
+/// Gives every BatchNorm random affine parameters (weight in [0.5, 1.5], bias ~ N(0, 0.1)) and
+/// random running statistics that still keep activations at unit scale: the statistics are
+/// measured on random inputs (train-mode passes of `net`), then perturbed (variance scaled by
+/// [0.8, 1.25], mean shifted by N(0, 0.1) standard deviations). Tests of inference paths
+/// (BatchNorm folding, export parity) then see non-trivial statistics and logits of order one,
+/// as a trained network has (untouched Kaiming-initialised PIDNets have logits near 1e4); and
+/// each head's output convolution is scaled so its logits have unit standard deviation.
+pub fn randomize_batchnorm(net: &PidNet, vs: &VarStore, seed: i64) {
     tch::manual_seed(seed);
     let vars = vs.variables();
+    let bn_member = |name: &str| -> Option<(String, String)> {
+        let (prefix, leaf) = name.rsplit_once('.')?;
+        vars.contains_key(&format!("{prefix}.running_var")).then(|| (prefix.to_string(), leaf.to_string()))
+    };
     tch::no_grad(|| {
         for (name, var) in &vars {
-            let Some((prefix, leaf)) = name.rsplit_once('.') else { continue };
-            if !vars.contains_key(&format!("{prefix}.running_var")) {
-                continue; // not a BatchNorm member
-            }
             let mut v = var.shallow_clone();
-            match leaf {
-                "weight" | "running_var" => {
+            match bn_member(name).as_ref().map(|(_, leaf)| leaf.as_str()) {
+                Some("weight") => {
                     let _ = v.uniform_(0.5, 1.5);
                 }
-                "bias" | "running_mean" => {
+                Some("bias") => {
                     let _ = v.normal_(0.0, 0.1);
                 }
                 _ => {}
             }
         }
+        for _ in 0..CALIBRATION_PASSES {
+            let x = Tensor::randn([2, 3, 128, 160], (Kind::Float, vs.device()));
+            let _ = net.forward(&x, true);
+        }
+        for (name, var) in &vars {
+            if let Some((prefix, leaf)) = bn_member(name) {
+                if leaf == "running_var" {
+                    let factor = Tensor::empty(var.size(), (Kind::Float, vs.device())).uniform_(0.8, 1.25);
+                    let _ = var.shallow_clone().g_mul_(&factor);
+                } else if leaf == "running_mean" {
+                    let std = vars[&format!("{prefix}.running_var")].sqrt();
+                    let shift = Tensor::randn(var.size(), (Kind::Float, vs.device())) * 0.1 * std;
+                    let _ = var.shallow_clone().g_add_(&shift);
+                }
+            }
+        }
+        // Unit-scale logits, as a trained model has: Kaiming fan_out on a one-output 1x1
+        // convolution gives weights of std 1.4 and logits of std ~15, where float32 rounding
+        // alone (in tch as in ONNX Runtime) moves probabilities by 1e-4.
+        let x = Tensor::randn([1, 3, 128, 160], (Kind::Float, vs.device()));
+        let out = net.forward(&x, false);
+        let heads = [("final_layer", Some(out.logit)), ("seghead_p", out.p_logit), ("seghead_d", out.boundary_logit)];
+        for (head, logit) in heads {
+            let Some(logit) = logit else { continue };
+            let std = logit.std(true).double_value(&[]).max(1e-6);
+            for leaf in ["weight", "bias"] {
+                if let Some(v) = vars.get(&format!("{head}.conv2.{leaf}")) {
+                    let _ = v.shallow_clone().g_div_scalar_(std);
+                }
+            }
+        }
     });
 }
+
+/// Train-mode passes that measure the running statistics (momentum 0.1: 0.9^30 < 5% of the
+/// starting values remain).
+const CALIBRATION_PASSES: usize = 30;
 
 /// Number of trainable parameters (running statistics and counters excluded).
 pub fn count_parameters(vs: &VarStore) -> i64 {

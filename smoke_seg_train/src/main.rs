@@ -1,3 +1,124 @@
-fn main() {
-    println!("smoke_seg_train {}: training is not built yet; see ARCHITECTURE.md.", env!("CARGO_PKG_VERSION"));
+//! `smoke_seg_train`: PIDNet training tools. A thin binary over the `smoke_seg_train` library.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use smoke_seg_train::commands;
+use smoke_seg_train::pidnet::Variant;
+
+#[derive(Parser)]
+#[command(name = "smoke_seg_train", version, about = "Train, export and benchmark PIDNet smoke segmentation models")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Write a freshly initialised checkpoint (safetensors, reference tensor names).
+    Init {
+        #[arg(long, default_value = "s")]
+        variant: Variant,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: i64,
+        /// Random BatchNorm statistics (for testing inference and export).
+        #[arg(long)]
+        random_bn: bool,
+        /// Leave out the auxiliary heads (seghead_p, seghead_d), which only training uses.
+        #[arg(long)]
+        no_aux: bool,
+    },
+    /// Export a checkpoint's inference graph to ONNX (BatchNorm folded, opset 17).
+    Export {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Half-precision weights (for GPU targets); input and output stay float32.
+        #[arg(long)]
+        fp16: bool,
+        /// Recommended threshold stored in the model's metadata.
+        #[arg(long)]
+        threshold: Option<f32>,
+        /// Variant, when the checkpoint does not say (converted reference checkpoints).
+        #[arg(long)]
+        variant: Option<Variant>,
+        /// Load only the tensors that match (for example a backbone-only checkpoint).
+        #[arg(long)]
+        allow_partial: bool,
+    },
+    /// Print the parameter counts of PIDNet-S, -M and -L (one class).
+    Params,
+    /// Time tch against ONNX Runtime on the exported graph, same input, one run.
+    Bench {
+        #[arg(long, default_value = "s")]
+        variant: Variant,
+        /// Input sizes, HxW, multiples of 8.
+        #[arg(long, value_delimiter = ',', default_value = "576x1024,1080x1920")]
+        sizes: Vec<String>,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[arg(long, default_value_t = 10)]
+        iterations: usize,
+        /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
+        #[arg(long)]
+        ort_path: Option<PathBuf>,
+        /// Also write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Init { variant, out, seed, random_bn, no_aux } => commands::init(variant, &out, seed, random_bn, !no_aux),
+        Command::Export { checkpoint, out, fp16, threshold, variant, allow_partial } => {
+            commands::export(&checkpoint, &out, fp16, threshold, variant, allow_partial)
+        }
+        Command::Params => {
+            println!("variant  inference      with aux heads");
+            for (v, inf, aux) in commands::params() {
+                println!("PIDNet-{}  {inf:>12}  {aux:>12}", v.as_str().to_uppercase());
+            }
+            Ok(())
+        }
+        Command::Bench { variant, sizes, threads, iterations, ort_path, json } => {
+            let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
+            let scratch = commands::scratch_dir();
+            std::fs::create_dir_all(&scratch)?;
+            let rows = smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
+            let _ = std::fs::remove_dir_all(&scratch);
+            let rows = rows?;
+            println!("PIDNet-{} inference, {threads} threads, median of {iterations}:", variant.as_str().to_uppercase());
+            println!("{:>10}  {:>10}  {:>10}  {:>12}  {:>10}", "size", "tch ms", "ORT ms", "tch/ORT", "max |diff|");
+            for r in &rows {
+                println!(
+                    "{:>10}  {:>10.1}  {:>10.1}  {:>12.2}  {:>10.2e}",
+                    format!("{}x{}", r.height, r.width),
+                    r.tch_ms_median,
+                    r.ort_ms_median,
+                    r.ort_speedup,
+                    r.max_abs_diff
+                );
+            }
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_vec_pretty(&rows)?)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -39,15 +39,15 @@ impl Default for ExportOptions {
     }
 }
 
-fn dim(name: &str) -> Dimension {
+pub fn dim(name: &str) -> Dimension {
     Dimension { value: Some(dimension::Value::DimParam(name.into())), ..Default::default() }
 }
 
-fn dim_fixed(v: i64) -> Dimension {
+pub fn dim_fixed(v: i64) -> Dimension {
     Dimension { value: Some(dimension::Value::DimValue(v)), ..Default::default() }
 }
 
-fn value_info(name: &str, dims: Vec<Dimension>) -> ValueInfoProto {
+pub fn value_info(name: &str, dims: Vec<Dimension>) -> ValueInfoProto {
     let tensor = TypeTensor {
         elem_type: DataType::FLOAT as i32,
         shape: protobuf::MessageField::some(TensorShapeProto { dim: dims, ..Default::default() }),
@@ -144,6 +144,25 @@ fn cast_to(to: DataType) -> onnx_protobuf::AttributeProto {
         name: "to".into(),
         i: to as i64,
         type_: onnx_protobuf::attribute_proto::AttributeType::INT.into(),
+        ..Default::default()
+    }
+}
+
+/// A model around a graph fragment: one float input `x` (N, `channels`, H, W), one output.
+/// For checking a single module's export against its tch forward.
+pub fn fragment_model(g: Graph, channels: i64, output: &str) -> ModelProto {
+    let graph = onnx_protobuf::GraphProto {
+        name: "fragment".into(),
+        node: g.nodes,
+        initializer: g.initializers,
+        input: vec![value_info("x", vec![dim("batch"), dim_fixed(channels), dim("height"), dim("width")])],
+        output: vec![value_info(output, vec![dim("batch"), dim("c"), dim("h"), dim("w")])],
+        ..Default::default()
+    };
+    ModelProto {
+        ir_version: IR_VERSION,
+        opset_import: vec![OperatorSetIdProto { domain: String::new(), version: OPSET, ..Default::default() }],
+        graph: protobuf::MessageField::some(graph),
         ..Default::default()
     }
 }

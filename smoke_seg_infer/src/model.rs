@@ -1,0 +1,112 @@
+//! An exported smoke model in an ONNX Runtime session.
+
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array4, ArrayView4};
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use crate::runtime::{init_runtime, RuntimeError, SessionConfig};
+
+pub const INPUT_NAME: &str = "image";
+pub const OUTPUT_NAME: &str = "smoke_prob";
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    #[error("model file {0} does not exist; pass the path of an exported model (smoke_seg_train export)")]
+    Missing(PathBuf),
+    #[error("cannot load model {path}: {message}")]
+    Load { path: PathBuf, message: String },
+    #[error(
+        "{path} is not a smoke_seg PIDNet export: {message}. Export one with `smoke_seg_train export --checkpoint C --out M.onnx`"
+    )]
+    NotPidNet { path: PathBuf, message: String },
+    #[error("inference failed on {path}: {message}")]
+    Run { path: PathBuf, message: String },
+}
+
+/// What the model file says about itself (its `smoke_seg.*` metadata).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInfo {
+    pub path: PathBuf,
+    pub variant: String,
+    pub mean: [f32; 3],
+    pub std: [f32; 3],
+    pub threshold: f32,
+    pub precision: String,
+    pub training_data: String,
+    pub trained: String,
+}
+
+impl ModelInfo {
+    /// A short name for messages: file name and variant.
+    pub fn display_name(&self) -> String {
+        let file = self.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+        format!("{file} (PIDNet-{})", self.variant.to_uppercase())
+    }
+}
+
+/// A loaded smoke model.
+pub struct SmokeModel {
+    session: Session,
+    pub info: ModelInfo,
+}
+
+fn parse_triplet(s: &str) -> Option<[f32; 3]> {
+    let v: Vec<f32> = s.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>()?;
+    v.try_into().ok()
+}
+
+impl SmokeModel {
+    /// Opens `path` (loading ONNX Runtime from `ort_path` or the defaults first) and checks
+    /// that it is a PIDNet export: input `image`, output `smoke_prob`, smoke_seg metadata.
+    pub fn load(path: &Path, ort_path: Option<&Path>, config: &SessionConfig) -> Result<Self, ModelError> {
+        let runtime = init_runtime(ort_path)?;
+        if !path.is_file() {
+            return Err(ModelError::Missing(path.into()));
+        }
+        let load = |message: String| ModelError::Load { path: path.into(), message };
+        let not_pidnet = |message: String| ModelError::NotPidNet { path: path.into(), message };
+        let mut builder = Session::builder(&runtime.env).map_err(|e| load(e.to_string()))?;
+        if config.threads > 0 {
+            builder = builder.with_intra_threads(config.threads).map_err(|e| load(e.to_string()))?;
+        }
+        let session = builder.commit_from_file(path).map_err(|e| load(e.to_string()))?;
+        let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();
+        let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
+        if inputs != [INPUT_NAME] || outputs != [OUTPUT_NAME] {
+            return Err(not_pidnet(format!(
+                "expected input [{INPUT_NAME}] and output [{OUTPUT_NAME}], found inputs {inputs:?} and outputs {outputs:?}"
+            )));
+        }
+        let meta = session.metadata().map_err(|e| load(e.to_string()))?;
+        let get = |k: &str| meta.custom(&format!("smoke_seg.{k}"));
+        let variant = get("variant").ok_or_else(|| not_pidnet("no smoke_seg.variant metadata".into()))?;
+        let mean = get("mean").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.mean".into()))?;
+        let std = get("std").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.std".into()))?;
+        let threshold = get("threshold").and_then(|t| t.parse().ok()).unwrap_or(0.5);
+        let info = ModelInfo {
+            path: path.into(),
+            variant,
+            mean,
+            std,
+            threshold,
+            precision: get("precision").unwrap_or_else(|| "fp32".into()),
+            training_data: get("training_data").unwrap_or_default(),
+            trained: get("trained").unwrap_or_default(),
+        };
+        drop(meta);
+        Ok(SmokeModel { session, info })
+    }
+
+    /// Runs the model on a normalised NCHW batch and returns `smoke_prob` (N x 1 x H x W).
+    pub fn run(&mut self, image: ArrayView4<'_, f32>) -> Result<Array4<f32>, ModelError> {
+        let run = |message: String| ModelError::Run { path: self.info.path.clone(), message };
+        let input = TensorRef::from_array_view(image).map_err(|e| run(e.to_string()))?;
+        let outputs = self.session.run(ort::inputs![INPUT_NAME => input]).map_err(|e| run(e.to_string()))?;
+        let prob = outputs[OUTPUT_NAME].try_extract_array::<f32>().map_err(|e| run(e.to_string()))?;
+        prob.to_owned().into_dimensionality().map_err(|e| run(e.to_string()))
+    }
+}

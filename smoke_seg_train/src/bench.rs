@@ -1,0 +1,82 @@
+//! `smoke_seg_train bench`: PIDNet inference in tch (eval, no grad) against ONNX Runtime on the
+//! exported file, on the same random input, in one run, with the same thread count.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use ndarray::Array4;
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::randomize_batchnorm;
+use crate::onnx::{export_pidnet, write_model, ExportOptions};
+use crate::pidnet::{PidNet, Variant};
+
+/// One size's timings.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    pub variant: String,
+    pub height: i64,
+    pub width: i64,
+    pub threads: usize,
+    pub iterations: usize,
+    pub tch_ms_median: f64,
+    pub ort_ms_median: f64,
+    /// tch time / ONNX Runtime time: above 1 means ONNX Runtime is faster.
+    pub ort_speedup: f64,
+    pub max_abs_diff: f32,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Times `iterations` runs of each engine after one warm-up, alternating engines each
+/// iteration so drifts in machine load hit both alike.
+pub fn run(variant: Variant, sizes: &[(i64, i64)], threads: usize, iterations: usize, scratch: &Path, ort_path: Option<&Path>) -> Result<Vec<BenchRow>> {
+    tch::set_num_threads(threads as i32);
+    let vs = VarStore::new(Device::Cpu);
+    let net = PidNet::new(&vs.root(), variant, false);
+    randomize_batchnorm(&net, &vs, 1);
+    let model_path = scratch.join(format!("bench_pidnet_{variant}.onnx"));
+    write_model(&export_pidnet(&net, &ExportOptions::default())?, &model_path)?;
+    let mut model = smoke_seg_infer::SmokeModel::load(&model_path, ort_path, &smoke_seg_infer::SessionConfig { threads })
+        .with_context(|| format!("opening {}", model_path.display()))?;
+
+    let mut rows = Vec::new();
+    for &(h, w) in sizes {
+        tch::manual_seed(h * 7 + w);
+        let x = Tensor::randn([1, 3, h, w], (Kind::Float, Device::Cpu));
+        let data = Vec::<f32>::try_from(&x.view([-1]))?;
+        let arr = Array4::from_shape_vec((1, 3, h as usize, w as usize), data)?;
+        // warm-up (also the parity figure)
+        let t_prob = net.smoke_prob(&x);
+        let o_prob = model.run(arr.view())?;
+        let t_vec = Vec::<f32>::try_from(&t_prob.view([-1]))?;
+        let max_abs_diff = t_vec.iter().zip(o_prob.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let (mut tt, mut to) = (Vec::new(), Vec::new());
+        for _ in 0..iterations {
+            let s = Instant::now();
+            let _ = net.smoke_prob(&x);
+            tt.push(s.elapsed().as_secs_f64() * 1e3);
+            let s = Instant::now();
+            let _ = model.run(arr.view())?;
+            to.push(s.elapsed().as_secs_f64() * 1e3);
+        }
+        let (tm, om) = (median(tt), median(to));
+        rows.push(BenchRow {
+            variant: variant.to_string(),
+            height: h,
+            width: w,
+            threads,
+            iterations,
+            tch_ms_median: tm,
+            ort_ms_median: om,
+            ort_speedup: tm / om,
+            max_abs_diff,
+        });
+    }
+    Ok(rows)
+}

@@ -1,0 +1,261 @@
+//! PIDNet in tch and its ONNX export: the real network (parameter counts to the parameter,
+//! reference state_dict names), and an exported file that ONNX Runtime runs identically.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use ndarray::Array4;
+use smoke_seg_train::checkpoint::{self, Checkpoint, CheckpointError};
+use smoke_seg_train::onnx::{export_pidnet, write_model, ExportOptions, Precision};
+use smoke_seg_train::pidnet::{PidNet, Variant};
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+fn scratch(name: &str) -> PathBuf {
+    smoke_seg_tests::scratch_dir(&format!("train_{name}")).expect("scratch dir")
+}
+
+fn count(variant: Variant, aux: bool) -> i64 {
+    let vs = VarStore::new(Device::Cpu);
+    let _net = PidNet::new(&vs.root(), variant, aux);
+    checkpoint::count_parameters(&vs)
+}
+
+#[test]
+fn parameter_counts_match_the_reference_table() {
+    // ../shared/docs/pidnet.md: 7.623 M / 28.536 M / 36.935 M, 7.716 M / 28.758 M / 37.305 M.
+    let expected = [
+        (Variant::S, 7_623_393, 7_716_291),
+        (Variant::M, 28_536_193, 28_758_467),
+        (Variant::L, 36_934_945, 37_305_059),
+    ];
+    for (variant, inference, with_aux) in expected {
+        let (got_inf, got_aux) = (count(variant, false), count(variant, true));
+        println!("PIDNet-{variant}: {got_inf} inference, {got_aux} with auxiliary heads");
+        assert_eq!(got_inf, inference, "PIDNet-{variant} inference parameters");
+        assert_eq!(got_aux, with_aux, "PIDNet-{variant} parameters with auxiliary heads");
+        // the table's rounding
+        assert_eq!(format!("{:.3}", got_inf as f64 / 1e6), format!("{:.3}", inference as f64 / 1e6));
+    }
+}
+
+/// The reference PIDNet-S state_dict, written down from the reference constructor by
+/// `tests/fixtures/reference_state_dict.py` (independently of the Rust module).
+fn reference_state_dict() -> Vec<(String, Vec<i64>)> {
+    include_str!("fixtures/pidnet_s_state_dict.txt")
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let (name, shape) = l.split_once(' ').expect("name shape");
+            let shape = if shape == "scalar" { vec![] } else { shape.split('x').map(|d| d.parse().expect("dim")).collect() };
+            (name.to_string(), shape)
+        })
+        .collect()
+}
+
+/// Writes a safetensors file with the given names and shapes (random floats; int64 counters).
+fn write_safetensors(path: &Path, tensors: &[(String, Vec<i64>)], metadata: Option<(&str, &str)>) {
+    let data: Vec<(String, Vec<usize>, safetensors::Dtype, Vec<u8>)> = tensors
+        .iter()
+        .map(|(name, shape)| {
+            let dims: Vec<usize> = shape.iter().map(|&d| d as usize).collect();
+            let n: usize = dims.iter().product();
+            if name.ends_with("num_batches_tracked") {
+                (name.clone(), dims, safetensors::Dtype::I64, 7i64.to_le_bytes().repeat(n))
+            } else {
+                let t = Tensor::randn([n as i64], (Kind::Float, Device::Cpu));
+                let v = Vec::<f32>::try_from(&t).expect("floats");
+                (name.clone(), dims, safetensors::Dtype::F32, v.iter().flat_map(|x| x.to_le_bytes()).collect())
+            }
+        })
+        .collect();
+    let views: Vec<(String, safetensors::tensor::TensorView)> = data
+        .iter()
+        .map(|(n, dims, dt, bytes)| (n.clone(), safetensors::tensor::TensorView::new(*dt, dims.clone(), bytes).expect("view")))
+        .collect();
+    let meta = metadata.map(|(k, v)| [(k.to_string(), v.to_string())].into_iter().collect());
+    safetensors::serialize_to_file(views, meta, path).expect("write safetensors");
+}
+
+#[test]
+fn reference_state_dict_names_and_shapes_load_by_name() {
+    let reference = reference_state_dict();
+    let vs = VarStore::new(Device::Cpu);
+    let _net = PidNet::new(&vs.root(), Variant::S, true);
+    let ours: BTreeMap<String, Vec<i64>> = vs.variables().into_iter().map(|(k, v)| (k, v.size())).collect();
+    let theirs: BTreeMap<String, Vec<i64>> = reference.iter().cloned().collect();
+    let only_ours: Vec<&String> = ours.keys().filter(|k| !theirs.contains_key(*k)).collect();
+    let only_theirs: Vec<&String> = theirs.keys().filter(|k| !ours.contains_key(*k)).collect();
+    assert!(only_ours.is_empty() && only_theirs.is_empty(), "not in reference: {only_ours:?}; missing: {only_theirs:?}");
+    for (name, shape) in &theirs {
+        assert_eq!(&ours[name], shape, "shape of {name}");
+    }
+    assert_eq!(ours.len(), 479);
+
+    // A converted reference checkpoint (no smoke_seg metadata) loads completely, and its
+    // variant is recognised from the tensors.
+    let dir = scratch("reference_names");
+    let path = dir.join("pidnet_s_reference.safetensors");
+    write_safetensors(&path, &reference, None);
+    let ckpt = Checkpoint::read(&path).expect("read");
+    assert_eq!(ckpt.variant().expect("variant"), Variant::S);
+    let report = ckpt.load_into(&vs, false).expect("complete load");
+    assert!(report.is_complete(), "{report}");
+    assert_eq!(report.loaded, 479);
+    let conv = &vs.variables()["layer3.1.bn2.running_var"];
+    assert!(conv.allclose(&ckpt.tensors["layer3.1.bn2.running_var"], 0.0, 0.0, false), "values were copied");
+}
+
+#[test]
+fn partial_and_mismatched_checkpoints_are_refused_by_name() {
+    let dir = scratch("partial");
+    let mut reference = reference_state_dict();
+    // backbone only: drop the heads; add a foreign tensor; change one shape
+    reference.retain(|(n, _)| !n.starts_with("final_layer.") && !n.starts_with("seghead_"));
+    reference.push(("fc.weight".into(), vec![1000, 1024]));
+    let path = dir.join("backbone.safetensors");
+    write_safetensors(&path, &reference, Some(("smoke_seg.variant", "s")));
+
+    let vs = VarStore::new(Device::Cpu);
+    let _net = PidNet::new(&vs.root(), Variant::S, true);
+    let ckpt = Checkpoint::read(&path).expect("read");
+    let err = ckpt.load_into(&vs, false).expect_err("partial load must be refused");
+    let msg = err.to_string();
+    assert!(msg.contains("final_layer.bn1.bias") && msg.contains("fc.weight") && msg.contains("--allow-partial"), "{msg}");
+    let before = vs.variables()["layer1.0.conv1.weight"].copy();
+    assert!(before.allclose(&vs.variables()["layer1.0.conv1.weight"], 0.0, 0.0, false));
+    let CheckpointError::Mismatch { report, .. } = err else { panic!("expected a mismatch") };
+    assert_eq!(report.unexpected, vec!["fc.weight".to_string()]);
+    assert_eq!(report.missing.len(), 3 * 13, "three heads of 13 tensors each (two BatchNorms, two convolutions)");
+    // nothing was copied by the refused load
+    assert!(!vs.variables()["layer1.0.conv1.weight"].allclose(&ckpt.tensors["layer1.0.conv1.weight"], 0.0, 0.0, false));
+
+    let report = ckpt.load_into(&vs, true).expect("--allow-partial load");
+    assert_eq!(report.loaded, 479 - 39);
+    assert!(vs.variables()["layer1.0.conv1.weight"].allclose(&ckpt.tensors["layer1.0.conv1.weight"], 0.0, 0.0, false));
+
+    // a shape mismatch is reported with both shapes
+    let mut wrong = reference_state_dict();
+    wrong.iter_mut().filter(|(n, _)| n == "final_layer.conv2.weight").for_each(|(_, s)| s[0] = 19);
+    let path = dir.join("cityscapes_head.safetensors");
+    write_safetensors(&path, &wrong, None);
+    let msg = Checkpoint::read(&path).expect("read").load_into(&vs, false).expect_err("mismatch").to_string();
+    assert!(msg.contains("final_layer.conv2.weight: model [1, 128, 1, 1], file [19, 128, 1, 1]"), "{msg}");
+}
+
+#[test]
+fn bad_checkpoint_files_name_the_file() {
+    let dir = scratch("bad_ckpt");
+    let missing = dir.join("nope.safetensors");
+    let msg = Checkpoint::read(&missing).err().expect("missing").to_string();
+    assert!(msg.contains("nope.safetensors"), "{msg}");
+    let corrupt = dir.join("corrupt.safetensors");
+    std::fs::write(&corrupt, b"\x10\x00\x00\x00\x00\x00\x00\x00{not json at all").expect("write");
+    let msg = Checkpoint::read(&corrupt).err().expect("corrupt").to_string();
+    assert!(msg.contains("corrupt.safetensors") && msg.contains("not a valid safetensors"), "{msg}");
+}
+
+#[test]
+fn checkpoints_round_trip_with_metadata() {
+    let dir = scratch("roundtrip");
+    let vs = VarStore::new(Device::Cpu);
+    let net = PidNet::new(&vs.root(), Variant::S, true);
+    checkpoint::randomize_batchnorm(&net, &vs, 3);
+    let mut meta = BTreeMap::new();
+    meta.insert("smoke_seg.variant".to_string(), "s".to_string());
+    meta.insert("smoke_seg.training_data".to_string(), "unit test".to_string());
+    let path = dir.join("ckpt.safetensors");
+    checkpoint::save(&vs, &meta, &path).expect("save");
+    let vs2 = VarStore::new(Device::Cpu);
+    let net2 = PidNet::new(&vs2.root(), Variant::S, true);
+    let ckpt = Checkpoint::read(&path).expect("read");
+    assert_eq!(ckpt.metadata.get("smoke_seg.training_data").map(String::as_str), Some("unit test"));
+    assert!(ckpt.load_into(&vs2, false).expect("load").is_complete());
+    let x = Tensor::randn([1, 3, 64, 96], (Kind::Float, Device::Cpu));
+    assert!(net.smoke_prob(&x).allclose(&net2.smoke_prob(&x), 0.0, 0.0, false), "identical outputs after reload");
+}
+
+fn to_array(x: &Tensor) -> Array4<f32> {
+    let s: Vec<usize> = x.size().iter().map(|&d| d as usize).collect();
+    Array4::from_shape_vec((s[0], s[1], s[2], s[3]), Vec::<f32>::try_from(&x.contiguous().view([-1])).expect("floats"))
+        .expect("shape")
+}
+
+#[test]
+fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
+    let dir = scratch("parity");
+    let mut files = Vec::new();
+    for variant in Variant::ALL {
+        let vs = VarStore::new(Device::Cpu);
+        let net = PidNet::new(&vs.root(), variant, false);
+        checkpoint::randomize_batchnorm(&net, &vs, 11);
+        let path = dir.join(format!("pidnet_{variant}.onnx"));
+        write_model(&export_pidnet(&net, &ExportOptions::default()).expect("export"), &path).expect("write");
+        let mut model = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("ONNX Runtime loads the export");
+        assert_eq!(model.info.variant, variant.to_string());
+        assert_eq!(model.info.mean, [0.485, 0.456, 0.406]);
+        for (h, w) in [(256, 320), (480, 640)] {
+            let x = Tensor::randn([1, 3, h, w], (Kind::Float, Device::Cpu));
+            let ours = net.smoke_prob(&x);
+            let theirs = model.run(to_array(&x).view()).expect("run");
+            assert_eq!(theirs.shape(), &[1, 1, h as usize, w as usize]);
+            let ours = to_array(&ours);
+            let max_diff = ours.iter().zip(theirs.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            // probabilities away from 0 and 1, so the comparison means something
+            let informative = ours.iter().filter(|p| **p > 0.01 && **p < 0.99).count() as f64 / ours.len() as f64;
+            println!("PIDNet-{variant} {h}x{w}: max |ORT - tch| = {max_diff:.2e}, {:.0}% of pixels in (0.01, 0.99)", informative * 100.0);
+            assert!(informative > 0.2, "outputs are saturated ({informative})");
+            assert!(max_diff <= 1e-4, "PIDNet-{variant} {h}x{w}: max abs difference {max_diff}");
+        }
+        files.push(path);
+    }
+    let args: Vec<&std::ffi::OsStr> = files.iter().map(|p| p.as_os_str()).collect();
+    let out = smoke_seg_tests::run_python("onnx_check.py", &args).expect("onnx full check");
+    assert_eq!(out.lines().filter(|l| l.starts_with("ok ")).count(), 3, "{out}");
+    assert!(out.contains("opset={'ai.onnx': 17}") && out.contains("inputs=['image'] outputs=['smoke_prob']"), "{out}");
+}
+
+#[test]
+fn fp16_export_is_valid_and_close() {
+    let dir = scratch("fp16");
+    let vs = VarStore::new(Device::Cpu);
+    let net = PidNet::new(&vs.root(), Variant::S, false);
+    checkpoint::randomize_batchnorm(&net, &vs, 5);
+    let f32_path = dir.join("s_fp32.onnx");
+    let f16_path = dir.join("s_fp16.onnx");
+    write_model(&export_pidnet(&net, &ExportOptions::default()).expect("export"), &f32_path).expect("write");
+    let opts = ExportOptions { precision: Precision::F16, ..Default::default() };
+    write_model(&export_pidnet(&net, &opts).expect("export fp16"), &f16_path).expect("write");
+    let (a, b) = (std::fs::metadata(&f32_path).expect("f32").len(), std::fs::metadata(&f16_path).expect("f16").len());
+    assert!(b * 10 < a * 6, "fp16 file ({b} bytes) about half the fp32 one ({a} bytes)");
+    let out = smoke_seg_tests::run_python("onnx_check.py", &[f16_path.as_os_str()]).expect("onnx full check");
+    assert!(out.starts_with("ok "), "{out}");
+    let mut model = smoke_seg_infer::SmokeModel::load(&f16_path, None, &Default::default()).expect("load fp16");
+    assert_eq!(model.info.precision, "fp16");
+    let x = Tensor::randn([1, 3, 128, 160], (Kind::Float, Device::Cpu));
+    let theirs = model.run(to_array(&x).view()).expect("run fp16");
+    let ours = to_array(&net.smoke_prob(&x));
+    let max_diff = ours.iter().zip(theirs.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    println!("fp16 max |diff| {max_diff:.2e}");
+    assert!(max_diff < 2e-2, "fp16 drifts by {max_diff}");
+}
+
+#[test]
+fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
+    let dir = scratch("not_pidnet");
+    let missing = dir.join("absent.onnx");
+    let msg = smoke_seg_infer::SmokeModel::load(&missing, None, &Default::default()).err().expect("missing").to_string();
+    assert!(msg.contains("absent.onnx") && msg.contains("does not exist"), "{msg}");
+    // a valid ONNX file with another signature
+    let mut g = smoke_seg_train::onnx::graph::Graph::new(Precision::F32);
+    let y = g.relu("x");
+    let path = dir.join("relu.onnx");
+    write_model(&smoke_seg_train::onnx::export::fragment_model(g, 3, &y), &path).expect("write");
+    let msg = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not pidnet").to_string();
+    assert!(msg.contains("relu.onnx") && msg.contains("not a smoke_seg PIDNet export") && msg.contains("image"), "{msg}");
+    // not ONNX at all
+    let junk = dir.join("junk.onnx");
+    std::fs::write(&junk, b"this is not a protobuf").expect("write");
+    let msg = smoke_seg_infer::SmokeModel::load(&junk, None, &Default::default()).err().expect("junk").to_string();
+    assert!(msg.contains("junk.onnx"), "{msg}");
+}
