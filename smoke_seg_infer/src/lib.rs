@@ -1,11 +1,21 @@
 //! Inference shared by everything that runs a smoke model: the ROS node, bag replay and
-//! evaluation. No DDS and no libtorch here.
+//! evaluation. No DDS and no libtorch here; each stage is a plain function, testable alone.
 //!
 //! * [`runtime`]: finds and loads ONNX Runtime 1.31 (`libonnxruntime.so.1.31.1`) at run time.
 //! * [`model`]: an exported PIDNet (`image` -> `smoke_prob`) with its metadata.
+//! * [`decode`]: camera messages (Image, CompressedImage) to pixels, bad input by kind.
+//! * [`preprocess`]: pixels to the normalised model input.
+//! * [`postprocess`]: probabilities to mask, regions, plume base and bearing.
+//! * [`temporal`]: k-of-n confirmation of regions and the alert.
+//! * [`overlay`]: the mask tinted over the image, boxes drawn.
 
+pub mod decode;
 pub mod model;
+pub mod overlay;
+pub mod postprocess;
+pub mod preprocess;
 pub mod runtime;
+pub mod temporal;
 
 pub use model::{ModelError, ModelInfo, SmokeModel};
 pub use runtime::{init_runtime, Runtime, RuntimeError, SessionConfig};

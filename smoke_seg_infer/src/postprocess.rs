@@ -1,0 +1,270 @@
+//! The model's probabilities to what the node publishes: a 0/255 mask at the input's size and
+//! the connected smoke regions in it (area, box, centroid, plume base, score), with the bearing
+//! of each plume base.
+
+use ndarray::ArrayView2;
+
+/// Thresholds for turning probabilities into regions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PostConfig {
+    /// Probability above which a pixel is smoke.
+    pub threshold: f32,
+    /// Smallest region kept, as a fraction of the image.
+    pub min_area_fraction: f32,
+}
+
+impl Default for PostConfig {
+    fn default() -> Self {
+        PostConfig { threshold: 0.5, min_area_fraction: 1e-4 }
+    }
+}
+
+/// One connected smoke region, in input-image pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Region {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32, // exclusive
+    pub y1: u32, // exclusive
+    pub area_pixels: u32,
+    pub area_fraction: f32,
+    pub centroid: (f32, f32),
+    /// Lowest smoke pixel row (largest y) and the mean x of that row's smoke pixels.
+    pub base: (f32, f32),
+    /// Mean smoke probability over the region.
+    pub score: f32,
+}
+
+impl Region {
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+}
+
+/// A mask at the input's size with its probabilities (quantised to u8) and regions.
+#[derive(Clone, Debug)]
+pub struct Segmentation {
+    pub width: usize,
+    pub height: usize,
+    /// 0 or 255 per pixel, row-major.
+    pub mask: Vec<u8>,
+    pub regions: Vec<Region>,
+}
+
+/// Bilinearly samples `prob` (model resolution) at every pixel of a `width` x `height` image
+/// and thresholds it: `(mask 0/255, probability * 255)`.
+pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: usize, threshold: f32) -> (Vec<u8>, Vec<u8>) {
+    let (ph, pw) = prob.dim();
+    let mut mask = vec![0u8; width * height];
+    let mut q = vec![0u8; width * height];
+    if ph == 0 || pw == 0 {
+        return (mask, q);
+    }
+    let taps = |src: usize, dst: usize| -> Vec<(usize, usize, f32)> {
+        let scale = src as f32 / dst as f32;
+        (0..dst)
+            .map(|d| {
+                let s = ((d as f32 + 0.5) * scale - 0.5).max(0.0);
+                let i0 = (s.floor() as usize).min(src - 1);
+                (i0, (i0 + 1).min(src - 1), s - i0 as f32)
+            })
+            .collect()
+    };
+    let (xs, ys) = (taps(pw, width), taps(ph, height));
+    for (y, &(y0, y1, wy)) in ys.iter().enumerate() {
+        let (r0, r1) = (prob.row(y0), prob.row(y1));
+        let row = y * width;
+        for (x, &(x0, x1, wx)) in xs.iter().enumerate() {
+            let top = r0[x0] + (r0[x1] - r0[x0]) * wx;
+            let bottom = r1[x0] + (r1[x1] - r1[x0]) * wx;
+            let p = top + (bottom - top) * wy;
+            q[row + x] = (p.clamp(0.0, 1.0) * 255.0).round() as u8;
+            if p > threshold {
+                mask[row + x] = 255;
+            }
+        }
+    }
+    (mask, q)
+}
+
+#[derive(Clone, Copy)]
+struct Acc {
+    n: u64,
+    sx: u64,
+    sy: u64,
+    sq: u64,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    base_y: u32,
+    base_sx: u64,
+    base_n: u64,
+}
+
+/// Connected regions (8-connectivity) of `mask` of at least `min_area_fraction` of the image,
+/// largest first. `q` holds each pixel's probability * 255.
+pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min_area_fraction: f32) -> Vec<Region> {
+    if width == 0 || height == 0 || !mask.iter().any(|&m| m != 0) {
+        return Vec::new();
+    }
+    let Some(img) = image::GrayImage::from_raw(width as u32, height as u32, mask.to_vec()) else {
+        return Vec::new();
+    };
+    let labels = imageproc::region_labelling::connected_components(
+        &img,
+        imageproc::region_labelling::Connectivity::Eight,
+        image::Luma([0u8]),
+    );
+    let mut accs: Vec<Option<Acc>> = Vec::new();
+    for (i, label) in labels.as_raw().iter().enumerate() {
+        let l = *label as usize;
+        if l == 0 {
+            continue;
+        }
+        if accs.len() <= l {
+            accs.resize(l + 1, None);
+        }
+        let (x, y) = ((i % width) as u32, (i / width) as u32);
+        let a = accs[l].get_or_insert(Acc { n: 0, sx: 0, sy: 0, sq: 0, x0: x, y0: y, x1: x, y1: y, base_y: y, base_sx: 0, base_n: 0 });
+        a.n += 1;
+        a.sx += u64::from(x);
+        a.sy += u64::from(y);
+        a.sq += u64::from(q[i]);
+        a.x0 = a.x0.min(x);
+        a.x1 = a.x1.max(x);
+        a.y0 = a.y0.min(y);
+        a.y1 = a.y1.max(y);
+        // rows are visited top to bottom: a later row is lower
+        if y > a.base_y {
+            a.base_y = y;
+            a.base_sx = 0;
+            a.base_n = 0;
+        }
+        if y == a.base_y {
+            a.base_sx += u64::from(x);
+            a.base_n += 1;
+        }
+    }
+    let total = (width * height) as f32;
+    let mut regions: Vec<Region> = accs
+        .into_iter()
+        .flatten()
+        .filter(|a| a.n as f32 >= min_area_fraction * total && a.n > 0)
+        .map(|a| Region {
+            x0: a.x0,
+            y0: a.y0,
+            x1: a.x1 + 1,
+            y1: a.y1 + 1,
+            area_pixels: a.n as u32,
+            area_fraction: a.n as f32 / total,
+            centroid: (a.sx as f32 / a.n as f32, a.sy as f32 / a.n as f32),
+            base: (a.base_sx as f32 / a.base_n.max(1) as f32, a.base_y as f32),
+            score: a.sq as f32 / (255.0 * a.n as f32),
+        })
+        .collect();
+    regions.sort_by(|a, b| b.area_pixels.cmp(&a.area_pixels));
+    regions
+}
+
+/// Mask and regions of one frame.
+pub fn segment(prob: ArrayView2<'_, f32>, width: usize, height: usize, cfg: &PostConfig) -> Segmentation {
+    let (mask, q) = mask_from_probabilities(prob, width, height, cfg.threshold);
+    let regions = regions_from_mask(&mask, &q, width, height, cfg.min_area_fraction);
+    Segmentation { width, height, mask, regions }
+}
+
+/// Pinhole intrinsics in the image's pixel units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// From a CameraInfo's K (or P when K is zero), scaled from the calibration's size to the
+    /// image's. `None` when neither holds a focal length.
+    pub fn from_camera_info(info: &smoke_seg_msgs::sensor_msgs::CameraInfo, width: usize, height: usize) -> Option<Self> {
+        let (fx, fy, cx, cy) = if info.k[0] > 0.0 && info.k[4] > 0.0 {
+            (info.k[0], info.k[4], info.k[2], info.k[5])
+        } else if info.p[0] > 0.0 && info.p[5] > 0.0 {
+            (info.p[0], info.p[5], info.p[2], info.p[6])
+        } else {
+            return None;
+        };
+        let sx = if info.width > 0 { width as f64 / info.width as f64 } else { 1.0 };
+        let sy = if info.height > 0 { height as f64 / info.height as f64 } else { 1.0 };
+        Some(Intrinsics { fx: fx * sx, fy: fy * sy, cx: cx * sx, cy: cy * sy })
+    }
+
+    /// A camera with horizontal field of view `hfov` (radians), square pixels, centred.
+    pub fn nominal(width: usize, height: usize, hfov: f64) -> Self {
+        let fx = (width as f64 / 2.0) / (hfov / 2.0).tan();
+        Intrinsics { fx, fy: fx, cx: width as f64 / 2.0, cy: height as f64 / 2.0 }
+    }
+
+    /// Azimuth (positive right, +x) and elevation (positive up, -y) of pixel (u, v), radians.
+    pub fn bearing(&self, u: f64, v: f64) -> (f64, f64) {
+        let x = (u + 0.5 - self.cx) / self.fx;
+        let y = (v + 0.5 - self.cy) / self.fy;
+        (x.atan(), (-y).atan2((1.0 + x * x).sqrt()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use ndarray::Array2;
+
+    use super::*;
+
+    #[test]
+    fn regions_have_box_area_centroid_base_and_score() {
+        // 10x8 image, an L-shaped blob and a single stray pixel
+        let (w, h) = (10usize, 8usize);
+        let mut mask = vec![0u8; w * h];
+        let mut q = vec![0u8; w * h];
+        for &(x, y) in &[(2, 1), (3, 1), (2, 2), (2, 3), (3, 3), (4, 3), (8, 6)] {
+            mask[y * w + x] = 255;
+            q[y * w + x] = 204;
+        }
+        let regions = regions_from_mask(&mask, &q, w, h, 0.0);
+        assert_eq!(regions.len(), 2);
+        let r = &regions[0];
+        assert_eq!((r.x0, r.y0, r.x1, r.y1), (2, 1, 5, 4));
+        assert_eq!(r.area_pixels, 6);
+        assert!((r.area_fraction - 6.0 / 80.0).abs() < 1e-6);
+        assert!((r.centroid.0 - 16.0 / 6.0).abs() < 1e-5 && (r.centroid.1 - 13.0 / 6.0).abs() < 1e-5);
+        assert_eq!(r.base, (3.0, 3.0), "lowest row is y=3 with x = 2, 3, 4");
+        assert!((r.score - 0.8).abs() < 1e-6);
+        // min area drops the stray pixel
+        assert_eq!(regions_from_mask(&mask, &q, w, h, 2.0 / 80.0).len(), 1);
+    }
+
+    #[test]
+    fn mask_is_upsampled_and_thresholded() {
+        let mut prob = Array2::<f32>::zeros((2, 2));
+        prob[[0, 1]] = 1.0;
+        let (mask, q) = mask_from_probabilities(prob.view(), 4, 4, 0.5);
+        // top-right quadrant is smoke, bottom-left is not
+        assert_eq!(mask[3], 255);
+        assert_eq!(mask[4 * 3], 0);
+        assert_eq!(q[3], 255);
+        assert_eq!(mask.iter().filter(|&&m| m == 255).count(), 4);
+    }
+
+    #[test]
+    fn bearing_of_centre_is_zero_and_signs_follow_the_optical_frame() {
+        let k = Intrinsics::nominal(1920, 1080, 90f64.to_radians());
+        let (az, el) = k.bearing(959.5, 539.5);
+        assert!(az.abs() < 1e-9 && el.abs() < 1e-9);
+        let (az, _) = k.bearing(1919.5, 539.5);
+        assert!((az - 45f64.to_radians()).abs() < 1e-3, "right edge at half the field of view: {az}");
+        let (_, el) = k.bearing(959.5, 0.0);
+        assert!(el > 0.0, "above the centre is positive elevation");
+    }
+}

@@ -1,0 +1,74 @@
+//! Pixels to the model's input: a bilinear resize (half-pixel centres, as PyTorch's
+//! `align_corners=False`) to the model input size fused with the normalisation the model's
+//! metadata names, straight into an NCHW float tensor. One pass, no intermediate image.
+
+use ndarray::Array4;
+
+use crate::decode::Pixels;
+
+/// Source coordinate and weights for each destination index along one axis.
+fn axis_taps(src_len: usize, dst_len: usize) -> Vec<(usize, usize, f32)> {
+    let scale = src_len as f32 / dst_len as f32;
+    (0..dst_len)
+        .map(|d| {
+            let s = ((d as f32 + 0.5) * scale - 0.5).max(0.0);
+            let i0 = (s.floor() as usize).min(src_len - 1);
+            let i1 = (i0 + 1).min(src_len - 1);
+            (i0, i1, s - i0 as f32)
+        })
+        .collect()
+}
+
+/// Resizes `px` to `height` x `width` and normalises each channel: `(v / 255 - mean) / std`.
+/// Returns a 1 x 3 x height x width RGB tensor.
+pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], std: [f32; 3]) -> Array4<f32> {
+    let mut out = Array4::<f32>::zeros((1, 3, height, width));
+    let xs = axis_taps(px.width, width);
+    let ys = axis_taps(px.height, height);
+    let scale: [f32; 3] = [1.0 / (255.0 * std[0]), 1.0 / (255.0 * std[1]), 1.0 / (255.0 * std[2])];
+    let shift: [f32; 3] = [-mean[0] / std[0], -mean[1] / std[1], -mean[2] / std[2]];
+    let plane = height * width;
+    let buf = out.as_slice_mut().unwrap_or_default();
+    for (oy, &(y0, y1, wy)) in ys.iter().enumerate() {
+        for (ox, &(x0, x1, wx)) in xs.iter().enumerate() {
+            let (a, b, c, d) = (px.rgb(x0, y0), px.rgb(x1, y0), px.rgb(x0, y1), px.rgb(x1, y1));
+            let o = oy * width + ox;
+            for ch in 0..3 {
+                let top = a[ch] as f32 + (b[ch] as f32 - a[ch] as f32) * wx;
+                let bottom = c[ch] as f32 + (d[ch] as f32 - c[ch] as f32) * wx;
+                let v = top + (bottom - top) * wy;
+                buf[ch * plane + o] = v * scale[ch] + shift[ch];
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use std::borrow::Cow;
+
+    use super::*;
+    use crate::decode::PixelFormat;
+
+    #[test]
+    fn identity_size_normalises_each_channel_and_swaps_bgr() {
+        // 2x1 bgr8: pixel 0 = (b=0, g=128, r=255), pixel 1 = (b=255, g=0, r=0)
+        let px = Pixels { width: 2, height: 1, stride: 6, format: PixelFormat::Bgr8, data: Cow::Owned(vec![0, 128, 255, 255, 0, 0]) };
+        let t = preprocess(&px, 1, 2, [0.5, 0.5, 0.5], [0.5, 0.5, 0.5]);
+        // red of pixel 0 is 255 -> (1 - 0.5) / 0.5 = 1; blue of pixel 0 is 0 -> -1
+        assert!((t[[0, 0, 0, 0]] - 1.0).abs() < 1e-6);
+        assert!((t[[0, 2, 0, 0]] + 1.0).abs() < 1e-6);
+        assert!((t[[0, 1, 0, 0]] - (128.0 / 255.0 - 0.5) / 0.5).abs() < 1e-6);
+        assert!((t[[0, 2, 0, 1]] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn downscale_by_two_averages_pairs() {
+        // mono 4x2 -> 2x1: half-pixel centres fall between source pixels
+        let px = Pixels { width: 4, height: 2, stride: 4, format: PixelFormat::Mono8, data: Cow::Owned(vec![0, 100, 200, 250, 0, 100, 200, 250]) };
+        let t = preprocess(&px, 1, 2, [0.0; 3], [1.0 / 255.0; 3]);
+        assert!((t[[0, 0, 0, 0]] - 50.0).abs() < 1e-3, "{}", t[[0, 0, 0, 0]]);
+        assert!((t[[0, 1, 0, 1]] - 225.0).abs() < 1e-3, "{}", t[[0, 1, 0, 1]]);
+    }
+}
