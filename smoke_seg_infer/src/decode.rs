@@ -137,6 +137,15 @@ pub fn pixels_from_image(msg: &Image) -> Result<Pixels<'_>, BadInput> {
     })
 }
 
+/// Checks an Image's layout and takes its pixel buffer without copying.
+pub fn pixels_from_image_owned(msg: Image) -> Result<Pixels<'static>, BadInput> {
+    let (width, height, stride, format) = {
+        let px = pixels_from_image(&msg)?;
+        (px.width, px.height, px.stride, px.format)
+    };
+    Ok(Pixels { width, height, stride, format, data: std::borrow::Cow::Owned(msg.data) })
+}
+
 /// Decodes a CompressedImage. `format` may be `jpeg`, `png`, or the image_transport form
 /// `bgr8; jpeg compressed bgr8`; the bytes' signature decides when the format is ambiguous.
 pub fn pixels_from_compressed(msg: &CompressedImage) -> Result<Pixels<'static>, BadInput> {

@@ -18,4 +18,4 @@ pub mod runtime;
 pub mod temporal;
 
 pub use model::{ModelError, ModelInfo, SmokeModel};
-pub use runtime::{init_runtime, Runtime, RuntimeError, SessionConfig};
+pub use runtime::{init_runtime, ExecutionProvider, Runtime, RuntimeError, SessionConfig};

@@ -6,7 +6,7 @@ use ndarray::{Array4, ArrayView4};
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use crate::runtime::{init_runtime, RuntimeError, SessionConfig};
+use crate::runtime::{init_runtime, ExecutionProvider, RuntimeError, SessionConfig};
 
 pub const INPUT_NAME: &str = "image";
 pub const OUTPUT_NAME: &str = "smoke_prob";
@@ -54,6 +54,21 @@ pub struct SmokeModel {
     pub info: ModelInfo,
 }
 
+/// Registers the execution provider; CPU needs nothing.
+fn with_provider(builder: ort::session::builder::SessionBuilder, provider: ExecutionProvider) -> Result<ort::session::builder::SessionBuilder, String> {
+    match provider {
+        ExecutionProvider::Cpu => Ok(builder),
+        #[cfg(feature = "cuda")]
+        ExecutionProvider::Cuda => builder.with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()]).map_err(|e| e.to_string()),
+        #[cfg(feature = "tensorrt")]
+        ExecutionProvider::TensorRt => {
+            builder.with_execution_providers([ort::ep::TensorRT::default().build().error_on_failure()]).map_err(|e| e.to_string())
+        }
+        #[allow(unreachable_patterns)]
+        other => Err(format!("execution provider {other:?} needs smoke_seg built with the cargo feature of that name (cuda, tensorrt)")),
+    }
+}
+
 fn parse_triplet(s: &str) -> Option<[f32; 3]> {
     let v: Vec<f32> = s.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>()?;
     v.try_into().ok()
@@ -73,6 +88,7 @@ impl SmokeModel {
         if config.threads > 0 {
             builder = builder.with_intra_threads(config.threads).map_err(|e| load(e.to_string()))?;
         }
+        builder = with_provider(builder, config.provider).map_err(|message| load(message))?;
         let session = builder.commit_from_file(path).map_err(|e| load(e.to_string()))?;
         let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();
         let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();

@@ -24,16 +24,27 @@ pub enum RuntimeError {
     AlreadyLoaded { loaded: PathBuf, requested: PathBuf },
 }
 
+/// Where inference runs. CUDA and TensorRT need this crate's cargo features of the same name
+/// (and an ONNX Runtime build with those providers, as on Jetson-class targets).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ExecutionProvider {
+    #[default]
+    Cpu,
+    Cuda,
+    TensorRt,
+}
+
 /// Execution settings for a session.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SessionConfig {
     /// Intra-op threads (0: ONNX Runtime's default, one per core).
     pub threads: usize,
+    pub provider: ExecutionProvider,
 }
 
 impl Default for SessionConfig {
     fn default() -> Self {
-        SessionConfig { threads: 2 }
+        SessionConfig { threads: 2, provider: ExecutionProvider::Cpu }
     }
 }
 

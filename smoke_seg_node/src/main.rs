@@ -1,11 +1,67 @@
-//! `smoke_seg_node`: the ROS 2 smoke segmentation node (work in progress: the pipeline lands with
-//! the node issue; until then this binary only describes itself).
+//! `smoke_seg_node`: a thin binary over the `smoke_seg_node` library.
 
-fn main() {
-    println!(
-        "smoke_seg_node {}\n\nROS 2 node: subscribes to camera images, runs PIDNet-S in ONNX Runtime, publishes smoke \
-         masks, detections and alerts.\n\nUSAGE:\n    smoke_seg_node [--ros-args ...]\n\nThe inference pipeline is \
-         not built yet; see ARCHITECTURE.md.",
-        env!("CARGO_PKG_VERSION")
-    );
+use std::process::ExitCode;
+
+use smoke_seg_node::params::{parameter_table, NodeConfig};
+
+const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (PIDNet in ONNX Runtime)
+
+USAGE:
+    smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE] ...]
+
+Subscribes to camera images (image_topics: sensor_msgs/Image; compressed_topics:
+sensor_msgs/CompressedImage), publishes ~/mask (mono8), ~/detections (vision_msgs/Detection2DArray),
+~/smoke_detections, ~/alert (smoke_seg_msgs), ~/overlay (rgb8, while subscribed), ~/label_info and
+/diagnostics.
+
+OPTIONS:
+    --print-params    print the validated parameters as JSON and exit
+    -h, --help        this help
+    -V, --version     version
+
+PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
+
+fn main() -> ExitCode {
+    let log_filter = std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into());
+    let args = match smoke_seg_node::ros_args::parse(std::env::args().skip(1)) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("smoke_seg_node: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let filter = args.log_level.clone().unwrap_or(log_filter);
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::new(filter)).with_writer(std::io::stderr).init();
+    if args.help {
+        println!("{HELP}");
+        for (name, default, doc) in parameter_table() {
+            println!("    {name:<20} (default {default}) {doc}");
+        }
+        return ExitCode::SUCCESS;
+    }
+    if args.version {
+        println!("smoke_seg_node {}", env!("CARGO_PKG_VERSION"));
+        return ExitCode::SUCCESS;
+    }
+    let cfg = match NodeConfig::from_args(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("smoke_seg_node: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.print_params {
+        match serde_json::to_string_pretty(&cfg) {
+            Ok(s) => println!("{s}"),
+            Err(e) => eprintln!("smoke_seg_node: {e}"),
+        }
+        return ExitCode::SUCCESS;
+    }
+    match smoke_seg_node::ros::run(cfg) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("smoke_seg_node: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

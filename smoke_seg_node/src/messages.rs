@@ -1,0 +1,103 @@
+//! The node's output messages from one processed frame: pure functions of the segmentation,
+//! the temporal filter's verdicts and the input header.
+
+use smoke_seg_infer::postprocess::{Intrinsics, Segmentation};
+use smoke_seg_infer::temporal::{AlertState, TrackState};
+use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::sensor_msgs::{Image, RegionOfInterest};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetection, SmokeDetectionArray};
+use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::vision_msgs::{
+    BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
+};
+
+/// Class id of every detection.
+pub const SMOKE_CLASS: &str = "smoke";
+
+/// Everything published for one frame.
+#[derive(Debug, Clone)]
+pub struct FrameMessages {
+    pub mask: Image,
+    pub detections: Detection2DArray,
+    pub smoke_detections: SmokeDetectionArray,
+    pub alert: SmokeAlert,
+}
+
+/// How bearings are computed for this frame.
+pub struct BearingSource {
+    pub intrinsics: Intrinsics,
+    pub from_camera_info: bool,
+}
+
+pub fn frame_messages(
+    header: &Header,
+    seg: &Segmentation,
+    tracks: &[TrackState],
+    alert: &AlertState,
+    bearing: &BearingSource,
+    model_name: &str,
+) -> FrameMessages {
+    let mask = Image {
+        header: header.clone(),
+        height: seg.height as u32,
+        width: seg.width as u32,
+        encoding: "mono8".into(),
+        is_bigendian: 0,
+        step: seg.width as u32,
+        data: seg.mask.clone(),
+    };
+    let mut detections = Vec::with_capacity(seg.regions.len());
+    let mut smoke = Vec::with_capacity(seg.regions.len());
+    for (r, t) in seg.regions.iter().zip(tracks) {
+        let (w, h) = (r.width() as f64, r.height() as f64);
+        detections.push(Detection2D {
+            header: header.clone(),
+            results: vec![ObjectHypothesisWithPose {
+                hypothesis: ObjectHypothesis { class_id: SMOKE_CLASS.into(), score: f64::from(r.score) },
+                pose: Default::default(),
+            }],
+            bbox: BoundingBox2D {
+                center: Pose2D { position: Point2D { x: r.x0 as f64 + w / 2.0, y: r.y0 as f64 + h / 2.0 }, theta: 0.0 },
+                size_x: w,
+                size_y: h,
+            },
+            id: t.track_id.to_string(),
+        });
+        let (az, el) = bearing.intrinsics.bearing(f64::from(r.base.0), f64::from(r.base.1));
+        smoke.push(SmokeDetection {
+            track_id: t.track_id,
+            score: r.score,
+            bbox: RegionOfInterest { x_offset: r.x0, y_offset: r.y0, height: r.height(), width: r.width(), do_rectify: false },
+            area_pixels: r.area_pixels,
+            area_fraction: r.area_fraction,
+            centroid_x: r.centroid.0,
+            centroid_y: r.centroid.1,
+            base_x: r.base.0,
+            base_y: r.base.1,
+            base_azimuth: az,
+            base_elevation: el,
+            bearing_from_intrinsics: bearing.from_camera_info,
+            frames_seen: t.frames_seen,
+            first_seen: Time::from_nanos(t.first_seen_ns),
+            confirmed: t.confirmed,
+        });
+    }
+    FrameMessages {
+        mask,
+        detections: Detection2DArray { header: header.clone(), detections },
+        smoke_detections: SmokeDetectionArray {
+            header: header.clone(),
+            image_width: seg.width as u32,
+            image_height: seg.height as u32,
+            model: model_name.into(),
+            detections: smoke,
+        },
+        alert: SmokeAlert {
+            header: header.clone(),
+            active: alert.active,
+            confirmed_count: alert.confirmed_count,
+            max_area_fraction: alert.max_area_fraction,
+            seconds_since_first_confirmed: alert.seconds_since_first_confirmed,
+        },
+    }
+}

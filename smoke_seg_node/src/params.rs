@@ -1,0 +1,376 @@
+//! Every parameter of the node, its type, default and range, and validation of what the
+//! command line and parameter files set into one [`NodeConfig`]. Sources apply in ROS order:
+//! parameter files (in order; within a file, `/**` entries then entries naming this node), then
+//! `-p` overrides. An unknown name, a wrong type or a value out of range is an error naming it.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_yaml::Value;
+
+use crate::ros_args::RosArgs;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter '{name}' (from {origin}); known parameters: {known}")]
+    Unknown { name: String, origin: String, known: String },
+    #[error("parameter '{name}' (from {origin}) must be {expected}, got {got}")]
+    Type { name: String, origin: String, expected: &'static str, got: String },
+    #[error("parameter '{name}' (from {origin}) = {value} is out of range: {range}")]
+    Range { name: String, origin: String, value: String, range: String },
+    #[error("cannot read parameter file {path}: {message}")]
+    File { path: PathBuf, message: String },
+    #[error("parameter file {path}: {message}")]
+    FileFormat { path: PathBuf, message: String },
+    #[error("parameter '{name}': {message}")]
+    Invalid { name: String, message: String },
+}
+
+/// Execution provider for ONNX Runtime.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Provider {
+    Cpu,
+    Cuda,
+    Tensorrt,
+}
+
+/// Reliability of the input subscriptions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputQos {
+    /// Best effort, volatile, keep last `input_depth` (rclcpp's SensorDataQoS with depth 5).
+    SensorData,
+    Reliable,
+}
+
+/// The validated configuration of one node.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NodeConfig {
+    pub node_name: String,
+    pub namespace: String,
+    pub model_path: PathBuf,
+    pub onnxruntime_path: Option<PathBuf>,
+    pub execution_provider: Provider,
+    pub threads: usize,
+    pub input_height: usize,
+    pub input_width: usize,
+    pub image_topics: Vec<String>,
+    pub compressed_topics: Vec<String>,
+    pub use_camera_info: bool,
+    pub input_qos: InputQos,
+    pub input_depth: usize,
+    /// `None`: the model's recommended threshold.
+    pub threshold: Option<f32>,
+    pub min_area_fraction: f32,
+    pub confirm_k: u32,
+    pub confirm_n: u32,
+    pub track_min_overlap: f32,
+    pub nominal_hfov_deg: f64,
+    pub publish_overlay: bool,
+    pub diagnostics_period: f64,
+    /// Topic remaps after resolution (`from -> to`).
+    pub remaps: Vec<(String, String)>,
+}
+
+/// The model the node uses when `model_path` is not set: the shipped one.
+pub fn default_model_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pidnet_s_smoke.onnx")
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Bool,
+    Int { min: i64, max: i64 },
+    Double { min: f64, max: f64 },
+    Str,
+    StrList,
+}
+
+struct Def {
+    name: &'static str,
+    kind: Kind,
+    default: &'static str,
+    doc: &'static str,
+}
+
+/// The parameter table: name, type and range, default (YAML), documentation.
+/// `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them equal.
+const DEFS: &[Def] = &[
+    Def { name: "model_path", kind: Kind::Str, default: "''", doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx" },
+    Def { name: "onnxruntime_path", kind: Kind::Str, default: "''", doc: "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy" },
+    Def { name: "execution_provider", kind: Kind::Str, default: "cpu", doc: "cpu, cuda or tensorrt (the last two need the cargo features of the same name)" },
+    Def { name: "threads", kind: Kind::Int { min: 1, max: 256 }, default: "2", doc: "ONNX Runtime intra-op threads" },
+    Def { name: "input_height", kind: Kind::Int { min: 64, max: 4096 }, default: "576", doc: "model input height, a multiple of 8" },
+    Def { name: "input_width", kind: Kind::Int { min: 64, max: 4096 }, default: "1024", doc: "model input width, a multiple of 8" },
+    Def { name: "image_topics", kind: Kind::StrList, default: "['/camera/image_raw']", doc: "sensor_msgs/Image inputs" },
+    Def { name: "compressed_topics", kind: Kind::StrList, default: "[]", doc: "sensor_msgs/CompressedImage inputs (JPEG, PNG)" },
+    Def { name: "use_camera_info", kind: Kind::Bool, default: "true", doc: "subscribe to <camera>/camera_info beside each input for bearings" },
+    Def { name: "input_qos", kind: Kind::Str, default: "sensor_data", doc: "sensor_data (best effort) or reliable" },
+    Def { name: "input_depth", kind: Kind::Int { min: 1, max: 100 }, default: "5", doc: "input history depth (keep last)" },
+    Def { name: "threshold", kind: Kind::Double { min: -1.0, max: 1.0 }, default: "-1.0", doc: "smoke probability threshold; negative = the model's recommended one" },
+    Def { name: "min_area_fraction", kind: Kind::Double { min: 0.0, max: 1.0 }, default: "0.0001", doc: "smallest region reported, as a fraction of the image" },
+    Def { name: "confirm_k", kind: Kind::Int { min: 1, max: 64 }, default: "3", doc: "a track is confirmed when seen in confirm_k of the last confirm_n frames" },
+    Def { name: "confirm_n", kind: Kind::Int { min: 1, max: 64 }, default: "5", doc: "window of the temporal filter, in processed frames" },
+    Def { name: "track_min_overlap", kind: Kind::Double { min: 0.0, max: 1.0 }, default: "0.1", doc: "box overlap (intersection / smaller box) that continues a track" },
+    Def { name: "nominal_hfov_deg", kind: Kind::Double { min: 1.0, max: 179.0 }, default: "60.0", doc: "horizontal field of view for bearings when no camera_info is known" },
+    Def { name: "publish_overlay", kind: Kind::Bool, default: "true", doc: "publish ~/overlay (only computed while someone subscribes)" },
+    Def { name: "diagnostics_period", kind: Kind::Double { min: 0.1, max: 60.0 }, default: "1.0", doc: "seconds between /diagnostics messages" },
+];
+
+/// `(name, default YAML, documentation)` of every parameter.
+pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
+    DEFS.iter().map(|d| (d.name, d.default, d.doc)).collect()
+}
+
+fn describe(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("string {s:?}"),
+        other => serde_yaml::to_string(other).map(|s| s.trim().to_string()).unwrap_or_default(),
+    }
+}
+
+fn check(def: &Def, v: &Value, source: &str) -> Result<Value, ParamError> {
+    let ty = |expected| ParamError::Type { name: def.name.into(), origin: source.into(), expected, got: describe(v) };
+    let range = |value: String, range: String| ParamError::Range { name: def.name.into(), origin: source.into(), value, range };
+    match def.kind {
+        Kind::Bool => v.as_bool().map(Value::Bool).ok_or_else(|| ty("a bool")),
+        Kind::Int { min, max } => {
+            let i = v.as_i64().ok_or_else(|| ty("an integer"))?;
+            if i < min || i > max {
+                return Err(range(i.to_string(), format!("{min}..={max}")));
+            }
+            Ok(Value::from(i))
+        }
+        Kind::Double { min, max } => {
+            let f = v.as_f64().ok_or_else(|| ty("a number"))?;
+            if !f.is_finite() || f < min || f > max {
+                return Err(range(f.to_string(), format!("{min}..={max}")));
+            }
+            Ok(Value::from(f))
+        }
+        Kind::Str => v.as_str().map(|s| Value::String(s.into())).ok_or_else(|| ty("a string")),
+        Kind::StrList => match v {
+            Value::Sequence(items) if items.iter().all(Value::is_string) => Ok(v.clone()),
+            _ => Err(ty("a list of strings")),
+        },
+    }
+}
+
+/// Flattens nested maps into ROS dotted names (`a: {b: 1}` is `a.b`).
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+    match v {
+        Value::Mapping(m) => {
+            for (k, v) in m {
+                let key = k.as_str().map(String::from).unwrap_or_else(|| describe(k));
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                flatten(&name, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}
+
+/// Parameters a file gives this node: `/**` first, then entries naming the node (`name`,
+/// `/name` in the root namespace, `/ns/name`, `/**/name`).
+fn file_params(path: &Path, fq_name: &str, base: &str) -> Result<Vec<(String, Value)>, ParamError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ParamError::File { path: path.into(), message: e.to_string() })?;
+    let fmt = |message: String| ParamError::FileFormat { path: path.into(), message };
+    let doc: Value = serde_yaml::from_str(&text).map_err(|e| fmt(e.to_string()))?;
+    let Value::Mapping(top) = doc else {
+        return Err(fmt("the top level must map node names to {ros__parameters: ...}".into()));
+    };
+    let mut wildcard = Vec::new();
+    let mut named = Vec::new();
+    for (key, body) in &top {
+        let key = key.as_str().unwrap_or_default();
+        let matches_node = key == fq_name || key == base || key == format!("/**/{base}");
+        if key != "/**" && !matches_node {
+            continue;
+        }
+        let params = body
+            .get("ros__parameters")
+            .ok_or_else(|| fmt(format!("entry '{key}' has no ros__parameters")))?;
+        flatten("", params, if key == "/**" { &mut wildcard } else { &mut named });
+    }
+    wildcard.extend(named);
+    Ok(wildcard)
+}
+
+/// Resolves a topic name against the node: absolute stays, `~/x` is `<ns>/<node>/x`,
+/// relative is `<ns>/x`.
+pub fn resolve_topic(name: &str, namespace: &str, node: &str) -> String {
+    let ns = namespace.trim_end_matches('/');
+    if let Some(rest) = name.strip_prefix("~/") {
+        format!("{ns}/{node}/{rest}")
+    } else if name.starts_with('/') {
+        name.to_string()
+    } else {
+        format!("{ns}/{name}")
+    }
+}
+
+impl NodeConfig {
+    /// Applies the remaps to a resolved topic name.
+    pub fn remap(&self, resolved: &str) -> String {
+        self.remaps.iter().find(|(from, _)| from == resolved).map(|(_, to)| to.clone()).unwrap_or_else(|| resolved.to_string())
+    }
+
+    /// Resolved and remapped name of a topic as the node uses it.
+    pub fn topic(&self, name: &str) -> String {
+        self.remap(&resolve_topic(name, &self.namespace, &self.node_name))
+    }
+
+    /// Validates what `args` set into a configuration.
+    pub fn from_args(args: &RosArgs) -> Result<Self, ParamError> {
+        let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_node".into());
+        let mut namespace = args.namespace.clone().unwrap_or_else(|| "/".into());
+        if !namespace.starts_with('/') {
+            namespace.insert(0, '/');
+        }
+        let fq_name = format!("{}/{}", namespace.trim_end_matches('/'), node_name);
+
+        let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
+        let known = || DEFS.iter().map(|d| d.name).collect::<Vec<_>>().join(", ");
+        let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
+            let def = DEFS
+                .iter()
+                .find(|d| d.name == name)
+                .ok_or_else(|| ParamError::Unknown { name: name.into(), origin: source.into(), known: known() })?;
+            values.insert(def.name, check(def, v, source)?);
+            Ok(())
+        };
+        for def in DEFS {
+            let v: Value = serde_yaml::from_str(def.default).map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
+            set(def.name, &v, "defaults")?;
+        }
+        for path in &args.params_files {
+            for (name, v) in file_params(path, &fq_name, &node_name)? {
+                set(&name, &v, &path.display().to_string())?;
+            }
+        }
+        for (name, raw) in &args.params {
+            let v: Value = serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone()));
+            set(name, &v, "-p")?;
+        }
+
+        let s = |n: &str| values.get(n).and_then(Value::as_str).unwrap_or_default().to_string();
+        let i = |n: &str| values.get(n).and_then(Value::as_i64).unwrap_or_default();
+        let f = |n: &str| values.get(n).and_then(Value::as_f64).unwrap_or_default();
+        let b = |n: &str| values.get(n).and_then(Value::as_bool).unwrap_or_default();
+        let list = |n: &str| -> Vec<String> {
+            values.get(n).and_then(Value::as_sequence).map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+        };
+        let invalid = |name: &str, message: String| ParamError::Invalid { name: name.into(), message };
+
+        let execution_provider = match s("execution_provider").as_str() {
+            "cpu" => Provider::Cpu,
+            "cuda" => Provider::Cuda,
+            "tensorrt" => Provider::Tensorrt,
+            other => return Err(invalid("execution_provider", format!("{other:?} is not one of cpu, cuda, tensorrt"))),
+        };
+        let input_qos = match s("input_qos").as_str() {
+            "sensor_data" | "best_effort" => InputQos::SensorData,
+            "reliable" => InputQos::Reliable,
+            other => return Err(invalid("input_qos", format!("{other:?} is not one of sensor_data, reliable"))),
+        };
+        for n in ["input_height", "input_width"] {
+            if i(n) % 8 != 0 {
+                return Err(invalid(n, format!("{} is not a multiple of 8", i(n))));
+            }
+        }
+        let (k, n) = (i("confirm_k") as u32, i("confirm_n") as u32);
+        if k > n {
+            return Err(invalid("confirm_k", format!("{k} is larger than confirm_n ({n})")));
+        }
+        let (image_topics, compressed_topics) = (list("image_topics"), list("compressed_topics"));
+        if image_topics.is_empty() && compressed_topics.is_empty() {
+            return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
+        }
+        let model_path = match s("model_path") {
+            p if p.is_empty() => default_model_path(),
+            p => PathBuf::from(p),
+        };
+        let threshold = f("threshold");
+        let remaps =
+            args.remaps.iter().map(|(a, b)| (resolve_topic(a, &namespace, &node_name), resolve_topic(b, &namespace, &node_name))).collect();
+        Ok(NodeConfig {
+            node_name,
+            namespace,
+            model_path,
+            onnxruntime_path: Some(s("onnxruntime_path")).filter(|p| !p.is_empty()).map(PathBuf::from),
+            execution_provider,
+            threads: i("threads") as usize,
+            input_height: i("input_height") as usize,
+            input_width: i("input_width") as usize,
+            image_topics,
+            compressed_topics,
+            use_camera_info: b("use_camera_info"),
+            input_qos,
+            input_depth: i("input_depth") as usize,
+            threshold: (threshold >= 0.0).then_some(threshold as f32),
+            min_area_fraction: f("min_area_fraction") as f32,
+            confirm_k: k,
+            confirm_n: n,
+            track_min_overlap: f("track_min_overlap") as f32,
+            nominal_hfov_deg: f("nominal_hfov_deg"),
+            publish_overlay: b("publish_overlay"),
+            diagnostics_period: f("diagnostics_period"),
+            remaps,
+        })
+    }
+}
+
+/// The `camera_info` topic beside an image topic: `/cam/image_raw` and
+/// `/cam/image_raw/compressed` both give `/cam/camera_info`.
+pub fn camera_info_topic(image_topic: &str) -> String {
+    let t = image_topic.strip_suffix("/compressed").unwrap_or(image_topic);
+    match t.rsplit_once('/') {
+        Some((parent, _)) => format!("{parent}/camera_info"),
+        None => "camera_info".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros_args::parse;
+
+    fn config(cmdline: &str) -> Result<NodeConfig, ParamError> {
+        NodeConfig::from_args(&parse(cmdline.split_whitespace().map(String::from)).expect("args"))
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        let c = config("").expect("defaults");
+        assert_eq!(c.threads, 2);
+        assert_eq!((c.input_height, c.input_width), (576, 1024));
+        assert_eq!(c.input_qos, InputQos::SensorData);
+        assert_eq!(c.threshold, None);
+        assert_eq!(c.topic("~/mask"), "/smoke_seg_node/mask");
+    }
+
+    #[test]
+    fn bad_values_name_the_parameter() {
+        let e = config("--ros-args -p threads:=0").expect_err("range").to_string();
+        assert!(e.contains("'threads'") && e.contains("out of range"), "{e}");
+        let e = config("--ros-args -p threads:=two").expect_err("type").to_string();
+        assert!(e.contains("'threads'") && e.contains("must be an integer"), "{e}");
+        let e = config("--ros-args -p thresold:=0.5").expect_err("unknown").to_string();
+        assert!(e.contains("unknown parameter 'thresold'"), "{e}");
+        let e = config("--ros-args -p input_width:=1001").expect_err("multiple").to_string();
+        assert!(e.contains("'input_width'") && e.contains("multiple of 8"), "{e}");
+        let e = config("--ros-args -p confirm_k:=6").expect_err("k > n").to_string();
+        assert!(e.contains("confirm_k"), "{e}");
+    }
+
+    #[test]
+    fn names_remaps_and_camera_info() {
+        let c = config("--ros-args -r __ns:=/uav1 -r __node:=det -r ~/mask:=/smoke/mask -r image:=/cam0/image").expect("cfg");
+        assert_eq!(c.topic("~/mask"), "/smoke/mask");
+        assert_eq!(c.topic("~/alert"), "/uav1/det/alert");
+        assert_eq!(c.topic("image"), "/cam0/image");
+        assert_eq!(camera_info_topic("/cam/image_raw/compressed"), "/cam/camera_info");
+        assert_eq!(camera_info_topic("/cam/image_raw"), "/cam/camera_info");
+    }
+}

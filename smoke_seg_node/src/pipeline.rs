@@ -1,0 +1,245 @@
+//! The pipeline's moving parts, free of DDS: latest-wins hand-over slots between the stages,
+//! the frame types that travel through them, and the counters behind `/diagnostics`.
+//!
+//! ```text
+//!  receive + decode + pre-process  ──slot──▶  inference  ──slot──▶  post-process + publish
+//!      (one thread per input)                 (one thread)              (one thread)
+//! ```
+//! A slot holds one frame. A frame put into a full slot replaces the waiting one, which is
+//! counted as dropped: latency never builds up behind a busy stage.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use ndarray::{Array2, Array4};
+use smoke_seg_infer::decode::{BadInput, Pixels};
+use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use smoke_seg_msgs::sensor_msgs::CameraInfo;
+use smoke_seg_msgs::std_msgs::Header;
+
+/// A one-place, latest-wins mailbox.
+pub struct Slot<T> {
+    value: Mutex<Option<T>>,
+    ready: Condvar,
+}
+
+impl<T> Default for Slot<T> {
+    fn default() -> Self {
+        Slot { value: Mutex::new(None), ready: Condvar::new() }
+    }
+}
+
+impl<T> Slot<T> {
+    /// Puts `v`; returns true when it replaced a frame nobody took.
+    pub fn put(&self, v: T) -> bool {
+        let mut g = self.value.lock().unwrap_or_else(|e| e.into_inner());
+        let replaced = g.replace(v).is_some();
+        self.ready.notify_one();
+        replaced
+    }
+
+    /// Takes the waiting frame, waiting up to `timeout` for one.
+    pub fn take(&self, timeout: Duration) -> Option<T> {
+        let g = self.value.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(|e| e.into_inner());
+        g.take()
+    }
+}
+
+/// A decoded, pre-processed frame on its way to inference.
+pub struct Prepared {
+    pub input: usize,
+    pub header: Header,
+    pub pixels: Pixels<'static>,
+    pub tensor: Array4<f32>,
+    pub camera_info: Option<CameraInfo>,
+    pub received: Instant,
+}
+
+/// A frame with its smoke probabilities (model resolution).
+pub struct Inferred {
+    pub frame: Prepared,
+    pub prob: Array2<f32>,
+}
+
+/// Counters and latency samples; shared by every stage.
+pub struct Stats {
+    pub received: AtomicU64,
+    pub processed: AtomicU64,
+    pub dropped: AtomicU64,
+    pub inference_errors: AtomicU64,
+    bad: Mutex<BTreeMap<&'static str, u64>>,
+    window: Mutex<Window>,
+    started: Instant,
+}
+
+struct Window {
+    since: Instant,
+    received: u64,
+    processed: u64,
+    latencies_ms: Vec<f64>,
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        let now = Instant::now();
+        Stats {
+            received: AtomicU64::new(0),
+            processed: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            inference_errors: AtomicU64::new(0),
+            bad: Mutex::new(BadInput::KINDS.iter().map(|k| (*k, 0)).collect()),
+            window: Mutex::new(Window { since: now, received: 0, processed: 0, latencies_ms: Vec::new() }),
+            started: now,
+        }
+    }
+}
+
+/// Percentile (nearest rank) of sorted samples.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let rank = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+impl Stats {
+    pub fn count_received(&self, n: u64) {
+        self.received.fetch_add(n, Ordering::Relaxed);
+        self.window.lock().unwrap_or_else(|e| e.into_inner()).received += n;
+    }
+
+    pub fn count_dropped(&self, n: u64) {
+        self.dropped.fetch_add(n, Ordering::Relaxed);
+    }
+
+    /// Counts a bad input; returns the kind's new total.
+    pub fn count_bad(&self, bad: &BadInput) -> u64 {
+        let mut g = self.bad.lock().unwrap_or_else(|e| e.into_inner());
+        let c = g.entry(bad.kind()).or_insert(0);
+        *c += 1;
+        *c
+    }
+
+    pub fn bad_counts(&self) -> BTreeMap<&'static str, u64> {
+        self.bad.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Records one published frame and its receive-to-publish latency.
+    pub fn count_processed(&self, latency: Duration) {
+        self.processed.fetch_add(1, Ordering::Relaxed);
+        let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
+        w.processed += 1;
+        w.latencies_ms.push(latency.as_secs_f64() * 1e3);
+    }
+
+    /// The diagnostics of the window since the last call, and a new window.
+    pub fn diagnostics(&self, header: Header, node: &str, model: &str) -> DiagnosticArray {
+        let (secs, received, processed, mut lat) = {
+            let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
+            let secs = w.since.elapsed().as_secs_f64().max(1e-3);
+            let out = (secs, w.received, w.processed, std::mem::take(&mut w.latencies_ms));
+            w.since = Instant::now();
+            w.received = 0;
+            w.processed = 0;
+            out
+        };
+        lat.sort_by(f64::total_cmp);
+        let bad = self.bad_counts();
+        let total_bad: u64 = bad.values().sum();
+        let dropped = self.dropped.load(Ordering::Relaxed);
+        let kv = |k: &str, v: String| KeyValue { key: k.into(), value: v };
+        let mut values = vec![
+            kv("input_rate_hz", format!("{:.2}", received as f64 / secs)),
+            kv("processed_rate_hz", format!("{:.2}", processed as f64 / secs)),
+            kv("frames_received", self.received.load(Ordering::Relaxed).to_string()),
+            kv("frames_processed", self.processed.load(Ordering::Relaxed).to_string()),
+            kv("frames_dropped", dropped.to_string()),
+            kv("inference_errors", self.inference_errors.load(Ordering::Relaxed).to_string()),
+            kv("latency_p50_ms", format!("{:.1}", percentile(&lat, 50.0))),
+            kv("latency_p90_ms", format!("{:.1}", percentile(&lat, 90.0))),
+            kv("latency_p99_ms", format!("{:.1}", percentile(&lat, 99.0))),
+            kv("latency_max_ms", format!("{:.1}", lat.last().copied().unwrap_or(0.0))),
+            kv("bad_inputs", total_bad.to_string()),
+        ];
+        values.extend(bad.iter().map(|(k, v)| kv(&format!("bad_{k}"), v.to_string())));
+        values.push(kv("model", model.into()));
+        values.push(kv("uptime_s", format!("{:.0}", self.started.elapsed().as_secs_f64())));
+        let level = if total_bad > 0 || dropped > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
+        let message = if level == DiagnosticStatus::OK {
+            "running".to_string()
+        } else {
+            format!("running; {dropped} frames dropped, {total_bad} bad inputs so far")
+        };
+        DiagnosticArray {
+            header,
+            status: vec![DiagnosticStatus { level, name: format!("{node}: pipeline"), message, hardware_id: node.into(), values }],
+        }
+    }
+}
+
+/// Logs at most once per `every` per key (a rate limit for bad-input warnings).
+pub struct RateLimiter {
+    last: Mutex<BTreeMap<String, Instant>>,
+    every: Duration,
+}
+
+impl RateLimiter {
+    pub fn new(every: Duration) -> Self {
+        RateLimiter { last: Mutex::new(BTreeMap::new()), every }
+    }
+
+    pub fn allow(&self, key: &str) -> bool {
+        let mut g = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        let now = Instant::now();
+        match g.get(key) {
+            Some(t) if now.duration_since(*t) < self.every => false,
+            _ => {
+                g.insert(key.into(), now);
+                true
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slot_keeps_the_latest_and_reports_replacements() {
+        let s = Slot::default();
+        assert!(!s.put(1));
+        assert!(s.put(2), "the unread 1 was replaced");
+        assert_eq!(s.take(Duration::from_millis(1)), Some(2));
+        assert_eq!(s.take(Duration::from_millis(1)), None);
+    }
+
+    #[test]
+    fn percentiles_use_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 50.0), 50.0);
+        assert_eq!(percentile(&v, 99.0), 99.0);
+        assert_eq!(percentile(&[3.0], 99.0), 3.0);
+        assert_eq!(percentile(&[], 50.0), 0.0);
+    }
+
+    #[test]
+    fn diagnostics_count_bad_inputs_by_kind() {
+        let s = Stats::default();
+        s.count_received(3);
+        s.count_bad(&BadInput::Encoding("yuv422".into()));
+        s.count_bad(&BadInput::Encoding("nv12".into()));
+        s.count_processed(Duration::from_millis(40));
+        let d = s.diagnostics(Header::default(), "n", "m");
+        let get = |k: &str| d.status[0].values.iter().find(|v| v.key == k).map(|v| v.value.clone());
+        assert_eq!(get("bad_unknown_encoding").as_deref(), Some("2"));
+        assert_eq!(get("bad_zero_size").as_deref(), Some("0"));
+        assert_eq!(get("frames_processed").as_deref(), Some("1"));
+        assert_eq!(get("latency_p50_ms").as_deref(), Some("40.0"));
+        assert_eq!(d.status[0].level, DiagnosticStatus::WARN);
+    }
+}

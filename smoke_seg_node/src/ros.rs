@@ -1,0 +1,383 @@
+//! The ROS glue: DDS entities, the pipeline's threads, and shutdown. Everything the threads do
+//! to data is in `smoke_seg_infer` (decode, pre-process, post-process, temporal filter) and in
+//! [`crate::messages`]; this file only moves frames between DDS and those functions.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
+use smoke_seg_infer::postprocess::{segment, Intrinsics, PostConfig};
+use smoke_seg_infer::preprocess::preprocess;
+use smoke_seg_infer::temporal::{TemporalConfig, TemporalFilter};
+use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
+use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetectionArray};
+use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
+use smoke_seg_msgs::RosMessage;
+
+use crate::messages::{frame_messages, BearingSource};
+use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
+use crate::pipeline::{Inferred, Prepared, RateLimiter, Slot, Stats};
+
+const POLL: Duration = Duration::from_millis(100);
+
+fn type_name<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+fn output_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(20)))
+        .history(History::KeepLast { depth: 5 })
+}
+
+fn input_qos(cfg: &NodeConfig) -> QosProfile {
+    let q = QosProfile::subscription_default().history(History::KeepLast { depth: cfg.input_depth });
+    match cfg.input_qos {
+        InputQos::SensorData => q.reliability(Reliability::BestEffort),
+        InputQos::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
+    }
+}
+
+fn publisher<M: RosMessage>(node: &mut Node, cfg: &NodeConfig, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
+    let resolved = cfg.topic(name);
+    let topic = node
+        .create_topic(&Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?, type_name::<M>(), qos)
+        .with_context(|| format!("creating topic {resolved}"))?;
+    node.create_publisher::<M>(&topic, None).with_context(|| format!("publishing {resolved}"))
+}
+
+fn subscription<M: RosMessage + 'static>(node: &mut Node, resolved: &str, qos: &QosProfile) -> Result<Subscription<M>> {
+    let topic = node
+        .create_topic(&Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?, type_name::<M>(), qos)
+        .with_context(|| format!("creating topic {resolved}"))?;
+    node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
+}
+
+/// One camera input's raw message.
+enum Raw {
+    Image(Image),
+    Compressed(CompressedImage),
+}
+
+enum InputSub {
+    Image(Subscription<Image>),
+    Compressed(Subscription<CompressedImage>),
+}
+
+/// Shared by the threads.
+struct Shared {
+    cfg: NodeConfig,
+    stats: Stats,
+    stop: AtomicBool,
+    infer_slot: Slot<Prepared>,
+    post_slot: Slot<Inferred>,
+    mean: [f32; 3],
+    std: [f32; 3],
+    warn: RateLimiter,
+}
+
+impl Shared {
+    fn bad_input(&self, topic: &str, bad: &BadInput) {
+        let total = self.stats.count_bad(bad);
+        if self.warn.allow(bad.kind()) {
+            tracing::warn!(topic, kind = bad.kind(), total, "dropped a bad input: {bad}");
+        }
+    }
+}
+
+/// Receives one input, keeps the newest message of each burst, decodes and pre-processes it.
+fn receive_loop(shared: Arc<Shared>, index: usize, topic: String, mut sub: InputSub, mut info_sub: Option<Subscription<CameraInfo>>) {
+    let mut poll = match Poll::new() {
+        Ok(p) => p,
+        Err(e) => {
+            tracing::error!(topic, "cannot create a poller: {e}");
+            return;
+        }
+    };
+    let reg = match &mut sub {
+        InputSub::Image(s) => poll.registry().register(s, Token(0), Interest::READABLE),
+        InputSub::Compressed(s) => poll.registry().register(s, Token(0), Interest::READABLE),
+    };
+    if let Err(e) = reg {
+        tracing::error!(topic, "cannot poll the subscription: {e}");
+        return;
+    }
+    if let Some(s) = info_sub.as_mut() {
+        if let Err(e) = poll.registry().register(s, Token(1), Interest::READABLE) {
+            tracing::warn!(topic, "camera_info will not be used: {e}");
+            info_sub = None;
+        }
+    }
+    let mut camera_info: Option<CameraInfo> = None;
+    let mut events = Events::with_capacity(8);
+    while !shared.stop.load(Ordering::Relaxed) {
+        if poll.poll(&mut events, Some(POLL)).is_err() {
+            continue;
+        }
+        if let Some(s) = &info_sub {
+            while let Ok(Some((info, _))) = s.take() {
+                camera_info = Some(info);
+            }
+        }
+        // Drain: the newest message wins, older ones of the burst are dropped.
+        let mut latest: Option<(Raw, Instant)> = None;
+        let mut n = 0u64;
+        loop {
+            let taken = match &sub {
+                InputSub::Image(s) => s.take().map(|o| o.map(|(m, _)| Raw::Image(m))),
+                InputSub::Compressed(s) => s.take().map(|o| o.map(|(m, _)| Raw::Compressed(m))),
+            };
+            match taken {
+                Ok(Some(raw)) => {
+                    n += 1;
+                    latest = Some((raw, Instant::now()));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    shared.stats.count_received(1);
+                    shared.bad_input(&topic, &BadInput::Cdr(format!("{e:?}")));
+                }
+            }
+        }
+        if n == 0 {
+            continue;
+        }
+        shared.stats.count_received(n);
+        shared.stats.count_dropped(n - 1);
+        let Some((raw, received)) = latest else { continue };
+        let (header, pixels) = match raw {
+            Raw::Image(m) => {
+                let header = m.header.clone();
+                (header, pixels_from_image_owned(m))
+            }
+            Raw::Compressed(m) => (m.header.clone(), pixels_from_compressed(&m)),
+        };
+        let pixels = match pixels {
+            Ok(p) => p,
+            Err(bad) => {
+                shared.bad_input(&topic, &bad);
+                continue;
+            }
+        };
+        let tensor = preprocess(&pixels, shared.cfg.input_height, shared.cfg.input_width, shared.mean, shared.std);
+        let frame = Prepared { input: index, header, pixels, tensor, camera_info: camera_info.clone(), received };
+        if shared.infer_slot.put(frame) {
+            shared.stats.count_dropped(1);
+        }
+    }
+}
+
+fn inference_loop(shared: Arc<Shared>, mut model: SmokeModel) {
+    while !shared.stop.load(Ordering::Relaxed) {
+        let Some(frame) = shared.infer_slot.take(POLL) else { continue };
+        match model.run(frame.tensor.view()) {
+            Ok(prob) => {
+                let (h, w) = (prob.shape()[2], prob.shape()[3]);
+                let prob = prob.into_shape_with_order((h, w));
+                match prob {
+                    Ok(prob) => {
+                        if shared.post_slot.put(Inferred { frame, prob }) {
+                            shared.stats.count_dropped(1);
+                        }
+                    }
+                    Err(e) => tracing::error!("unexpected model output shape: {e}"),
+                }
+            }
+            Err(e) => {
+                shared.stats.inference_errors.fetch_add(1, Ordering::Relaxed);
+                if shared.warn.allow("inference") {
+                    tracing::error!("inference failed, frame dropped: {e}");
+                }
+            }
+        }
+    }
+}
+
+struct Outputs {
+    mask: Publisher<Image>,
+    detections: Publisher<Detection2DArray>,
+    smoke: Publisher<SmokeDetectionArray>,
+    alert: Publisher<SmokeAlert>,
+    overlay: Option<Publisher<Image>>,
+    diagnostics: Publisher<DiagnosticArray>,
+    _label_info: Publisher<LabelInfo>,
+}
+
+fn now_stamp() -> Time {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    Time::from_nanos(d.as_nanos() as i64)
+}
+
+fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, threshold: f32, model_name: String, inputs: usize) {
+    let cfg = &shared.cfg;
+    let post = PostConfig { threshold, min_area_fraction: cfg.min_area_fraction };
+    let tcfg = TemporalConfig { k: cfg.confirm_k, n: cfg.confirm_n, min_overlap: cfg.track_min_overlap };
+    let mut filters: Vec<TemporalFilter> = (0..inputs).map(|_| TemporalFilter::new(tcfg)).collect();
+    let period = Duration::from_secs_f64(cfg.diagnostics_period);
+    let mut next_diag = Instant::now() + period;
+    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    while !shared.stop.load(Ordering::Relaxed) {
+        if Instant::now() >= next_diag {
+            let d = shared.stats.diagnostics(Header { stamp: now_stamp(), frame_id: String::new() }, &fq, &model_name);
+            let _ = out.diagnostics.publish(d);
+            next_diag += period;
+        }
+        let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
+        let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
+        let (w, h) = (frame.pixels.width, frame.pixels.height);
+        let seg = segment(prob.view(), w, h, &post);
+        let (tracks, alert) = filters[frame.input].update(frame.header.stamp.as_nanos(), &seg.regions);
+        let bearing = match frame.camera_info.as_ref().and_then(|i| Intrinsics::from_camera_info(i, w, h)) {
+            Some(intrinsics) => BearingSource { intrinsics, from_camera_info: true },
+            None => BearingSource { intrinsics: Intrinsics::nominal(w, h, cfg.nominal_hfov_deg.to_radians()), from_camera_info: false },
+        };
+        let msgs = frame_messages(&frame.header, &seg, &tracks, &alert, &bearing, &model_name);
+        if let Some(overlay) = &out.overlay {
+            if overlay.get_subscription_count(&node) > 0 {
+                let confirmed: Vec<bool> = tracks.iter().map(|t| t.confirmed).collect();
+                let data = smoke_seg_infer::overlay::draw_overlay(&frame.pixels, &seg, &confirmed);
+                let img = Image {
+                    header: frame.header.clone(),
+                    height: h as u32,
+                    width: w as u32,
+                    encoding: "rgb8".into(),
+                    is_bigendian: 0,
+                    step: (w * 3) as u32,
+                    data,
+                };
+                let _ = overlay.publish(img);
+            }
+        }
+        let results = [
+            out.mask.publish(msgs.mask).is_ok(),
+            out.detections.publish(msgs.detections).is_ok(),
+            out.smoke.publish(msgs.smoke_detections).is_ok(),
+            out.alert.publish(msgs.alert).is_ok(),
+        ];
+        if results.iter().any(|ok| !ok) && shared.warn.allow("publish") {
+            tracing::warn!("a publisher's send window was full; a message was not sent");
+        }
+        shared.stats.count_processed(frame.received.elapsed());
+    }
+    drop(node);
+}
+
+/// Runs the node until SIGINT or SIGTERM.
+pub fn run(cfg: NodeConfig) -> Result<()> {
+    let provider = match cfg.execution_provider {
+        Provider::Cpu => ExecutionProvider::Cpu,
+        Provider::Cuda => ExecutionProvider::Cuda,
+        Provider::Tensorrt => ExecutionProvider::TensorRt,
+    };
+    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider })?;
+    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+    let model_name = model.info.display_name();
+    tracing::info!(model = %model_name, threshold, "model loaded");
+
+    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&cfg.namespace, &cfg.node_name).map_err(|e| anyhow::anyhow!("node name: {e:?}"))?,
+            NodeOptions::new().enable_rosout(true),
+        )
+        .context("creating the node")?;
+    let spinner = node.spinner().context("node spinner")?;
+    std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
+        let _ = futures::executor::block_on(spinner.spin());
+    })?;
+
+    let qos = output_qos();
+    let latched = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let outputs = Outputs {
+        mask: publisher(&mut node, &cfg, "~/mask", &qos)?,
+        detections: publisher(&mut node, &cfg, "~/detections", &qos)?,
+        smoke: publisher(&mut node, &cfg, "~/smoke_detections", &qos)?,
+        alert: publisher(&mut node, &cfg, "~/alert", &qos)?,
+        overlay: if cfg.publish_overlay { Some(publisher(&mut node, &cfg, "~/overlay", &qos)?) } else { None },
+        diagnostics: publisher(&mut node, &cfg, "/diagnostics", &qos)?,
+        _label_info: publisher(&mut node, &cfg, "~/label_info", &latched)?,
+    };
+    let _ = outputs._label_info.publish(LabelInfo {
+        header: Header { stamp: now_stamp(), frame_id: String::new() },
+        class_map: vec![
+            VisionClass { class_id: 0, class_name: "background".into() },
+            VisionClass { class_id: 255, class_name: "smoke".into() },
+        ],
+        threshold,
+    });
+
+    let in_qos = input_qos(&cfg);
+    let mut inputs: Vec<(String, InputSub, Option<Subscription<CameraInfo>>)> = Vec::new();
+    let info_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
+    for (name, compressed) in cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true))) {
+        let resolved = cfg.topic(name);
+        let sub = if compressed {
+            InputSub::Compressed(subscription::<CompressedImage>(&mut node, &resolved, &in_qos)?)
+        } else {
+            InputSub::Image(subscription::<Image>(&mut node, &resolved, &in_qos)?)
+        };
+        let info = if cfg.use_camera_info {
+            let info_topic = cfg.remap(&camera_info_topic(&resolved));
+            Some(subscription::<CameraInfo>(&mut node, &info_topic, &info_qos)?)
+        } else {
+            None
+        };
+        tracing::info!(topic = %resolved, compressed, "input");
+        inputs.push((resolved, sub, info));
+    }
+
+    let shared = Arc::new(Shared {
+        mean: model.info.mean,
+        std: model.info.std,
+        cfg: cfg.clone(),
+        stats: Stats::default(),
+        stop: AtomicBool::new(false),
+        infer_slot: Slot::default(),
+        post_slot: Slot::default(),
+        warn: RateLimiter::new(Duration::from_secs(5)),
+    });
+    let stop_requested = Arc::new(Mutex::new(false));
+    {
+        let shared = shared.clone();
+        ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed)).context("installing the SIGINT/SIGTERM handler")?;
+    }
+    drop(stop_requested);
+
+    let n_inputs = inputs.len();
+    let mut threads: Vec<JoinHandle<()>> = Vec::new();
+    for (i, (topic, sub, info)) in inputs.into_iter().enumerate() {
+        let s = shared.clone();
+        threads.push(std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?);
+    }
+    let s = shared.clone();
+    threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
+    let s = shared.clone();
+    threads.push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, threshold, model_name, n_inputs))?);
+    tracing::info!(node = %format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name), "running");
+    for t in threads {
+        let _ = t.join();
+    }
+    let st = &shared.stats;
+    tracing::info!(
+        received = st.received.load(Ordering::Relaxed),
+        processed = st.processed.load(Ordering::Relaxed),
+        dropped = st.dropped.load(Ordering::Relaxed),
+        "stopped"
+    );
+    drop(context);
+    Ok(())
+}
