@@ -42,7 +42,7 @@ pub fn run(variant: Variant, sizes: &[(i64, i64)], threads: usize, iterations: u
     randomize_batchnorm(&net, &vs, 1);
     let model_path = scratch.join(format!("bench_pidnet_{variant}.onnx"));
     write_model(&export_pidnet(&net, &ExportOptions::default())?, &model_path)?;
-    let mut model = smoke_seg_infer::SmokeModel::load(&model_path, ort_path, &smoke_seg_infer::SessionConfig { threads })
+    let mut model = smoke_seg_infer::SmokeModel::load(&model_path, ort_path, &smoke_seg_infer::SessionConfig { threads, ..Default::default() })
         .with_context(|| format!("opening {}", model_path.display()))?;
 
     let mut rows = Vec::new();

@@ -2,3 +2,4 @@
 //! Shared helpers live in `smoke_seg_tests` (tests/src/lib.rs); Python peers in tests/py/.
 
 mod golden_cdr;
+mod node_dds;

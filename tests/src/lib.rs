@@ -71,3 +71,80 @@ pub fn scratch_dir(name: &str) -> Result<PathBuf> {
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(dir)
 }
+
+/// Builds `bin` of `package` (debug profile, the workspace's target directory) once per test
+/// process and returns its path. Cargo's lock is free while tests run, so this nested build is
+/// a no-op when `cargo test --workspace` already built it.
+pub fn cargo_bin(package: &str, bin: &str) -> Result<PathBuf> {
+    static BUILT: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
+    let path = repo_root().join("target/debug").join(bin);
+    if !built.iter().any(|b| b == bin) {
+        let cargo = option_env!("CARGO").unwrap_or("cargo");
+        let status = Command::new(cargo)
+            .args(["build", "--quiet", "-p", package, "--bin", bin])
+            .current_dir(repo_root())
+            .status()
+            .with_context(|| format!("building {bin}"))?;
+        if !status.success() {
+            bail!("cargo build -p {package} --bin {bin} failed");
+        }
+        built.push(bin.to_string());
+    }
+    Ok(path)
+}
+
+/// An exported, untrained PIDNet-S (random initialisation, calibrated BatchNorm statistics),
+/// made once per test process with `smoke_seg_train init` and `export`.
+pub fn untrained_model() -> Result<PathBuf> {
+    static MODEL: std::sync::Mutex<Option<PathBuf>> = std::sync::Mutex::new(None);
+    let mut m = MODEL.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(p) = m.as_ref() {
+        return Ok(p.clone());
+    }
+    let train = cargo_bin("smoke_seg_train", "smoke_seg_train")?;
+    let dir = scratch_dir(&format!("models-{}", std::process::id()))?;
+    let ckpt = dir.join("pidnet_s_untrained.safetensors");
+    let onnx = dir.join("pidnet_s_untrained.onnx");
+    for args in [
+        vec!["init", "--variant", "s", "--random-bn", "--seed", "1", "--out", path_str(&ckpt)?],
+        vec!["export", "--checkpoint", path_str(&ckpt)?, "--out", path_str(&onnx)?],
+    ] {
+        let out = Command::new(&train).args(&args).output()?;
+        if !out.status.success() {
+            bail!("smoke_seg_train {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+    }
+    *m = Some(onnx.clone());
+    Ok(onnx)
+}
+
+fn path_str(p: &Path) -> Result<&str> {
+    p.to_str().with_context(|| format!("{} is not UTF-8", p.display()))
+}
+
+/// Runs `tests/py/<script>` inside a private network namespace that has only loopback
+/// (`unshare -n`; the script brings `lo` up with multicast), bounded by `timeout`. Returns
+/// stdout.
+pub fn run_python_in_netns(script: &str, args: &[&str], timeout: std::time::Duration) -> Result<String> {
+    let out = Command::new("timeout")
+        .arg("--signal=KILL")
+        .arg(format!("{}", timeout.as_secs()))
+        .arg("unshare")
+        .arg("-n")
+        .arg(python())
+        .arg(py_script(script))
+        .args(args)
+        .env("PYTHONUNBUFFERED", "1")
+        .output()
+        .with_context(|| format!("starting {script} in a network namespace"))?;
+    if !out.status.success() {
+        bail!(
+            "{script} failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
