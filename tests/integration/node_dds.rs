@@ -88,3 +88,70 @@ fn rclpy_fastdds_compressed_1080p_frames_each_get_a_mask() -> Result<()> {
     assert_one_mask_per_frame(&report, 1920, 1080);
     Ok(())
 }
+
+#[test]
+fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
+    let Some(shared) = shared_dir("dds_cyclone") else { return Ok(()) };
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let model = untrained_model()?;
+    let dir = scratch_dir("dds_cyclone")?;
+    let log = dir.join("node.log");
+    let bag = shared.join("bags/figlib_rm_raw_bgr8");
+    // Threshold 0: nearly every pixel of the untrained model is "smoke" (all but those whose
+    // probability underflows to 0), so each frame has regions and the detection arrays are not
+    // empty; k=2 of n=3 confirms them on the second frame.
+    let node_args = format!("-p model_path:={} -p threshold:=0.0 -p confirm_k:=2 -p confirm_n:=3", model.display());
+    let out = run_python_in_netns(
+        "cyclone_peer.py",
+        &[
+            "--node",
+            node.to_str().context("node")?,
+            "--node-args",
+            &node_args,
+            "--bag",
+            bag.to_str().context("bag")?,
+            "--max-frames",
+            "4",
+            "--log",
+            log.to_str().context("log")?,
+        ],
+        Duration::from_secs(300),
+    )
+    .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
+    let sent = report["sent"].as_array().expect("sent").clone();
+    assert_eq!(sent.len(), 4);
+    for kind in ["mask", "detections", "smoke_detections", "alert"] {
+        let got = report["received"][kind].as_array().unwrap_or_else(|| panic!("{kind}: {report}"));
+        assert_eq!(got.len(), sent.len(), "{kind}: one per frame");
+        for s in &sent {
+            assert!(got.iter().any(|g| &g[0] == s), "{kind} for stamp {s}");
+        }
+    }
+    for m in report["received"]["mask"].as_array().expect("masks") {
+        assert_eq!((m[1]["width"].as_u64(), m[1]["height"].as_u64(), m[1]["encoding"].as_str()), (Some(960), Some(540), Some("mono8")));
+    }
+    // detections and smoke detections describe the same regions
+    let dets = report["received"]["detections"].as_array().expect("dets");
+    let smoke = report["received"]["smoke_detections"].as_array().expect("smoke");
+    let mut regions = 0;
+    for d in dets {
+        let s = smoke.iter().find(|s| s[0] == d[0]).expect("matching smoke detections");
+        let (dd, sd) = (d[1]["detections"].as_array().expect("d"), s[1]["detections"].as_array().expect("s"));
+        assert_eq!(dd.len(), sd.len());
+        assert_eq!(s[1]["image_width"], 960);
+        assert!(!dd.is_empty(), "regions in every frame");
+        for (a, b) in dd.iter().zip(sd) {
+            assert_eq!(a["results"][0]["hypothesis"]["class_id"], "smoke");
+            assert_eq!(a["bbox"]["size_x"].as_f64(), b["bbox"]["width"].as_f64());
+            assert_eq!(a["id"].as_str().map(String::from), b["track_id"].as_u64().map(|t| t.to_string()));
+            regions += 1;
+        }
+    }
+    assert!(regions >= 4, "regions in every frame: {report}");
+    let alerts = report["received"]["alert"].as_array().expect("alerts");
+    let active: Vec<bool> = sent.iter().map(|s| alerts.iter().find(|a| &a[0] == s).map(|a| a[1]["active"] == true).unwrap_or(false)).collect();
+    assert_eq!(active, vec![false, true, true, true], "confirmed from the second frame (k=2 of n=3)");
+    assert_eq!(report["node_exit"], 0);
+    Ok(())
+}
