@@ -3,3 +3,4 @@
 
 mod golden_cdr;
 mod node_dds;
+mod node_params;

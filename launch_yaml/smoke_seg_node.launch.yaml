@@ -1,0 +1,14 @@
+# ROS 2 launch file (YAML frontend): `ros2 launch launch_yaml/smoke_seg_node.launch.yaml`
+# with the node binary on PATH (cargo install --path smoke_seg_node) or `exec:=` pointing at it.
+launch:
+  - arg: {name: namespace, default: ''}
+  - arg: {name: params_file, default: "$(dirname)/smoke_seg_node.params.yaml"}
+  - arg: {name: camera, default: /camera/image_raw}
+  - arg: {name: model_path, default: ''}
+  - executable:
+      cmd: smoke_seg_node --ros-args -r __node:=smoke_seg_node -r __ns:=/$(var namespace) --params-file $(var params_file) -p model_path:=$(var model_path) -r /camera/image_raw:=$(var camera)
+      name: smoke_seg_node
+      output: screen
+      # Fast DDS peers need bigger UDP receive buffers for images (see README, "Fast DDS").
+      env:
+        - {name: FASTRTPS_DEFAULT_PROFILES_FILE, value: "$(dirname)/fastdds_profile.xml"}

@@ -1,0 +1,41 @@
+# smoke_seg_node parameters: every parameter with its default.
+# Use with: smoke_seg_node --ros-args --params-file launch_yaml/smoke_seg_node.params.yaml
+# `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
+# applies after it and wins.
+/**:
+  ros__parameters:
+    # Exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx.
+    model_path: ''
+    # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.
+    onnxruntime_path: ''
+    # cpu, cuda or tensorrt (cuda/tensorrt need smoke_seg_node built with --features cuda / tensorrt).
+    execution_provider: cpu
+    # ONNX Runtime intra-op threads.
+    threads: 2
+    # Model input size (multiples of 8). Frames are resized to it; outputs are at the input's size.
+    input_height: 576
+    input_width: 1024
+    # sensor_msgs/Image inputs (rgb8, bgr8, mono8, rgba8, bgra8).
+    image_topics: ['/camera/image_raw']
+    # sensor_msgs/CompressedImage inputs (JPEG, PNG).
+    compressed_topics: []
+    # Subscribe to <camera>/camera_info beside each input (bearings from its intrinsics).
+    use_camera_info: true
+    # sensor_data (best effort, volatile) or reliable; and the keep-last depth.
+    input_qos: sensor_data
+    input_depth: 5
+    # Smoke probability threshold; negative = the model's recommended one (its metadata).
+    threshold: -1.0
+    # Smallest region reported, as a fraction of the image.
+    min_area_fraction: 0.0001
+    # Temporal filter: a region is confirmed when seen in confirm_k of the last confirm_n frames,
+    # following it by box overlap (intersection over the smaller box) of at least track_min_overlap.
+    confirm_k: 3
+    confirm_n: 5
+    track_min_overlap: 0.1
+    # Horizontal field of view (degrees) for bearings when no camera_info is known.
+    nominal_hfov_deg: 60.0
+    # Publish ~/overlay (computed only while someone subscribes).
+    publish_overlay: true
+    # Seconds between /diagnostics messages.
+    diagnostics_period: 1.0
