@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test bench clean-cache
+.PHONY: setup demo test bench bench-node clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -16,6 +16,9 @@ test: setup
 
 bench: setup
 	$(CARGO) bench -p smoke_seg_msgs --bench cdr
+
+bench-node: setup
+	bash scripts/bench_node.sh
 
 clean-cache:
 	rm -rf .cache

@@ -2,11 +2,13 @@
 //! the frame types that travel through them, and the counters behind `/diagnostics`.
 //!
 //! ```text
-//!  receive + decode + pre-process  ──slot──▶  inference  ──slot──▶  post-process + publish
-//!      (one thread per input)                 (one thread)              (one thread)
+//!  receive ──slot──▶ decode + pre-process ──slot──▶ inference ──slot──▶ post-process + publish
+//!  (per input)        (one thread)                  (one thread)        (one thread)
 //! ```
 //! A slot holds one frame. A frame put into a full slot replaces the waiting one, which is
-//! counted as dropped: latency never builds up behind a busy stage.
+//! counted as dropped: latency never builds up behind a busy stage. Decoding starts only when
+//! inference has taken the previous frame, so exactly one frame is decoded per inference (while
+//! that inference runs) and no CPU goes into frames that would be replaced.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -36,15 +38,52 @@ impl<T> Slot<T> {
     pub fn put(&self, v: T) -> bool {
         let mut g = self.value.lock().unwrap_or_else(|e| e.into_inner());
         let replaced = g.replace(v).is_some();
-        self.ready.notify_one();
+        self.ready.notify_all();
         replaced
+    }
+
+    /// Waits up to `timeout` until the slot is empty (its frame was taken); returns whether it is.
+    pub fn wait_empty(&self, timeout: Duration) -> bool {
+        let g = self.value.lock().unwrap_or_else(|e| e.into_inner());
+        let (g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_some()).unwrap_or_else(|e| e.into_inner());
+        g.is_none()
     }
 
     /// Takes the waiting frame, waiting up to `timeout` for one.
     pub fn take(&self, timeout: Duration) -> Option<T> {
         let g = self.value.lock().unwrap_or_else(|e| e.into_inner());
         let (mut g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(|e| e.into_inner());
-        g.take()
+        let v = g.take();
+        if v.is_some() {
+            self.ready.notify_all();
+        }
+        v
+    }
+}
+
+/// Wakes a waiting thread when any of several slots was filled.
+#[derive(Default)]
+pub struct Doorbell {
+    rings: Mutex<u64>,
+    rung: Condvar,
+}
+
+impl Doorbell {
+    pub fn ring(&self) {
+        *self.rings.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        self.rung.notify_all();
+    }
+
+    /// Rings so far; pass it to [`Doorbell::wait_after`] so a ring between looking and waiting
+    /// is not missed.
+    pub fn count(&self) -> u64 {
+        *self.rings.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Waits until the bell has rung more than `seen` times, at most `timeout`.
+    pub fn wait_after(&self, seen: u64, timeout: Duration) {
+        let g = self.rings.lock().unwrap_or_else(|e| e.into_inner());
+        let _ = self.rung.wait_timeout_while(g, timeout, |r| *r == seen);
     }
 }
 

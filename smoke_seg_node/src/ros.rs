@@ -3,7 +3,7 @@
 //! [`crate::messages`]; this file only moves frames between DDS and those functions.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -26,7 +26,7 @@ use smoke_seg_msgs::RosMessage;
 
 use crate::messages::{frame_messages, BearingSource};
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
-use crate::pipeline::{Inferred, Prepared, RateLimiter, Slot, Stats};
+use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, Stats};
 
 const POLL: Duration = Duration::from_millis(100);
 
@@ -64,7 +64,7 @@ fn subscription<M: RosMessage + 'static>(node: &mut Node, resolved: &str, qos: &
 }
 
 /// One camera input's raw message.
-enum Raw {
+pub(crate) enum Raw {
     Image(Image),
     Compressed(CompressedImage),
 }
@@ -74,11 +74,22 @@ enum InputSub {
     Compressed(Subscription<CompressedImage>),
 }
 
+/// A received message waiting to be decoded.
+struct Received {
+    raw: Raw,
+    camera_info: Option<CameraInfo>,
+    received: Instant,
+}
+
 /// Shared by the threads.
 struct Shared {
     cfg: NodeConfig,
     stats: Stats,
     stop: AtomicBool,
+    /// One per input, newest message wins.
+    raw_slots: Vec<Slot<Received>>,
+    /// Rung by the receivers when a raw slot is filled.
+    doorbell: Doorbell,
     infer_slot: Slot<Prepared>,
     post_slot: Slot<Inferred>,
     mean: [f32; 3],
@@ -155,6 +166,32 @@ fn receive_loop(shared: Arc<Shared>, index: usize, topic: String, mut sub: Input
         shared.stats.count_received(n);
         shared.stats.count_dropped(n - 1);
         let Some((raw, received)) = latest else { continue };
+        if shared.raw_slots[index].put(Received { raw, camera_info: camera_info.clone(), received }) {
+            shared.stats.count_dropped(1);
+        }
+        shared.doorbell.ring();
+    }
+}
+
+/// Decodes and pre-processes one frame whenever inference has taken the previous one: the
+/// oldest waiting input first, so several cameras share the model fairly.
+fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
+    let mut next = 0usize;
+    while !shared.stop.load(Ordering::Relaxed) {
+        if !shared.infer_slot.wait_empty(POLL) {
+            continue;
+        }
+        let n = shared.raw_slots.len();
+        let seen = shared.doorbell.count();
+        let taken = (0..n).find_map(|k| {
+            let i = (next + k) % n;
+            shared.raw_slots[i].take(Duration::ZERO).map(|r| (i, r))
+        });
+        let Some((index, Received { raw, camera_info, received })) = taken else {
+            shared.doorbell.wait_after(seen, POLL);
+            continue;
+        };
+        next = index + 1;
         let (header, pixels) = match raw {
             Raw::Image(m) => {
                 let header = m.header.clone();
@@ -165,12 +202,12 @@ fn receive_loop(shared: Arc<Shared>, index: usize, topic: String, mut sub: Input
         let pixels = match pixels {
             Ok(p) => p,
             Err(bad) => {
-                shared.bad_input(&topic, &bad);
+                shared.bad_input(&topics[index], &bad);
                 continue;
             }
         };
         let tensor = preprocess(&pixels, shared.cfg.input_height, shared.cfg.input_width, shared.mean, shared.std);
-        let frame = Prepared { input: index, header, pixels, tensor, camera_info: camera_info.clone(), received };
+        let frame = Prepared { input: index, header, pixels, tensor, camera_info, received };
         if shared.infer_slot.put(frame) {
             shared.stats.count_dropped(1);
         }
@@ -346,19 +383,22 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         cfg: cfg.clone(),
         stats: Stats::default(),
         stop: AtomicBool::new(false),
+        raw_slots: (0..inputs.len()).map(|_| Slot::default()).collect(),
+        doorbell: Doorbell::default(),
         infer_slot: Slot::default(),
         post_slot: Slot::default(),
         warn: RateLimiter::new(Duration::from_secs(5)),
     });
-    let stop_requested = Arc::new(Mutex::new(false));
     {
         let shared = shared.clone();
         ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed)).context("installing the SIGINT/SIGTERM handler")?;
     }
-    drop(stop_requested);
 
     let n_inputs = inputs.len();
+    let topics: Vec<String> = inputs.iter().map(|(t, _, _)| t.clone()).collect();
     let mut threads: Vec<JoinHandle<()>> = Vec::new();
+    let s = shared.clone();
+    threads.push(std::thread::Builder::new().name("prepare".into()).spawn(move || prepare_loop(s, topics))?);
     for (i, (topic, sub, info)) in inputs.into_iter().enumerate() {
         let s = shared.clone();
         threads.push(std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?);

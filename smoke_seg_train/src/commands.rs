@@ -13,12 +13,23 @@ use crate::pidnet::{PidNet, Variant};
 
 /// `init`: a freshly initialised checkpoint (reference initialisation; optionally random
 /// BatchNorm statistics, for testing inference paths).
-pub fn init(variant: Variant, out: &Path, seed: i64, random_bn: bool, aux_heads: bool) -> Result<()> {
+/// `output_bias`: zero the main head's output weights and set its bias, so the model outputs
+/// `sigmoid(bias)` everywhere (a known answer for pipeline tests).
+pub fn init(variant: Variant, out: &Path, seed: i64, random_bn: bool, aux_heads: bool, output_bias: Option<f64>) -> Result<()> {
     tch::manual_seed(seed);
     let vs = VarStore::new(Device::Cpu);
     let net = PidNet::new(&vs.root(), variant, aux_heads);
     if random_bn {
         checkpoint::randomize_batchnorm(&net, &vs, seed);
+    }
+    if let Some(bias) = output_bias {
+        let vars = vs.variables();
+        tch::no_grad(|| {
+            if let (Some(w), Some(b)) = (vars.get("final_layer.conv2.weight"), vars.get("final_layer.conv2.bias")) {
+                let _ = w.shallow_clone().zero_();
+                let _ = b.shallow_clone().fill_(bias);
+            }
+        });
     }
     let mut meta = BTreeMap::new();
     meta.insert(META_VARIANT.to_string(), variant.to_string());

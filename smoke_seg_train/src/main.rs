@@ -31,6 +31,10 @@ enum Command {
         /// Leave out the auxiliary heads (seghead_p, seghead_d), which only training uses.
         #[arg(long)]
         no_aux: bool,
+        /// A constant model: main-head output weights zero and this bias, so every pixel's
+        /// probability is sigmoid(bias) (a known answer for pipeline tests).
+        #[arg(long, allow_hyphen_values = true)]
+        output_bias: Option<f64>,
     },
     /// Export a checkpoint's inference graph to ONNX (BatchNorm folded, opset 17).
     Export {
@@ -75,7 +79,9 @@ enum Command {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Init { variant, out, seed, random_bn, no_aux } => commands::init(variant, &out, seed, random_bn, !no_aux),
+        Command::Init { variant, out, seed, random_bn, no_aux, output_bias } => {
+            commands::init(variant, &out, seed, random_bn, !no_aux, output_bias)
+        }
         Command::Export { checkpoint, out, fp16, threshold, variant, allow_partial } => {
             commands::export(&checkpoint, &out, fp16, threshold, variant, allow_partial)
         }

@@ -5,10 +5,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serde_json::Value;
-use smoke_seg_tests::{cargo_bin, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
+use smoke_seg_tests::{all_smoke_model, cargo_bin, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
 
 /// Runs the rclpy peer against the node and returns its JSON report.
-fn rclpy_session(name: &str, bag: &str, max_frames: usize, malformed: bool, node_args: &str) -> Result<Option<Value>> {
+fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
     let Some(shared) = shared_dir(name) else { return Ok(None) };
     let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
     let model = untrained_model()?;
@@ -32,9 +32,7 @@ fn rclpy_session(name: &str, bag: &str, max_frames: usize, malformed: bool, node
         "--log",
         log.to_str().context("log path")?,
     ];
-    if malformed {
-        args.push("--malformed");
-    }
+    args.extend_from_slice(flags);
     let out = run_python_in_netns("rclpy_peer.py", &args, Duration::from_secs(300))
         .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
@@ -61,17 +59,23 @@ fn assert_one_mask_per_frame(report: &Value, width: u64, height: u64) {
 
 #[test]
 fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_raw", "figlib_rm_raw_bgr8", 8, false, "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_raw", "figlib_rm_raw_bgr8", 8, &["--overlay"], "")? else { return Ok(()) };
     assert_eq!(report["sent"].as_array().map(Vec::len), Some(8));
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
     assert_eq!(d["frames_processed"], "8", "{d}");
+    // a subscriber to ~/overlay gets an rgb8 picture of every frame
+    let overlays = report["overlays"].as_array().expect("overlays");
+    assert_eq!(overlays.len(), 8, "{report}");
+    for o in overlays {
+        assert_eq!((o["encoding"].as_str(), o["width"].as_u64(), o["len"].as_u64()), (Some("rgb8"), Some(960), Some(960 * 540 * 3)));
+    }
     Ok(())
 }
 
 #[test]
 fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_malformed", "figlib_rm_raw_bgr8", 5, true, "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_malformed", "figlib_rm_raw_bgr8", 5, &["--malformed"], "")? else { return Ok(()) };
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
     for kind in ["bad_layout", "unknown_encoding", "zero_size", "corrupt_compressed"] {
@@ -84,7 +88,7 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
 
 #[test]
 fn rclpy_fastdds_compressed_1080p_frames_each_get_a_mask() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_compressed", "figlib_rm_compressed", 4, false, "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_compressed", "figlib_rm_compressed", 4, &[], "")? else { return Ok(()) };
     assert_one_mask_per_frame(&report, 1920, 1080);
     Ok(())
 }
@@ -93,14 +97,13 @@ fn rclpy_fastdds_compressed_1080p_frames_each_get_a_mask() -> Result<()> {
 fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     let Some(shared) = shared_dir("dds_cyclone") else { return Ok(()) };
     let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
-    let model = untrained_model()?;
+    let model = all_smoke_model()?;
     let dir = scratch_dir("dds_cyclone")?;
     let log = dir.join("node.log");
     let bag = shared.join("bags/figlib_rm_raw_bgr8");
-    // Threshold 0: nearly every pixel of the untrained model is "smoke" (all but those whose
-    // probability underflows to 0), so each frame has regions and the detection arrays are not
-    // empty; k=2 of n=3 confirms them on the second frame.
-    let node_args = format!("-p model_path:={} -p threshold:=0.0 -p confirm_k:=2 -p confirm_n:=3", model.display());
+    // The all-smoke model: every frame is one region, the whole image, so the detection arrays
+    // are not empty and known; k=2 of n=3 confirms it on the second frame.
+    let node_args = format!("-p model_path:={} -p confirm_k:=2 -p confirm_n:=3", model.display());
     let out = run_python_in_netns(
         "cyclone_peer.py",
         &[
@@ -118,6 +121,7 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
         Duration::from_secs(300),
     )
     .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    std::fs::write(dir.join("report.json"), &out)?;
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
     let sent = report["sent"].as_array().expect("sent").clone();
     assert_eq!(sent.len(), 4);
@@ -148,7 +152,14 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
             regions += 1;
         }
     }
-    assert!(regions >= 4, "regions in every frame: {report}");
+    assert_eq!(regions, 4, "one whole-image region per frame: {report}");
+    for s in smoke {
+        let d = &s[1]["detections"][0];
+        assert_eq!((d["bbox"]["width"].as_u64(), d["bbox"]["height"].as_u64(), d["area_pixels"].as_u64()), (Some(960), Some(540), Some(960 * 540)));
+        // scores are means of probabilities quantised to 1/255
+        assert!((d["score"].as_f64().unwrap_or_default() - 0.982).abs() < 3e-3, "score is sigmoid(4): {d}");
+        assert_eq!(d["bearing_from_intrinsics"], false, "no camera_info in this bag");
+    }
     let alerts = report["received"]["alert"].as_array().expect("alerts");
     let active: Vec<bool> = sent.iter().map(|s| alerts.iter().find(|a| &a[0] == s).map(|a| a[1]["active"] == true).unwrap_or(false)).collect();
     assert_eq!(active, vec![false, true, true, true], "confirmed from the second frame (k=2 of n=3)");

@@ -23,6 +23,7 @@ def main():
     ap.add_argument("--bag", required=True)
     ap.add_argument("--max-frames", type=int, default=8)
     ap.add_argument("--malformed", action="store_true")
+    ap.add_argument("--overlay", action="store_true", help="also subscribe to ~/overlay")
     ap.add_argument("--log", required=True)
     ap.add_argument("--frame-timeout", type=float, default=20.0)
     a = ap.parse_args()
@@ -44,7 +45,7 @@ def main():
     node_cmd = [a.node, "--ros-args"] + a.node_args.split()
     log = open(a.log, "w")
     node = subprocess.Popen(node_cmd, stdout=log, stderr=subprocess.STDOUT)
-    report = {"sent": [], "masks": [], "bad_sent": {}, "diagnostics": None, "node_exit": None}
+    report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None}
     try:
         import rclpy
         from rclpy.qos import QoSProfile
@@ -73,7 +74,15 @@ def main():
                     diag["last"] = {kv.key: kv.value for kv in s.values}
                     diag["level"] = int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
 
+        overlays = {}
+
+        def on_overlay(m):
+            key = (m.header.stamp.sec, m.header.stamp.nanosec)
+            overlays[key] = {"stamp": list(key), "width": m.width, "height": m.height, "encoding": m.encoding, "len": len(m.data)}
+
         peer.create_subscription(Image, "/smoke_seg_node/mask", on_mask, qos)
+        if a.overlay:
+            peer.create_subscription(Image, "/smoke_seg_node/overlay", on_overlay, qos)
         peer.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos)
 
         deadline = time.time() + 30
@@ -101,7 +110,7 @@ def main():
             (pub_img if cls is Image else pub_cmp).publish(msg)
             report["sent"].append({"stamp": list(key), "topic": topic})
             t_end = time.time() + a.frame_timeout
-            while key not in masks and time.time() < t_end:
+            while (key not in masks or (a.overlay and key not in overlays)) and time.time() < t_end:
                 rclpy.spin_once(peer, timeout_sec=0.05)
             if i < len(bad):
                 kind, pub, m = bad[i]
@@ -115,6 +124,7 @@ def main():
         while time.time() < t_end:
             rclpy.spin_once(peer, timeout_sec=0.05)
         report["masks"] = list(masks.values())
+        report["overlays"] = list(overlays.values())
         report["diagnostics"] = diag.get("last")
         peer.destroy_node()
         rclpy.shutdown()

@@ -98,18 +98,28 @@ pub fn cargo_bin(package: &str, bin: &str) -> Result<PathBuf> {
 /// made once per test process with `smoke_seg_train init` and `export`.
 pub fn untrained_model() -> Result<PathBuf> {
     static MODEL: std::sync::Mutex<Option<PathBuf>> = std::sync::Mutex::new(None);
-    let mut m = MODEL.lock().unwrap_or_else(|e| e.into_inner());
+    model_once(&MODEL, "pidnet_s_untrained", &[])
+}
+
+/// An exported PIDNet-S whose every pixel has smoke probability sigmoid(4) = 0.982: a known
+/// answer (one region, the whole image) for pipeline tests.
+pub fn all_smoke_model() -> Result<PathBuf> {
+    static MODEL: std::sync::Mutex<Option<PathBuf>> = std::sync::Mutex::new(None);
+    model_once(&MODEL, "pidnet_s_all_smoke", &["--output-bias", "4"])
+}
+
+fn model_once(cell: &std::sync::Mutex<Option<PathBuf>>, stem: &str, extra: &[&str]) -> Result<PathBuf> {
+    let mut m = cell.lock().unwrap_or_else(|e| e.into_inner());
     if let Some(p) = m.as_ref() {
         return Ok(p.clone());
     }
     let train = cargo_bin("smoke_seg_train", "smoke_seg_train")?;
-    let dir = scratch_dir(&format!("models-{}", std::process::id()))?;
-    let ckpt = dir.join("pidnet_s_untrained.safetensors");
-    let onnx = dir.join("pidnet_s_untrained.onnx");
-    for args in [
-        vec!["init", "--variant", "s", "--random-bn", "--seed", "1", "--out", path_str(&ckpt)?],
-        vec!["export", "--checkpoint", path_str(&ckpt)?, "--out", path_str(&onnx)?],
-    ] {
+    let dir = scratch_dir(&format!("models-{stem}-{}", std::process::id()))?;
+    let ckpt = dir.join(format!("{stem}.safetensors"));
+    let onnx = dir.join(format!("{stem}.onnx"));
+    let mut init = vec!["init", "--variant", "s", "--random-bn", "--seed", "1", "--out", path_str(&ckpt)?];
+    init.extend_from_slice(extra);
+    for args in [init, vec!["export", "--checkpoint", path_str(&ckpt)?, "--out", path_str(&onnx)?]] {
         let out = Command::new(&train).args(&args).output()?;
         if !out.status.success() {
             bail!("smoke_seg_train {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));

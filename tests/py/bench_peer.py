@@ -1,0 +1,111 @@
+"""Node throughput benchmark peer (rclpy, Fast DDS), inside a private network namespace:
+streams the CompressedImage frames of a bag to the node at a fixed rate (faster than the node
+can keep up with, so its latest-wins pipeline runs flat out), for a fixed time, and measures the
+masks that come back: processed frames per second over the steady part, and end-to-end latency
+(publish to mask arrival, same clock). Prints one JSON line.
+"""
+import argparse
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from netns import setup_loopback
+
+
+def pct(v, p):
+    if not v:
+        return 0.0
+    v = sorted(v)
+    k = max(1, min(len(v), int(-(-p / 100.0 * len(v) // 1))))
+    return v[k - 1]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--node", required=True)
+    ap.add_argument("--node-args", default="")
+    ap.add_argument("--bag", required=True)
+    ap.add_argument("--rate", type=float, default=10.0)
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--warmup", type=float, default=5.0)
+    ap.add_argument("--log", required=True)
+    a = ap.parse_args()
+    setup_loopback()
+    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    raws = []
+    with AnyReader([Path(a.bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _ts, raw in reader.messages():
+            raws.append(bytes(raw))
+            if len(raws) >= 20:
+                break
+    log = open(a.log, "w")
+    node = subprocess.Popen([a.node, "--ros-args"] + a.node_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    out = {}
+    try:
+        import rclpy
+        from rclpy.qos import QoSProfile
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import CompressedImage, Image
+
+        rclpy.init()
+        peer = rclpy.create_node("bench_peer")
+        pub = peer.create_publisher(CompressedImage, "/camera/image_raw/compressed", QoSProfile(depth=10))
+        sent_at = {}
+        arrivals = []
+
+        def on_mask(m):
+            key = (m.header.stamp.sec, m.header.stamp.nanosec)
+            if key in sent_at:
+                arrivals.append((time.monotonic(), time.monotonic() - sent_at[key]))
+
+        peer.create_subscription(Image, "/smoke_seg_node/mask", on_mask, QoSProfile(depth=10))
+        deadline = time.time() + 30
+        while time.time() < deadline and not (pub.get_subscription_count() and peer.count_publishers("/smoke_seg_node/mask")):
+            rclpy.spin_once(peer, timeout_sec=0.1)
+        time.sleep(1.0)
+        msgs = [deserialize_message(r, CompressedImage) for r in raws]
+        period = 1.0 / a.rate
+        t0 = time.monotonic()
+        i = 0
+        next_t = t0
+        while time.monotonic() - t0 < a.seconds:
+            now = time.monotonic()
+            if now >= next_t:
+                m = msgs[i % len(msgs)]
+                # a unique stamp per send, so every mask maps to one send
+                m.header.stamp.sec = 1_600_000_000 + i
+                m.header.stamp.nanosec = 0
+                sent_at[(m.header.stamp.sec, 0)] = time.monotonic()
+                pub.publish(m)
+                i += 1
+                next_t += period
+            rclpy.spin_once(peer, timeout_sec=max(0.0, min(0.005, next_t - time.monotonic())))
+        t_end = time.monotonic() + 3
+        while time.monotonic() < t_end:
+            rclpy.spin_once(peer, timeout_sec=0.05)
+        steady = [(t, l) for t, l in arrivals if t - t0 >= a.warmup and t - t0 <= a.seconds]
+        span = a.seconds - a.warmup
+        lat = [l * 1e3 for _, l in steady]
+        out = {"sent": i, "masks": len(arrivals), "steady_masks": len(steady), "fps": len(steady) / span,
+               "latency_p50_ms": pct(lat, 50), "latency_p99_ms": pct(lat, 99), "send_rate_hz": a.rate}
+        peer.destroy_node()
+        rclpy.shutdown()
+    finally:
+        node.send_signal(signal.SIGINT)
+        try:
+            node.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            node.kill()
+        log.close()
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
