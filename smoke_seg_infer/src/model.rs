@@ -88,6 +88,9 @@ impl SmokeModel {
         if config.threads > 0 {
             builder = builder.with_intra_threads(config.threads).map_err(|e| load(e.to_string()))?;
         }
+        if !config.spinning {
+            builder = builder.with_intra_op_spinning(false).map_err(|e| load(e.to_string()))?;
+        }
         builder = with_provider(builder, config.provider).map_err(|message| load(message))?;
         let session = builder.commit_from_file(path).map_err(|e| load(e.to_string()))?;
         let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();

@@ -40,11 +40,15 @@ pub struct SessionConfig {
     /// Intra-op threads (0: ONNX Runtime's default, one per core).
     pub threads: usize,
     pub provider: ExecutionProvider,
+    /// Let idle intra-op threads spin (ONNX Runtime's default). Spinning shaves a little off an
+    /// inference running alone but burns the cores that the pipeline's other stages need; the
+    /// node turns it off.
+    pub spinning: bool,
 }
 
 impl Default for SessionConfig {
     fn default() -> Self {
-        SessionConfig { threads: 2, provider: ExecutionProvider::Cpu }
+        SessionConfig { threads: 2, provider: ExecutionProvider::Cpu, spinning: true }
     }
 }
 

@@ -3,11 +3,17 @@
 //! * [`ros_args`]: the ROS command line, raw.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
+//! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
+//! * [`bag`]: rosbag2/MCAP bags, read and written.
 //! * [`ros`]: DDS entities and the threads that move frames (the only file that knows DDS).
 
+pub mod bag;
+pub mod bag_tools;
+pub mod frame;
 pub mod messages;
 pub mod params;
 pub mod pipeline;
 pub mod ros;
+pub mod replay;
 pub mod ros_args;

@@ -12,9 +12,7 @@ use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
-use smoke_seg_infer::postprocess::{segment, Intrinsics, PostConfig};
 use smoke_seg_infer::preprocess::preprocess;
-use smoke_seg_infer::temporal::{TemporalConfig, TemporalFilter};
 use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
@@ -24,7 +22,7 @@ use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 use smoke_seg_msgs::RosMessage;
 
-use crate::messages::{frame_messages, BearingSource};
+use crate::frame::FrameProcessor;
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, Stats};
 
@@ -255,46 +253,26 @@ fn now_stamp() -> Time {
     Time::from_nanos(d.as_nanos() as i64)
 }
 
-fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, threshold: f32, model_name: String, inputs: usize) {
+fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameProcessor) {
     let cfg = &shared.cfg;
-    let post = PostConfig { threshold, min_area_fraction: cfg.min_area_fraction };
-    let tcfg = TemporalConfig { k: cfg.confirm_k, n: cfg.confirm_n, min_overlap: cfg.track_min_overlap };
-    let mut filters: Vec<TemporalFilter> = (0..inputs).map(|_| TemporalFilter::new(tcfg)).collect();
     let period = Duration::from_secs_f64(cfg.diagnostics_period);
     let mut next_diag = Instant::now() + period;
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
     while !shared.stop.load(Ordering::Relaxed) {
         if Instant::now() >= next_diag {
-            let d = shared.stats.diagnostics(Header { stamp: now_stamp(), frame_id: String::new() }, &fq, &model_name);
+            let d = shared.stats.diagnostics(Header { stamp: now_stamp(), frame_id: String::new() }, &fq, frames.model_name());
             let _ = out.diagnostics.publish(d);
             next_diag += period;
         }
         let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
         let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
-        let (w, h) = (frame.pixels.width, frame.pixels.height);
-        let seg = segment(prob.view(), w, h, &post);
-        let (tracks, alert) = filters[frame.input].update(frame.header.stamp.as_nanos(), &seg.regions);
-        let bearing = match frame.camera_info.as_ref().and_then(|i| Intrinsics::from_camera_info(i, w, h)) {
-            Some(intrinsics) => BearingSource { intrinsics, from_camera_info: true },
-            None => BearingSource { intrinsics: Intrinsics::nominal(w, h, cfg.nominal_hfov_deg.to_radians()), from_camera_info: false },
-        };
-        let msgs = frame_messages(&frame.header, &seg, &tracks, &alert, &bearing, &model_name);
+        let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
         if let Some(overlay) = &out.overlay {
             if overlay.get_subscription_count(&node) > 0 {
-                let confirmed: Vec<bool> = tracks.iter().map(|t| t.confirmed).collect();
-                let data = smoke_seg_infer::overlay::draw_overlay(&frame.pixels, &seg, &confirmed);
-                let img = Image {
-                    header: frame.header.clone(),
-                    height: h as u32,
-                    width: w as u32,
-                    encoding: "rgb8".into(),
-                    is_bigendian: 0,
-                    step: (w * 3) as u32,
-                    data,
-                };
-                let _ = overlay.publish(img);
+                let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
             }
         }
+        let msgs = done.messages;
         let results = [
             out.mask.publish(msgs.mask).is_ok(),
             out.detections.publish(msgs.detections).is_ok(),
@@ -316,7 +294,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
-    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider })?;
+    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider, spinning: true })?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let model_name = model.info.display_name();
     tracing::info!(model = %model_name, threshold, "model loaded");
@@ -406,7 +384,8 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let s = shared.clone();
     threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
     let s = shared.clone();
-    threads.push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, threshold, model_name, n_inputs))?);
+    let frames = FrameProcessor::new(&cfg, threshold, model_name, n_inputs);
+    threads.push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
     tracing::info!(node = %format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name), "running");
     for t in threads {
         let _ = t.join();

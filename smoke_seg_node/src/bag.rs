@@ -1,0 +1,278 @@
+//! rosbag2 bags with MCAP storage (the Jazzy default), read and written.
+//!
+//! A bag is a directory with `metadata.yaml` (`rosbag2_bagfile_information`, version 9) and one
+//! or more `.mcap` files; a directory without `metadata.yaml`, or a bare `.mcap`, is read too.
+//! Damage is reported, not fatal: a truncated file yields the messages before the damage, and a
+//! file that `metadata.yaml` names but that is missing is skipped with a warning naming it.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum BagError {
+    #[error("{} does not exist; pass a rosbag2 bag directory or an .mcap file", .0.display())]
+    NotFound(PathBuf),
+    #[error("{}: {message}", path.display())]
+    Metadata { path: PathBuf, message: String },
+    #[error("bag {} has no readable .mcap file (missing: {missing})", bag.display())]
+    NoFiles { bag: PathBuf, missing: String },
+    #[error("cannot read {}: {message}", path.display())]
+    Read { path: PathBuf, message: String },
+    #[error("{} already exists; remove it or choose another --out", .0.display())]
+    OutputExists(PathBuf),
+    #[error("cannot write bag {}: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+}
+
+/// One message as stored: its topic, ROS type, times (ns) and CDR bytes.
+#[derive(Debug, Clone)]
+pub struct BagMessage {
+    pub topic: String,
+    pub type_name: String,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: Vec<u8>,
+    /// The channel's schema (`ros2msg` text), to copy the topic into another bag.
+    pub schema: Option<(String, String, Vec<u8>)>,
+}
+
+/// Something wrong with the input that did not stop the reading.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Damage {
+    MissingFile(PathBuf),
+    Truncated { file: PathBuf, after_messages: u64, message: String },
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Damage::MissingFile(p) => write!(f, "metadata.yaml names {}, which is missing; skipped it", p.display()),
+            Damage::Truncated { file, after_messages, message } => write!(
+                f,
+                "{} is damaged after {after_messages} messages ({message}); the messages before the damage were used",
+                file.display()
+            ),
+        }
+    }
+}
+
+/// A bag to read: its files in order.
+pub struct BagSource {
+    pub path: PathBuf,
+    pub files: Vec<PathBuf>,
+    pub damage: Vec<Damage>,
+}
+
+impl BagSource {
+    pub fn open(path: &Path) -> Result<Self, BagError> {
+        if !path.exists() {
+            return Err(BagError::NotFound(path.into()));
+        }
+        if path.is_file() {
+            return Ok(BagSource { path: path.into(), files: vec![path.into()], damage: vec![] });
+        }
+        let meta = path.join("metadata.yaml");
+        let mut damage = Vec::new();
+        let listed: Vec<PathBuf> = if meta.is_file() {
+            let md = |message: String| BagError::Metadata { path: meta.clone(), message };
+            let text = std::fs::read_to_string(&meta).map_err(|e| md(e.to_string()))?;
+            let v: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| md(e.to_string()))?;
+            let info = v.get("rosbag2_bagfile_information").ok_or_else(|| md("no rosbag2_bagfile_information".into()))?;
+            let files = info.get("relative_file_paths").and_then(|f| f.as_sequence()).ok_or_else(|| md("no relative_file_paths".into()))?;
+            files.iter().filter_map(|f| f.as_str()).map(|f| path.join(f)).collect()
+        } else {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+                .map_err(|e| BagError::Read { path: path.into(), message: e.to_string() })?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                .collect();
+            v.sort();
+            v
+        };
+        let (files, missing): (Vec<PathBuf>, Vec<PathBuf>) = listed.into_iter().partition(|f| f.is_file());
+        damage.extend(missing.iter().cloned().map(Damage::MissingFile));
+        if files.is_empty() {
+            let missing = missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ");
+            return Err(BagError::NoFiles { bag: path.into(), missing: if missing.is_empty() { "none listed".into() } else { missing } });
+        }
+        Ok(BagSource { path: path.into(), files, damage })
+    }
+
+    /// Calls `f` for every message in file order. A damaged file stops at the damage (recorded
+    /// in `self.damage`); reading goes on with the next file. `f` returning an error stops all.
+    pub fn for_each<E>(&mut self, mut f: impl FnMut(BagMessage) -> Result<(), E>) -> Result<Result<(), E>, BagError> {
+        for file in self.files.clone() {
+            let bytes = std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
+            let stream = match mcap::MessageStream::new(&bytes) {
+                Ok(s) => s,
+                Err(e) => {
+                    self.damage.push(Damage::Truncated { file: file.clone(), after_messages: 0, message: e.to_string() });
+                    continue;
+                }
+            };
+            let mut n = 0u64;
+            for item in stream {
+                match item {
+                    Ok(m) => {
+                        n += 1;
+                        let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec()));
+                        let msg = BagMessage {
+                            topic: m.channel.topic.clone(),
+                            type_name: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+                            log_time: m.log_time,
+                            publish_time: m.publish_time,
+                            data: m.data.into_owned(),
+                            schema,
+                        };
+                        if let Err(e) = f(msg) {
+                            return Ok(Err(e));
+                        }
+                    }
+                    Err(e) => {
+                        self.damage.push(Damage::Truncated { file: file.clone(), after_messages: n, message: e.to_string() });
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(Ok(()))
+    }
+}
+
+struct TopicOut {
+    channel: u16,
+    type_name: String,
+    count: u64,
+}
+
+/// Writes a rosbag2 bag: `<dir>/<dir name>_0.mcap` (profile `ros2`, `cdr` channels, `ros2msg`
+/// schemas) and `<dir>/metadata.yaml` on [`BagWriter::finish`].
+pub struct BagWriter {
+    dir: PathBuf,
+    file_name: String,
+    writer: mcap::Writer<BufWriter<File>>,
+    topics: BTreeMap<String, TopicOut>,
+    sequence: u32,
+    start: Option<u64>,
+    end: u64,
+}
+
+impl BagWriter {
+    pub fn create(dir: &Path) -> Result<Self, BagError> {
+        if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
+            return Err(BagError::OutputExists(dir.into()));
+        }
+        let werr = |e: String| BagError::Write { path: dir.into(), message: e };
+        std::fs::create_dir_all(dir).map_err(|e| werr(e.to_string()))?;
+        let stem = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "bag".into());
+        let file_name = format!("{stem}_0.mcap");
+        let file = File::create(dir.join(&file_name)).map_err(|e| werr(e.to_string()))?;
+        let writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("smoke_seg ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(|e| werr(e.to_string()))?;
+        Ok(BagWriter { dir: dir.into(), file_name, writer, topics: BTreeMap::new(), sequence: 0, start: None, end: 0 })
+    }
+
+    fn werr(&self, message: String) -> BagError {
+        BagError::Write { path: self.dir.clone(), message }
+    }
+
+    /// Declares a topic with its type and `ros2msg` schema text (once per topic).
+    pub fn add_topic(&mut self, topic: &str, type_name: &str, schema_encoding: &str, schema: &[u8]) -> Result<(), BagError> {
+        if self.topics.contains_key(topic) {
+            return Ok(());
+        }
+        let schema_id = self.writer.add_schema(type_name, schema_encoding, schema).map_err(|e| self.werr(e.to_string()))?;
+        let channel = self.writer.add_channel(schema_id, topic, "cdr", &BTreeMap::new()).map_err(|e| self.werr(e.to_string()))?;
+        self.topics.insert(topic.into(), TopicOut { channel, type_name: type_name.into(), count: 0 });
+        Ok(())
+    }
+
+    /// Declares a topic of one of the project's known types, with its schema from `smoke_seg_msgs`.
+    pub fn add_known_topic(&mut self, topic: &str, type_name: &str) -> Result<(), BagError> {
+        let schema = smoke_seg_msgs::schema::mcap_schema(type_name).ok_or_else(|| self.werr(format!("no schema for {type_name}")))?;
+        self.add_topic(topic, type_name, "ros2msg", schema.as_bytes())
+    }
+
+    pub fn has_topic(&self, topic: &str) -> bool {
+        self.topics.contains_key(topic)
+    }
+
+    /// Writes one CDR message (with its encapsulation header) on a declared topic.
+    pub fn write(&mut self, topic: &str, log_time: u64, publish_time: u64, data: &[u8]) -> Result<(), BagError> {
+        let Some(t) = self.topics.get_mut(topic) else {
+            return Err(BagError::Write { path: self.dir.clone(), message: format!("topic {topic} was not declared") });
+        };
+        t.count += 1;
+        let channel_id = t.channel;
+        self.sequence += 1;
+        self.start = Some(self.start.map_or(log_time, |s| s.min(log_time)));
+        self.end = self.end.max(log_time);
+        let header = mcap::records::MessageHeader { channel_id, sequence: self.sequence, log_time, publish_time };
+        self.writer.write_to_known_channel(&header, data).map_err(|e| self.werr(e.to_string()))
+    }
+
+    /// Encodes and writes a message of a known type.
+    pub fn write_msg<M: smoke_seg_msgs::RosMessage>(&mut self, topic: &str, log_time: u64, msg: &M) -> Result<(), BagError> {
+        if !self.has_topic(topic) {
+            self.add_known_topic(topic, &M::type_name())?;
+        }
+        let bytes = smoke_seg_msgs::encode(msg).map_err(|e| self.werr(e.to_string()))?;
+        self.write(topic, log_time, log_time, &bytes)
+    }
+
+    /// Finishes the MCAP file and writes `metadata.yaml`. Returns message counts by topic.
+    pub fn finish(mut self) -> Result<BTreeMap<String, u64>, BagError> {
+        self.writer.finish().map_err(|e| self.werr(e.to_string()))?;
+        let start = self.start.unwrap_or(0);
+        let duration = self.end.saturating_sub(start);
+        let total: u64 = self.topics.values().map(|t| t.count).sum();
+        let topics: Vec<serde_yaml::Value> = self
+            .topics
+            .iter()
+            .map(|(name, t)| {
+                serde_yaml::to_value(serde_json::json!({
+                    "topic_metadata": {
+                        "name": name,
+                        "type": t.type_name,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": [],
+                        "type_description_hash": "",
+                    },
+                    "message_count": t.count,
+                }))
+                .unwrap_or_default()
+            })
+            .collect();
+        let meta = serde_json::json!({
+            "rosbag2_bagfile_information": {
+                "version": 9,
+                "storage_identifier": "mcap",
+                "duration": {"nanoseconds": duration},
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "message_count": total,
+                "topics_with_message_count": topics,
+                "compression_format": "",
+                "compression_mode": "",
+                "relative_file_paths": [self.file_name],
+                "files": [{
+                    "path": self.file_name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": total,
+                }],
+                "custom_data": {},
+                "ros_distro": "jazzy",
+            }
+        });
+        let text = serde_yaml::to_string(&meta).map_err(|e| self.werr(e.to_string()))?;
+        let tmp = self.dir.join("metadata.yaml.tmp");
+        std::fs::write(&tmp, text).map_err(|e| self.werr(e.to_string()))?;
+        std::fs::rename(&tmp, self.dir.join("metadata.yaml")).map_err(|e| self.werr(e.to_string()))?;
+        Ok(self.topics.into_iter().map(|(k, t)| (k, t.count)).collect())
+    }
+}

@@ -1,0 +1,204 @@
+//! `smoke_seg play` (a bag onto DDS, at its own pace scaled by a rate) and
+//! `smoke_seg bag from-images` (an image folder into a bag).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use ros2_client::qos::{History, WhenFull};
+use ros2_client::{Context as RosContext, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile};
+use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::RosMessage;
+
+use crate::bag::{BagSource, BagWriter};
+use crate::replay::{COMPRESSED_TYPE, IMAGE_TYPE};
+
+enum AnyPublisher {
+    Image(Publisher<Image>),
+    Compressed(Publisher<CompressedImage>),
+    Info(Publisher<CameraInfo>),
+}
+
+pub struct PlayOptions {
+    pub input: PathBuf,
+    pub rate: f64,
+    pub loop_forever: bool,
+    pub topics: Vec<String>,
+    /// Wait up to this long for a subscriber on every topic before starting.
+    pub wait_for_subscribers: Duration,
+}
+
+/// Publishes the bag's image and camera_info messages; returns how many were published.
+pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<u64> {
+    if !(opts.rate > 0.0) {
+        bail!("--rate must be positive");
+    }
+    let mut source = BagSource::open(&opts.input)?;
+    let mut types = std::collections::BTreeMap::new();
+    source.for_each(|m| -> Result<(), std::convert::Infallible> {
+        types.entry(m.topic.clone()).or_insert(m.type_name);
+        Ok(())
+    })?
+    .ok();
+    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
+    let context = RosContext::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
+    let mut node = context
+        .new_node(NodeName::new("/", &format!("smoke_seg_play_{}", std::process::id())).map_err(|e| anyhow::anyhow!("{e:?}"))?, NodeOptions::new())
+        .context("creating the node")?;
+    let spinner = node.spinner().context("spinner")?;
+    std::thread::spawn(move || {
+        let _ = futures::executor::block_on(spinner.spin());
+    });
+    let qos = QosProfile::publisher_default().reliability_reliable(WhenFull::Wait(Duration::from_millis(200))).history(History::KeepLast { depth: 10 });
+    let mut pubs = std::collections::BTreeMap::new();
+    for (topic, ty) in &types {
+        if !opts.topics.is_empty() && !opts.topics.contains(topic) {
+            continue;
+        }
+        let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
+        let mk = |pkg: &str, n: &str| MessageTypeName::new(pkg, n);
+        let p = match ty.as_str() {
+            IMAGE_TYPE => AnyPublisher::Image(node.create_publisher(&node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?),
+            COMPRESSED_TYPE => AnyPublisher::Compressed(node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?, None)?),
+            "sensor_msgs/msg/CameraInfo" => AnyPublisher::Info(node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?),
+            other => {
+                eprintln!("play: skipping topic {topic} of unsupported type {other}");
+                continue;
+            }
+        };
+        pubs.insert(topic.clone(), p);
+    }
+    if pubs.is_empty() {
+        bail!("{} has no Image, CompressedImage or CameraInfo topic to play", opts.input.display());
+    }
+    let deadline = Instant::now() + opts.wait_for_subscribers;
+    while Instant::now() < deadline {
+        let all = pubs.values().all(|p| match p {
+            AnyPublisher::Image(p) => p.get_subscription_count(&node) > 0,
+            AnyPublisher::Compressed(p) => p.get_subscription_count(&node) > 0,
+            AnyPublisher::Info(_) => true,
+        });
+        if all {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut published = 0u64;
+    loop {
+        let start = Instant::now();
+        let mut first: Option<u64> = None;
+        let r = source.for_each(|m| -> Result<()> {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                bail!("stopped");
+            }
+            let Some(p) = pubs.get(&m.topic) else { return Ok(()) };
+            let t0 = *first.get_or_insert(m.log_time);
+            let due = Duration::from_nanos(((m.log_time.saturating_sub(t0)) as f64 / opts.rate) as u64);
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            let ok = match p {
+                AnyPublisher::Image(p) => smoke_seg_msgs::decode::<Image>(&m.data).map(|msg| p.publish(msg).is_ok()),
+                AnyPublisher::Compressed(p) => smoke_seg_msgs::decode::<CompressedImage>(&m.data).map(|msg| p.publish(msg).is_ok()),
+                AnyPublisher::Info(p) => smoke_seg_msgs::decode::<CameraInfo>(&m.data).map(|msg| p.publish(msg).is_ok()),
+            };
+            match ok {
+                Ok(true) => published += 1,
+                Ok(false) => eprintln!("play: {}: a message could not be sent", m.topic),
+                Err(e) => eprintln!("play: {}: skipped a malformed message: {e}", m.topic),
+            }
+            Ok(())
+        })?;
+        for d in &source.damage {
+            eprintln!("play: WARNING: {d}");
+        }
+        source.damage.clear();
+        if r.is_err() || !opts.loop_forever {
+            break;
+        }
+    }
+    // let reliable delivery finish before the participant goes away
+    std::thread::sleep(Duration::from_millis(500));
+    drop(pubs);
+    drop(node);
+    Ok(published)
+}
+
+pub struct FromImagesOptions {
+    pub dir: PathBuf,
+    pub out: PathBuf,
+    pub topic: Option<String>,
+    pub compressed: bool,
+    pub fps: Option<f64>,
+    pub stamps_from_names: bool,
+    pub frame_id: String,
+}
+
+/// Seconds since the epoch from a FIgLib-style name `<epoch>_<offset>.jpg`.
+pub fn stamp_from_name(path: &Path) -> Option<i64> {
+    path.file_stem()?.to_str()?.split(['_', '.']).next()?.parse().ok()
+}
+
+/// Turns an image folder into a bag; returns the number of frames written.
+pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.dir)
+        .with_context(|| format!("reading {}", opts.dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|x| x.to_str()).is_some_and(|x| ["jpg", "jpeg", "png"].contains(&x.to_ascii_lowercase().as_str())))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{} holds no .jpg, .jpeg or .png image", opts.dir.display());
+    }
+    let fps = match (opts.fps, opts.stamps_from_names) {
+        (Some(f), false) if f > 0.0 => Some(f),
+        (None, true) => None,
+        (None, false) => bail!("give --fps F or --stamps-from-names"),
+        _ => bail!("--fps must be positive and cannot be combined with --stamps-from-names"),
+    };
+    let topic = opts.topic.clone().unwrap_or_else(|| if opts.compressed { "/camera/image_raw/compressed".into() } else { "/camera/image_raw".into() });
+    let start_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+    let mut out = BagWriter::create(&opts.out)?;
+    let mut n = 0u64;
+    let mut skipped = 0u64;
+    for (i, f) in files.iter().enumerate() {
+        let stamp_ns = match fps {
+            Some(fps) => start_ns + (i as f64 * 1e9 / fps) as i64,
+            None => match stamp_from_name(f) {
+                Some(s) => s * 1_000_000_000,
+                None => bail!("{} does not start with an epoch timestamp (<epoch>_...); use --fps instead", f.display()),
+            },
+        };
+        let header = Header { stamp: Time::from_nanos(stamp_ns), frame_id: opts.frame_id.clone() };
+        let bytes = std::fs::read(f).with_context(|| format!("reading {}", f.display()))?;
+        let format = image::guess_format(&bytes).ok();
+        let decoded = image::load_from_memory(&bytes);
+        let img = match decoded {
+            Ok(img) => img,
+            Err(e) => {
+                eprintln!("from-images: skipping {}: not a readable image ({e})", f.display());
+                skipped += 1;
+                continue;
+            }
+        };
+        let t = stamp_ns.max(0) as u64;
+        if opts.compressed {
+            let fmt = if format == Some(image::ImageFormat::Png) { "png" } else { "jpeg" };
+            out.write_msg(&topic, t, &CompressedImage { header, format: fmt.into(), data: bytes })?;
+        } else {
+            let rgb = img.into_rgb8();
+            let (w, h) = rgb.dimensions();
+            let mut data = rgb.into_raw();
+            data.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
+            out.write_msg(&topic, t, &Image { header, height: h, width: w, encoding: "bgr8".into(), is_bigendian: 0, step: w * 3, data })?;
+        }
+        n += 1;
+    }
+    out.finish()?;
+    if skipped > 0 {
+        eprintln!("from-images: {skipped} unreadable files skipped");
+    }
+    Ok(n)
+}

@@ -1,0 +1,140 @@
+//! `smoke_seg`: bag tools over the node's own pipeline: replay, play, bag from-images.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use smoke_seg_node::params::NodeConfig;
+
+#[derive(Parser)]
+#[command(name = "smoke_seg", version, about = "smoke_seg bag tools: replay bags through the detector, play them on DDS, build them from images")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run every image of a bag through the node's pipeline into a new bag (inputs + outputs).
+    Replay {
+        /// rosbag2 bag directory (metadata.yaml + .mcap files) or a bare .mcap file.
+        input: PathBuf,
+        /// Output bag directory (must not exist or be empty).
+        #[arg(long)]
+        out: PathBuf,
+        /// Exported model (default: the node's model_path parameter).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Image topics to run (default: every Image and CompressedImage topic).
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// The node's parameters (same file as the node's --params-file).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+        /// Also write ~/overlay/compressed (JPEG) into the output bag.
+        #[arg(long)]
+        overlay: bool,
+        /// Write one JSON record per frame (stamp, detections, alert) here.
+        #[arg(long)]
+        timeline: Option<PathBuf>,
+        /// Write overlay PNGs of frames with detections into this folder.
+        #[arg(long)]
+        frames: Option<PathBuf>,
+        /// Replay the bag this many times (soak runs; stamps advance each lap).
+        #[arg(long, default_value_t = 1)]
+        loops: usize,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Publish a bag's Image, CompressedImage and CameraInfo messages on DDS at their recorded spacing / rate.
+    Play {
+        input: PathBuf,
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        #[arg(long = "loop")]
+        loop_forever: bool,
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// Seconds to wait for subscribers before starting.
+        #[arg(long, default_value_t = 5.0)]
+        wait: f64,
+    },
+    /// Bag building.
+    Bag {
+        #[command(subcommand)]
+        command: BagCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Turn an image folder (a FIgLib sequence, a dataset split) into a rosbag2 bag.
+    FromImages {
+        dir: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        topic: Option<String>,
+        /// Store the files as CompressedImage (as they are) instead of bgr8 Image.
+        #[arg(long)]
+        compressed: bool,
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Stamps from `<epoch>_...` file names (FIgLib).
+        #[arg(long)]
+        stamps_from_names: bool,
+        #[arg(long, default_value = "camera_optical_frame")]
+        frame_id: String,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Replay { input, out, model, topics, params_file, overlay, timeline, frames, loops, quiet } => {
+            let mut args = smoke_seg_node::ros_args::RosArgs::default();
+            args.params_files.extend(params_file);
+            if let Some(m) = &model {
+                args.params.push(("model_path".into(), m.display().to_string()));
+            }
+            let cfg = NodeConfig::from_args(&args)?;
+            let opts = smoke_seg_node::replay::ReplayOptions { input, out: out.clone(), topics, overlay, timeline, frames_dir: frames, loops, progress: !quiet };
+            let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
+            smoke_seg_node::replay::print_summary(&summary, &out);
+            Ok(())
+        }
+        Command::Play { input, rate, loop_forever, topics, wait } => {
+            let stop = Arc::new(AtomicBool::new(false));
+            let s = stop.clone();
+            ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed)).context("signal handler")?;
+            let opts = smoke_seg_node::bag_tools::PlayOptions { input, rate, loop_forever, topics, wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)) };
+            let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
+            println!("published {n} messages");
+            Ok(())
+        }
+        Command::Bag { command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id } } => {
+            let opts = smoke_seg_node::bag_tools::FromImagesOptions { dir, out: out.clone(), topic, compressed, fps, stamps_from_names, frame_id };
+            let n = smoke_seg_node::bag_tools::from_images(&opts)?;
+            println!("wrote {n} frames to {}", out.display());
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new(std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into())))
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("smoke_seg: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

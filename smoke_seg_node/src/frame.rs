@@ -1,0 +1,76 @@
+//! After inference, one frame's path to its messages, shared by the live node and bag replay:
+//! segment (mask and regions) → temporal filter (per input) → bearings → messages.
+
+use ndarray::ArrayView2;
+use smoke_seg_infer::decode::Pixels;
+use smoke_seg_infer::postprocess::{segment, Intrinsics, PostConfig, Segmentation};
+use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, TrackState};
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
+use smoke_seg_msgs::std_msgs::Header;
+
+use crate::messages::{frame_messages, BearingSource, FrameMessages};
+use crate::params::NodeConfig;
+
+/// Everything known about one processed frame.
+pub struct ProcessedFrame {
+    pub segmentation: Segmentation,
+    pub tracks: Vec<TrackState>,
+    pub alert: AlertState,
+    pub messages: FrameMessages,
+}
+
+impl ProcessedFrame {
+    /// The rgb8 overlay image (mask tinted, boxes; confirmed boxes yellow).
+    pub fn overlay(&self, header: &Header, pixels: &Pixels<'_>) -> Image {
+        let confirmed: Vec<bool> = self.tracks.iter().map(|t| t.confirmed).collect();
+        let data = smoke_seg_infer::overlay::draw_overlay(pixels, &self.segmentation, &confirmed);
+        Image {
+            header: header.clone(),
+            height: pixels.height as u32,
+            width: pixels.width as u32,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: (pixels.width * 3) as u32,
+            data,
+        }
+    }
+}
+
+/// Post-processing state: thresholds, one temporal filter per input, the model's name.
+pub struct FrameProcessor {
+    post: PostConfig,
+    filters: Vec<TemporalFilter>,
+    nominal_hfov: f64,
+    model_name: String,
+}
+
+impl FrameProcessor {
+    pub fn new(cfg: &NodeConfig, threshold: f32, model_name: String, inputs: usize) -> Self {
+        let tcfg = TemporalConfig { k: cfg.confirm_k, n: cfg.confirm_n, min_overlap: cfg.track_min_overlap };
+        FrameProcessor {
+            post: PostConfig { threshold, min_area_fraction: cfg.min_area_fraction },
+            filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(tcfg)).collect(),
+            nominal_hfov: cfg.nominal_hfov_deg.to_radians(),
+            model_name,
+        }
+    }
+
+    pub fn model_name(&self) -> &str {
+        &self.model_name
+    }
+
+    /// Processes one frame of input `input` (its probabilities at model resolution).
+    pub fn process(&mut self, input: usize, header: &Header, pixels: &Pixels<'_>, prob: ArrayView2<'_, f32>, camera_info: Option<&CameraInfo>) -> ProcessedFrame {
+        let (w, h) = (pixels.width, pixels.height);
+        let segmentation = segment(prob, w, h, &self.post);
+        let last = self.filters.len() - 1;
+        let filter = &mut self.filters[input.min(last)];
+        let (tracks, alert) = filter.update(header.stamp.as_nanos(), &segmentation.regions);
+        let bearing = match camera_info.and_then(|i| Intrinsics::from_camera_info(i, w, h)) {
+            Some(intrinsics) => BearingSource { intrinsics, from_camera_info: true },
+            None => BearingSource { intrinsics: Intrinsics::nominal(w, h, self.nominal_hfov), from_camera_info: false },
+        };
+        let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
+        ProcessedFrame { segmentation, tracks, alert, messages }
+    }
+}

@@ -1,0 +1,295 @@
+//! `smoke_seg replay`: a recorded bag through the node's own pipeline code (decode,
+//! pre-process, ONNX Runtime, post-process, temporal filter, messages), as fast as the machine
+//! allows, into a new bag that holds the input topics and the node's outputs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, Pixels};
+use smoke_seg_infer::preprocess::preprocess;
+use smoke_seg_infer::{SessionConfig, SmokeModel};
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use smoke_seg_msgs::std_msgs::Header;
+
+use crate::bag::{BagSource, BagWriter, Damage};
+use crate::frame::FrameProcessor;
+use crate::params::NodeConfig;
+
+pub const IMAGE_TYPE: &str = "sensor_msgs/msg/Image";
+pub const COMPRESSED_TYPE: &str = "sensor_msgs/msg/CompressedImage";
+
+/// What to replay and where to.
+pub struct ReplayOptions {
+    pub input: PathBuf,
+    pub out: PathBuf,
+    /// Topics to run (default: every Image and CompressedImage topic).
+    pub topics: Vec<String>,
+    pub overlay: bool,
+    pub timeline: Option<PathBuf>,
+    pub frames_dir: Option<PathBuf>,
+    /// Replay the input this many times (for soak runs); stamps advance by the bag's span each loop.
+    pub loops: usize,
+    pub progress: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TimelineDetection {
+    pub track_id: u32,
+    pub area_fraction: f32,
+    pub score: f32,
+    pub confirmed: bool,
+}
+
+/// One record per processed frame.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimelineRecord {
+    pub topic: String,
+    pub stamp: f64,
+    pub stamp_ns: i64,
+    pub detections: Vec<TimelineDetection>,
+    pub alert: bool,
+}
+
+/// What a replay did.
+#[derive(Debug, Default, Serialize)]
+pub struct ReplaySummary {
+    pub frames: u64,
+    pub frames_with_detections: u64,
+    pub detections: u64,
+    pub bad_inputs: BTreeMap<String, u64>,
+    /// Alert intervals by bag time: (first active stamp, last active stamp), seconds.
+    pub alert_intervals: Vec<(f64, f64)>,
+    pub skipped_topics: Vec<String>,
+    pub damage: Vec<String>,
+    pub output_counts: BTreeMap<String, u64>,
+    pub seconds: f64,
+    /// Peak resident memory (kB) after this many frames, when measured.
+    pub peak_rss_kb: Vec<(u64, u64)>,
+}
+
+fn peak_rss_kb() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// The node's output topic names, as the node with its default name publishes them.
+pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
+    cfg.topic(&format!("~/{name}"))
+}
+
+pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
+    let started = Instant::now();
+    let mut source = BagSource::open(&opts.input)?;
+    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
+    let mut model = model;
+    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+    let (mean, std) = (model.info.mean, model.info.std);
+    let mut out = BagWriter::create(&opts.out)?;
+    if let Some(dir) = &opts.frames_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+
+    // Pass 1: topics, types and counts (for the progress bar and the input topic choice).
+    let mut types: BTreeMap<String, String> = BTreeMap::new();
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut first_last: Option<(u64, u64)> = None;
+    source.for_each(|m| -> Result<(), std::convert::Infallible> {
+        types.entry(m.topic.clone()).or_insert(m.type_name.clone());
+        *counts.entry(m.topic.clone()).or_insert(0) += 1;
+        first_last = Some(first_last.map_or((m.log_time, m.log_time), |(a, b)| (a.min(m.log_time), b.max(m.log_time))));
+        Ok(())
+    })?
+    .ok();
+    let mut summary = ReplaySummary::default();
+    let image_topics: Vec<String> = if opts.topics.is_empty() {
+        types.iter().filter(|(_, t)| *t == IMAGE_TYPE || *t == COMPRESSED_TYPE).map(|(k, _)| k.clone()).collect()
+    } else {
+        let mut v = Vec::new();
+        for t in &opts.topics {
+            match types.get(t).map(String::as_str) {
+                Some(IMAGE_TYPE) | Some(COMPRESSED_TYPE) => v.push(t.clone()),
+                Some(other) => {
+                    tracing::warn!("topic {t} has type {other}, not sensor_msgs/msg/Image or CompressedImage; skipped it");
+                    summary.skipped_topics.push(format!("{t} ({other}: unsupported type)"));
+                }
+                None => {
+                    tracing::warn!("topic {t} is not in {}; skipped it", opts.input.display());
+                    summary.skipped_topics.push(format!("{t} (not in the bag)"));
+                }
+            }
+        }
+        v
+    };
+    if image_topics.is_empty() {
+        bail!("{} has no image topic to replay (topics: {:?}); pass --topics with sensor_msgs/Image or CompressedImage topics", opts.input.display(), types);
+    }
+    let info_topics: BTreeMap<String, usize> = image_topics
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (crate::params::camera_info_topic(t), i))
+        .filter(|(t, _)| types.get(t).is_some_and(|ty| ty == "sensor_msgs/msg/CameraInfo"))
+        .collect();
+    let total_frames: u64 = image_topics.iter().map(|t| counts.get(t).copied().unwrap_or(0)).sum::<u64>() * opts.loops.max(1) as u64;
+    let bar = if opts.progress { indicatif::ProgressBar::new(total_frames) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} replay [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+
+    let mut frames = FrameProcessor::new(cfg, threshold, model.info.display_name(), image_topics.len());
+    let topic_mask = output_topic(cfg, "mask");
+    let topic_det = output_topic(cfg, "detections");
+    let topic_smoke = output_topic(cfg, "smoke_detections");
+    let topic_alert = output_topic(cfg, "alert");
+    let topic_overlay = format!("{}/compressed", output_topic(cfg, "overlay"));
+    let mut timeline: Vec<TimelineRecord> = Vec::new();
+    let mut camera_infos: Vec<Option<CameraInfo>> = vec![None; image_topics.len()];
+    let mut alert_open: Option<(f64, f64)> = None;
+    let span = first_last.map_or(0, |(a, b)| b - a + 1_000_000_000);
+    let rss_marks = [200u64, 2000];
+
+    for lap in 0..opts.loops.max(1) {
+        let shift = span * lap as u64;
+        let result = source.for_each(|m| -> Result<()> {
+            let log_time = m.log_time + shift;
+            // copy the input topics (and their camera_info) into the output bag
+            let copy = image_topics.contains(&m.topic) || info_topics.contains_key(&m.topic);
+            if copy && lap == 0 {
+                if let Some((name, enc, data)) = &m.schema {
+                    out.add_topic(&m.topic, name, enc, data)?;
+                }
+                if out.has_topic(&m.topic) {
+                    out.write(&m.topic, m.log_time, m.publish_time, &m.data)?;
+                }
+            }
+            if let Some(&i) = info_topics.get(&m.topic) {
+                camera_infos[i] = smoke_seg_msgs::decode::<CameraInfo>(&m.data).ok();
+                return Ok(());
+            }
+            let Some(input) = image_topics.iter().position(|t| *t == m.topic) else { return Ok(()) };
+            let decoded: Result<(Header, Pixels<'static>), String> = if m.type_name == IMAGE_TYPE {
+                smoke_seg_msgs::decode::<Image>(&m.data)
+                    .map_err(|e| format!("malformed_cdr: {e}"))
+                    .and_then(|img| {
+                        let h = img.header.clone();
+                        pixels_from_image_owned(img).map(|p| (h, p)).map_err(|b| format!("{}: {b}", b.kind()))
+                    })
+            } else {
+                smoke_seg_msgs::decode::<CompressedImage>(&m.data)
+                    .map_err(|e| format!("malformed_cdr: {e}"))
+                    .and_then(|img| pixels_from_compressed(&img).map(|p| (img.header.clone(), p)).map_err(|b| format!("{}: {b}", b.kind())))
+            };
+            let (mut header, pixels) = match decoded {
+                Ok(v) => v,
+                Err(e) => {
+                    let kind = e.split(':').next().unwrap_or("bad").to_string();
+                    *summary.bad_inputs.entry(kind).or_insert(0) += 1;
+                    tracing::warn!("{} at {}: dropped a bad frame: {e}", m.topic, m.log_time);
+                    bar.inc(1);
+                    return Ok(());
+                }
+            };
+            if shift > 0 {
+                header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
+            }
+            let tensor = preprocess(&pixels, cfg.input_height, cfg.input_width, mean, std);
+            let prob = model.run(tensor.view())?;
+            let (ph, pw) = (prob.shape()[2], prob.shape()[3]);
+            let prob = prob.into_shape_with_order((ph, pw))?;
+            let done = frames.process(input, &header, &pixels, prob.view(), camera_infos[input].as_ref());
+            out.write_msg(&topic_mask, log_time, &done.messages.mask)?;
+            out.write_msg(&topic_det, log_time, &done.messages.detections)?;
+            out.write_msg(&topic_smoke, log_time, &done.messages.smoke_detections)?;
+            out.write_msg(&topic_alert, log_time, &done.messages.alert)?;
+            let n_det = done.segmentation.regions.len() as u64;
+            if opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) {
+                let overlay = done.overlay(&header, &pixels);
+                let rgb = image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
+                if opts.overlay {
+                    let mut jpeg = Vec::new();
+                    image::DynamicImage::ImageRgb8(rgb.clone()).write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
+                    out.write_msg(&topic_overlay, log_time, &CompressedImage { header: header.clone(), format: "rgb8; jpeg compressed rgb8".into(), data: jpeg })?;
+                }
+                if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
+                    let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
+                    rgb.save(&path).with_context(|| format!("writing {}", path.display()))?;
+                }
+            }
+            summary.frames += 1;
+            summary.detections += n_det;
+            summary.frames_with_detections += u64::from(n_det > 0);
+            let stamp = header.stamp.as_secs_f64();
+            if done.alert.active {
+                alert_open = Some(alert_open.map_or((stamp, stamp), |(a, _)| (a, stamp)));
+            } else if let Some(iv) = alert_open.take() {
+                summary.alert_intervals.push(iv);
+            }
+            timeline.push(TimelineRecord {
+                topic: m.topic.clone(),
+                stamp,
+                stamp_ns: header.stamp.as_nanos(),
+                detections: done
+                    .segmentation
+                    .regions
+                    .iter()
+                    .zip(&done.tracks)
+                    .map(|(r, t)| TimelineDetection { track_id: t.track_id, area_fraction: r.area_fraction, score: r.score, confirmed: t.confirmed })
+                    .collect(),
+                alert: done.alert.active,
+            });
+            if opts.timeline.is_none() && timeline.len() > 10_000 {
+                timeline.clear();
+            }
+            if rss_marks.contains(&summary.frames) {
+                if let Some(kb) = peak_rss_kb() {
+                    summary.peak_rss_kb.push((summary.frames, kb));
+                }
+            }
+            bar.inc(1);
+            Ok(())
+        })?;
+        result?;
+    }
+    bar.finish_and_clear();
+    if let Some(iv) = alert_open.take() {
+        summary.alert_intervals.push(iv);
+    }
+    summary.damage = source.damage.iter().map(Damage::to_string).collect();
+    for d in &summary.damage {
+        tracing::warn!("{d}");
+    }
+    summary.output_counts = out.finish()?;
+    if let Some(path) = &opts.timeline {
+        std::fs::write(path, serde_json::to_vec_pretty(&timeline)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    summary.seconds = started.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// The summary as people read it.
+pub fn print_summary(s: &ReplaySummary, out: &Path) {
+    println!("replayed {} frames in {:.1} s ({:.2} frames/s)", s.frames, s.seconds, s.frames as f64 / s.seconds.max(1e-9));
+    println!("  detections: {} in {} frames", s.detections, s.frames_with_detections);
+    if s.alert_intervals.is_empty() {
+        println!("  alerts: none");
+    }
+    for (a, b) in &s.alert_intervals {
+        println!("  alert active from stamp {a:.0} to {b:.0} ({:.0} s)", b - a);
+    }
+    for (k, v) in &s.bad_inputs {
+        println!("  bad inputs ({k}): {v}");
+    }
+    for t in &s.skipped_topics {
+        println!("  skipped topic {t}");
+    }
+    for d in &s.damage {
+        println!("  WARNING: {d}");
+    }
+    for (frames, kb) in &s.peak_rss_kb {
+        println!("  peak RSS after {frames} frames: {:.1} MiB", *kb as f64 / 1024.0);
+    }
+    println!("  output bag: {}", out.display());
+}
