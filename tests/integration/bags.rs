@@ -1,0 +1,204 @@
+//! Bags: replay of the recorded (third-party-written) bags through the node's pipeline, the
+//! output bag read back by rosbags and by the MCAP reference reader, damaged inputs, `play` into
+//! the live node, and bags built from image folders.
+
+use std::process::Command;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use serde_json::Value;
+use smoke_seg_tests::{cargo_bin, run_python, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
+
+/// Ignition of the rm scene (stamp of offset 0).
+const IGNITION: f64 = 1532815326.0;
+
+fn smoke_seg(args: &[&str]) -> Result<std::process::Output> {
+    let bin = cargo_bin("smoke_seg_node", "smoke_seg")?;
+    Command::new(bin).args(args).output().context("running smoke_seg")
+}
+
+fn check_bag(bag: &std::path::Path) -> Result<Value> {
+    let out = run_python("check_bag.py", &[bag.as_os_str()])?;
+    Ok(serde_json::from_str(out.lines().last().unwrap_or_default())?)
+}
+
+#[test]
+fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_other_tools() -> Result<()> {
+    let Some(shared) = shared_dir("replay") else { return Ok(()) };
+    let model = untrained_model()?;
+    let dir = scratch_dir("replay_rm")?;
+    let out_bag = dir.join("out");
+    let timeline = dir.join("timeline.json");
+    let frames = dir.join("frames");
+    let input = shared.join("bags/figlib_rm_compressed");
+    let out = smoke_seg(&[
+        "replay",
+        input.to_str().context("path")?,
+        "--out",
+        out_bag.to_str().context("path")?,
+        "--model",
+        model.to_str().context("path")?,
+        "--timeline",
+        timeline.to_str().context("path")?,
+        "--frames",
+        frames.to_str().context("path")?,
+        "--overlay",
+        "--quiet",
+    ])?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("replayed 81 frames"), "{stdout}");
+
+    let report = check_bag(&out_bag)?;
+    for reader in ["rosbags", "mcap_ros2"] {
+        for topic in ["/camera/image_raw/compressed", "/smoke_seg_node/mask", "/smoke_seg_node/detections", "/smoke_seg_node/smoke_detections", "/smoke_seg_node/alert", "/smoke_seg_node/overlay/compressed"] {
+            assert_eq!(report[reader][topic], 81, "{reader} decodes every {topic} message: {report}");
+        }
+    }
+    let masks = report["masks"].as_array().expect("masks");
+    let inputs = report["inputs"].as_array().expect("inputs");
+    assert_eq!(masks.len(), inputs.len());
+    for (m, i) in masks.iter().zip(inputs) {
+        assert_eq!((&m[0], &m[1]), (&i[0], &i[1]), "mask stamp = input stamp");
+        assert_eq!((m[2].as_u64(), m[3].as_u64(), m[4].as_str()), (Some(1920), Some(1080), Some("mono8")));
+    }
+
+    // Temporal behaviour on the real sequence, from the timeline.
+    let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
+    assert_eq!(tl.len(), 81);
+    let before: Vec<&Value> = tl.iter().filter(|r| r["stamp"].as_f64().unwrap_or(0.0) < IGNITION).collect();
+    assert!(before.len() >= 30, "the bag holds the smokeless frames before ignition: {}", before.len());
+    assert!(before.iter().all(|r| r["alert"] == false), "no alert before ignition");
+    let by_ten = tl.iter().filter(|r| (IGNITION..=IGNITION + 600.0).contains(&r["stamp"].as_f64().unwrap_or(0.0))).any(|r| r["alert"] == true);
+    let with_detections = tl.iter().filter(|r| !r["detections"].as_array().map(Vec::is_empty).unwrap_or(true)).count();
+    // The shipped model closes this (issue: train and ship the default model); until then the
+    // test reports what the model in use does.
+    eprintln!("replay temporal check: alert within 10 min of ignition: {by_ten}; frames with detections: {with_detections}/81");
+    let pngs = std::fs::read_dir(&frames)?.count();
+    assert_eq!(pngs, with_detections, "an overlay PNG per frame with detections");
+    Ok(())
+}
+
+#[test]
+fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()> {
+    let Some(shared) = shared_dir("bad bags") else { return Ok(()) };
+    let model = untrained_model()?;
+    let dir = scratch_dir("replay_bad")?;
+    let model = model.to_str().context("path")?.to_string();
+    let src = shared.join("bags/figlib_rm_raw_bgr8/figlib_rm_raw_bgr8.mcap");
+    let bytes = std::fs::read(&src)?;
+
+    // 1. a truncated .mcap: the frames before the cut are replayed, the output bag is valid
+    let cut = dir.join("truncated.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10])?;
+    let out_bag = dir.join("out_truncated");
+    let out = smoke_seg(&["replay", cut.to_str().context("p")?, "--out", out_bag.to_str().context("p")?, "--model", &model, "--quiet"])?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("WARNING") && stdout.contains("truncated.mcap") && stdout.contains("damaged"), "{stdout}");
+    let report = check_bag(&out_bag)?;
+    let n = report["rosbags"]["/smoke_seg_node/mask"].as_u64().unwrap_or(0);
+    assert!(n > 0 && n < 8, "some but not all frames: {n}");
+    assert_eq!(report["mcap_ros2"]["/smoke_seg_node/mask"].as_u64(), Some(n));
+    assert_eq!(report["rosbags"]["/camera/image_raw"].as_u64(), Some(n), "inputs copied as far as they were read");
+
+    // 2. metadata.yaml naming a missing file
+    let bag = dir.join("missing_file_bag");
+    std::fs::create_dir_all(&bag)?;
+    let meta = std::fs::read_to_string(shared.join("bags/figlib_rm_raw_bgr8/metadata.yaml"))?;
+    std::fs::write(bag.join("metadata.yaml"), meta.replace("- figlib_rm_raw_bgr8.mcap", "- gone_0.mcap"))?;
+    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("o2").to_str().context("p")?, "--model", &model, "--quiet"])?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("gone_0.mcap"), "names the missing file: {stderr}");
+    // with a second, present file the missing one is a warning and the rest is replayed
+    std::fs::copy(&src, bag.join("present.mcap"))?;
+    std::fs::write(bag.join("metadata.yaml"), meta.replace("- figlib_rm_raw_bgr8.mcap", "- gone_0.mcap\n  - present.mcap"))?;
+    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("o3").to_str().context("p")?, "--model", &model, "--quiet"])?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("gone_0.mcap") && stdout.contains("replayed 8 frames"), "{stdout}");
+
+    // 3. a topic of an unsupported type
+    let mixed = dir.join("mixed");
+    run_python("make_bag_with_string_topic.py", &[shared.join("bags/figlib_rm_compressed").as_os_str(), mixed.as_os_str()])?;
+    let out = smoke_seg(&[
+        "replay",
+        mixed.to_str().context("p")?,
+        "--out",
+        dir.join("o4").to_str().context("p")?,
+        "--model",
+        &model,
+        "--topics",
+        "/chatter,/camera/image_raw/compressed",
+        "--quiet",
+    ])?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("/chatter (std_msgs/msg/String: unsupported type)") && stdout.contains("replayed 2 frames"), "{stdout}");
+
+    // a path that is not a bag
+    let out = smoke_seg(&["replay", "/nonexistent/bag", "--out", dir.join("o5").to_str().context("p")?, "--model", &model])?;
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/nonexistent/bag"));
+    Ok(())
+}
+
+#[test]
+fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
+    let Some(shared) = shared_dir("play") else { return Ok(()) };
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let play = cargo_bin("smoke_seg_node", "smoke_seg")?;
+    let model = untrained_model()?;
+    let dir = scratch_dir("play_live")?;
+    let log = dir.join("node.log");
+    let node_args = format!("-p model_path:={} -p input_qos:=reliable -p input_depth:=10", model.display());
+    let bag = shared.join("bags/figlib_rm_raw_bgr8");
+    let out = run_python_in_netns(
+        "play_peer.py",
+        &[
+            "--node",
+            node.to_str().context("p")?,
+            "--node-args",
+            &node_args,
+            "--play",
+            play.to_str().context("p")?,
+            "--bag",
+            bag.to_str().context("p")?,
+            "--rate",
+            "60",
+            "--log",
+            log.to_str().context("p")?,
+        ],
+        Duration::from_secs(240),
+    )?;
+    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
+    assert_eq!(report["play_exit"], 0, "{report}");
+    assert!(report["play_output"].as_str().unwrap_or_default().contains("published 8 messages"), "{report}");
+    assert_eq!(report["masks"].as_array().map(Vec::len), Some(8), "the node answered every played frame: {report}");
+    Ok(())
+}
+
+#[test]
+fn bags_built_from_image_folders_hold_every_image_with_its_stamp() -> Result<()> {
+    let Some(shared) = shared_dir("from-images") else { return Ok(()) };
+    let dir = scratch_dir("from_images")?;
+    let scene = shared.join("data/figlib/20190925_FIRE_wc-s-mobo-c");
+    let bag = dir.join("wc");
+    let out = smoke_seg(&["bag", "from-images", scene.to_str().context("p")?, "--out", bag.to_str().context("p")?, "--compressed", "--stamps-from-names"])?;
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report = check_bag(&bag)?;
+    assert_eq!(report["rosbags"]["/camera/image_raw/compressed"], 41);
+    assert_eq!(report["mcap_ros2"]["/camera/image_raw/compressed"], 41);
+    let first = &report["inputs"][0];
+    assert_eq!(first[0], 1569441202u64, "stamp from the first file name");
+    // and the bag replays
+    let model = untrained_model()?;
+    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("replayed").to_str().context("p")?, "--model", model.to_str().context("p")?, "--quiet"])?;
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replayed 41 frames"), "{}", String::from_utf8_lossy(&out.stderr));
+    // an empty folder is an error naming it
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty)?;
+    let out = smoke_seg(&["bag", "from-images", empty.to_str().context("p")?, "--out", dir.join("e").to_str().context("p")?, "--fps", "1"])?;
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("holds no"));
+    Ok(())
+}

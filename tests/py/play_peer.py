@@ -1,0 +1,63 @@
+"""`smoke_seg play` into the live node, inside a private network namespace: starts the node,
+counts its masks with an rclpy subscriber while `smoke_seg play` publishes a bag, and prints a
+JSON report (frames played, masks received, stamps)."""
+import argparse
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from netns import setup_loopback
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--node", required=True)
+    ap.add_argument("--node-args", default="")
+    ap.add_argument("--play", required=True, help="smoke_seg binary")
+    ap.add_argument("--bag", required=True)
+    ap.add_argument("--rate", default="60")
+    ap.add_argument("--log", required=True)
+    a = ap.parse_args()
+    setup_loopback()
+    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import Image
+
+    log = open(a.log, "w")
+    node = subprocess.Popen([a.node, "--ros-args"] + a.node_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    report = {}
+    try:
+        rclpy.init()
+        peer = rclpy.create_node("play_counter")
+        stamps = []
+        peer.create_subscription(Image, "/smoke_seg_node/mask", lambda m: stamps.append([m.header.stamp.sec, m.header.stamp.nanosec]), QoSProfile(depth=50))
+        t_end = time.time() + 30
+        while time.time() < t_end and peer.count_publishers("/smoke_seg_node/mask") == 0:
+            rclpy.spin_once(peer, timeout_sec=0.1)
+        time.sleep(1.0)
+        play = subprocess.Popen([a.play, "play", a.bag, "--rate", a.rate, "--wait", "15"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        while play.poll() is None:
+            rclpy.spin_once(peer, timeout_sec=0.05)
+        t_end = time.time() + 5
+        while time.time() < t_end:
+            rclpy.spin_once(peer, timeout_sec=0.05)
+        report = {"play_exit": play.returncode, "play_output": play.stdout.read(), "masks": stamps}
+        peer.destroy_node()
+        rclpy.shutdown()
+    finally:
+        node.send_signal(signal.SIGINT)
+        try:
+            report["node_exit"] = node.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            node.kill()
+        log.close()
+    print(json.dumps(report))
+
+
+if __name__ == "__main__":
+    main()
