@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test bench bench-node clean-cache
+.PHONY: setup demo test bench bench-node bench-soak clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -16,6 +16,9 @@ test: setup
 
 bench: setup
 	$(CARGO) bench -p smoke_seg_msgs --bench cdr
+
+bench-soak: setup
+	bash scripts/bench_soak.sh
 
 bench-node: setup
 	bash scripts/bench_node.sh

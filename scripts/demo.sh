@@ -1,17 +1,26 @@
 #!/usr/bin/env bash
-# The README's main job. It grows with the project; today (before the node and the trained
-# model land) it shows the model half end to end:
-#   1. PIDNet parameter counts against the reference table;
-#   2. a PIDNet-S checkpoint (random initialisation, calibrated BatchNorm statistics);
-#   3. its ONNX export (BatchNorm folded, opset 17, metadata), written to out/;
-#   4. tch against ONNX Runtime on that export, same input, 2 threads.
+# The README's main job: replay the recorded FIgLib bag (../shared/bags/figlib_rm_compressed,
+# 81 frames of a real ignition, 1920x1080 JPEG) through the detector with the default model,
+# print the summary, and write the results to out/demo/:
+#   out/demo/bag/            the output rosbag2 bag (inputs + mask, detections, alert, overlay)
+#   out/demo/timeline.json   one record per frame (stamp, detections, alert state)
+#   out/demo/frames/         overlay PNGs of the frames with detections
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-cargo build --release -p smoke_seg_train
-bin=./target/release/smoke_seg_train
-mkdir -p out
-$bin params
-$bin init --variant s --random-bn --seed 1 --out out/pidnet_s_random.safetensors
-$bin export --checkpoint out/pidnet_s_random.safetensors --out out/pidnet_s_random.onnx
-$bin bench --variant s --sizes 576x1024,1080x1920 --threads 2 --iterations 5 --json out/bench_pidnet_s.json
-echo "demo: model in out/pidnet_s_random.onnx, timings in out/bench_pidnet_s.json"
+bag=../shared/bags/figlib_rm_compressed
+[ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
+cargo build --release -p smoke_seg_node -p smoke_seg_train
+model=models/pidnet_s_smoke.onnx
+if [ ! -f "$model" ]; then
+  # No trained model is shipped yet: use an exported, untrained PIDNet-S so the pipeline runs
+  # end to end. It finds no smoke; the shipped model will.
+  mkdir -p out
+  model=out/pidnet_s_untrained.onnx
+  echo "demo: $PWD/models/pidnet_s_smoke.onnx is not shipped yet; using an untrained PIDNet-S export ($model)"
+  ./target/release/smoke_seg_train init --variant s --random-bn --seed 1 --out out/pidnet_s_untrained.safetensors >/dev/null
+  ./target/release/smoke_seg_train export --checkpoint out/pidnet_s_untrained.safetensors --out "$model" >/dev/null
+fi
+rm -rf out/demo && mkdir -p out/demo
+./target/release/smoke_seg replay "$bag" --out out/demo/bag --model "$model" \
+  --timeline out/demo/timeline.json --frames out/demo/frames --overlay
+echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/)"
