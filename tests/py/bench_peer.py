@@ -7,12 +7,10 @@ masks that come back: processed frames per second over the steady part, and end-
 import argparse
 import json
 import os
-import signal
-import subprocess
 import time
 from pathlib import Path
 
-from netns import setup_loopback
+from netns import setup_loopback, start_node, stop_node
 
 
 def pct(v, p):
@@ -45,8 +43,7 @@ def main():
             raws.append(bytes(raw))
             if len(raws) >= 20:
                 break
-    log = open(a.log, "w")
-    node = subprocess.Popen([a.node, "--ros-args"] + a.node_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    node = start_node(a.node, a.node_args, a.log)
     out = {}
     try:
         import rclpy
@@ -98,12 +95,7 @@ def main():
         peer.destroy_node()
         rclpy.shutdown()
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            node.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            node.kill()
-        log.close()
+        stop_node(node)
     print(json.dumps(out))
 
 

@@ -8,13 +8,11 @@ Run inside a private network namespace: `unshare -n python cyclone_peer.py ...`.
 """
 import argparse
 import json
-import signal
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from netns import setup_loopback
+from netns import setup_loopback, start_node, stop_node
 
 
 def main():
@@ -171,8 +169,7 @@ def main():
             if len(frames) >= a.max_frames:
                 break
 
-    log = open(a.log, "w")
-    node = subprocess.Popen([a.node, "--ros-args"] + a.node_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    node = start_node(a.node, a.node_args, a.log)
     ts = typestore()
     report = {"sent": [], "received": {}, "node_exit": None}
     try:
@@ -225,13 +222,7 @@ def main():
                 poll()
         report["received"] = {k: [[list(key), v] for key, v in got[k].items()] for k in outputs}
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            report["node_exit"] = node.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            report["node_exit"] = "killed"
-        log.close()
+        report["node_exit"] = stop_node(node)
     print(json.dumps(report))
 
 

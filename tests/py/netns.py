@@ -1,5 +1,7 @@
 """Helpers for peers that run inside a private network namespace (`unshare -n`): bring up
-loopback with multicast so DDS discovery works, and nothing can leave the machine."""
+loopback with multicast so DDS discovery works (and nothing can leave the machine), and start
+and stop the node under test."""
+import signal
 import subprocess
 
 
@@ -14,3 +16,23 @@ def setup_loopback():
     names = [l.split(":")[1].strip() for l in links.splitlines()]
     if names != ["lo"]:
         raise SystemExit(f"refusing to run DDS: the namespace has interfaces {names}, expected only lo")
+
+
+def start_node(node, ros_args, log_path):
+    """Starts the node binary with `--ros-args` + `ros_args` (a string), output to `log_path`."""
+    log = open(log_path, "w")
+    proc = subprocess.Popen([node, "--ros-args"] + ros_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    proc.log_file = log
+    return proc
+
+
+def stop_node(proc, timeout=15):
+    """SIGINT, as an operator's Ctrl-C; returns the exit code, or "killed" if it did not stop."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        code = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        code = "killed"
+    proc.log_file.close()
+    return code

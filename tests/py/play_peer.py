@@ -4,12 +4,11 @@ JSON report (frames played, masks received, stamps)."""
 import argparse
 import json
 import os
-import signal
 import subprocess
 import time
 from pathlib import Path
 
-from netns import setup_loopback
+from netns import setup_loopback, start_node, stop_node
 
 
 def main():
@@ -28,8 +27,7 @@ def main():
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import Image
 
-    log = open(a.log, "w")
-    node = subprocess.Popen([a.node, "--ros-args"] + a.node_args.split(), stdout=log, stderr=subprocess.STDOUT)
+    node = start_node(a.node, a.node_args, a.log)
     report = {}
     try:
         rclpy.init()
@@ -50,12 +48,7 @@ def main():
         peer.destroy_node()
         rclpy.shutdown()
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            report["node_exit"] = node.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            node.kill()
-        log.close()
+        report["node_exit"] = stop_node(node)
     print(json.dumps(report))
 
 

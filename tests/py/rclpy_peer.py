@@ -7,13 +7,11 @@ Run inside a private network namespace: `unshare -n python rclpy_peer.py ...`.
 import argparse
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-from netns import setup_loopback
+from netns import setup_loopback, start_node, stop_node
 
 
 def main():
@@ -42,9 +40,7 @@ def main():
             if len(frames) >= a.max_frames:
                 break
 
-    node_cmd = [a.node, "--ros-args"] + a.node_args.split()
-    log = open(a.log, "w")
-    node = subprocess.Popen(node_cmd, stdout=log, stderr=subprocess.STDOUT)
+    node = start_node(a.node, a.node_args, a.log)
     report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None}
     try:
         import rclpy
@@ -129,13 +125,7 @@ def main():
         peer.destroy_node()
         rclpy.shutdown()
     finally:
-        node.send_signal(signal.SIGINT)
-        try:
-            report["node_exit"] = node.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            report["node_exit"] = "killed"
-        log.close()
+        report["node_exit"] = stop_node(node)
     print(json.dumps(report))
 
 

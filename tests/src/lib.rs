@@ -51,6 +51,11 @@ pub fn run_python(script: &str, args: &[&std::ffi::OsStr]) -> Result<String> {
         .args(args)
         .output()
         .with_context(|| format!("starting {script}"))?;
+    stdout_of(script, out)
+}
+
+/// The stdout of a finished script, or an error with everything it printed.
+fn stdout_of(script: &str, out: std::process::Output) -> Result<String> {
     if !out.status.success() {
         bail!(
             "{script} failed ({}):\n{}\n{}",
@@ -148,13 +153,5 @@ pub fn run_python_in_netns(script: &str, args: &[&str], timeout: std::time::Dura
         .env("PYTHONUNBUFFERED", "1")
         .output()
         .with_context(|| format!("starting {script} in a network namespace"))?;
-    if !out.status.success() {
-        bail!(
-            "{script} failed ({}):\n{}\n{}",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+    stdout_of(script, out)
 }
