@@ -55,7 +55,8 @@ pub struct Segmentation {
 }
 
 /// Bilinearly samples `prob` (model resolution) at every pixel of a `width` x `height` image
-/// and thresholds it: `(mask 0/255, probability * 255)`.
+/// and thresholds it: `(mask 0/255, probability * 255)`. The probability bytes are exact on smoke
+/// pixels (the only ones regions read) and may be 0 elsewhere.
 pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: usize, threshold: f32) -> (Vec<u8>, Vec<u8>) {
     let (ph, pw) = prob.dim();
     let mut mask = vec![0u8; width * height];
@@ -73,8 +74,15 @@ pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: 
             })
             .collect()
     };
+    // Bilinear values are convex combinations of their four taps: an output row whose two source
+    // rows never exceed the threshold is all background. Skipping those rows (most of a frame,
+    // all of a smokeless one) gives the same mask and regions; `q` is only read on smoke pixels.
+    let row_max: Vec<f32> = prob.rows().into_iter().map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect();
     let (xs, ys) = (taps(pw, width), taps(ph, height));
     for (y, &(y0, y1, wy)) in ys.iter().enumerate() {
+        if row_max[y0].max(row_max[y1]) <= threshold {
+            continue;
+        }
         let (r0, r1) = (prob.row(y0), prob.row(y1));
         let row = y * width;
         for (x, &(x0, x1, wx)) in xs.iter().enumerate() {
@@ -243,6 +251,39 @@ mod tests {
         assert!((r.score - 0.8).abs() < 1e-6);
         // min area drops the stray pixel
         assert_eq!(regions_from_mask(&mask, &q, w, h, 2.0 / 80.0).len(), 1);
+    }
+
+    #[test]
+    fn skipping_background_rows_changes_nothing() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let (ph, pw, w, h) = (9usize, 13usize, 40usize, 27usize);
+        let mut prob = Array2::<f32>::zeros((ph, pw));
+        // a few smoke blobs in otherwise low probabilities
+        prob.iter_mut().for_each(|p| *p = rng.random_range(0.0..0.4));
+        prob[[2, 3]] = 0.9;
+        prob[[6, 10]] = 0.7;
+        let (mask, q) = mask_from_probabilities(prob.view(), w, h, 0.5);
+        // brute force: every pixel
+        let taps = |src: usize, dst: usize, d: usize| {
+            let s = ((d as f32 + 0.5) * src as f32 / dst as f32 - 0.5).max(0.0);
+            let i0 = (s.floor() as usize).min(src - 1);
+            (i0, (i0 + 1).min(src - 1), s - i0 as f32)
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let (y0, y1, wy) = taps(ph, h, y);
+                let (x0, x1, wx) = taps(pw, w, x);
+                let top = prob[[y0, x0]] + (prob[[y0, x1]] - prob[[y0, x0]]) * wx;
+                let bottom = prob[[y1, x0]] + (prob[[y1, x1]] - prob[[y1, x0]]) * wx;
+                let p = top + (bottom - top) * wy;
+                assert_eq!(mask[y * w + x] == 255, p > 0.5, "({x}, {y})");
+                if p > 0.5 {
+                    assert_eq!(q[y * w + x], (p * 255.0).round() as u8);
+                }
+            }
+        }
+        assert!(mask.iter().any(|&m| m == 255));
     }
 
     #[test]
