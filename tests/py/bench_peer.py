@@ -6,11 +6,9 @@ masks that come back: processed frames per second over the steady part, and end-
 """
 import argparse
 import json
-import os
 import time
-from pathlib import Path
 
-from netns import setup_loopback, start_node, stop_node
+from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
 
 
 def pct(v, p):
@@ -32,17 +30,8 @@ def main():
     ap.add_argument("--log", required=True)
     a = ap.parse_args()
     setup_loopback()
-    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    raws = []
-    with AnyReader([Path(a.bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for conn, _ts, raw in reader.messages():
-            raws.append(bytes(raw))
-            if len(raws) >= 20:
-                break
+    use_fastdds()
+    raws = [raw for _topic, _type, raw in bag_messages(a.bag, 20)]
     node = start_node(a.node, a.node_args, a.log)
     out = {}
     try:

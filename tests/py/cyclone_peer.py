@@ -10,9 +10,8 @@ import argparse
 import json
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
-from netns import setup_loopback, start_node, stop_node
+from peers import bag_messages, setup_loopback, start_node, stop_node
 
 
 def main():
@@ -33,7 +32,6 @@ def main():
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
-    from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     from rosbags_types import to_json, typestore
@@ -162,12 +160,7 @@ def main():
         seconds_since_first_confirmed: float64
 
     jazzy = get_typestore(Stores.ROS2_JAZZY)
-    frames = []
-    with AnyReader([Path(a.bag)], default_typestore=jazzy) as reader:
-        for conn, _ts, raw in reader.messages():
-            frames.append(jazzy.deserialize_cdr(bytes(raw), conn.msgtype))
-            if len(frames) >= a.max_frames:
-                break
+    frames = [jazzy.deserialize_cdr(raw, msgtype) for _topic, msgtype, raw in bag_messages(a.bag, a.max_frames)]
 
     node = start_node(a.node, a.node_args, a.log)
     ts = typestore()

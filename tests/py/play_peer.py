@@ -3,12 +3,10 @@ counts its masks with an rclpy subscriber while `smoke_seg play` publishes a bag
 JSON report (frames played, masks received, stamps)."""
 import argparse
 import json
-import os
 import subprocess
 import time
-from pathlib import Path
 
-from netns import setup_loopback, start_node, stop_node
+from peers import setup_loopback, start_node, stop_node, use_fastdds
 
 
 def main():
@@ -21,8 +19,7 @@ def main():
     ap.add_argument("--log", required=True)
     a = ap.parse_args()
     setup_loopback()
-    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
+    use_fastdds()
     import rclpy
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import Image

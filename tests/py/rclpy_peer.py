@@ -6,12 +6,9 @@ Run inside a private network namespace: `unshare -n python rclpy_peer.py ...`.
 """
 import argparse
 import json
-import os
-import sys
 import time
-from pathlib import Path
 
-from netns import setup_loopback, start_node, stop_node
+from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
 
 
 def main():
@@ -27,18 +24,9 @@ def main():
     a = ap.parse_args()
 
     setup_loopback()
-    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
+    use_fastdds()
 
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    frames = []
-    with AnyReader([Path(a.bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for conn, _ts, raw in reader.messages():
-            frames.append((conn.topic, conn.msgtype, bytes(raw)))
-            if len(frames) >= a.max_frames:
-                break
+    frames = bag_messages(a.bag, a.max_frames)
 
     node = start_node(a.node, a.node_args, a.log)
     report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None}

@@ -1,8 +1,11 @@
-"""Helpers for peers that run inside a private network namespace (`unshare -n`): bring up
-loopback with multicast so DDS discovery works (and nothing can leave the machine), and start
-and stop the node under test."""
+"""Helpers shared by the ROS 2 peers, which run inside a private network namespace
+(`unshare -n`): bring up loopback with multicast so DDS discovery works (and nothing can leave the
+machine), choose Fast DDS with its large-image profile, read a bag's messages, and start and stop
+the node under test."""
+import os
 import signal
 import subprocess
+from pathlib import Path
 
 
 def setup_loopback():
@@ -36,3 +39,24 @@ def stop_node(proc, timeout=15):
         code = "killed"
     proc.log_file.close()
     return code
+
+
+def use_fastdds():
+    """rclpy on Fast DDS (the Jazzy default) with the 4 MiB receive-buffer profile it needs for
+    large images from RustDDS. Call before importing rclpy."""
+    os.environ["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("fastdds_profile.xml"))
+
+
+def bag_messages(bag, limit):
+    """The first `limit` messages of a rosbag2 bag as (topic, type, raw CDR bytes), read by rosbags."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out = []
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _ts, raw in reader.messages():
+            out.append((conn.topic, conn.msgtype, bytes(raw)))
+            if len(out) >= limit:
+                break
+    return out
