@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use smoke_seg_train::commands;
 use smoke_seg_train::pidnet::Variant;
@@ -57,6 +57,30 @@ enum Command {
     },
     /// Print the parameter counts of PIDNet-S, -M and -L (one class).
     Params,
+    /// Turn every image's boxes into a pseudo-mask PNG (resumable: existing masks are kept).
+    Teach {
+        /// box (filled boxes; more teachers arrive with the teachers issue).
+        #[arg(long, default_value = "box")]
+        teacher: String,
+        /// Folder of Pascal VOC XML files.
+        #[arg(long)]
+        boxes: PathBuf,
+        /// Folder of the images the boxes refer to.
+        #[arg(long)]
+        images: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// A teacher's masks against human masks (the metrics of the method), as JSON.
+    TeacherReport {
+        #[arg(long)]
+        masks_dir: PathBuf,
+        /// Human masks: a folder with masks/ and index.csv (image, source, view).
+        #[arg(long)]
+        human: PathBuf,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Time tch against ONNX Runtime on the exported graph, same input, one run.
     Bench {
         #[arg(long, default_value = "s")]
@@ -89,6 +113,37 @@ fn run(cli: Cli) -> Result<()> {
             println!("variant  inference      with aux heads");
             for (v, inf, aux) in commands::params() {
                 println!("PIDNet-{}  {inf:>12}  {aux:>12}", v.as_str().to_uppercase());
+            }
+            Ok(())
+        }
+        Command::Teach { teacher, boxes, images, out } => {
+            if teacher != "box" {
+                anyhow::bail!("teacher {teacher:?} is not available yet (available: box)");
+            }
+            let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
+            for s in &skipped {
+                eprintln!("warning: {s}");
+            }
+            let s = smoke_seg_train::teach::teach(&labelled, &out, |l| Ok(smoke_seg_train::teach::box_mask(l)), true)?;
+            for sk in &s.skipped {
+                eprintln!("warning: {sk}");
+            }
+            println!(
+                "teach ({teacher}): {} masks written, {} already there, {} label files and {} images skipped; masks in {}",
+                s.written,
+                s.kept,
+                skipped.len(),
+                s.skipped.len(),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::TeacherReport { masks_dir, human, json } => {
+            let r = smoke_seg_train::teach::report(&masks_dir, &human, None)?;
+            let text = serde_json::to_string_pretty(&r)?;
+            println!("{text}");
+            if let Some(p) = json {
+                std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
             }
             Ok(())
         }

@@ -1,0 +1,127 @@
+//! Teachers turn an image's boxes into a pseudo-mask, and `teach` runs one over a whole dataset:
+//! one mask PNG per image, resumable (masks already written are kept), with progress.
+//! The `box` teacher (filled boxes) is the method's direct box-supervision baseline.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::data::masks::{write_mask, Mask};
+use crate::data::{Labelled, Skipped};
+
+/// The filled boxes of `l` as a 0/1 mask.
+pub fn box_mask(l: &Labelled) -> Mask {
+    let (w, h) = (l.width as usize, l.height as usize);
+    let mut data = vec![0u8; w * h];
+    for b in &l.boxes {
+        let (x0, x1) = (b.x0.floor().max(0.0) as usize, (b.x1.ceil() as usize).min(w));
+        let (y0, y1) = (b.y0.floor().max(0.0) as usize, (b.y1.ceil() as usize).min(h));
+        for y in y0..y1 {
+            data[y * w + x0..y * w + x1].fill(1);
+        }
+    }
+    Mask { width: l.width, height: l.height, data }
+}
+
+/// What a `teach` run did.
+#[derive(Debug, Default)]
+pub struct TeachSummary {
+    pub written: usize,
+    pub kept: usize,
+    pub skipped: Vec<Skipped>,
+}
+
+/// Writes `<out>/<name>.png` for every labelled image with `teacher`, keeping masks already there.
+pub fn teach(labelled: &[Labelled], out: &Path, teacher: impl Fn(&Labelled) -> Result<Mask>, progress: bool) -> Result<TeachSummary> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let bar = if progress { indicatif::ProgressBar::new(labelled.len() as u64) } else { indicatif::ProgressBar::hidden() };
+    let mut s = TeachSummary::default();
+    for l in labelled {
+        let path: PathBuf = out.join(format!("{}.png", l.name));
+        if path.is_file() {
+            s.kept += 1;
+        } else {
+            match teacher(l) {
+                Ok(m) => {
+                    write_mask(&path, &m)?;
+                    s.written += 1;
+                }
+                Err(e) => s.skipped.push(Skipped { path: l.image.clone(), reason: format!("{e:#}") }),
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::BBox;
+
+    #[test]
+    fn box_teacher_fills_every_box() {
+        let l = Labelled {
+            name: "a".into(),
+            image: "a.jpg".into(),
+            width: 6,
+            height: 4,
+            boxes: vec![BBox { x0: 1.0, y0: 1.0, x1: 3.0, y1: 3.0 }, BBox { x0: 4.0, y0: 0.0, x1: 6.0, y1: 1.0 }],
+        };
+        let m = box_mask(&l);
+        assert_eq!(m.data, vec![0, 0, 0, 0, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
+    }
+}
+
+/// One teacher's masks against human masks: overall and by source (the `source` column of the
+/// masks' `index.csv`). Images whose teacher mask is missing count as empty predictions.
+pub fn report(masks_dir: &Path, human_dir: &Path, only: Option<&std::collections::BTreeSet<String>>) -> Result<serde_json::Value> {
+    use crate::data::masks::read_mask;
+    use crate::metrics::{Counts, MetricsAcc};
+    let index = human_dir.join("index.csv");
+    let mut r = csv::Reader::from_path(&index).with_context(|| format!("reading {}", index.display()))?;
+    let mut overall = MetricsAcc::default();
+    let mut by_source: std::collections::BTreeMap<String, MetricsAcc> = Default::default();
+    let (mut missing, mut skipped) = (0usize, Vec::new());
+    for rec in r.records() {
+        let rec = rec.with_context(|| format!("reading {}", index.display()))?;
+        let (Some(name), Some(source)) = (rec.get(0), rec.get(1)) else { continue };
+        if only.is_some_and(|o| !o.contains(name)) {
+            continue;
+        }
+        let human = match read_mask(&human_dir.join("masks").join(format!("{name}.png"))) {
+            Ok(m) => m,
+            Err(e) => {
+                skipped.push(e.to_string());
+                continue;
+            }
+        };
+        let pred_path = masks_dir.join(format!("{name}.png"));
+        let pred = if pred_path.is_file() {
+            match read_mask(&pred_path) {
+                Ok(m) => m,
+                Err(e) => {
+                    skipped.push(e.to_string());
+                    continue;
+                }
+            }
+        } else {
+            missing += 1;
+            crate::data::masks::Mask { width: human.width, height: human.height, data: vec![0; human.data.len()] }
+        };
+        if (pred.width, pred.height) != (human.width, human.height) {
+            skipped.push(format!("{name}: teacher mask {}x{} vs human {}x{}", pred.width, pred.height, human.width, human.height));
+            continue;
+        }
+        let c = Counts::of(&pred.data, &human.data);
+        overall.add(&c);
+        by_source.entry(source.to_string()).or_default().add(&c);
+    }
+    Ok(serde_json::json!({
+        "overall": overall.metrics(),
+        "per_source": by_source.iter().map(|(k, v)| (k.clone(), serde_json::to_value(v.metrics()).unwrap_or_default())).collect::<serde_json::Map<_, _>>(),
+        "missing_teacher_masks": missing,
+        "skipped": skipped,
+    }))
+}
