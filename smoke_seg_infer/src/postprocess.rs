@@ -4,6 +4,8 @@
 
 use ndarray::ArrayView2;
 
+use crate::preprocess::axis_taps;
+
 /// Thresholds for turning probabilities into regions.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PostConfig {
@@ -64,21 +66,11 @@ pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: 
     if ph == 0 || pw == 0 {
         return (mask, q);
     }
-    let taps = |src: usize, dst: usize| -> Vec<(usize, usize, f32)> {
-        let scale = src as f32 / dst as f32;
-        (0..dst)
-            .map(|d| {
-                let s = ((d as f32 + 0.5) * scale - 0.5).max(0.0);
-                let i0 = (s.floor() as usize).min(src - 1);
-                (i0, (i0 + 1).min(src - 1), s - i0 as f32)
-            })
-            .collect()
-    };
     // Bilinear values are convex combinations of their four taps: an output row whose two source
     // rows never exceed the threshold is all background. Skipping those rows (most of a frame,
     // all of a smokeless one) gives the same mask and regions; `q` is only read on smoke pixels.
     let row_max: Vec<f32> = prob.rows().into_iter().map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect();
-    let (xs, ys) = (taps(pw, width), taps(ph, height));
+    let (xs, ys) = (axis_taps(pw, width), axis_taps(ph, height));
     for (y, &(y0, y1, wy)) in ys.iter().enumerate() {
         if row_max[y0].max(row_max[y1]) <= threshold {
             continue;

@@ -6,8 +6,9 @@ use ndarray::Array4;
 
 use crate::decode::Pixels;
 
-/// Source coordinate and weights for each destination index along one axis.
-fn axis_taps(src_len: usize, dst_len: usize) -> Vec<(usize, usize, f32)> {
+/// Source indices and weight for each destination index along one axis: half-pixel centres
+/// (PyTorch's `align_corners=False`), clamped at the edges. Pre- and post-processing share it.
+pub(crate) fn axis_taps(src_len: usize, dst_len: usize) -> Vec<(usize, usize, f32)> {
     let scale = src_len as f32 / dst_len as f32;
     (0..dst_len)
         .map(|d| {

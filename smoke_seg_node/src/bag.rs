@@ -100,6 +100,27 @@ impl BagSource {
         Ok(BagSource { path: path.into(), files, damage })
     }
 
+    /// One pass over the bag: each topic's type and message count, and the first and last log
+    /// time. (Bags cut short have no summary section, so this reads the messages.)
+    pub fn scan(&mut self) -> Result<BagInventory, BagError> {
+        let mut inv = BagInventory::default();
+        self.for_each(|m| -> Result<(), std::convert::Infallible> {
+            let t = inv.topics.entry(m.topic).or_insert((m.type_name, 0));
+            t.1 += 1;
+            inv.span = Some(inv.span.map_or((m.log_time, m.log_time), |(a, b)| (a.min(m.log_time), b.max(m.log_time))));
+            Ok(())
+        })?
+        .ok();
+        Ok(inv)
+    }
+
+    /// Records damage once, however many passes read the same file.
+    fn record(&mut self, d: Damage) {
+        if !self.damage.contains(&d) {
+            self.damage.push(d);
+        }
+    }
+
     /// Calls `f` for every message in file order. A damaged file stops at the damage (recorded
     /// in `self.damage`); reading goes on with the next file. `f` returning an error stops all.
     pub fn for_each<E>(&mut self, mut f: impl FnMut(BagMessage) -> Result<(), E>) -> Result<Result<(), E>, BagError> {
@@ -108,7 +129,7 @@ impl BagSource {
             let stream = match mcap::MessageStream::new(&bytes) {
                 Ok(s) => s,
                 Err(e) => {
-                    self.damage.push(Damage::Truncated { file: file.clone(), after_messages: 0, message: e.to_string() });
+                    self.record(Damage::Truncated { file: file.clone(), after_messages: 0, message: e.to_string() });
                     continue;
                 }
             };
@@ -131,7 +152,7 @@ impl BagSource {
                         }
                     }
                     Err(e) => {
-                        self.damage.push(Damage::Truncated { file: file.clone(), after_messages: n, message: e.to_string() });
+                        self.record(Damage::Truncated { file: file.clone(), after_messages: n, message: e.to_string() });
                         break;
                     }
                 }
@@ -139,6 +160,13 @@ impl BagSource {
         }
         Ok(Ok(()))
     }
+}
+
+/// What [`BagSource::scan`] found: topic -> (type, message count), and the log-time span.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct BagInventory {
+    pub topics: BTreeMap<String, (String, u64)>,
+    pub span: Option<(u64, u64)>,
 }
 
 struct TopicOut {

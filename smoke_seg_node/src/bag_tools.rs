@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use ros2_client::qos::{History, WhenFull};
-use ros2_client::{Context as RosContext, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile};
+use ros2_client::{MessageTypeName, Name, Publisher, QosProfile};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
@@ -36,21 +36,8 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
         bail!("--rate must be positive");
     }
     let mut source = BagSource::open(&opts.input)?;
-    let mut types = std::collections::BTreeMap::new();
-    source.for_each(|m| -> Result<(), std::convert::Infallible> {
-        types.entry(m.topic.clone()).or_insert(m.type_name);
-        Ok(())
-    })?
-    .ok();
-    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
-    let context = RosContext::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
-    let mut node = context
-        .new_node(NodeName::new("/", &format!("smoke_seg_play_{}", std::process::id())).map_err(|e| anyhow::anyhow!("{e:?}"))?, NodeOptions::new())
-        .context("creating the node")?;
-    let spinner = node.spinner().context("spinner")?;
-    std::thread::spawn(move || {
-        let _ = futures::executor::block_on(spinner.spin());
-    });
+    let types: std::collections::BTreeMap<String, String> = source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
+    let (_context, mut node) = crate::ros::start_node("/", &format!("smoke_seg_play_{}", std::process::id()), false)?;
     let qos = QosProfile::publisher_default().reliability_reliable(WhenFull::Wait(Duration::from_millis(200))).history(History::KeepLast { depth: 10 });
     let mut pubs = std::collections::BTreeMap::new();
     for (topic, ty) in &types {

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, Pixels};
+use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::{SessionConfig, SmokeModel};
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
@@ -80,11 +80,24 @@ pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
     cfg.topic(&format!("~/{name}"))
 }
 
+/// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
+/// [`BadInput`] of its kind, as in the live node.
+fn pixels_from_cdr(type_name: &str, data: &[u8]) -> Result<(Header, Pixels<'static>), BadInput> {
+    let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
+    if type_name == IMAGE_TYPE {
+        let img = smoke_seg_msgs::decode::<Image>(data).map_err(cdr)?;
+        let header = img.header.clone();
+        Ok((header, pixels_from_image_owned(img)?))
+    } else {
+        let img = smoke_seg_msgs::decode::<CompressedImage>(data).map_err(cdr)?;
+        Ok((img.header.clone(), pixels_from_compressed(&img)?))
+    }
+}
+
 pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
-    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
-    let mut model = model;
+    let mut model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let (mean, std) = (model.info.mean, model.info.std);
     let mut out = BagWriter::create(&opts.out)?;
@@ -93,16 +106,8 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     }
 
     // Pass 1: topics, types and counts (for the progress bar and the input topic choice).
-    let mut types: BTreeMap<String, String> = BTreeMap::new();
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let mut first_last: Option<(u64, u64)> = None;
-    source.for_each(|m| -> Result<(), std::convert::Infallible> {
-        types.entry(m.topic.clone()).or_insert(m.type_name.clone());
-        *counts.entry(m.topic.clone()).or_insert(0) += 1;
-        first_last = Some(first_last.map_or((m.log_time, m.log_time), |(a, b)| (a.min(m.log_time), b.max(m.log_time))));
-        Ok(())
-    })?
-    .ok();
+    let inventory = source.scan()?;
+    let types: BTreeMap<String, String> = inventory.topics.iter().map(|(k, (t, _))| (k.clone(), t.clone())).collect();
     let mut summary = ReplaySummary::default();
     let image_topics: Vec<String> = if opts.topics.is_empty() {
         types.iter().filter(|(_, t)| *t == IMAGE_TYPE || *t == COMPRESSED_TYPE).map(|(k, _)| k.clone()).collect()
@@ -132,7 +137,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         .map(|(i, t)| (crate::params::camera_info_topic(t), i))
         .filter(|(t, _)| types.get(t).is_some_and(|ty| ty == "sensor_msgs/msg/CameraInfo"))
         .collect();
-    let total_frames: u64 = image_topics.iter().map(|t| counts.get(t).copied().unwrap_or(0)).sum::<u64>() * opts.loops.max(1) as u64;
+    let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>() * opts.loops.max(1) as u64;
     let bar = if opts.progress { indicatif::ProgressBar::new(total_frames) } else { indicatif::ProgressBar::hidden() };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} replay [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
@@ -148,7 +153,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     let mut timeline: Vec<TimelineRecord> = Vec::new();
     let mut camera_infos: Vec<Option<CameraInfo>> = vec![None; image_topics.len()];
     let mut alert_open: Option<(f64, f64)> = None;
-    let span = first_last.map_or(0, |(a, b)| b - a + 1_000_000_000);
+    let span = inventory.span.map_or(0, |(a, b)| b - a + 1_000_000_000);
     let rss_marks = [200u64, 2000];
 
     for lap in 0..opts.loops.max(1) {
@@ -170,24 +175,11 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
                 return Ok(());
             }
             let Some(input) = image_topics.iter().position(|t| *t == m.topic) else { return Ok(()) };
-            let decoded: Result<(Header, Pixels<'static>), String> = if m.type_name == IMAGE_TYPE {
-                smoke_seg_msgs::decode::<Image>(&m.data)
-                    .map_err(|e| format!("malformed_cdr: {e}"))
-                    .and_then(|img| {
-                        let h = img.header.clone();
-                        pixels_from_image_owned(img).map(|p| (h, p)).map_err(|b| format!("{}: {b}", b.kind()))
-                    })
-            } else {
-                smoke_seg_msgs::decode::<CompressedImage>(&m.data)
-                    .map_err(|e| format!("malformed_cdr: {e}"))
-                    .and_then(|img| pixels_from_compressed(&img).map(|p| (img.header.clone(), p)).map_err(|b| format!("{}: {b}", b.kind())))
-            };
-            let (mut header, pixels) = match decoded {
+            let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data) {
                 Ok(v) => v,
-                Err(e) => {
-                    let kind = e.split(':').next().unwrap_or("bad").to_string();
-                    *summary.bad_inputs.entry(kind).or_insert(0) += 1;
-                    tracing::warn!("{} at {}: dropped a bad frame: {e}", m.topic, m.log_time);
+                Err(bad) => {
+                    *summary.bad_inputs.entry(bad.kind().to_string()).or_insert(0) += 1;
+                    tracing::warn!("{} at {}: dropped a bad frame ({}): {bad}", m.topic, m.log_time, bad.kind());
                     bar.inc(1);
                     return Ok(());
                 }
@@ -227,21 +219,20 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
             } else if let Some(iv) = alert_open.take() {
                 summary.alert_intervals.push(iv);
             }
-            timeline.push(TimelineRecord {
-                topic: m.topic.clone(),
-                stamp,
-                stamp_ns: header.stamp.as_nanos(),
-                detections: done
-                    .segmentation
-                    .regions
-                    .iter()
-                    .zip(&done.tracks)
-                    .map(|(r, t)| TimelineDetection { track_id: t.track_id, area_fraction: r.area_fraction, score: r.score, confirmed: t.confirmed })
-                    .collect(),
-                alert: done.alert.active,
-            });
-            if opts.timeline.is_none() && timeline.len() > 10_000 {
-                timeline.clear();
+            if opts.timeline.is_some() {
+                timeline.push(TimelineRecord {
+                    topic: m.topic.clone(),
+                    stamp,
+                    stamp_ns: header.stamp.as_nanos(),
+                    detections: done
+                        .segmentation
+                        .regions
+                        .iter()
+                        .zip(&done.tracks)
+                        .map(|(r, t)| TimelineDetection { track_id: t.track_id, area_fraction: r.area_fraction, score: r.score, confirmed: t.confirmed })
+                        .collect(),
+                    alert: done.alert.active,
+                });
             }
             if rss_marks.contains(&summary.frames) {
                 if let Some(kb) = peak_rss_kb() {

@@ -287,6 +287,24 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
     drop(node);
 }
 
+/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node, its spinner (discovery,
+/// parameter and rosout plumbing) running on its own thread until the node is dropped.
+pub fn start_node(namespace: &str, name: &str, rosout: bool) -> Result<(Context, Node)> {
+    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
+    let mut node = context
+        .new_node(
+            NodeName::new(namespace, name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?,
+            NodeOptions::new().enable_rosout(rosout),
+        )
+        .context("creating the node")?;
+    let spinner = node.spinner().context("node spinner")?;
+    std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
+        let _ = futures::executor::block_on(spinner.spin());
+    })?;
+    Ok((context, node))
+}
+
 /// Runs the node until SIGINT or SIGTERM.
 pub fn run(cfg: NodeConfig) -> Result<()> {
     let provider = match cfg.execution_provider {
@@ -299,18 +317,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let model_name = model.info.display_name();
     tracing::info!(model = %model_name, threshold, "model loaded");
 
-    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
-    let mut node = context
-        .new_node(
-            NodeName::new(&cfg.namespace, &cfg.node_name).map_err(|e| anyhow::anyhow!("node name: {e:?}"))?,
-            NodeOptions::new().enable_rosout(true),
-        )
-        .context("creating the node")?;
-    let spinner = node.spinner().context("node spinner")?;
-    std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
-        let _ = futures::executor::block_on(spinner.spin());
-    })?;
+    let (context, mut node) = start_node(&cfg.namespace, &cfg.node_name, true)?;
 
     let qos = output_qos();
     let latched = QosProfile::publisher_default()
