@@ -80,3 +80,32 @@ pub fn run(variant: Variant, sizes: &[(i64, i64)], threads: usize, iterations: u
     }
     Ok(rows)
 }
+
+/// Median seconds of one training step of PIDNet `variant` with auxiliary heads at batch `b`
+/// and `h` x `w` (forward in train mode, the four-term loss, backward, AdamW), and images per
+/// second from it. One warm-up step first.
+pub fn train_step(variant: Variant, b: i64, h: i64, w: i64, iterations: usize) -> anyhow::Result<(f64, f64)> {
+    use crate::train::{loss, optim::AdamW};
+    tch::manual_seed(0);
+    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let net = PidNet::new(&vs.root(), variant, true);
+    let mut opt = AdamW::new(&vs, 1e-4, 1e-2);
+    let x = crate::train::random_batch(b, h, w);
+    let masks = tch::Tensor::rand([b, 1, h, w], (tch::Kind::Float, tch::Device::Cpu)).gt(0.9).to_kind(tch::Kind::Float);
+    let weights = loss::DistillWeights::default();
+    let mut times = Vec::new();
+    for i in 0..=iterations {
+        let t0 = std::time::Instant::now();
+        let out = net.forward(&x, true);
+        let l = loss::distillation_loss(&out, &masks, &masks, &weights);
+        opt.zero_grad();
+        l.total.backward();
+        opt.step();
+        if i > 0 {
+            times.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let med = times[times.len() / 2];
+    Ok((med, b as f64 / med))
+}

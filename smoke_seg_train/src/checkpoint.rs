@@ -176,9 +176,15 @@ impl Checkpoint {
 /// Writes every variable of `vs` and `metadata` to `path`, atomically (a temporary file renamed
 /// into place), so a crash never leaves a truncated checkpoint.
 pub fn save(vs: &VarStore, metadata: &BTreeMap<String, String>, path: &Path) -> Result<(), CheckpointError> {
+    save_tensors(vs.variables().into_iter(), metadata, path)
+}
+
+/// Writes named tensors and `metadata` to `path`, atomically (training state: the model's
+/// variables plus the optimiser's).
+pub fn save_tensors(tensors: impl Iterator<Item = (String, Tensor)>, metadata: &BTreeMap<String, String>, path: &Path) -> Result<(), CheckpointError> {
     let write_err = |message: String| CheckpointError::Write { path: path.into(), message };
     let mut named: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
-    for (name, t) in vs.variables() {
+    for (name, t) in tensors {
         let t = t.detach().to_device(tch::Device::Cpu).contiguous();
         let dtype = dtype_of(t.kind()).ok_or_else(|| write_err(format!("{name} has unsupported kind {:?}", t.kind())))?;
         let numel = t.numel();

@@ -5,15 +5,21 @@
 //! * [`onnx`]: the inference graph written in pure Rust (BatchNorm folded, opset 17).
 //! * [`bench`]: tch against ONNX Runtime on the exported graph.
 //! * [`data`]: dataset readers (VOC/COCO boxes, mask folders, views and splits).
+//! * [`eval`]: exported models measured through the node's pre- and post-processing.
 //! * [`metrics`]: the method's segmentation metrics.
 //! * [`teach`]: teachers that turn boxes into pseudo-masks.
+//! * [`train`]: the training loop (distillation and box supervision), losses, augmentation.
+//! * [`pictures`]: curves, overlays and galleries as PNG.
 //! * [`commands`]: the `smoke_seg_train` subcommands, over the modules above.
 
 pub mod bench;
 pub mod checkpoint;
 pub mod commands;
 pub mod data;
+pub mod eval;
 pub mod metrics;
 pub mod teach;
 pub mod onnx;
+pub mod pictures;
 pub mod pidnet;
+pub mod train;

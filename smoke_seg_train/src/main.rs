@@ -59,7 +59,8 @@ enum Command {
     Params,
     /// Turn every image's boxes into a pseudo-mask PNG (resumable: existing masks are kept).
     Teach {
-        /// box (filled boxes; more teachers arrive with the teachers issue).
+        /// box (filled boxes), boxsup (a box-supervised PIDNet-M/L: --checkpoint) or sam
+        /// (box-prompted Segment Anything in ONNX: --sam-encoder, --sam-decoder).
         #[arg(long, default_value = "box")]
         teacher: String,
         /// Folder of Pascal VOC XML files.
@@ -70,6 +71,29 @@ enum Command {
         images: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        /// boxsup: the trained teacher (best.safetensors of `train --boxes`).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// boxsup: share of a box the network must fill, else the box is used.
+        #[arg(long, default_value_t = 0.05)]
+        min_fill: f32,
+        /// sam: the image encoder and prompt decoder ONNX files.
+        #[arg(long)]
+        sam_encoder: Option<PathBuf>,
+        #[arg(long)]
+        sam_decoder: Option<PathBuf>,
+        /// sam: margin around each box (share of its size) its mask is clipped to.
+        #[arg(long, default_value_t = 0.1)]
+        margin: f32,
+        /// sam: prompts per box; above 1, corners are jittered and pixels take the majority vote.
+        #[arg(long, default_value_t = 1)]
+        prompts: usize,
+        /// sam: largest corner shift of a jittered prompt (share of the box size).
+        #[arg(long, default_value_t = 0.1)]
+        jitter: f32,
+        /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
+        #[arg(long)]
+        ort_path: Option<PathBuf>,
     },
     /// A teacher's masks against human masks (the metrics of the method), as JSON.
     TeacherReport {
@@ -78,8 +102,81 @@ enum Command {
         /// Human masks: a folder with masks/ and index.csv (image, source, view).
         #[arg(long)]
         human: PathBuf,
+        /// Only the validation views of a training run (its split.json), with views.csv.
+        #[arg(long, requires = "views")]
+        split: Option<PathBuf>,
+        #[arg(long)]
+        views: Option<PathBuf>,
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Overlay gallery PNG (teacher mask red, human outline green).
+        #[arg(long)]
+        gallery: Option<PathBuf>,
+        /// Image folders for the gallery (default: <human>/images and ../afm/images beside it).
+        #[arg(long)]
+        images: Vec<PathBuf>,
+    },
+    /// Train a PIDNet: distil a teacher's masks (--masks), or learn from boxes alone (--boxes,
+    /// box supervision: the boxsup teacher). Resumable; writes metrics.csv, curves.png and
+    /// model.onnx into --out.
+    Train(Box<TrainArgs>),
+    /// Measure an exported model the way the method reports it, through the node's pre- and
+    /// post-processing: mIoU, accuracy, precision, recall, F1 (overall, per source) and the
+    /// false-positive rate on smokeless images.
+    Eval {
+        #[arg(long)]
+        model: PathBuf,
+        /// Image folders, searched in order (repeat the flag).
+        #[arg(long, required = true)]
+        images: Vec<PathBuf>,
+        /// Human masks folder (<name>.png).
+        #[arg(long)]
+        masks: PathBuf,
+        /// index.csv (image, source, view): which masks and their source.
+        #[arg(long)]
+        index: Option<PathBuf>,
+        /// Only the validation views of a training run (its split.json), with views.csv.
+        #[arg(long, requires = "views")]
+        split: Option<PathBuf>,
+        #[arg(long)]
+        views: Option<PathBuf>,
+        /// A folder of smokeless images (repeatable).
+        #[arg(long)]
+        smokeless: Vec<PathBuf>,
+        /// A FIgLib scene folder: its frames with a negative offset are smokeless (repeatable).
+        #[arg(long)]
+        smokeless_figlib: Vec<PathBuf>,
+        /// Model input size HxW.
+        #[arg(long, default_value = "480x640")]
+        size: String,
+        /// Probability threshold (default: the model's metadata).
+        #[arg(long)]
+        threshold: Option<f32>,
+        /// Smallest region counted as a detection, as a share of the image (the node's default).
+        #[arg(long, default_value_t = 1e-4)]
+        min_area: f32,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[arg(long)]
+        ort_path: Option<PathBuf>,
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Contact sheet of overlays (prediction red, human outline green).
+        #[arg(long)]
+        gallery: Option<PathBuf>,
+    },
+    /// Images per second of a PIDNet training step (forward, loss, backward, AdamW) in tch.
+    BenchTrain {
+        #[arg(long, default_value = "s")]
+        variant: Variant,
+        #[arg(long, default_value_t = 16)]
+        batch: i64,
+        #[arg(long, value_delimiter = ',', default_value = "480x640,320x320")]
+        sizes: Vec<String>,
+        #[arg(long, default_value_t = 3)]
+        iterations: usize,
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Time tch against ONNX Runtime on the exported graph, same input, one run.
     Bench {
@@ -101,6 +198,151 @@ enum Command {
     },
 }
 
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Folder of the training images.
+    #[arg(long)]
+    images: PathBuf,
+    /// Teacher masks (one PNG per image): distillation.
+    #[arg(long, conflicts_with = "boxes", required_unless_present = "boxes")]
+    masks: Option<PathBuf>,
+    /// Pascal VOC boxes: box supervision (projection + pairwise losses), the boxsup teacher.
+    #[arg(long)]
+    boxes: Option<PathBuf>,
+    /// views.csv (image,view): the validation split is by camera view.
+    #[arg(long)]
+    views: PathBuf,
+    /// Run directory (checkpoints, metrics.csv, curves.png, model.onnx).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value = "s")]
+    variant: Variant,
+    #[arg(long, default_value_t = 50)]
+    epochs: usize,
+    #[arg(long, default_value_t = 16)]
+    batch_size: usize,
+    #[arg(long, default_value_t = 1e-4)]
+    lr: f64,
+    #[arg(long, default_value_t = 1e-2)]
+    weight_decay: f64,
+    /// Training crop HxW, or "full" for whole images. Smoke is small (median 0.3 % of the
+    /// image), so crops at full resolution around it keep its detail at a fraction of the cost.
+    #[arg(long, default_value = "320x320")]
+    crop: String,
+    /// Share of crops that contain smoke (a random point of a random box or teacher region).
+    #[arg(long, default_value_t = 0.75)]
+    anchored: f64,
+    /// Turn augmentation off.
+    #[arg(long)]
+    no_augment: bool,
+    /// λ0..λ3 of the distillation loss: P-branch BCE, boundary, main BCE, BAS (0 turns a term off).
+    #[arg(long, default_value_t = 0.4)]
+    lambda0: f64,
+    #[arg(long, default_value_t = 20.0)]
+    lambda1: f64,
+    #[arg(long, default_value_t = 1.0)]
+    lambda2: f64,
+    #[arg(long, default_value_t = 1.0)]
+    lambda3: f64,
+    /// BAS threshold on sigmoid(boundary logit).
+    #[arg(long, default_value_t = 0.8)]
+    bas_threshold: f64,
+    /// BCE positive weight.
+    #[arg(long, default_value_t = 2.5)]
+    pos_weight: f64,
+    /// Box supervision: weight of the pairwise colour-affinity term, and the steps it ramps in over.
+    #[arg(long, default_value_t = 1.0)]
+    pairwise_weight: f64,
+    #[arg(long, default_value_t = 100)]
+    pairwise_warmup: usize,
+    /// Share of images (whole camera views) held out for validation; 0 validates on the training images.
+    #[arg(long, default_value_t = 0.2)]
+    val_fraction: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Human masks for validation (a folder with masks/ or of PNGs); picks the best epoch.
+    #[arg(long)]
+    human_masks: Option<PathBuf>,
+    /// Initial weights (safetensors by reference names, e.g. converted ImageNet PIDNet weights).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Only the first N training / validation images.
+    #[arg(long)]
+    max_train: Option<usize>,
+    #[arg(long)]
+    max_val: Option<usize>,
+    /// libtorch threads (default: libtorch's choice).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Training batches over which BatchNorm statistics are re-estimated before each
+    /// validation (PreciseBN; 0 keeps the running averages).
+    #[arg(long, default_value_t = 8)]
+    precise_bn: usize,
+    /// Do not export the best checkpoint to model.onnx at the end.
+    #[arg(long)]
+    no_export: bool,
+    /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
+    #[arg(long)]
+    show_augment: Option<usize>,
+}
+
+impl TrainArgs {
+    fn into_config(self) -> Result<(smoke_seg_train::train::TrainConfig, bool, Option<usize>)> {
+        use smoke_seg_train::train::{loss, Target, TrainConfig};
+        let crop = if self.crop == "full" {
+            None
+        } else {
+            let (h, w) = commands::parse_size(&self.crop).with_context(|| format!("--crop {}", self.crop))?;
+            Some((h as u32, w as u32))
+        };
+        if !(0.0..1.0).contains(&self.val_fraction) {
+            anyhow::bail!("--val-fraction {} must be in [0, 1)", self.val_fraction);
+        }
+        if self.epochs == 0 || self.batch_size == 0 {
+            anyhow::bail!("--epochs and --batch-size must be at least 1");
+        }
+        let target = match (self.masks, self.boxes) {
+            (Some(m), None) => Target::Masks(m),
+            (None, Some(b)) => Target::Boxes(b),
+            _ => anyhow::bail!("give exactly one of --masks (distillation) and --boxes (box supervision)"),
+        };
+        let cfg = TrainConfig {
+            images: self.images,
+            target,
+            views: self.views,
+            out: self.out,
+            variant: self.variant,
+            epochs: self.epochs,
+            batch_size: self.batch_size,
+            lr: self.lr,
+            weight_decay: self.weight_decay,
+            crop,
+            anchored: self.anchored,
+            augment: !self.no_augment,
+            distill: loss::DistillWeights {
+                lambda: [self.lambda0, self.lambda1, self.lambda2, self.lambda3],
+                t: self.bas_threshold,
+                pos_weight: self.pos_weight,
+            },
+            boxsup: loss::BoxSupWeights { pairwise: self.pairwise_weight, ..Default::default() },
+            pairwise_warmup: self.pairwise_warmup,
+            val_fraction: self.val_fraction,
+            seed: self.seed,
+            human_masks: self.human_masks,
+            init: self.init,
+            max_train: self.max_train,
+            max_val: self.max_val,
+            threads: self.threads,
+            export: !self.no_export,
+            precise_bn: self.precise_bn,
+        };
+        Ok((cfg, self.resume, self.show_augment))
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Init { variant, out, seed, random_bn, no_aux, output_bias } => {
@@ -116,15 +358,29 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Teach { teacher, boxes, images, out } => {
-            if teacher != "box" {
-                anyhow::bail!("teacher {teacher:?} is not available yet (available: box)");
-            }
+        Command::Teach { teacher, boxes, images, out, checkpoint, min_fill, sam_encoder, sam_decoder, margin, prompts, jitter, ort_path } => {
+            use smoke_seg_train::teach;
             let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
             for s in &skipped {
                 eprintln!("warning: {s}");
             }
-            let s = smoke_seg_train::teach::teach(&labelled, &out, |l| Ok(smoke_seg_train::teach::box_mask(l)), true)?;
+            let s = match teacher.as_str() {
+                "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
+                "boxsup" => {
+                    let ck = checkpoint.context("--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)")?;
+                    let t = teach::boxsup::BoxSupTeacher::load(&ck, teach::boxsup::BoxSupConfig { min_fill, ..Default::default() })?;
+                    teach::teach(&labelled, &out, |l| t.mask(l), true)?
+                }
+                "sam" => {
+                    let (Some(enc), Some(dec)) = (sam_encoder, sam_decoder) else {
+                        anyhow::bail!("--teacher sam needs --sam-encoder and --sam-decoder (README: SAM teacher)");
+                    };
+                    let cfg = teach::sam::SamConfig { margin, prompts, jitter, seed: 0 };
+                    let mut t = teach::sam::SamTeacher::load(&enc, &dec, ort_path.as_deref(), cfg)?;
+                    teach::teach(&labelled, &out, |l| t.mask(l), true)?
+                }
+                other => anyhow::bail!("unknown teacher {other:?} (available: box, boxsup, sam)"),
+            };
             for sk in &s.skipped {
                 eprintln!("warning: {sk}");
             }
@@ -138,12 +394,85 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::TeacherReport { masks_dir, human, json } => {
-            let r = smoke_seg_train::teach::report(&masks_dir, &human, None)?;
+        Command::TeacherReport { masks_dir, human, split, views, json, gallery, images } => {
+            let only = match (&split, &views) {
+                (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
+                _ => None,
+            };
+            let mut r = smoke_seg_train::teach::report(&masks_dir, &human, only.as_ref())?;
+            if let Some(s) = &split {
+                r["split"] = serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
+            }
             let text = serde_json::to_string_pretty(&r)?;
             println!("{text}");
             if let Some(p) = json {
                 std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+            }
+            if let Some(g) = gallery {
+                let dirs = if images.is_empty() {
+                    vec![human.join("images"), human.join("../afm/images")]
+                } else {
+                    images
+                };
+                let n = smoke_seg_train::teach::report_gallery(&masks_dir, &human, &dirs, only.as_ref(), 24, &g)?;
+                eprintln!("wrote {} ({n} images)", g.display());
+            }
+            Ok(())
+        }
+        Command::Train(args) => {
+            let (cfg, resume, show) = args.into_config()?;
+            match show {
+                Some(n) => {
+                    std::fs::create_dir_all(&cfg.out)?;
+                    let path = cfg.out.join("augment.png");
+                    smoke_seg_train::train::show_augment(&cfg, n, &path)?;
+                    println!("wrote {}", path.display());
+                    Ok(())
+                }
+                None => smoke_seg_train::train::train(cfg, resume),
+            }
+        }
+        Command::Eval { model, images, masks, index, split, views, smokeless, smokeless_figlib, size, threshold, min_area, threads, ort_path, json, gallery } => {
+            let (h, w) = commands::parse_size(&size)?;
+            let only = match (&split, &views) {
+                (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
+                _ => None,
+            };
+            let cfg = smoke_seg_train::eval::EvalConfig {
+                model,
+                images,
+                masks,
+                index,
+                only,
+                smokeless,
+                smokeless_figlib,
+                size: (h as usize, w as usize),
+                threshold,
+                min_area_fraction: min_area,
+                threads,
+                ort_path,
+                gallery: gallery.clone(),
+            };
+            let r = smoke_seg_train::eval::evaluate(&cfg)?;
+            let text = serde_json::to_string_pretty(&r)?;
+            println!("{text}");
+            if let Some(p) = json {
+                std::fs::write(&p, &text).with_context(|| format!("writing {}", p.display()))?;
+            }
+            if let Some(g) = gallery {
+                eprintln!("wrote {}", g.display());
+            }
+            Ok(())
+        }
+        Command::BenchTrain { variant, batch, sizes, iterations, threads } => {
+            if let Some(t) = threads {
+                tch::set_num_threads(t as i32);
+            }
+            let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
+            println!("PIDNet-{} training step (forward, four-term loss, backward, AdamW), batch {batch}, {} threads:", variant.as_str().to_uppercase(), tch::get_num_threads());
+            for (h, w) in sizes {
+                let (secs, ips) = smoke_seg_train::bench::train_step(variant, batch, h, w, iterations.max(1))?;
+                println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
             }
             Ok(())
         }

@@ -41,7 +41,7 @@ impl Counts {
 }
 
 /// Metrics of a set of images.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Metrics {
     pub miou: f64,
     pub accuracy: f64,

@@ -1,6 +1,10 @@
 //! Teachers turn an image's boxes into a pseudo-mask, and `teach` runs one over a whole dataset:
 //! one mask PNG per image, resumable (masks already written are kept), with progress.
-//! The `box` teacher (filled boxes) is the method's direct box-supervision baseline.
+//! The `box` teacher (filled boxes) is the method's direct box-supervision baseline; [`boxsup`]
+//! runs a box-supervised PIDNet-M/L, [`sam`] a box-prompted Segment Anything model.
+
+pub mod boxsup;
+pub mod sam;
 
 use std::path::{Path, PathBuf};
 
@@ -32,9 +36,10 @@ pub struct TeachSummary {
 }
 
 /// Writes `<out>/<name>.png` for every labelled image with `teacher`, keeping masks already there.
-pub fn teach(labelled: &[Labelled], out: &Path, teacher: impl Fn(&Labelled) -> Result<Mask>, progress: bool) -> Result<TeachSummary> {
+pub fn teach(labelled: &[Labelled], out: &Path, mut teacher: impl FnMut(&Labelled) -> Result<Mask>, progress: bool) -> Result<TeachSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let bar = if progress { indicatif::ProgressBar::new(labelled.len() as u64) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(indicatif::ProgressStyle::with_template("teach [{bar:30}] {pos}/{len} images, eta {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
     let mut s = TeachSummary::default();
     for l in labelled {
         let path: PathBuf = out.join(format!("{}.png", l.name));
@@ -124,4 +129,51 @@ pub fn report(masks_dir: &Path, human_dir: &Path, only: Option<&std::collections
         "missing_teacher_masks": missing,
         "skipped": skipped,
     }))
+}
+
+/// A contact sheet of up to `n` images of the report: the teacher's mask tinted red, the human
+/// mask's outline in green, the image's IoU in the caption. Images are looked up in `image_dirs`.
+pub fn report_gallery(masks_dir: &Path, human_dir: &Path, image_dirs: &[PathBuf], only: Option<&std::collections::BTreeSet<String>>, n: usize, out: &Path) -> Result<usize> {
+    use crate::data::masks::read_mask;
+    let index = human_dir.join("index.csv");
+    let mut r = csv::Reader::from_path(&index).with_context(|| format!("reading {}", index.display()))?;
+    let mut tiles = Vec::new();
+    for rec in r.records() {
+        if tiles.len() >= n {
+            break;
+        }
+        let rec = rec.with_context(|| format!("reading {}", index.display()))?;
+        let Some(name) = rec.get(0) else { continue };
+        if only.is_some_and(|o| !o.contains(name)) {
+            continue;
+        }
+        let Some(img_path) = image_dirs.iter().find_map(|d| crate::train::samples::find_image(d, name)) else { continue };
+        let (Ok(img), Ok(human)) = (image::open(&img_path), read_mask(&human_dir.join("masks").join(format!("{name}.png")))) else { continue };
+        let img = img.to_rgb8();
+        if img.dimensions() != (human.width, human.height) {
+            continue;
+        }
+        let pred = read_mask(&masks_dir.join(format!("{name}.png"))).ok().filter(|m| (m.width, m.height) == img.dimensions());
+        let iou = pred.as_ref().map(|p| crate::metrics::Counts::of(&p.data, &human.data).iou()).unwrap_or(0.0);
+        let tile = crate::pictures::overlay(&img, pred.as_ref().map(|p| p.data.as_slice()), Some(&human.data));
+        tiles.push((tile, format!("IoU {iou:.2} {name}")));
+    }
+    let sheet = crate::pictures::gallery(&tiles, 6, 320, 240);
+    crate::pictures::save_png(&sheet, out)?;
+    Ok(tiles.len())
+}
+
+/// The validation images of a training run's `split.json` (`val_views` against `views.csv`,
+/// so images outside the run's own list count too).
+pub fn validation_names(split_json: &Path, views_csv: &Path) -> Result<std::collections::BTreeSet<String>> {
+    let text = std::fs::read_to_string(split_json).with_context(|| format!("reading {} (written by `smoke_seg_train train`)", split_json.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", split_json.display()))?;
+    let val_views: std::collections::BTreeSet<String> = v["val_views"]
+        .as_array()
+        .with_context(|| format!("{} has no val_views list", split_json.display()))?
+        .iter()
+        .filter_map(|x| x.as_str().map(String::from))
+        .collect();
+    let views = crate::data::views::read_views(views_csv)?;
+    Ok(views.into_iter().filter(|(_, view)| val_views.contains(view)).map(|(n, _)| n).collect())
 }

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Trains the shipped default model, every step recorded: the boxsup teacher (PIDNet-M, boxes
+# only) on the training views of the AI For Mankind set, its pseudo-masks for every image, then
+# PIDNet-S distilled from them and chosen by validation mIoU against the human masks of the
+# validation views. Every stage resumes: run the script again after an interruption.
+#
+#   scripts/train_default_model.sh            # all stages
+#   STAGE=distil scripts/train_default_model.sh   # from one stage on (teacher|teach|distil|ship)
+#
+# Data: ../shared (or SMOKE_SEG_DATA) with data/afm/{images,boxes,views.csv} and data/masks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DATA=${SMOKE_SEG_DATA:-../shared/data}
+RUNS=${RUNS:-out/runs}
+THREADS=${THREADS:-2}
+TEACHER_EPOCHS=${TEACHER_EPOCHS:-8}
+STUDENT_EPOCHS=${STUDENT_EPOCHS:-20}
+STAGE=${STAGE:-teacher}
+BIN=target/release/smoke_seg_train
+cargo build --release -p smoke_seg_train
+mkdir -p "$RUNS"
+AFM="$DATA/afm"
+stages=(teacher teach distil ship)
+start=0
+for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$STAGE" ]] && start=$i; done
+run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] && [[ $i -ge $start ]] && return 0; done; return 1; }
+
+# 1. The boxsup teacher: PIDNet-M trained on boxes alone (projection + pairwise losses), 192x192
+#    crops at full resolution (75 % around a box), validation views held out (seed 0, 20 %).
+if run_stage teacher; then
+  $BIN train --variant m --images "$AFM/images" --boxes "$AFM/boxes" --views "$AFM/views.csv" \
+    --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --crop 192x192 \
+    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+fi
+
+# 2. Its pseudo-masks for every image (network mask inside each box, see the teachers docs).
+if run_stage teach; then
+  $BIN teach --teacher boxsup --checkpoint "$RUNS/boxsup_m/best.safetensors" \
+    --boxes "$AFM/boxes" --images "$AFM/images" --out "$RUNS/boxsup_masks"
+  $BIN teacher-report --masks-dir "$RUNS/boxsup_masks" --human "$DATA/masks" --split "$RUNS/boxsup_m/split.json" --views "$AFM/views.csv" \
+    --json "$RUNS/boxsup_masks_report.json" --gallery "$RUNS/boxsup_masks_gallery.png"
+fi
+
+# 3. PIDNet-S distilled from the teacher's masks (the method's four-term loss), best epoch by
+#    validation mIoU against the human masks of the validation views.
+if run_stage distil; then
+  $BIN train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv" \
+    --out "$RUNS/student_s" --epochs "$STUDENT_EPOCHS" --batch-size 16 --lr 1e-3 --crop 256x256 \
+    --human-masks "$DATA/masks" --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+fi
+
+# 4. Evaluation of the exported model, the way the method reports it.
+if run_stage ship; then
+  $BIN eval --model "$RUNS/student_s/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
+    --images "$DATA/masks/images" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
+    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --smokeless-figlib "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" \
+    --size 480x640 --json "$RUNS/student_s/eval.json" --gallery "$RUNS/student_s/eval_gallery.png"
+fi

@@ -1,0 +1,237 @@
+//! `smoke_seg_train eval`: an exported model measured the way the method reports it, through the
+//! node's own pre- and post-processing (`smoke_seg_infer`): sample-wise mIoU, accuracy,
+//! precision, recall and F1 against human masks, overall and per source, and the false-positive
+//! rate on smokeless images (the share with any smoke region of at least the node's minimum
+//! area).
+
+use std::borrow::Cow;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use smoke_seg_infer::decode::{PixelFormat, Pixels};
+use smoke_seg_infer::model::SmokeModel;
+use smoke_seg_infer::postprocess::{segment, PostConfig};
+use smoke_seg_infer::preprocess::preprocess;
+use smoke_seg_infer::runtime::SessionConfig;
+
+use crate::data::masks::read_mask;
+use crate::metrics::{Counts, Metrics, MetricsAcc};
+
+/// What to evaluate.
+#[derive(Clone, Debug, Default)]
+pub struct EvalConfig {
+    pub model: PathBuf,
+    /// Folders searched, in order, for `<name>.jpg|png`.
+    pub images: Vec<PathBuf>,
+    /// Human masks, `<name>.png`.
+    pub masks: PathBuf,
+    /// `index.csv` (image, source[, view]): which masks, and their source; else every mask, source `all`.
+    pub index: Option<PathBuf>,
+    /// Only these images (e.g. a run's validation views).
+    pub only: Option<BTreeSet<String>>,
+    /// Folders whose every image is smokeless.
+    pub smokeless: Vec<PathBuf>,
+    /// FIgLib scene folders: frames named `<epoch>_<offset>.jpg` with a negative offset are smokeless.
+    pub smokeless_figlib: Vec<PathBuf>,
+    /// Model input size (height, width).
+    pub size: (usize, usize),
+    pub threshold: Option<f32>,
+    pub min_area_fraction: f32,
+    pub threads: usize,
+    pub ort_path: Option<PathBuf>,
+    /// Contact sheet of the first images with overlays.
+    pub gallery: Option<PathBuf>,
+}
+
+/// The JSON `eval` writes.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EvalReport {
+    pub model: String,
+    pub size: String,
+    pub threshold: f32,
+    pub min_area_fraction: f32,
+    pub miou: f64,
+    pub accuracy: f64,
+    pub precision: f64,
+    pub recall: f64,
+    pub f1: f64,
+    pub n_images: usize,
+    pub per_source: BTreeMap<String, Metrics>,
+    /// Share of smokeless images with a detection; null without smokeless images.
+    pub fp_rate: Option<f64>,
+    pub n_smokeless: usize,
+    pub fp_images: Vec<String>,
+    pub skipped: Vec<String>,
+}
+
+/// Reads an image file into RGB pixels.
+fn read_pixels(path: &Path) -> Result<Pixels<'static>> {
+    let rgb = image::open(path).with_context(|| format!("cannot decode image {}", path.display()))?.to_rgb8();
+    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+    Ok(Pixels { width: w, height: h, stride: w * 3, format: PixelFormat::Rgb8, data: Cow::Owned(rgb.into_raw()) })
+}
+
+/// The model's mask and region count for one image, through the node's code.
+pub struct Predictor {
+    model: SmokeModel,
+    size: (usize, usize),
+    post: PostConfig,
+}
+
+impl Predictor {
+    pub fn new(cfg: &EvalConfig) -> Result<Self> {
+        let session = SessionConfig { threads: cfg.threads, ..Default::default() };
+        let model = SmokeModel::load(&cfg.model, cfg.ort_path.as_deref(), &session)?;
+        let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+        Ok(Predictor { model, size: cfg.size, post: PostConfig { threshold, min_area_fraction: cfg.min_area_fraction } })
+    }
+
+    /// `(mask 0/1 at the image's size, number of regions)`.
+    pub fn predict(&mut self, px: &Pixels<'_>) -> Result<(Vec<u8>, usize)> {
+        let (h, w) = self.size;
+        let input = preprocess(px, h, w, self.model.info.mean, self.model.info.std);
+        let prob = self.model.run(input.view())?;
+        let plane = prob.index_axis(ndarray::Axis(0), 0);
+        let plane = plane.index_axis(ndarray::Axis(0), 0);
+        let seg = segment(plane, px.width, px.height, &self.post);
+        Ok((seg.mask.iter().map(|&v| u8::from(v != 0)).collect(), seg.regions.len()))
+    }
+}
+
+/// `<epoch>_<offset>` with a negative offset.
+fn figlib_smokeless(name: &str) -> bool {
+    name.rsplit_once('_').and_then(|(_, off)| off.parse::<i64>().ok()).is_some_and(|o| o < 0)
+}
+
+fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// Runs the evaluation.
+pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
+    let mut pred = Predictor::new(cfg)?;
+    // (name, source) of every labelled image.
+    let mut rows: Vec<(String, String)> = match &cfg.index {
+        Some(index) => {
+            let mut r = csv::Reader::from_path(index).with_context(|| format!("reading {}", index.display()))?;
+            let headers = r.headers().with_context(|| format!("reading {}", index.display()))?.clone();
+            let col = |n: &str| headers.iter().position(|h| h == n);
+            let (Some(ci), cs) = (col("image"), col("source")) else {
+                bail!("{} needs an image column (and optionally source)", index.display());
+            };
+            let mut rows = Vec::new();
+            for (i, rec) in r.records().enumerate() {
+                let rec = rec.with_context(|| format!("{} line {}", index.display(), i + 2))?;
+                let name = rec.get(ci).unwrap_or_default().to_string();
+                let source = cs.and_then(|c| rec.get(c)).unwrap_or("all").to_string();
+                rows.push((name, source));
+            }
+            rows
+        }
+        None => images_in(&cfg.masks)?
+            .iter()
+            .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(|s| (s.to_string(), "all".to_string())))
+            .collect(),
+    };
+    if let Some(only) = &cfg.only {
+        rows.retain(|(n, _)| only.contains(n));
+    }
+    let mut overall = MetricsAcc::default();
+    let mut by_source: BTreeMap<String, MetricsAcc> = BTreeMap::new();
+    let mut skipped = Vec::new();
+    let mut tiles = Vec::new();
+    let bar = indicatif::ProgressBar::new(rows.len() as u64);
+    for (name, source) in &rows {
+        bar.inc(1);
+        let Some(img_path) = cfg.images.iter().find_map(|d| crate::train::samples::find_image(d, name)) else {
+            skipped.push(format!("{name}: no image in {:?}", cfg.images));
+            continue;
+        };
+        let label = match read_mask(&cfg.masks.join(format!("{name}.png"))) {
+            Ok(m) => m,
+            Err(e) => {
+                skipped.push(e.to_string());
+                continue;
+            }
+        };
+        let px = match read_pixels(&img_path) {
+            Ok(p) => p,
+            Err(e) => {
+                skipped.push(format!("{e:#}"));
+                continue;
+            }
+        };
+        if (px.width, px.height) != (label.width as usize, label.height as usize) {
+            skipped.push(format!("{name}: image {}x{} but mask {}x{}", px.width, px.height, label.width, label.height));
+            continue;
+        }
+        let (mask, _) = pred.predict(&px)?;
+        let c = Counts::of(&mask, &label.data);
+        overall.add(&c);
+        by_source.entry(source.clone()).or_default().add(&c);
+        if cfg.gallery.is_some() && tiles.len() < 24 {
+            let rgb = image::RgbImage::from_raw(px.width as u32, px.height as u32, px.to_rgb8()).context("image buffer")?;
+            tiles.push((crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)), format!("IoU {:.2} {name}", c.iou())));
+        }
+    }
+    bar.finish_and_clear();
+    let mut smokeless: Vec<PathBuf> = Vec::new();
+    for d in &cfg.smokeless {
+        smokeless.extend(images_in(d)?);
+    }
+    for d in &cfg.smokeless_figlib {
+        smokeless.extend(images_in(d)?.into_iter().filter(|p| p.file_stem().and_then(|s| s.to_str()).is_some_and(figlib_smokeless)));
+    }
+    let mut fp_images = Vec::new();
+    let mut n_smokeless = 0;
+    for p in &smokeless {
+        match read_pixels(p) {
+            Ok(px) => {
+                n_smokeless += 1;
+                if pred.predict(&px)?.1 > 0 {
+                    fp_images.push(p.display().to_string());
+                }
+            }
+            Err(e) => skipped.push(format!("{e:#}")),
+        }
+    }
+    if let Some(g) = &cfg.gallery {
+        crate::pictures::save_png(&crate::pictures::gallery(&tiles, 6, 320, 240), g)?;
+    }
+    let m = overall.metrics();
+    Ok(EvalReport {
+        model: cfg.model.display().to_string(),
+        size: format!("{}x{}", cfg.size.0, cfg.size.1),
+        threshold: pred.post.threshold,
+        min_area_fraction: pred.post.min_area_fraction,
+        miou: m.miou,
+        accuracy: m.accuracy,
+        precision: m.precision,
+        recall: m.recall,
+        f1: m.f1,
+        n_images: m.n_images,
+        per_source: by_source.into_iter().map(|(k, v)| (k, v.metrics())).collect(),
+        fp_rate: (n_smokeless > 0).then(|| fp_images.len() as f64 / n_smokeless as f64),
+        n_smokeless,
+        fp_images,
+        skipped,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn figlib_names_with_negative_offsets_are_smokeless() {
+        assert!(super::figlib_smokeless("1532813226_-02400"));
+        assert!(!super::figlib_smokeless("1532815326_+00000"));
+        assert!(!super::figlib_smokeless("1532815386_+00060"));
+        assert!(!super::figlib_smokeless("no_offset_here"));
+    }
+}

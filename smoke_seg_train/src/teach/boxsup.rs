@@ -1,0 +1,122 @@
+//! The `boxsup` teacher: a PIDNet (M or L) trained on boxes alone (`train --boxes`: projection
+//! and pairwise losses, as BoxInst), run on a window around each box. Its mask is the network's
+//! smoke inside the box; where the network finds (almost) nothing in a box, the filled box stands
+//! in, since the box says smoke is there.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::Checkpoint;
+use crate::data::masks::Mask;
+use crate::data::{BBox, Labelled};
+use crate::pidnet::PidNet;
+use crate::train::samples::{MEAN, STD};
+
+/// Settings of the boxsup teacher.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxSupConfig {
+    /// Probability above which a pixel is smoke.
+    pub threshold: f32,
+    /// Share of a box that must be smoke for the network's mask to be used; below it, the box.
+    pub min_fill: f32,
+    /// Smallest window side (the training crop size is a good choice).
+    pub min_window: u32,
+}
+
+impl Default for BoxSupConfig {
+    fn default() -> Self {
+        BoxSupConfig { threshold: 0.5, min_fill: 0.05, min_window: 192 }
+    }
+}
+
+/// A loaded boxsup teacher.
+pub struct BoxSupTeacher {
+    _vs: VarStore,
+    net: PidNet,
+    pub cfg: BoxSupConfig,
+}
+
+/// A window around `b`: the box plus half its size on each side, at least `min` a side, sides
+/// rounded up to multiples of 32, inside the image where it fits. `(x0, y0, w, h)`.
+pub fn window_around(b: &BBox, width: u32, height: u32, min: u32) -> (u32, u32, u32, u32) {
+    let side = |len: f32, img: u32| -> u32 {
+        let want = ((len * 2.0).ceil() as u32).max(min);
+        (want.div_ceil(32) * 32).min(img / 32 * 32).max(32.min(img))
+    };
+    let (w, h) = (side(b.x1 - b.x0, width), side(b.y1 - b.y0, height));
+    let place = |c: f32, len: u32, img: u32| -> u32 { ((c - len as f32 / 2.0).round().max(0.0) as u32).min(img.saturating_sub(len)) };
+    (place((b.x0 + b.x1) / 2.0, w, width), place((b.y0 + b.y1) / 2.0, h, height), w, h)
+}
+
+impl BoxSupTeacher {
+    pub fn load(checkpoint: &Path, cfg: BoxSupConfig) -> Result<Self> {
+        let ck = Checkpoint::read(checkpoint)?;
+        let variant = ck.variant()?;
+        let aux = ck.tensors.keys().any(|k| k.starts_with("seghead_p."));
+        let vs = VarStore::new(Device::Cpu);
+        let net = PidNet::new(&vs.root(), variant, aux);
+        ck.load_into(&vs, false)?;
+        Ok(BoxSupTeacher { _vs: vs, net, cfg })
+    }
+
+    /// Smoke probability of an RGB window (`w` x `h`, row-major RGB bytes).
+    fn window_prob(&self, rgb: &image::RgbImage, (x0, y0, w, h): (u32, u32, u32, u32)) -> Vec<f32> {
+        let crop = image::imageops::crop_imm(rgb, x0, y0, w, h).to_image();
+        let plane = (w * h) as usize;
+        let mut buf = vec![0f32; 3 * plane];
+        for (j, p) in crop.pixels().enumerate() {
+            for c in 0..3 {
+                buf[c * plane + j] = (p.0[c] as f32 / 255.0 - MEAN[c]) / STD[c];
+            }
+        }
+        let x = Tensor::from_slice(&buf).view([1, 3, h as i64, w as i64]);
+        let prob = self.net.smoke_prob(&x).to_kind(Kind::Float).flatten(0, -1);
+        Vec::<f32>::try_from(&prob).unwrap_or_default()
+    }
+
+    /// The teacher's mask for one labelled image.
+    pub fn mask(&self, l: &Labelled) -> Result<Mask> {
+        let rgb = image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
+        let (w, h) = rgb.dimensions();
+        let mut data = vec![0u8; (w * h) as usize];
+        for b in &l.boxes {
+            let win = window_around(b, w, h, self.cfg.min_window);
+            let prob = self.window_prob(&rgb, win);
+            let (bx0, by0) = (b.x0.floor().max(0.0) as u32, b.y0.floor().max(0.0) as u32);
+            let (bx1, by1) = ((b.x1.ceil() as u32).min(w), (b.y1.ceil() as u32).min(h));
+            let inside = |x: u32, y: u32| {
+                x >= win.0 && y >= win.1 && x < win.0 + win.2 && y < win.1 + win.3 && prob[((y - win.1) * win.2 + (x - win.0)) as usize] > self.cfg.threshold
+            };
+            let area = ((bx1 - bx0) * (by1 - by0)).max(1);
+            let hits = (by0..by1).flat_map(|y| (bx0..bx1).map(move |x| (x, y))).filter(|&(x, y)| inside(x, y)).count() as u32;
+            let use_box = (hits as f32) < self.cfg.min_fill * area as f32;
+            for y in by0..by1 {
+                for x in bx0..bx1 {
+                    if use_box || inside(x, y) {
+                        data[(y * w + x) as usize] = 1;
+                    }
+                }
+            }
+        }
+        Ok(Mask { width: w, height: h, data })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_hold_their_box_and_fit_the_image() {
+        let b = BBox { x0: 600.0, y0: 10.0, x1: 630.0, y1: 40.0 };
+        let (x0, y0, w, h) = window_around(&b, 640, 480, 192);
+        assert_eq!((w, h), (192, 192));
+        assert!(x0 + w <= 640 && y0 + h <= 480);
+        assert!(x0 as f32 <= b.x0 && (x0 + w) as f32 >= b.x1 && y0 as f32 <= b.y0 && (y0 + h) as f32 >= b.y1);
+        let big = BBox { x0: 0.0, y0: 0.0, x1: 500.0, y1: 300.0 };
+        assert_eq!(window_around(&big, 640, 480, 192), (0, 0, 640, 480));
+    }
+}

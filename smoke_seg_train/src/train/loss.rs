@@ -1,0 +1,217 @@
+//! Losses. Distillation: the four-term PIDNet loss (binary, as the method). Box supervision
+//! (the `boxsup` teacher): BoxInst's projection and pairwise colour-affinity losses.
+//!
+//! Term order follows PIDNet's paper and code: l0 the P-branch auxiliary BCE, l1 the D-branch
+//! boundary loss (class-balanced BCE, the reference's internal x20 is λ1 = 20), l2 the main BCE,
+//! l3 the boundary-awareness (BAS) BCE where sigmoid(D) > t.
+
+use tch::{Kind, Reduction, Tensor};
+
+use crate::pidnet::PidNetOutput;
+
+/// Weights of the distillation loss.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DistillWeights {
+    /// λ0..λ3 (0 switches a term off).
+    pub lambda: [f64; 4],
+    /// BAS threshold t on sigmoid(boundary logit).
+    pub t: f64,
+    /// BCE positive weight of the segmentation terms.
+    pub pos_weight: f64,
+}
+
+impl Default for DistillWeights {
+    fn default() -> Self {
+        DistillWeights { lambda: [0.4, 20.0, 1.0, 1.0], t: 0.8, pos_weight: 2.5 }
+    }
+}
+
+/// Weights of the box-supervision loss.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BoxSupWeights {
+    pub projection: f64,
+    pub pairwise: f64,
+    /// Colour similarity above which a neighbour pair counts (BoxInst: 0.3).
+    pub affinity_threshold: f64,
+    /// Neighbour spacing in pixels (BoxInst: 2).
+    pub dilation: i64,
+}
+
+impl Default for BoxSupWeights {
+    fn default() -> Self {
+        BoxSupWeights { projection: 1.0, pairwise: 1.0, affinity_threshold: 0.3, dilation: 2 }
+    }
+}
+
+/// A total loss and its terms (for logging), as tensors.
+pub struct LossTerms {
+    pub total: Tensor,
+    pub terms: Vec<(&'static str, Tensor)>,
+}
+
+impl LossTerms {
+    /// The terms as numbers.
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        self.terms.iter().map(|(n, t)| (*n, t.double_value(&[]))).collect()
+    }
+}
+
+fn up(x: &Tensor, like: &Tensor) -> Tensor {
+    let s = like.size();
+    x.upsample_bilinear2d([s[2], s[3]], false, None, None)
+}
+
+fn bce(logit: &Tensor, target: &Tensor, pos_weight: f64) -> Tensor {
+    let pw = Tensor::from_slice(&[pos_weight as f32]);
+    logit.binary_cross_entropy_with_logits(target, None::<Tensor>, Some(pw), Reduction::Mean)
+}
+
+/// Class-balanced BCE of the reference's boundary loss: positives weighted by the negative
+/// share of the batch and negatives by the positive share.
+fn boundary_bce(logit: &Tensor, target: &Tensor) -> Tensor {
+    let total = target.numel() as f64;
+    let pos = target.sum(Kind::Float);
+    let neg = Tensor::from(total as f32) - &pos;
+    let weight: Tensor = target * (&neg / total) + (1.0 - target) * (&pos / total);
+    logit.binary_cross_entropy_with_logits(target, Some(weight.detach()), None::<Tensor>, Reduction::Mean)
+}
+
+/// The four-term distillation loss on a forward pass with auxiliary heads. `masks` and
+/// `boundaries` are `[B, 1, H, W]` 0/1 at the input's size.
+pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor, w: &DistillWeights) -> LossTerms {
+    let main = up(&out.logit, masks);
+    let zero = || Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+    let l0 = match &out.p_logit {
+        Some(p) if w.lambda[0] != 0.0 => bce(&up(p, masks), masks, w.pos_weight),
+        _ => zero(),
+    };
+    let d = out.boundary_logit.as_ref().map(|d| up(d, masks));
+    let l1 = match &d {
+        Some(d) if w.lambda[1] != 0.0 => boundary_bce(d, boundaries),
+        _ => zero(),
+    };
+    let l2 = if w.lambda[2] != 0.0 { bce(&main, masks, w.pos_weight) } else { zero() };
+    let l3 = match &d {
+        Some(d) if w.lambda[3] != 0.0 => {
+            // Only where the boundary head is confident: the selection carries no gradient.
+            let sel = d.detach().sigmoid().gt(w.t).to_kind(Kind::Float);
+            let n = sel.sum(Kind::Float).clamp_min(1.0);
+            let pw = Tensor::from_slice(&[w.pos_weight as f32]);
+            main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Sum) / n
+        }
+        _ => zero(),
+    };
+    let total = &l0 * w.lambda[0] + &l1 * w.lambda[1] + &l2 * w.lambda[2] + &l3 * w.lambda[3];
+    LossTerms { total, terms: vec![("l0_p", l0), ("l1_boundary", l1), ("l2_main", l2), ("l3_bas", l3)] }
+}
+
+/// Dice loss between max-projections of `prob` and `boxes` on one axis (`dim` 2 or 3), per image.
+fn projection_dice(prob: &Tensor, boxes: &Tensor, dim: i64) -> Tensor {
+    let p = prob.amax([dim], false).flatten(1, -1);
+    let b = boxes.amax([dim], false).flatten(1, -1);
+    let inter = (&p * &b).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
+    let union = (&p * &p).sum_dim_intlist([1i64].as_slice(), false, Kind::Float) + (&b * &b).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
+    let dice: Tensor = (inter * 2.0 + 1e-5) / (union + 1e-5);
+    let loss: Tensor = 1.0 - dice;
+    loss.mean(Kind::Float)
+}
+
+/// BoxInst's projection loss: the mask's max-projection on each axis matches the boxes'.
+pub fn projection_loss(logit_up: &Tensor, boxes: &Tensor) -> Tensor {
+    let prob = logit_up.sigmoid();
+    projection_dice(&prob, boxes, 2) + projection_dice(&prob, boxes, 3)
+}
+
+/// The 8 neighbour offsets at `dilation`.
+fn offsets(dilation: i64) -> Vec<(i64, i64)> {
+    let mut v = Vec::new();
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            if (dy, dx) != (0, 0) {
+                v.push((dy * dilation, dx * dilation));
+            }
+        }
+    }
+    v
+}
+
+/// `x[.., y, x]` and `x[.., y + dy, x + dx]` over the pixels where both exist.
+fn pairs(x: &Tensor, dy: i64, dx: i64) -> (Tensor, Tensor) {
+    let s = x.size();
+    let (h, w) = (s[2], s[3]);
+    let (ya, yb) = if dy >= 0 { (0, dy) } else { (-dy, 0) };
+    let (xa, xb) = if dx >= 0 { (0, dx) } else { (-dx, 0) };
+    let a = x.narrow(2, ya, h - dy.abs()).narrow(3, xa, w - dx.abs());
+    let b = x.narrow(2, yb, h - dy.abs()).narrow(3, xb, w - dx.abs());
+    (a, b)
+}
+
+/// BoxInst's pairwise loss: for neighbour pairs inside a box whose Lab colours are similar
+/// (exp(-|Δlab| / 2) >= threshold), the negative log-probability that both take the same label.
+pub fn pairwise_loss(logit_up: &Tensor, lab: &Tensor, boxes: &Tensor, w: &BoxSupWeights) -> Tensor {
+    let mut sum = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+    let mut count = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+    let log_fg = logit_up.log_sigmoid();
+    let log_bg = (-logit_up).log_sigmoid();
+    for (dy, dx) in offsets(w.dilation) {
+        let (la, lb) = pairs(lab, dy, dx);
+        let sim = (-(la - lb).square().sum_dim_intlist([1i64].as_slice(), true, Kind::Float).sqrt() * 0.5).exp();
+        let (ba, _) = pairs(boxes, dy, dx);
+        let weight = (sim.ge(w.affinity_threshold).to_kind(Kind::Float) * ba).detach();
+        let (fa, fb) = pairs(&log_fg, dy, dx);
+        let (ga, gb) = pairs(&log_bg, dy, dx);
+        let same = Tensor::stack(&[fa + fb, ga + gb], 0).logsumexp([0i64].as_slice(), false);
+        sum = sum - (same * &weight).sum(Kind::Float);
+        count = count + weight.sum(Kind::Float);
+    }
+    sum / count.clamp_min(1.0)
+}
+
+/// The box-supervision loss: projection on the main and P heads (P at 0.4, as PIDNet's
+/// auxiliary weight) plus the pairwise term, whose weight ramps in with `pairwise_ramp` in [0, 1].
+pub fn boxsup_loss(out: &PidNetOutput, boxes: &Tensor, lab: &Tensor, w: &BoxSupWeights, pairwise_ramp: f64) -> LossTerms {
+    let main = up(&out.logit, boxes);
+    let proj = projection_loss(&main, boxes);
+    let proj_p = match &out.p_logit {
+        Some(p) => projection_loss(&up(p, boxes), boxes),
+        None => Tensor::zeros([], (Kind::Float, tch::Device::Cpu)),
+    };
+    let pair = pairwise_loss(&main, lab, boxes, w);
+    let total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);
+    LossTerms { total, terms: vec![("projection", proj), ("projection_p", proj_p), ("pairwise", pair)] }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_loss_is_zero_for_the_box_itself_and_positive_otherwise() {
+        let mut b = vec![0f32; 16 * 16];
+        for y in 4..10 {
+            for x in 3..12 {
+                b[y * 16 + x] = 1.0;
+            }
+        }
+        let boxes = Tensor::from_slice(&b).view([1, 1, 16, 16]);
+        let perfect = (&boxes * 40.0) - 20.0;
+        assert!(projection_loss(&perfect, &boxes).double_value(&[]) < 1e-6);
+        // A mask that fills only the box's middle row still projects onto the full width, but
+        // only one row of the height.
+        let thin = boxes.zeros_like() - 20.0;
+        let _ = thin.narrow(2, 6, 1).narrow(3, 3, 9).fill_(20.0);
+        let l = projection_loss(&thin, &boxes).double_value(&[]);
+        assert!(l > 0.5, "{l}");
+    }
+
+    #[test]
+    fn pairwise_loss_prefers_uniform_labels_on_uniform_colour() {
+        let boxes = Tensor::ones([1, 1, 8, 8], (Kind::Float, tch::Device::Cpu));
+        let lab = Tensor::zeros([1, 3, 8, 8], (Kind::Float, tch::Device::Cpu));
+        let w = BoxSupWeights::default();
+        let uniform = boxes.zeros_like() + 5.0;
+        let mixed = Tensor::from_slice(&(0..64).map(|i| if (i % 8 / 2) % 2 == 0 { 5.0f32 } else { -5.0 }).collect::<Vec<_>>()).view([1, 1, 8, 8]);
+        let (u, m) = (pairwise_loss(&uniform, &lab, &boxes, &w).double_value(&[]), pairwise_loss(&mixed, &lab, &boxes, &w).double_value(&[]));
+        assert!(u < 0.02 && m > 1.0, "uniform {u}, mixed {m}");
+    }
+}

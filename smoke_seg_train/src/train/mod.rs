@@ -1,0 +1,634 @@
+//! `smoke_seg_train train`: a PIDNet learns smoke masks, either by distillation from a teacher's
+//! masks (the method: the four-term PIDNet loss) or from boxes alone (box supervision, the
+//! `boxsup` teacher: projection and pairwise losses). One loop serves both.
+//!
+//! * [`samples`]: images and targets in memory, crops, batches.
+//! * [`augment`]: the method's TrivialAugment-style augmentation.
+//! * [`loss`]: the losses.
+//! * [`optim`]: AdamW with a checkpointable state.
+//!
+//! A run directory holds `state.safetensors` (model + optimiser, written atomically after every
+//! epoch; `--resume` continues from it and gives the same numbers as an unbroken run),
+//! `best.safetensors` (the best epoch by validation mIoU), `metrics.csv` (deterministic: same
+//! seed, same file), `timing.csv`, `curves.png`, `config.json` and, at the end, `model.onnx`.
+
+pub mod augment;
+pub mod loss;
+pub mod optim;
+pub mod samples;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::{self, Checkpoint, META_VARIANT};
+use crate::data::masks::read_mask;
+use crate::metrics::{Counts, MetricsAcc};
+use crate::pictures::{line_chart, save_png, Series};
+use crate::pidnet::{PidNet, Variant};
+use augment::Op;
+use loss::{BoxSupWeights, DistillWeights};
+use samples::{batch, draw_sample, CropConfig, Item};
+
+/// What the network learns from.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Target {
+    /// Teacher masks, `<dir>/<name>.png` (distillation).
+    Masks(PathBuf),
+    /// Pascal VOC boxes (box supervision: the `boxsup` teacher).
+    Boxes(PathBuf),
+}
+
+/// A training run's settings (validated flags).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TrainConfig {
+    pub images: PathBuf,
+    pub target: Target,
+    pub views: PathBuf,
+    pub out: PathBuf,
+    pub variant: Variant,
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub lr: f64,
+    pub weight_decay: f64,
+    /// Crop size (height, width); `None`: whole images.
+    pub crop: Option<(u32, u32)>,
+    /// Share of crops anchored on smoke.
+    pub anchored: f64,
+    pub augment: bool,
+    pub distill: DistillWeights,
+    pub boxsup: BoxSupWeights,
+    /// Steps over which the pairwise weight ramps from 0 to 1.
+    pub pairwise_warmup: usize,
+    /// Share of images (by view) held out for validation; 0: validate on the training images.
+    pub val_fraction: f64,
+    pub seed: u64,
+    /// Human masks for validation (a folder with `masks/`, or of PNGs).
+    pub human_masks: Option<PathBuf>,
+    /// Initial weights (safetensors, reference names; partial loads are reported).
+    pub init: Option<PathBuf>,
+    /// Use only the first N training / validation images (quick runs and tests).
+    pub max_train: Option<usize>,
+    pub max_val: Option<usize>,
+    pub threads: Option<usize>,
+    /// Export `best.safetensors` to `model.onnx` at the end.
+    pub export: bool,
+    /// Training batches over which BatchNorm statistics are re-estimated before each
+    /// validation (0: keep the running averages).
+    pub precise_bn: usize,
+}
+
+impl TrainConfig {
+    pub fn is_boxsup(&self) -> bool {
+        matches!(self.target, Target::Boxes(_))
+    }
+
+    /// The settings that decide the numbers (a resumed run must match them).
+    fn fingerprint(&self) -> String {
+        let mut c = self.clone();
+        c.epochs = 0;
+        c.threads = None;
+        c.export = false;
+        serde_json::to_string(&c).unwrap_or_default()
+    }
+}
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpochRow {
+    pub epoch: usize,
+    pub train_loss: f64,
+    pub train_terms: Vec<(String, f64)>,
+    pub val_loss: f64,
+    pub val_teacher: crate::metrics::Metrics,
+    pub val_human: Option<crate::metrics::Metrics>,
+}
+
+impl EpochRow {
+    /// The validation score that picks the best epoch: mIoU against human masks when given,
+    /// else against the teacher's.
+    pub fn score(&self) -> f64 {
+        self.val_human.as_ref().map(|m| m.miou).unwrap_or(self.val_teacher.miou)
+    }
+}
+
+fn csv_header(row: &EpochRow) -> String {
+    let mut h = vec!["epoch".to_string(), "train_loss".into()];
+    h.extend(row.train_terms.iter().map(|(n, _)| format!("train_{n}")));
+    h.extend(["val_loss", "val_miou_teacher", "val_precision_teacher", "val_recall_teacher", "val_f1_teacher"].map(String::from));
+    h.extend(["val_miou_human", "val_precision_human", "val_recall_human", "val_f1_human"].map(String::from));
+    h.join(",")
+}
+
+fn csv_line(r: &EpochRow) -> String {
+    let mut v = vec![r.epoch.to_string(), format!("{:.9}", r.train_loss)];
+    v.extend(r.train_terms.iter().map(|(_, x)| format!("{x:.9}")));
+    let t = &r.val_teacher;
+    v.extend([r.val_loss, t.miou, t.precision, t.recall, t.f1].map(|x| format!("{x:.9}")));
+    match &r.val_human {
+        Some(h) => v.extend([h.miou, h.precision, h.recall, h.f1].map(|x| format!("{x:.9}"))),
+        None => v.extend(["", "", "", ""].map(String::from)),
+    }
+    v.join(",")
+}
+
+fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A 64-bit mix of the seed and a counter (SplitMix64), for per-epoch random streams.
+fn mix(seed: u64, k: u64) -> u64 {
+    let mut z = seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Training and validation data of a run.
+pub struct RunData {
+    pub train: Vec<Item>,
+    pub val: Vec<Item>,
+    /// Human masks of validation items, by position in `val`.
+    pub val_human: Vec<Option<Tensor>>,
+    pub skipped: Vec<crate::data::Skipped>,
+    pub val_on_train: bool,
+}
+
+/// Reads and splits the data a config names.
+pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
+    let views = crate::data::views::read_views(&cfg.views)?;
+    let (train_items, val_items, skipped, names_train, names_val, val_views);
+    match &cfg.target {
+        Target::Boxes(dir) => {
+            let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
+            let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
+            let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
+            val_views = split.val_views.clone();
+            (names_train, names_val) = (limit(split.train, cfg.max_train), limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val));
+            let by_name: BTreeMap<&str, &crate::data::Labelled> = labelled.iter().map(|l| (l.name.as_str(), l)).collect();
+            let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
+            let (t, s1) = samples::load_boxes(&pick(&names_train));
+            let (v, s2) = samples::load_boxes(&pick(&names_val));
+            (train_items, val_items) = (t, v);
+            skipped = sk.into_iter().chain(s1).chain(s2).collect::<Vec<_>>();
+        }
+        Target::Masks(dir) => {
+            let mut names: Vec<String> = std::fs::read_dir(dir)
+                .with_context(|| format!("reading teacher masks {}", dir.display()))?
+                .filter_map(|e| e.ok())
+                .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix(".png")).map(String::from))
+                .collect();
+            names.sort();
+            if names.is_empty() {
+                bail!("no mask PNGs in {}: run `smoke_seg_train teach` first", dir.display());
+            }
+            let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
+            val_views = split.val_views.clone();
+            (names_train, names_val) = (limit(split.train, cfg.max_train), limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val));
+            let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir);
+            let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir);
+            (train_items, val_items) = (t, v);
+            skipped = s1.into_iter().chain(s2).collect();
+        }
+    }
+    let split_file = serde_json::json!({
+        "seed": cfg.seed,
+        "val_fraction": cfg.val_fraction,
+        "train_images": names_train,
+        "val_images": names_val,
+        "val_views": val_views,
+    });
+    std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
+    write_atomic(&cfg.out.join("split.json"), &serde_json::to_string_pretty(&split_file)?)?;
+    if train_items.is_empty() {
+        bail!("no training images could be read (images {}, {} skipped)", cfg.images.display(), skipped.len());
+    }
+    let val_on_train = val_items.is_empty();
+    let val = if val_on_train { train_items.clone() } else { val_items };
+    let val_human = match &cfg.human_masks {
+        None => (0..val.len()).map(|_| None).collect(),
+        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
+    };
+    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train })
+}
+
+/// With human masks, validation images that have one come first (a `--max-val` subset then
+/// holds the images the best epoch is chosen on).
+fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
+    if let Some(dir) = human {
+        let has = |n: &String| dir.join("masks").join(format!("{n}.png")).is_file() || dir.join(format!("{n}.png")).is_file();
+        names.sort_by_key(|n| !has(n));
+    }
+    names
+}
+
+fn limit(mut v: Vec<String>, n: Option<usize>) -> Vec<String> {
+    if let Some(n) = n {
+        v.truncate(n);
+    }
+    v
+}
+
+/// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one of the right size.
+fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
+    let candidates = [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))];
+    let path = candidates.iter().find(|p| p.is_file())?;
+    let m = read_mask(path).ok().filter(|m| (m.width, m.height) == (w, h))?;
+    let v: Vec<f32> = m.data.iter().map(|&x| f32::from(x != 0)).collect();
+    Some(Tensor::from_slice(&v).view([1, 1, h as i64, w as i64]))
+}
+
+/// Pixel counts of a `[1, 1, H, W]` 0/1 prediction against a label of the same shape.
+fn counts(pred: &Tensor, label: &Tensor) -> Counts {
+    let total = pred.numel() as u64;
+    let tp = (pred * label).sum(Kind::Float).double_value(&[]) as u64;
+    let p = pred.sum(Kind::Float).double_value(&[]) as u64;
+    let l = label.sum(Kind::Float).double_value(&[]) as u64;
+    Counts { tp, fp: p - tp, fn_: l - tp, tn: total - p - l + tp }
+}
+
+/// Initialises the output convolution of every head for training from scratch: weights
+/// N(0, 0.01²) and the bias of a prior probability `prior` (RetinaNet's prior initialisation).
+/// The reference's Kaiming init gives these logits a standard deviation near 11, where the
+/// sigmoid saturates and sigmoid-based losses (the projection dice of box supervision) get no
+/// gradient; with small logits every loss starts learning at once.
+pub fn prior_init_heads(vs: &VarStore, prior: f64) {
+    let vars = vs.variables();
+    tch::no_grad(|| {
+        for head in ["final_layer", "seghead_p", "seghead_d"] {
+            if let Some(w) = vars.get(&format!("{head}.conv2.weight")) {
+                let _ = w.shallow_clone().normal_(0.0, 0.01);
+            }
+            if let Some(b) = vars.get(&format!("{head}.conv2.bias")) {
+                let _ = b.shallow_clone().fill_(-((1.0 - prior) / prior).ln());
+            }
+        }
+    });
+}
+
+/// A run in progress: the network, its optimiser and where it stands.
+pub struct Trainer {
+    pub cfg: TrainConfig,
+    pub vs: VarStore,
+    pub net: PidNet,
+    pub opt: optim::AdamW,
+    pub rows: Vec<EpochRow>,
+    pub best: Option<(usize, f64)>,
+}
+
+impl Trainer {
+    /// A fresh network (seeded), initial weights if asked, or the run directory's state with
+    /// `resume`.
+    pub fn new(cfg: TrainConfig, resume: bool) -> Result<Self> {
+        tch::manual_seed(cfg.seed as i64);
+        let vs = VarStore::new(Device::Cpu);
+        let net = PidNet::new(&vs.root(), cfg.variant, true);
+        let mut opt = optim::AdamW::new(&vs, cfg.lr, cfg.weight_decay);
+        let mut rows = Vec::new();
+        let mut best = None;
+        let state = cfg.out.join("state.safetensors");
+        if resume && state.is_file() {
+            let ck = Checkpoint::read(&state)?;
+            if ck.metadata.get("smoke_seg.run_config").map(String::as_str) != Some(cfg.fingerprint().as_str()) {
+                bail!(
+                    "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
+                    state.display(),
+                    cfg.out.join("config.json").display()
+                );
+            }
+            let model: BTreeMap<String, Tensor> = ck.tensors.iter().filter(|(k, _)| !k.starts_with("adamw.")).map(|(k, v)| (k.clone(), v.shallow_clone())).collect();
+            Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(&vs, false)?;
+            let step = ck.metadata.get("smoke_seg.step").and_then(|s| s.parse().ok()).unwrap_or(0);
+            opt.load_state(&ck.tensors, step);
+            rows = ck.metadata.get("smoke_seg.rows").map(|r| serde_json::from_str(r)).transpose().context("reading the rows of the run's state")?.unwrap_or_default();
+            best = ck.metadata.get("smoke_seg.best").map(|r| serde_json::from_str(r)).transpose().context("reading the best epoch")?.flatten();
+            eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len());
+        } else if resume {
+            eprintln!("no {} yet: starting the run from the beginning", state.display());
+        } else if state.is_file() {
+            bail!("{} already holds a run; pass --resume to continue it, or choose another --out", cfg.out.display());
+        } else {
+            prior_init_heads(&vs, 0.01);
+            if let Some(init) = &cfg.init {
+                let ck = Checkpoint::read(init)?;
+                let report = ck.load_into(&vs, true)?;
+                eprintln!("initial weights from {}: {report}", init.display());
+            }
+        }
+        Ok(Trainer { cfg, vs, net, opt, rows, best })
+    }
+
+    fn ops(&self) -> &'static [Op] {
+        if self.cfg.is_boxsup() { &Op::BOX_SAFE } else { &Op::ALL }
+    }
+
+    /// The loss of one forward pass.
+    fn loss(&self, out: &crate::pidnet::PidNetOutput, b: &samples::Batch) -> loss::LossTerms {
+        if self.cfg.is_boxsup() {
+            let ramp = if self.cfg.pairwise_warmup == 0 { 1.0 } else { (self.opt.step as f64 / self.cfg.pairwise_warmup as f64).min(1.0) };
+            loss::boxsup_loss(out, &b.masks, &b.lab, &self.cfg.boxsup, ramp)
+        } else {
+            loss::distillation_loss(out, &b.masks, &b.boundaries, &self.cfg.distill)
+        }
+    }
+
+    /// One epoch of training; returns the mean loss and mean terms.
+    pub fn train_epoch(&mut self, data: &RunData, epoch: usize) -> Result<(f64, Vec<(String, f64)>)> {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed, epoch as u64));
+        let mut order: Vec<usize> = (0..data.train.len()).collect();
+        order.shuffle(&mut rng);
+        let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
+        let bs = self.cfg.batch_size.max(1);
+        let batches = order.len().div_ceil(bs);
+        let bar = indicatif::ProgressBar::new(batches as u64).with_style(
+            indicatif::ProgressStyle::with_template("epoch {prefix} [{bar:30}] {pos}/{len} batches, {msg}, eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(format!("{}/{}", epoch, self.cfg.epochs));
+        let (mut sum, mut n) = (0.0, 0usize);
+        let mut term_sums: Vec<(String, f64)> = Vec::new();
+        let ops = self.ops();
+        for chunk in order.chunks(bs) {
+            let drawn: Vec<_> = chunk.iter().map(|&i| draw_sample(&data.train[i], &crop, ops, self.cfg.augment, &mut rng)).collect();
+            // Whole images of different sizes cannot share a batch: train them one size at a time.
+            let mut by_size: BTreeMap<(u32, u32), Vec<augment::Sample>> = BTreeMap::new();
+            for s in drawn {
+                by_size.entry(s.image.dimensions()).or_default().push(s);
+            }
+            for group in by_size.values() {
+                let b = batch(group, self.cfg.is_boxsup());
+                let out = self.net.forward(&b.images, true);
+                let terms = self.loss(&out, &b);
+                self.opt.zero_grad();
+                terms.total.backward();
+                self.opt.step();
+                let v = terms.total.double_value(&[]);
+                if !v.is_finite() {
+                    bail!("the training loss became {v} at epoch {epoch}; lower --lr");
+                }
+                sum += v * group.len() as f64;
+                n += group.len();
+                for (i, (name, x)) in terms.values().into_iter().enumerate() {
+                    if term_sums.len() <= i {
+                        term_sums.push((name.to_string(), 0.0));
+                    }
+                    term_sums[i].1 += x * group.len() as f64;
+                }
+            }
+            bar.set_message(format!("loss {:.4}", sum / n.max(1) as f64));
+            bar.inc(1);
+            // Without a terminal the bar is hidden: a line every tenth of the epoch instead.
+            let done = bar.position() as usize;
+            if bar.is_hidden() && (done % batches.div_ceil(10).max(1) == 0 || done == batches) {
+                eprintln!("epoch {epoch}/{}: batch {done}/{batches}, loss {:.4}", self.cfg.epochs, sum / n.max(1) as f64);
+            }
+        }
+        bar.finish_and_clear();
+        let n = n.max(1) as f64;
+        Ok((sum / n, term_sums.into_iter().map(|(k, v)| (k, v / n)).collect()))
+    }
+
+    /// Re-estimates every BatchNorm's running statistics as the plain average over `batches`
+    /// training batches (PreciseBN). Momentum averages lag far behind the weights early in a
+    /// run from scratch (Kaiming-initialised PIDNets start with activations near 1e4), which
+    /// makes short runs validate badly; the training itself is unchanged.
+    pub fn precise_bn(&self, data: &RunData, epoch: usize, batches: usize) {
+        if batches == 0 {
+            return;
+        }
+        let stats: Vec<(String, Tensor)> =
+            self.vs.variables().into_iter().filter(|(n, _)| n.ends_with(".running_mean") || n.ends_with(".running_var")).collect();
+        let mut avg: Vec<Tensor> = stats.iter().map(|(_, t)| t.zeros_like()).collect();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed ^ 0x5EED_B4, epoch as u64));
+        let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
+        let bs = self.cfg.batch_size.max(1);
+        tch::no_grad(|| {
+            for i in 0..batches {
+                let group: Vec<_> = (0..bs)
+                    .map(|_| {
+                        let item = &data.train[rand::Rng::random_range(&mut rng, 0..data.train.len())];
+                        draw_sample(item, &crop, &[], false, &mut rng)
+                    })
+                    .filter(|s| data.train.first().is_none_or(|f| self.cfg.crop.is_some() || s.image.dimensions() == f.sample.image.dimensions()))
+                    .collect();
+                if group.is_empty() {
+                    continue;
+                }
+                let old: Vec<Tensor> = stats.iter().map(|(_, t)| t.copy()).collect();
+                let _ = self.net.forward(&batch(&group, false).images, true);
+                // new = (1 - m) old + m batch, m = 0.1: recover the batch statistic.
+                for ((a, (_, t)), o) in avg.iter_mut().zip(&stats).zip(&old) {
+                    let b = (t - o * 0.9) / 0.1;
+                    *a = &*a + (b - &*a) / (i as f64 + 1.0);
+                }
+            }
+            for (a, (_, t)) in avg.iter().zip(&stats) {
+                t.shallow_clone().copy_(a);
+            }
+        });
+    }
+
+    /// Validation loss and metrics at full image size (threshold 0.5).
+    pub fn validate(&self, data: &RunData) -> (f64, crate::metrics::Metrics, Option<crate::metrics::Metrics>) {
+        let mut teacher = MetricsAcc::default();
+        let mut human = MetricsAcc::default();
+        let mut any_human = false;
+        let (mut loss_sum, mut n) = (0.0, 0usize);
+        let crop = CropConfig { size: None, anchored: 0.0 };
+        let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+        tch::no_grad(|| {
+            for (i, item) in data.val.iter().enumerate() {
+                let s = draw_sample(item, &crop, &[], false, &mut rng);
+                let b = batch(std::slice::from_ref(&s), self.cfg.is_boxsup());
+                let out = self.net.forward(&b.images, false);
+                loss_sum += self.loss(&out, &b).total.double_value(&[]);
+                n += 1;
+                let size = b.images.size();
+                let pred = out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
+                teacher.add(&counts(&pred, &b.masks));
+                if let Some(h) = &data.val_human[i] {
+                    human.add(&counts(&pred, h));
+                    any_human = true;
+                }
+            }
+        });
+        (loss_sum / n.max(1) as f64, teacher.metrics(), any_human.then(|| human.metrics()))
+    }
+
+    fn metadata(&self, epoch: usize) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        m.insert(META_VARIANT.to_string(), self.cfg.variant.to_string());
+        let what = match &self.cfg.target {
+            Target::Masks(d) => format!("distilled from teacher masks {} (images {})", d.display(), self.cfg.images.display()),
+            Target::Boxes(d) => format!("box-supervised (projection + pairwise) on boxes {} (images {})", d.display(), self.cfg.images.display()),
+        };
+        m.insert("smoke_seg.training_data".into(), what);
+        m.insert("smoke_seg.trained".into(), format!("{epoch} epochs, seed {}", self.cfg.seed));
+        m.insert("smoke_seg.epoch".into(), epoch.to_string());
+        m
+    }
+
+    /// Saves the run's state after `epoch` (atomic), and `best.safetensors` when it improved.
+    fn save(&self, epoch: usize, improved: bool) -> Result<()> {
+        let mut meta = self.metadata(epoch);
+        if improved {
+            checkpoint::save(&self.vs, &meta, &self.cfg.out.join("best.safetensors"))?;
+        }
+        meta.insert("smoke_seg.run_config".into(), self.cfg.fingerprint());
+        meta.insert("smoke_seg.step".into(), self.opt.step.to_string());
+        meta.insert("smoke_seg.rows".into(), serde_json::to_string(&self.rows)?);
+        meta.insert("smoke_seg.best".into(), serde_json::to_string(&self.best)?);
+        let tensors = self.vs.variables().into_iter().chain(self.opt.state());
+        checkpoint::save_tensors(tensors, &meta, &self.cfg.out.join("state.safetensors"))?;
+        Ok(())
+    }
+
+    fn write_reports(&self, timing: &[(usize, f64, f64)]) -> Result<()> {
+        let Some(first) = self.rows.first() else { return Ok(()) };
+        let mut text = csv_header(first) + "\n";
+        for r in &self.rows {
+            text += &(csv_line(r) + "\n");
+        }
+        write_atomic(&self.cfg.out.join("metrics.csv"), &text)?;
+        let timing_path = self.cfg.out.join("timing.csv");
+        let mut t = if timing_path.is_file() { std::fs::read_to_string(&timing_path).unwrap_or_default() } else { "epoch,seconds,images_per_second\n".into() };
+        for (e, s, ips) in timing {
+            t += &format!("{e},{s:.1},{ips:.2}\n");
+        }
+        write_atomic(&timing_path, &t)?;
+        let x = |f: &dyn Fn(&EpochRow) -> Option<f64>| self.rows.iter().filter_map(|r| f(r).map(|v| (r.epoch as f64, v))).collect::<Vec<_>>();
+        let losses = line_chart(
+            "loss",
+            "epoch",
+            &[Series { name: "train", points: x(&|r| Some(r.train_loss)) }, Series { name: "validation", points: x(&|r| Some(r.val_loss)) }],
+            640,
+            300,
+        );
+        let miou = line_chart(
+            "validation mIoU",
+            "epoch",
+            &[
+                Series { name: "vs teacher masks", points: x(&|r| Some(r.val_teacher.miou)) },
+                Series { name: "vs human masks", points: x(&|r| r.val_human.as_ref().map(|h| h.miou)) },
+            ],
+            640,
+            300,
+        );
+        let mut sheet = image::RgbImage::from_pixel(640, 600, image::Rgb([255, 255, 255]));
+        image::imageops::replace(&mut sheet, &losses, 0, 0);
+        image::imageops::replace(&mut sheet, &miou, 0, 300);
+        save_png(&sheet, &self.cfg.out.join("curves.png"))
+    }
+
+    /// Trains up to `cfg.epochs`, validating, checkpointing and reporting after each epoch.
+    pub fn run(&mut self, data: &RunData) -> Result<()> {
+        let start = self.rows.len() + 1;
+        for epoch in start..=self.cfg.epochs {
+            let t0 = Instant::now();
+            let (train_loss, train_terms) = self.train_epoch(data, epoch)?;
+            let train_secs = t0.elapsed().as_secs_f64();
+            self.precise_bn(data, epoch, self.cfg.precise_bn);
+            let (val_loss, val_teacher, val_human) = self.validate(data);
+            let row = EpochRow { epoch, train_loss, train_terms, val_loss, val_teacher, val_human };
+            let improved = self.best.is_none_or(|(_, s)| row.score() > s);
+            if improved {
+                self.best = Some((epoch, row.score()));
+            }
+            eprintln!(
+                "epoch {epoch}: train loss {:.4}, val loss {:.4}, val mIoU {:.4} (teacher){}{}",
+                row.train_loss,
+                row.val_loss,
+                row.val_teacher.miou,
+                row.val_human.as_ref().map(|h| format!(", {:.4} (human)", h.miou)).unwrap_or_default(),
+                if improved { ", best so far" } else { "" }
+            );
+            self.rows.push(row);
+            self.save(epoch, improved)?;
+            let ips = data.train.len() as f64 / train_secs.max(1e-9);
+            self.write_reports(&[(epoch, t0.elapsed().as_secs_f64(), ips)])?;
+        }
+        Ok(())
+    }
+}
+
+/// The whole `train` command: load, train (or resume), export the best epoch.
+pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
+    if let Some(t) = cfg.threads {
+        tch::set_num_threads(t as i32);
+    }
+    std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
+    let data = load_data(&cfg)?;
+    for s in data.skipped.iter().take(20) {
+        eprintln!("warning: {s}");
+    }
+    eprintln!(
+        "{} training and {} validation images{} ({} skipped); PIDNet-{}, {}",
+        data.train.len(),
+        data.val.len(),
+        if data.val_on_train { " (validation on the training images: --val-fraction 0 or no other view)" } else { "" },
+        data.skipped.len(),
+        cfg.variant,
+        if cfg.is_boxsup() { "box supervision" } else { "distillation" }
+    );
+    write_atomic(&cfg.out.join("config.json"), &serde_json::to_string_pretty(&cfg)?)?;
+    let mut t = Trainer::new(cfg, resume)?;
+    t.run(&data)?;
+    if let Some((epoch, score)) = t.best {
+        eprintln!("best epoch {epoch}: validation mIoU {score:.4}");
+    }
+    if t.cfg.export {
+        let best = t.cfg.out.join("best.safetensors");
+        let ck = Checkpoint::read(&best)?;
+        let vs = VarStore::new(Device::Cpu);
+        let net = PidNet::new(&vs.root(), t.cfg.variant, true);
+        ck.load_into(&vs, false)?;
+        let mut opts = crate::onnx::ExportOptions::default();
+        for key in ["smoke_seg.training_data", "smoke_seg.trained"] {
+            if let Some(v) = ck.metadata.get(key) {
+                opts.metadata.insert(key.to_string(), v.clone());
+            }
+        }
+        let model = crate::onnx::export_pidnet(&net, &opts).context("building the ONNX graph")?;
+        crate::onnx::write_model(&model, &t.cfg.out.join("model.onnx"))?;
+        eprintln!("exported {}", t.cfg.out.join("model.onnx").display());
+    }
+    Ok(())
+}
+
+/// `--show-augment N`: a grid of N augmented training samples (mask red, boundary green).
+pub fn show_augment(cfg: &TrainConfig, n: usize, out: &Path) -> Result<()> {
+    let data = load_data(cfg)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(cfg.seed);
+    let crop = CropConfig { size: cfg.crop, anchored: cfg.anchored };
+    let ops: &[Op] = if cfg.is_boxsup() { &Op::BOX_SAFE } else { &Op::ALL };
+    let mut tiles = Vec::new();
+    for i in 0..n {
+        let item = &data.train[i % data.train.len()];
+        let s = draw_sample(item, &crop, &[], false, &mut rng);
+        let (s, op) = augment::augment(s, ops, &mut rng);
+        let mut img = crate::pictures::overlay(&s.image, Some(s.mask.as_raw()), None);
+        for (p, b) in img.pixels_mut().zip(s.boundary.pixels()) {
+            if b.0[0] != 0 {
+                p.0 = [0, 255, 0];
+            }
+        }
+        tiles.push((img, format!("{}", op.map(|o| format!("{o:?}")).unwrap_or_default())));
+    }
+    let (w, h) = tiles.first().map(|t| t.0.dimensions()).unwrap_or((64, 64));
+    let scale = (240.0 / w.max(h) as f32).min(1.0);
+    let sheet = crate::pictures::gallery(&tiles, 6, (w as f32 * scale) as u32, (h as f32 * scale) as u32);
+    save_png(&sheet, out)
+}
+
+/// A tensor of `[B, 3, H, W]` standard-normal inputs (benchmarks).
+pub fn random_batch(b: i64, h: i64, w: i64) -> Tensor {
+    Tensor::randn([b, 3, h, w], (Kind::Float, Device::Cpu))
+}
