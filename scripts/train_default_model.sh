@@ -13,7 +13,7 @@ cd "$(dirname "$0")/.."
 DATA=${SMOKE_SEG_DATA:-../shared/data}
 RUNS=${RUNS:-out/runs}
 THREADS=${THREADS:-2}
-TEACHER_EPOCHS=${TEACHER_EPOCHS:-8}
+TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
 STUDENT_EPOCHS=${STUDENT_EPOCHS:-20}
 STAGE=${STAGE:-teacher}
 BIN=target/release/smoke_seg_train
@@ -29,7 +29,7 @@ run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] 
 #    crops at full resolution (75 % around a box), validation views held out (seed 0, 20 %).
 if run_stage teacher; then
   $BIN train --variant m --images "$AFM/images" --boxes "$AFM/boxes" --views "$AFM/views.csv" \
-    --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --crop 192x192 \
+    --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --lr-schedule constant --crop 192x192 \
     --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
 fi
 
@@ -46,7 +46,7 @@ fi
 if run_stage distil; then
   $BIN train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv" \
     --out "$RUNS/student_s" --epochs "$STUDENT_EPOCHS" --batch-size 16 --lr 1e-3 --crop 256x256 \
-    --human-masks "$DATA/masks" --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+    --human-masks "$DATA/masks" --max-val 150 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
 fi
 
 # 4. Evaluation of the exported model, the way the method reports it.

@@ -8,6 +8,7 @@
 //! * [`postprocess`]: probabilities to mask, regions, plume base and bearing.
 //! * [`temporal`]: k-of-n confirmation of regions and the alert.
 //! * [`overlay`]: the mask tinted over the image, boxes drawn.
+//! * [`sheet`]: contact sheets (tiles with captions) and bitmap text.
 
 pub mod decode;
 pub mod model;
@@ -15,6 +16,7 @@ pub mod overlay;
 pub mod postprocess;
 pub mod preprocess;
 pub mod runtime;
+pub mod sheet;
 pub mod temporal;
 
 pub use model::{ModelError, ModelInfo, SmokeModel};

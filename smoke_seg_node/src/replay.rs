@@ -33,6 +33,52 @@ pub struct ReplayOptions {
     /// Replay the input this many times (for soak runs); stamps advance by the bag's span each loop.
     pub loops: usize,
     pub progress: bool,
+    /// A contact sheet PNG of overlays: frames with detections, and a strip of frames around
+    /// `ignition` (stamp, seconds) when given.
+    pub contact_sheet: Option<PathBuf>,
+    pub ignition: Option<f64>,
+}
+
+/// Frames on a contact sheet: the first frames with detections, and the ignition strip.
+const SHEET_DETECTIONS: usize = 12;
+/// The ignition strip: from 3 minutes before to 12 minutes after.
+const STRIP: (f64, f64) = (-180.0, 720.0);
+const TILE: (u32, u32) = (320, 180);
+
+/// Thumbnails collected during a replay for its contact sheet.
+#[derive(Default)]
+struct SheetTiles {
+    detections: Vec<(image::RgbImage, String)>,
+    strip: Vec<(image::RgbImage, String)>,
+}
+
+impl SheetTiles {
+    fn wants(&self, stamp: f64, n_det: u64, ignition: Option<f64>) -> (bool, bool) {
+        let det = n_det > 0 && self.detections.len() < SHEET_DETECTIONS;
+        let strip = ignition.is_some_and(|t| (STRIP.0..=STRIP.1).contains(&(stamp - t)));
+        (det, strip)
+    }
+
+    fn caption(stamp: f64, n_det: u64, ignition: Option<f64>) -> String {
+        match ignition {
+            Some(t) => format!("{:+.0} min, {n_det} det", (stamp - t) / 60.0),
+            None => format!("{stamp:.0} s, {n_det} det"),
+        }
+    }
+
+    /// The sheet: detections first, then the ignition strip, four tiles a row.
+    fn write(self, path: &Path) -> Result<()> {
+        let mut tiles = self.detections;
+        if !self.strip.is_empty() {
+            // The strip starts on a new row.
+            while tiles.len() % 4 != 0 {
+                tiles.push((image::RgbImage::new(TILE.0, TILE.1), String::new()));
+            }
+            tiles.extend(self.strip);
+        }
+        let sheet = smoke_seg_infer::sheet::gallery(&tiles, 4, TILE.0, TILE.1);
+        sheet.save(path).with_context(|| format!("writing {}", path.display()))
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -145,6 +191,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     );
 
     let mut frames = FrameProcessor::new(cfg, threshold, model.info.display_name(), image_topics.len());
+    let mut sheet = SheetTiles::default();
     let topic_mask = output_topic(cfg, "mask");
     let topic_det = output_topic(cfg, "detections");
     let topic_smoke = output_topic(cfg, "smoke_detections");
@@ -197,9 +244,21 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
             out.write_msg(&topic_smoke, log_time, &done.messages.smoke_detections)?;
             out.write_msg(&topic_alert, log_time, &done.messages.alert)?;
             let n_det = done.segmentation.regions.len() as u64;
-            if opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) {
+            let stamp = header.stamp.as_secs_f64();
+            let (sheet_det, sheet_strip) = if opts.contact_sheet.is_some() { sheet.wants(stamp, n_det, opts.ignition) } else { (false, false) };
+            if opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) || sheet_det || sheet_strip {
                 let overlay = done.overlay(&header, &pixels);
                 let rgb = image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
+                if sheet_det || sheet_strip {
+                    let thumb = image::imageops::resize(&rgb, TILE.0, TILE.1, image::imageops::FilterType::Triangle);
+                    let caption = SheetTiles::caption(stamp, n_det, opts.ignition);
+                    if sheet_det {
+                        sheet.detections.push((thumb.clone(), caption.clone()));
+                    }
+                    if sheet_strip {
+                        sheet.strip.push((thumb, caption));
+                    }
+                }
                 if opts.overlay {
                     let mut jpeg = Vec::new();
                     image::DynamicImage::ImageRgb8(rgb.clone()).write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
@@ -213,7 +272,6 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
             summary.frames += 1;
             summary.detections += n_det;
             summary.frames_with_detections += u64::from(n_det > 0);
-            let stamp = header.stamp.as_secs_f64();
             if done.alert.active {
                 alert_open = Some(alert_open.map_or((stamp, stamp), |(a, _)| (a, stamp)));
             } else if let Some(iv) = alert_open.take() {
@@ -253,6 +311,9 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         tracing::warn!("{d}");
     }
     summary.output_counts = out.finish()?;
+    if let Some(path) = &opts.contact_sheet {
+        std::mem::take(&mut sheet).write(path)?;
+    }
     if let Some(path) = &opts.timeline {
         std::fs::write(path, serde_json::to_vec_pretty(&timeline)?).with_context(|| format!("writing {}", path.display()))?;
     }

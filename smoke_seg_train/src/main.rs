@@ -75,8 +75,11 @@ enum Command {
         #[arg(long)]
         checkpoint: Option<PathBuf>,
         /// boxsup: share of a box the network must fill, else the box is used.
-        #[arg(long, default_value_t = 0.05)]
+        #[arg(long, default_value_t = 0.3)]
         min_fill: f32,
+        /// boxsup: probability above which a pixel is smoke.
+        #[arg(long, default_value_t = 0.5)]
+        boxsup_threshold: f32,
         /// sam: the image encoder and prompt decoder ONNX files.
         #[arg(long)]
         sam_encoder: Option<PathBuf>,
@@ -223,6 +226,9 @@ struct TrainArgs {
     batch_size: usize,
     #[arg(long, default_value_t = 1e-4)]
     lr: f64,
+    /// Learning-rate schedule: poly (lr · (1 - step/steps)^0.9, PIDNet's) or constant.
+    #[arg(long, value_enum, default_value = "poly")]
+    lr_schedule: smoke_seg_train::train::LrSchedule,
     #[arg(long, default_value_t = 1e-2)]
     weight_decay: f64,
     /// Training crop HxW, or "full" for whole images. Smoke is small (median 0.3 % of the
@@ -318,6 +324,7 @@ impl TrainArgs {
             epochs: self.epochs,
             batch_size: self.batch_size,
             lr: self.lr,
+            lr_schedule: self.lr_schedule,
             weight_decay: self.weight_decay,
             crop,
             anchored: self.anchored,
@@ -358,7 +365,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Teach { teacher, boxes, images, out, checkpoint, min_fill, sam_encoder, sam_decoder, margin, prompts, jitter, ort_path } => {
+        Command::Teach { teacher, boxes, images, out, checkpoint, min_fill, boxsup_threshold, sam_encoder, sam_decoder, margin, prompts, jitter, ort_path } => {
             use smoke_seg_train::teach;
             let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
             for s in &skipped {
@@ -368,7 +375,7 @@ fn run(cli: Cli) -> Result<()> {
                 "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
                 "boxsup" => {
                     let ck = checkpoint.context("--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)")?;
-                    let t = teach::boxsup::BoxSupTeacher::load(&ck, teach::boxsup::BoxSupConfig { min_fill, ..Default::default() })?;
+                    let t = teach::boxsup::BoxSupTeacher::load(&ck, teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, ..Default::default() })?;
                     teach::teach(&labelled, &out, |l| t.mask(l), true)?
                 }
                 "sam" => {

@@ -44,6 +44,13 @@ enum Command {
         /// Write overlay PNGs of frames with detections into this folder.
         #[arg(long)]
         frames: Option<PathBuf>,
+        /// Write a contact sheet PNG of overlays: frames with detections, and (with
+        /// --ignition-stamp) the frames from 3 minutes before to 12 minutes after ignition.
+        #[arg(long)]
+        contact_sheet: Option<PathBuf>,
+        /// Ignition time (stamp, seconds) for the contact sheet's strip.
+        #[arg(long)]
+        ignition_stamp: Option<f64>,
         /// Replay the bag this many times (soak runs; stamps advance each lap).
         #[arg(long, default_value_t = 1)]
         loops: usize,
@@ -95,14 +102,14 @@ enum BagCommand {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Replay { input, out, model, topics, params_file, overlay, timeline, frames, loops, quiet } => {
+        Command::Replay { input, out, model, topics, params_file, overlay, timeline, frames, contact_sheet, ignition_stamp, loops, quiet } => {
             let mut args = smoke_seg_node::ros_args::RosArgs::default();
             args.params_files.extend(params_file);
             if let Some(m) = &model {
                 args.params.push(("model_path".into(), m.display().to_string()));
             }
             let cfg = NodeConfig::from_args(&args)?;
-            let opts = smoke_seg_node::replay::ReplayOptions { input, out: out.clone(), topics, overlay, timeline, frames_dir: frames, loops, progress: !quiet };
+            let opts = smoke_seg_node::replay::ReplayOptions { input, out: out.clone(), topics, overlay, timeline, frames_dir: frames, loops, progress: !quiet, contact_sheet, ignition: ignition_stamp };
             let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
             smoke_seg_node::replay::print_summary(&summary, &out);
             Ok(())

@@ -20,7 +20,8 @@ use crate::train::samples::{MEAN, STD};
 pub struct BoxSupConfig {
     /// Probability above which a pixel is smoke.
     pub threshold: f32,
-    /// Share of a box that must be smoke for the network's mask to be used; below it, the box.
+    /// Share of a box that must be smoke for the network's mask to be used; below it, the box
+    /// (0.3: chosen on the validation views; 0.3 to 0.7 gave the same mIoU there).
     pub min_fill: f32,
     /// Smallest window side (the training crop size is a good choice).
     pub min_window: u32,
@@ -28,7 +29,7 @@ pub struct BoxSupConfig {
 
 impl Default for BoxSupConfig {
     fn default() -> Self {
-        BoxSupConfig { threshold: 0.5, min_fill: 0.05, min_window: 192 }
+        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192 }
     }
 }
 

@@ -45,6 +45,19 @@ pub enum Target {
     Boxes(PathBuf),
 }
 
+/// How the learning rate changes over a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+pub enum LrSchedule {
+    Constant,
+    Poly,
+}
+
+impl LrSchedule {
+    fn constant() -> Self {
+        LrSchedule::Constant
+    }
+}
+
 /// A training run's settings (validated flags).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TrainConfig {
@@ -56,6 +69,10 @@ pub struct TrainConfig {
     pub epochs: usize,
     pub batch_size: usize,
     pub lr: f64,
+    /// `poly`: lr · (1 - step / steps)^0.9 over the run (PIDNet's schedule); `constant`.
+    /// (Runs saved before the option existed were constant.)
+    #[serde(default = "LrSchedule::constant")]
+    pub lr_schedule: LrSchedule,
     pub weight_decay: f64,
     /// Crop size (height, width); `None`: whole images.
     pub crop: Option<(u32, u32)>,
@@ -249,10 +266,9 @@ fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
 /// Pixel counts of a `[1, 1, H, W]` 0/1 prediction against a label of the same shape.
 fn counts(pred: &Tensor, label: &Tensor) -> Counts {
     let total = pred.numel() as u64;
-    let tp = (pred * label).sum(Kind::Float).double_value(&[]) as u64;
-    let p = pred.sum(Kind::Float).double_value(&[]) as u64;
-    let l = label.sum(Kind::Float).double_value(&[]) as u64;
-    Counts { tp, fp: p - tp, fn_: l - tp, tn: total - p - l + tp }
+    let sum = |t: &Tensor| t.sum(Kind::Int64).int64_value(&[]).max(0) as u64;
+    let (tp, p, l) = (sum(&(pred * label)), sum(pred), sum(label));
+    Counts { tp, fp: p - tp, fn_: l - tp, tn: (total + tp).saturating_sub(p + l) }
 }
 
 /// Initialises the output convolution of every head for training from scratch: weights
@@ -297,7 +313,8 @@ impl Trainer {
         let state = cfg.out.join("state.safetensors");
         if resume && state.is_file() {
             let ck = Checkpoint::read(&state)?;
-            if ck.metadata.get("smoke_seg.run_config").map(String::as_str) != Some(cfg.fingerprint().as_str()) {
+            let stored = ck.metadata.get("smoke_seg.run_config").and_then(|c| serde_json::from_str::<TrainConfig>(c).ok()).map(|c| c.fingerprint());
+            if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
                 bail!(
                     "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
                     state.display(),
@@ -324,6 +341,17 @@ impl Trainer {
             }
         }
         Ok(Trainer { cfg, vs, net, opt, rows, best })
+    }
+
+    /// The learning rate of optimiser step `step` (0-based) of a run over `n_train` images.
+    pub fn lr_at(&self, step: i64, n_train: usize) -> f64 {
+        match self.cfg.lr_schedule {
+            LrSchedule::Constant => self.cfg.lr,
+            LrSchedule::Poly => {
+                let total = (self.cfg.epochs * n_train.div_ceil(self.cfg.batch_size.max(1))).max(1) as f64;
+                self.cfg.lr * (1.0 - (step as f64 / total).min(1.0)).powf(0.9)
+            }
+        }
     }
 
     fn ops(&self) -> &'static [Op] {
@@ -369,6 +397,7 @@ impl Trainer {
                 let terms = self.loss(&out, &b);
                 self.opt.zero_grad();
                 terms.total.backward();
+                self.opt.lr = self.lr_at(self.opt.step, data.train.len());
                 self.opt.step();
                 let v = terms.total.double_value(&[]);
                 if !v.is_finite() {
@@ -454,6 +483,8 @@ impl Trainer {
                 let size = b.images.size();
                 let pred = out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
                 teacher.add(&counts(&pred, &b.masks));
+                // A box-supervised network is a teacher: what counts is its mask inside the boxes.
+                let pred = if self.cfg.is_boxsup() { pred * &b.masks } else { pred };
                 if let Some(h) = &data.val_human[i] {
                     human.add(&counts(&pred, h));
                     any_human = true;

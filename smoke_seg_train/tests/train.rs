@@ -1,0 +1,175 @@
+//! `train` on tiny real subsets of the AI For Mankind set: it learns (overfits 16 images),
+//! a killed run resumes to the same numbers as an unbroken one, box supervision trains a
+//! boxsup teacher that writes a mask for every image.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use smoke_seg_tests::{scratch_dir, shared_dir};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_smoke_seg_train"))
+}
+
+fn ok(o: std::process::Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// Box-teacher masks for the whole set (fast: filled boxes).
+fn box_masks(shared: &Path, dir: &Path) -> PathBuf {
+    let out = dir.join("box_masks");
+    let afm = shared.join("data/afm");
+    ok(bin().args(["teach", "--teacher", "box", "--boxes", s(&afm.join("boxes")), "--images", s(&afm.join("images")), "--out", s(&out)]).output().expect("teach"));
+    out
+}
+
+/// metrics.csv as rows of numbers (empty cells as NaN).
+fn metrics(run: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
+    text.lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect()).collect()
+}
+
+fn column(run: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    metrics(run).iter().map(|r| r[i]).collect()
+}
+
+#[test]
+fn distillation_overfits_sixteen_images_and_writes_its_reports() {
+    let Some(shared) = shared_dir("training overfit test") else { return };
+    let dir = scratch_dir("train_overfit").expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let afm = shared.join("data/afm");
+    let run = dir.join("run");
+    let log = ok(bin()
+        .args(["train", "--images", s(&afm.join("images")), "--masks", s(&masks), "--views", s(&afm.join("views.csv")), "--out", s(&run)])
+        .args(["--max-train", "16", "--val-fraction", "0", "--epochs", "20", "--batch-size", "8", "--lr", "2e-3", "--crop", "full"])
+        .args(["--no-augment", "--precise-bn", "2", "--seed", "1"])
+        .output()
+        .expect("train"));
+    let loss = column(&run, "train_loss");
+    let miou = column(&run, "val_miou_teacher");
+    println!("overfit: train loss {:.3} -> {:.3}, mIoU vs the teacher masks {:.3} -> {:.3} (best {:.3})", loss[0], loss[loss.len() - 1], miou[0], miou[miou.len() - 1], miou.iter().cloned().fold(0.0, f64::max));
+    assert_eq!(loss.len(), 20, "a row per epoch");
+    assert!(loss[loss.len() - 1] < 0.5 * loss[0], "training loss must fall: {loss:?}");
+    assert!(miou[miou.len() - 1] > 0.8, "the 16 images are not overfitted: mIoU {miou:?}\n{log}");
+    for f in ["best.safetensors", "state.safetensors", "curves.png", "split.json", "config.json", "timing.csv", "model.onnx"] {
+        assert!(run.join(f).is_file(), "{f} missing from the run directory");
+    }
+    let curves = image::open(run.join("curves.png")).expect("curves.png decodes");
+    assert_eq!((curves.width(), curves.height()), (640, 600));
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
+    let Some(shared) = shared_dir("training resume test") else { return };
+    let dir = scratch_dir("train_resume").expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let afm = shared.join("data/afm");
+    let args = |run: &Path| -> Vec<String> {
+        let mut a: Vec<String> = ["train", "--images", s(&afm.join("images")), "--masks", s(&masks), "--views", s(&afm.join("views.csv")), "--out", s(run)]
+            .iter()
+            .map(|x| x.to_string())
+            .collect();
+        a.extend(
+            ["--max-train", "24", "--max-val", "4", "--epochs", "4", "--batch-size", "8", "--lr", "1e-3", "--crop", "192x192", "--precise-bn", "1", "--seed", "7", "--threads", "1", "--no-export"]
+                .iter()
+                .map(|x| x.to_string()),
+        );
+        a
+    };
+    let unbroken = dir.join("unbroken");
+    ok(bin().args(args(&unbroken)).output().expect("train"));
+
+    let broken = dir.join("broken");
+    let mut child = bin().args(args(&broken)).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().expect("spawn");
+    let t0 = Instant::now();
+    while metrics_rows(&broken) < 2 {
+        assert!(t0.elapsed() < Duration::from_secs(600), "no second epoch after 10 minutes");
+        assert!(child.try_wait().expect("wait").is_none(), "the run ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().expect("kill");
+    let _ = child.wait();
+    let done = metrics_rows(&broken);
+    assert!(done < 4, "killed after the last epoch ({done} rows): the test needs a mid-run kill");
+    let mut resume = args(&broken);
+    resume.push("--resume".into());
+    let log = ok(bin().args(&resume).output().expect("resume"));
+    assert!(log.contains(&format!("resuming {} after epoch {done}", broken.display())), "{log}");
+
+    let (a, b) = (metrics(&unbroken), metrics(&broken));
+    assert_eq!(a.len(), 4);
+    assert_eq!(a.len(), b.len());
+    for (ra, rb) in a.iter().zip(&b) {
+        for (x, y) in ra.iter().zip(rb) {
+            assert!((x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6, "unbroken {ra:?}\nresumed  {rb:?}");
+        }
+    }
+
+    // The same flags with another seed give other numbers (the comparison above can fail).
+    let other = dir.join("other_seed");
+    let mut a2 = args(&other);
+    let i = a2.iter().position(|x| x == "--seed").expect("seed flag") + 1;
+    a2[i] = "8".into();
+    let e = a2.iter().position(|x| x == "--epochs").expect("epochs flag") + 1;
+    a2[e] = "1".into();
+    ok(bin().args(&a2).output().expect("train"));
+    assert!((metrics(&other)[0][1] - a[0][1]).abs() > 1e-6, "another seed, same first-epoch loss");
+
+    // A resume with other settings is refused with the fix.
+    let mut changed = args(&broken);
+    changed.extend(["--resume".into(), "--lr".into(), "5e-4".into()]);
+    let o = bin().args(&changed).output().expect("resume");
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("other settings"), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The augmentation grid.
+    let mut show = args(&dir.join("augment"));
+    show.extend(["--show-augment".into(), "12".into()]);
+    ok(bin().args(&show).output().expect("show"));
+    let grid = image::open(dir.join("augment/augment.png")).expect("augment.png");
+    assert!(grid.width() > 600 && grid.height() > 200);
+}
+
+fn metrics_rows(run: &Path) -> usize {
+    std::fs::read_to_string(run.join("metrics.csv")).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0)
+}
+
+#[test]
+fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
+    let Some(shared) = shared_dir("boxsup teacher test") else { return };
+    let dir = scratch_dir("boxsup_teacher").expect("scratch");
+    let afm = shared.join("data/afm");
+    let run = dir.join("boxsup");
+    // A short run (PIDNet-S for the test's time; the shipped teacher is PIDNet-M).
+    ok(bin()
+        .args(["train", "--images", s(&afm.join("images")), "--boxes", s(&afm.join("boxes")), "--views", s(&afm.join("views.csv")), "--out", s(&run)])
+        .args(["--variant", "s", "--max-train", "32", "--max-val", "4", "--epochs", "2", "--batch-size", "16", "--lr", "1e-3", "--crop", "192x192", "--no-export"])
+        .output()
+        .expect("train"));
+    let pairwise = column(&run, "train_pairwise");
+    assert!(pairwise.iter().all(|p| p.is_finite() && *p >= 0.0), "{pairwise:?}");
+    let out = dir.join("masks");
+    let log = ok(bin()
+        .args(["teach", "--teacher", "boxsup", "--checkpoint", s(&run.join("best.safetensors"))])
+        .args(["--boxes", s(&afm.join("boxes")), "--images", s(&afm.join("images")), "--out", s(&out)])
+        .output()
+        .expect("teach"));
+    assert!(log.contains("1876 masks written"), "{log}");
+    let boxes = smoke_seg_train::data::boxes::read_voc_dir(&afm.join("boxes"), &afm.join("images"), "smoke").expect("boxes").0;
+    // Every mask lies inside its image's boxes and is not empty where there are boxes.
+    for l in boxes.iter().step_by(97) {
+        let m = smoke_seg_train::data::masks::read_mask(&out.join(format!("{}.png", l.name))).expect("mask");
+        let inside = smoke_seg_train::teach::box_mask(l);
+        assert!(m.data.iter().zip(&inside.data).all(|(p, b)| *p == 0 || *b == 1), "{}: mask outside its boxes", l.name);
+        assert!(l.boxes.is_empty() || m.positives() > 0, "{}: empty mask", l.name);
+    }
+}
