@@ -5,6 +5,8 @@
 #   out/demo/bag/            the output rosbag2 bag (inputs + mask, detections, alert, overlay)
 #   out/demo/timeline.json   one record per frame (stamp, detections, alert state)
 #   out/demo/frames/         overlay PNGs of the frames with detections
+#   out/demo/contact_sheet.png  overlays of the first frames with detections, then the frames
+#                            from 3 minutes before to 12 minutes after ignition
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bag=../shared/bags/figlib_rm_compressed
@@ -12,15 +14,16 @@ bag=../shared/bags/figlib_rm_compressed
 cargo build --release -p smoke_seg_node -p smoke_seg_train
 model=models/pidnet_s_smoke.onnx
 if [ ! -f "$model" ]; then
-  # No trained model is shipped yet: use an exported, untrained PIDNet-S so the pipeline runs
-  # end to end. It finds no smoke; the shipped model will.
+  # The shipped model is missing (a checkout without models/): use an exported, untrained
+  # PIDNet-S so the pipeline still runs end to end. It finds no smoke.
   mkdir -p out
   model=out/pidnet_s_untrained.onnx
-  echo "demo: $PWD/models/pidnet_s_smoke.onnx is not shipped yet; using an untrained PIDNet-S export ($model)"
+  echo "demo: $PWD/models/pidnet_s_smoke.onnx is missing; using an untrained PIDNet-S export ($model)"
   ./target/release/smoke_seg_train init --variant s --random-bn --seed 1 --out out/pidnet_s_untrained.safetensors >/dev/null
   ./target/release/smoke_seg_train export --checkpoint out/pidnet_s_untrained.safetensors --out "$model" >/dev/null
 fi
 rm -rf out/demo && mkdir -p out/demo
 ./target/release/smoke_seg replay "$bag" --out out/demo/bag --model "$model" \
-  --timeline out/demo/timeline.json --frames out/demo/frames --overlay
-echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/)"
+  --timeline out/demo/timeline.json --frames out/demo/frames --overlay \
+  --contact-sheet out/demo/contact_sheet.png --ignition-stamp 1532815326
+echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/); open $PWD/out/demo/contact_sheet.png"

@@ -14,7 +14,7 @@ DATA=${SMOKE_SEG_DATA:-../shared/data}
 RUNS=${RUNS:-out/runs}
 THREADS=${THREADS:-2}
 TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
-STUDENT_EPOCHS=${STUDENT_EPOCHS:-20}
+STUDENT_EPOCHS=${STUDENT_EPOCHS:-7}
 STAGE=${STAGE:-teacher}
 BIN=target/release/smoke_seg_train
 cargo build --release -p smoke_seg_train
@@ -41,18 +41,35 @@ if run_stage teach; then
     --json "$RUNS/boxsup_masks_report.json" --gallery "$RUNS/boxsup_masks_gallery.png"
 fi
 
-# 3. PIDNet-S distilled from the teacher's masks (the method's four-term loss), best epoch by
-#    validation mIoU against the human masks of the validation views.
+# 3. PIDNet-S distilled from the teacher's masks (the method's four-term loss) on whole frames
+#    (crops around the smoke trained a student that found nothing on whole frames: its pyramid
+#    pooling sees another context), best epoch by validation mIoU against the human masks of the
+#    validation views.
 if run_stage distil; then
   $BIN train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv" \
-    --out "$RUNS/student_s" --epochs "$STUDENT_EPOCHS" --batch-size 16 --lr 1e-3 --crop 256x256 \
-    --human-masks "$DATA/masks" --max-val 150 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+    --out "$RUNS/student_s" --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full \
+    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
 fi
 
-# 4. Evaluation of the exported model, the way the method reports it.
+# 4. The threshold: the one with the best validation mIoU (human masks of the validation views),
+#    written into the model's metadata; then the evaluation the model card reports, and the copy
+#    under models/.
 if run_stage ship; then
-  $BIN eval --model "$RUNS/student_s/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
-    --images "$DATA/masks/images" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
+  best_t=0.5; best_m=-1
+  for t in 0.5 0.4 0.3 0.2 0.15 0.1 0.05; do
+    $BIN eval --model "$RUNS/student_s/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
+      --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
+      --size 480x640 --threshold "$t" --json "$RUNS/student_s/threshold_$t.json" > /dev/null
+    m=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['miou'])" "$RUNS/student_s/threshold_$t.json")
+    echo "threshold $t: validation mIoU $m"
+    if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$m" "$best_m"; then best_t=$t; best_m=$m; fi
+  done
+  echo "chosen threshold $best_t (validation mIoU $best_m)"
+  $BIN export --checkpoint "$RUNS/student_s/best.safetensors" --threshold "$best_t" --out "$RUNS/student_s/model_calibrated.onnx"
+  $BIN eval --model "$RUNS/student_s/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
+    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
     --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --smokeless-figlib "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" \
     --size 480x640 --json "$RUNS/student_s/eval.json" --gallery "$RUNS/student_s/eval_gallery.png"
+  mkdir -p models
+  cp "$RUNS/student_s/model_calibrated.onnx" models/pidnet_s_smoke.onnx
 fi

@@ -51,12 +51,9 @@ pub struct EvalReport {
     pub size: String,
     pub threshold: f32,
     pub min_area_fraction: f32,
-    pub miou: f64,
-    pub accuracy: f64,
-    pub precision: f64,
-    pub recall: f64,
-    pub f1: f64,
-    pub n_images: usize,
+    /// miou, accuracy, precision, recall, f1, n_images (top-level keys in the JSON).
+    #[serde(flatten)]
+    pub overall: Metrics,
     pub per_source: BTreeMap<String, Metrics>,
     /// Share of smokeless images with a detection; null without smokeless images.
     pub fp_rate: Option<f64>,
@@ -205,18 +202,12 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
     if let Some(g) = &cfg.gallery {
         crate::pictures::save_png(&crate::pictures::gallery(&tiles, 6, 320, 240), g)?;
     }
-    let m = overall.metrics();
     Ok(EvalReport {
         model: cfg.model.display().to_string(),
         size: format!("{}x{}", cfg.size.0, cfg.size.1),
         threshold: pred.post.threshold,
         min_area_fraction: pred.post.min_area_fraction,
-        miou: m.miou,
-        accuracy: m.accuracy,
-        precision: m.precision,
-        recall: m.recall,
-        f1: m.f1,
-        n_images: m.n_images,
+        overall: overall.metrics(),
         per_source: by_source.into_iter().map(|(k, v)| (k, v.metrics())).collect(),
         fp_rate: (n_smokeless > 0).then(|| fp_images.len() as f64 / n_smokeless as f64),
         n_smokeless,

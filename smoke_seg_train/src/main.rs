@@ -231,9 +231,11 @@ struct TrainArgs {
     lr_schedule: smoke_seg_train::train::LrSchedule,
     #[arg(long, default_value_t = 1e-2)]
     weight_decay: f64,
-    /// Training crop HxW, or "full" for whole images. Smoke is small (median 0.3 % of the
-    /// image), so crops at full resolution around it keep its detail at a fraction of the cost.
-    #[arg(long, default_value = "320x320")]
+    /// Training crop HxW, or "full" for whole images (the method's choice). Crops around the
+    /// smoke are cheaper and keep its detail, and suit a teacher that runs on windows around
+    /// boxes; a student that will see whole frames learns from whole frames (trained on crops,
+    /// its pyramid pooling saw another context and it found nothing on whole frames).
+    #[arg(long, default_value = "full")]
     crop: String,
     /// Share of crops that contain smoke (a random point of a random box or teacher region).
     #[arg(long, default_value_t = 0.75)]

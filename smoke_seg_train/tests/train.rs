@@ -80,7 +80,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
             .map(|x| x.to_string())
             .collect();
         a.extend(
-            ["--max-train", "24", "--max-val", "4", "--epochs", "4", "--batch-size", "8", "--lr", "1e-3", "--crop", "192x192", "--precise-bn", "1", "--seed", "7", "--threads", "1", "--no-export"]
+            ["--max-train", "24", "--max-val", "4", "--epochs", "4", "--batch-size", "8", "--lr", "1e-3", "--crop", "192x192", "--precise-bn", "1", "--seed", "7", "--threads", "2", "--no-export"]
                 .iter()
                 .map(|x| x.to_string()),
         );

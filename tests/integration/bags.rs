@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serde_json::Value;
-use smoke_seg_tests::{cargo_bin, run_python, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
+use smoke_seg_tests::{cargo_bin, run_python, run_python_in_netns, scratch_dir, shared_dir, shipped_model, untrained_model};
 
 /// Ignition of the rm scene (stamp of offset 0).
 const IGNITION: f64 = 1532815326.0;
@@ -25,8 +25,9 @@ fn check_bag(bag: &std::path::Path) -> Result<Value> {
 #[test]
 fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_other_tools() -> Result<()> {
     let Some(shared) = shared_dir("replay") else { return Ok(()) };
-    let model = untrained_model()?;
+    let model = shipped_model();
     let dir = scratch_dir("replay_rm")?;
+    let sheet = dir.join("contact_sheet.png");
     let out_bag = dir.join("out");
     let timeline = dir.join("timeline.json");
     let frames = dir.join("frames");
@@ -43,11 +44,17 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
         "--frames",
         frames.to_str().context("path")?,
         "--overlay",
+        "--contact-sheet",
+        sheet.to_str().context("path")?,
+        "--ignition-stamp",
+        &IGNITION.to_string(),
         "--quiet",
     ])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("replayed 81 frames"), "{stdout}");
+    let sheet = image::open(&sheet).context("the contact sheet decodes")?;
+    assert!(sheet.width() >= 4 * 320 && sheet.height() >= 4 * 180, "contact sheet {}x{}", sheet.width(), sheet.height());
 
     let report = check_bag(&out_bag)?;
     for reader in ["rosbags", "mcap_ros2"] {
@@ -71,9 +78,8 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     assert!(before.iter().all(|r| r["alert"] == false), "no alert before ignition");
     let by_ten = tl.iter().filter(|r| (IGNITION..=IGNITION + 600.0).contains(&r["stamp"].as_f64().unwrap_or(0.0))).any(|r| r["alert"] == true);
     let with_detections = tl.iter().filter(|r| !r["detections"].as_array().map(Vec::is_empty).unwrap_or(true)).count();
-    // The shipped model closes this (issue: train and ship the default model); until then the
-    // test reports what the model in use does.
-    eprintln!("replay temporal check: alert within 10 min of ignition: {by_ten}; frames with detections: {with_detections}/81");
+    eprintln!("replay temporal check (shipped model): alert within 10 min of ignition: {by_ten}; frames with detections: {with_detections}/81");
+    assert!(by_ten, "the shipped model raises no alert within 10 minutes of ignition");
     let pngs = std::fs::read_dir(&frames)?.count();
     assert_eq!(pngs, with_detections, "an overlay PNG per frame with detections");
     Ok(())

@@ -14,9 +14,8 @@ use super::augment::{augment, Op, Sample};
 use crate::data::masks::read_mask;
 use crate::data::{BBox, Labelled, Skipped};
 
-/// ImageNet normalisation (the network's input convention).
-pub const MEAN: [f32; 3] = [0.485, 0.456, 0.406];
-pub const STD: [f32; 3] = [0.229, 0.224, 0.225];
+/// ImageNet normalisation (the network's input convention, as the export records it).
+pub use crate::onnx::export::{MEAN, STD};
 
 /// One image ready for training.
 #[derive(Clone, Debug)]
