@@ -68,8 +68,12 @@ if run_stage ship; then
   $BIN export --checkpoint "$RUNS/student_s/best.safetensors" --threshold "$best_t" --out "$RUNS/student_s/model_calibrated.onnx"
   $BIN eval --model "$RUNS/student_s/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
     --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
-    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --smokeless-figlib "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" \
     --size 480x640 --json "$RUNS/student_s/eval.json" --gallery "$RUNS/student_s/eval_gallery.png"
+  # False positives on the smokeless FIgLib frames (1920x1280, so 576x864 keeps their aspect).
+  mkdir -p "$RUNS/no_masks"
+  $BIN eval --model "$RUNS/student_s/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
+    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --smokeless-figlib "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" \
+    --size 576x864 --json "$RUNS/student_s/eval_figlib_smokeless.json"
   mkdir -p models
   cp "$RUNS/student_s/model_calibrated.onnx" models/pidnet_s_smoke.onnx
 fi

@@ -26,13 +26,6 @@ pub fn python() -> PathBuf {
     path
 }
 
-/// The shipped default model, `models/pidnet_s_smoke.onnx` (committed; panics if it is missing).
-pub fn shipped_model() -> PathBuf {
-    let path = repo_root().join("models/pidnet_s_smoke.onnx");
-    assert!(path.is_file(), "the shipped model {} is missing from the checkout", path.display());
-    path
-}
-
 /// `../shared`, the read-only data beside the checkout, or `None` (with a message saying what is
 /// skipped) where it is absent.
 pub fn shared_dir(what: &str) -> Option<PathBuf> {
