@@ -127,7 +127,9 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
 
     // A resume with other settings is refused with the fix.
     let mut changed = args(&broken);
-    changed.extend(["--resume".into(), "--lr".into(), "5e-4".into()]);
+    let l = changed.iter().position(|x| x == "--lr").expect("lr flag") + 1;
+    changed[l] = "5e-4".into();
+    changed.push("--resume".into());
     let o = bin().args(&changed).output().expect("resume");
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("other settings"), "{}", String::from_utf8_lossy(&o.stderr));
 
