@@ -241,8 +241,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
 /// holds the images the best epoch is chosen on).
 fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
     if let Some(dir) = human {
-        let has = |n: &String| dir.join("masks").join(format!("{n}.png")).is_file() || dir.join(format!("{n}.png")).is_file();
-        names.sort_by_key(|n| !has(n));
+        names.sort_by_key(|n| human_mask_path(dir, n).is_none());
     }
     names
 }
@@ -254,11 +253,15 @@ fn limit(mut v: Vec<String>, n: Option<usize>) -> Vec<String> {
     v
 }
 
+/// Where the human mask of `name` is: `<dir>/masks/<name>.png`, else `<dir>/<name>.png`.
+fn human_mask_path(dir: &Path, name: &str) -> Option<PathBuf> {
+    [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))].into_iter().find(|p| p.is_file())
+}
+
 /// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one of the right size.
 fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
-    let candidates = [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))];
-    let path = candidates.iter().find(|p| p.is_file())?;
-    let m = read_mask(path).ok().filter(|m| (m.width, m.height) == (w, h))?;
+    let path = human_mask_path(dir, name)?;
+    let m = read_mask(&path).ok().filter(|m| (m.width, m.height) == (w, h))?;
     let v: Vec<f32> = m.data.iter().map(|&x| f32::from(x != 0)).collect();
     Some(Tensor::from_slice(&v).view([1, 1, h as i64, w as i64]))
 }
