@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's main job: replay the recorded FIgLib bag (../shared/bags/figlib_rm_compressed,
-# 81 frames of a real ignition, 1920x1080 JPEG) through the detector with the default model,
+# 81 frames of a real ignition, 1920x1080 JPEG) through the detector with the embedded default model,
 # print the summary, and write the results to out/demo/:
 #   out/demo/bag/            the output rosbag2 bag (inputs + mask, detections, alert, overlay)
 #   out/demo/timeline.json   one record per frame (stamp, detections, alert state)
@@ -11,19 +11,10 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
-cargo build --release -p smoke_seg_node -p smoke_seg_train
-model=models/pidnet_s_smoke.onnx
-if [ ! -f "$model" ]; then
-  # The shipped model is missing (a checkout without models/): use an exported, untrained
-  # PIDNet-S so the pipeline still runs end to end. It finds no smoke.
-  mkdir -p out
-  model=out/pidnet_s_untrained.onnx
-  echo "demo: $PWD/models/pidnet_s_smoke.onnx is missing; using an untrained PIDNet-S export ($model)"
-  ./target/release/smoke_seg_train init --variant s --random-bn --seed 1 --out out/pidnet_s_untrained.safetensors >/dev/null
-  ./target/release/smoke_seg_train export --checkpoint out/pidnet_s_untrained.safetensors --out "$model" >/dev/null
-fi
+# The default model (models/pidnet_s_smoke.onnx) is embedded in the binary.
+cargo build --release -p smoke_seg_node
 rm -rf out/demo && mkdir -p out/demo
-./target/release/smoke_seg replay "$bag" --out out/demo/bag --model "$model" \
+./target/release/smoke_seg replay "$bag" --out out/demo/bag \
   --timeline out/demo/timeline.json --frames out/demo/frames --overlay \
   --contact-sheet out/demo/contact_sheet.png --ignition-stamp 1532815326
 echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/); open $PWD/out/demo/contact_sheet.png"

@@ -5,7 +5,8 @@
 # validation views. Every stage resumes: run the script again after an interruption.
 #
 #   scripts/train_default_model.sh            # all stages
-#   STAGE=distil scripts/train_default_model.sh   # from one stage on (teacher|teach|distil|ship)
+#   STAGE=distil scripts/train_default_model.sh   # from one stage on (teacher|teach|distil|ship|reproduce)
+#   STAGE=reproduce scripts/train_default_model.sh  # only: rerun the student's first epoch, compare
 #
 # Data: ../shared (or SMOKE_SEG_DATA) with data/afm/{images,boxes,views.csv} and data/masks.
 set -euo pipefail
@@ -14,13 +15,13 @@ DATA=${SMOKE_SEG_DATA:-../shared/data}
 RUNS=${RUNS:-out/runs}
 THREADS=${THREADS:-2}
 TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
-STUDENT_EPOCHS=${STUDENT_EPOCHS:-7}
+STUDENT_EPOCHS=${STUDENT_EPOCHS:-8}
 STAGE=${STAGE:-teacher}
 BIN=target/release/smoke_seg_train
 cargo build --release -p smoke_seg_train
 mkdir -p "$RUNS"
 AFM="$DATA/afm"
-stages=(teacher teach distil ship)
+stages=(teacher teach distil ship reproduce)
 start=0
 for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$STAGE" ]] && start=$i; done
 run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] && [[ $i -ge $start ]] && return 0; done; return 1; }
@@ -45,10 +46,11 @@ fi
 #    (crops around the smoke trained a student that found nothing on whole frames: its pyramid
 #    pooling sees another context), best epoch by validation mIoU against the human masks of the
 #    validation views.
+student=(train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv"
+  --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full
+  --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0)
 if run_stage distil; then
-  $BIN train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv" \
-    --out "$RUNS/student_s" --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full \
-    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+  $BIN "${student[@]}" --out "$RUNS/student_s" --resume
 fi
 
 # 4. The threshold: the one with the best validation mIoU (human masks of the validation views),
@@ -76,4 +78,19 @@ if run_stage ship; then
     --size 576x864 --json "$RUNS/student_s/eval_figlib_smokeless.json"
   mkdir -p models
   cp "$RUNS/student_s/model_calibrated.onnx" models/pidnet_s_smoke.onnx
+fi
+
+# 5. Reproducibility: the student's first epoch again (same seed, same schedule) into another
+#    folder; its metrics.csv row must equal the recorded one (to 1e-6).
+if run_stage reproduce; then
+  rm -rf "$RUNS/student_s_epoch1"
+  $BIN "${student[@]}" --out "$RUNS/student_s_epoch1" --stop-after 1 --no-export
+  python3 - "$RUNS/student_s/metrics.csv" "$RUNS/student_s_epoch1/metrics.csv" <<'PY'
+import csv, math, sys
+rows = [next(csv.DictReader(open(p))) for p in sys.argv[1:]]
+bad = [k for k in rows[0] if rows[0][k] != rows[1][k] and not (rows[0][k] and rows[1][k] and math.isclose(float(rows[0][k]), float(rows[1][k]), abs_tol=1e-6))]
+if bad:
+    sys.exit("first epoch NOT reproduced: " + ", ".join(f"{k} {rows[0][k]} vs {rows[1][k]}" for k in bad))
+print("first epoch reproduced: every metrics.csv value of epoch 1 within 1e-6")
+PY
 fi

@@ -82,6 +82,22 @@ impl SmokeModel {
         if !path.is_file() {
             return Err(ModelError::Missing(path.into()));
         }
+        Self::open(path, runtime, config, |b| b.commit_from_file(path))
+    }
+
+    /// Opens a model held in memory (the one embedded in the node); `name` stands for its path
+    /// in messages and in [`ModelInfo::path`].
+    pub fn load_bytes(name: &Path, bytes: &[u8], ort_path: Option<&Path>, config: &SessionConfig) -> Result<Self, ModelError> {
+        let runtime = init_runtime(ort_path)?;
+        Self::open(name, runtime, config, |b| b.commit_from_memory(bytes))
+    }
+
+    fn open(
+        path: &Path,
+        runtime: &crate::runtime::Runtime,
+        config: &SessionConfig,
+        commit: impl FnOnce(&mut ort::session::builder::SessionBuilder) -> ort::Result<Session>,
+    ) -> Result<Self, ModelError> {
         let load = |message: String| ModelError::Load { path: path.into(), message };
         let not_pidnet = |message: String| ModelError::NotPidNet { path: path.into(), message };
         let mut builder = Session::builder(&runtime.env).map_err(|e| load(e.to_string()))?;
@@ -92,7 +108,7 @@ impl SmokeModel {
             builder = builder.with_intra_op_spinning(false).map_err(|e| load(e.to_string()))?;
         }
         builder = with_provider(builder, config.provider).map_err(|message| load(message))?;
-        let session = builder.commit_from_file(path).map_err(|e| load(e.to_string()))?;
+        let session = commit(&mut builder).map_err(|e| load(e.to_string()))?;
         let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();
         let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
         if inputs != [INPUT_NAME] || outputs != [OUTPUT_NAME] {

@@ -3,6 +3,7 @@
 //! * [`ros_args`]: the ROS command line, raw.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
+//! * [`default_model`]: the shipped model, embedded in the binary.
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
 //! * [`bag`]: rosbag2/MCAP bags, read and written.
@@ -10,6 +11,7 @@
 
 pub mod bag;
 pub mod bag_tools;
+pub mod default_model;
 pub mod frame;
 pub mod messages;
 pub mod params;

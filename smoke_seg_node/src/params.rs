@@ -49,7 +49,8 @@ pub enum InputQos {
 pub struct NodeConfig {
     pub node_name: String,
     pub namespace: String,
-    pub model_path: PathBuf,
+    /// `None`: the shipped model embedded in the binary.
+    pub model_path: Option<PathBuf>,
     pub onnxruntime_path: Option<PathBuf>,
     pub execution_provider: Provider,
     pub threads: usize,
@@ -73,10 +74,6 @@ pub struct NodeConfig {
     pub remaps: Vec<(String, String)>,
 }
 
-/// The model the node uses when `model_path` is not set: the shipped one.
-pub fn default_model_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pidnet_s_smoke.onnx")
-}
 
 #[derive(Clone, Copy)]
 enum Kind {
@@ -97,7 +94,7 @@ struct Def {
 /// The parameter table: name, type and range, default (YAML), documentation.
 /// `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them equal.
 const DEFS: &[Def] = &[
-    Def { name: "model_path", kind: Kind::Str, default: "''", doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx" },
+    Def { name: "model_path", kind: Kind::Str, default: "''", doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx, embedded in the binary" },
     Def { name: "onnxruntime_path", kind: Kind::Str, default: "''", doc: "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy" },
     Def { name: "execution_provider", kind: Kind::Str, default: "cpu", doc: "cpu, cuda or tensorrt (the last two need the cargo features of the same name)" },
     Def { name: "threads", kind: Kind::Int { min: 1, max: 256 }, default: "2", doc: "ONNX Runtime intra-op threads" },
@@ -288,8 +285,8 @@ impl NodeConfig {
             return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
         }
         let model_path = match s("model_path") {
-            p if p.is_empty() => default_model_path(),
-            p => PathBuf::from(p),
+            p if p.is_empty() => None,
+            p => Some(PathBuf::from(p)),
         };
         let threshold = f("threshold");
         let remaps =

@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
-use smoke_seg_infer::{SessionConfig, SmokeModel};
+use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
 
@@ -102,6 +102,9 @@ pub struct TimelineRecord {
 /// What a replay did.
 #[derive(Debug, Default, Serialize)]
 pub struct ReplaySummary {
+    /// The model that ran (its file name and variant) and the threshold used.
+    pub model: String,
+    pub threshold: f32,
     pub frames: u64,
     pub frames_with_detections: u64,
     pub detections: u64,
@@ -143,7 +146,7 @@ fn pixels_from_cdr(type_name: &str, data: &[u8]) -> Result<(Header, Pixels<'stat
 pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
-    let mut model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
+    let mut model = crate::default_model::open_model(cfg.model_path.as_deref(), cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let (mean, std) = (model.info.mean, model.info.std);
     let mut out = BagWriter::create(&opts.out)?;
@@ -154,7 +157,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     // Pass 1: topics, types and counts (for the progress bar and the input topic choice).
     let inventory = source.scan()?;
     let types: BTreeMap<String, String> = inventory.topics.iter().map(|(k, (t, _))| (k.clone(), t.clone())).collect();
-    let mut summary = ReplaySummary::default();
+    let mut summary = ReplaySummary { model: model.info.display_name(), threshold, ..Default::default() };
     let image_topics: Vec<String> = if opts.topics.is_empty() {
         types.iter().filter(|(_, t)| *t == IMAGE_TYPE || *t == COMPRESSED_TYPE).map(|(k, _)| k.clone()).collect()
     } else {
@@ -324,6 +327,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
 /// The summary as people read it.
 pub fn print_summary(s: &ReplaySummary, out: &Path) {
     println!("replayed {} frames in {:.1} s ({:.2} frames/s)", s.frames, s.seconds, s.frames as f64 / s.seconds.max(1e-9));
+    println!("  model: {} at threshold {}", s.model, s.threshold);
     println!("  detections: {} in {} frames", s.detections, s.frames_with_detections);
     if s.alert_intervals.is_empty() {
         println!("  alerts: none");

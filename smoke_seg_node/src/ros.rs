@@ -312,7 +312,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
-    let model = SmokeModel::load(&cfg.model_path, cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider, spinning: true })?;
+    let model = crate::default_model::open_model(cfg.model_path.as_deref(), cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider, spinning: true })?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let model_name = model.info.display_name();
     tracing::info!(model = %model_name, threshold, "model loaded");

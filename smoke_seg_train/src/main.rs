@@ -292,6 +292,10 @@ struct TrainArgs {
     /// Do not export the best checkpoint to model.onnx at the end.
     #[arg(long)]
     no_export: bool,
+    /// Stop after epoch N; the learning-rate schedule still spans --epochs (to rerun a run's
+    /// first epochs and compare their metrics.csv rows).
+    #[arg(long)]
+    stop_after: Option<usize>,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -347,6 +351,7 @@ impl TrainArgs {
             threads: self.threads,
             export: !self.no_export,
             precise_bn: self.precise_bn,
+            stop_after: self.stop_after,
         };
         Ok((cfg, self.resume, self.show_augment))
     }

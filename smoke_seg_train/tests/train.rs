@@ -115,6 +115,17 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
         }
     }
 
+    // A rerun of the first epoch alone (the schedule still spans 4 epochs) reproduces its row.
+    let first = dir.join("first_epoch");
+    let mut a1 = args(&first);
+    a1.extend(["--stop-after".into(), "1".into()]);
+    ok(bin().args(&a1).output().expect("train"));
+    let f = metrics(&first);
+    assert_eq!(f.len(), 1, "--stop-after 1 trains one epoch");
+    for (x, y) in f[0].iter().zip(&a[0]) {
+        assert!((x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6, "first epoch rerun {:?}\nunbroken          {:?}", f[0], a[0]);
+    }
+
     // The same flags with another seed give other numbers (the comparison above can fail).
     let other = dir.join("other_seed");
     let mut a2 = args(&other);

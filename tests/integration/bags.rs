@@ -87,6 +87,36 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     Ok(())
 }
 
+/// The temporal test with the model the node runs by default (embedded in the binary):
+/// on the rm scene, no alert before ignition and an alert within 10 minutes after it.
+#[test]
+fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> Result<()> {
+    let Some(shared) = shared_dir("replay with the embedded model") else { return Ok(()) };
+    let dir = scratch_dir("replay_embedded")?;
+    let (out_bag, timeline) = (dir.join("out"), dir.join("timeline.json"));
+    let input = shared.join("bags/figlib_rm_compressed");
+    let out = smoke_seg(&[
+        "replay",
+        input.to_str().context("path")?,
+        "--out",
+        out_bag.to_str().context("path")?,
+        "--timeline",
+        timeline.to_str().context("path")?,
+        "--quiet",
+    ])?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("model: pidnet_s_smoke.onnx (PIDNet-S)"), "the embedded model runs by default: {stdout}");
+    let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
+    let stamp = |r: &Value| r["stamp"].as_f64().unwrap_or(f64::NAN);
+    let alerts: Vec<f64> = tl.iter().filter(|r| r["alert"] == true).map(|r| stamp(r) - IGNITION).collect();
+    eprintln!("embedded model: alert at offsets (s) {alerts:?}");
+    assert!(tl.iter().filter(|r| stamp(r) < IGNITION).count() >= 30, "the smokeless frames before ignition are there");
+    assert!(alerts.iter().all(|&t| t >= 0.0), "no alert before ignition: alerts at {alerts:?} s from ignition\n{stdout}");
+    assert!(alerts.iter().any(|&t| t <= 600.0), "an alert within 10 minutes of ignition: alerts at {alerts:?} s\n{stdout}");
+    Ok(())
+}
+
 #[test]
 fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()> {
     let Some(shared) = shared_dir("bad bags") else { return Ok(()) };

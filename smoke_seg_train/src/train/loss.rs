@@ -3,7 +3,7 @@
 //!
 //! Term order follows PIDNet's paper and code: l0 the P-branch auxiliary BCE, l1 the D-branch
 //! boundary loss (class-balanced BCE, the reference's internal x20 is λ1 = 20), l2 the main BCE,
-//! l3 the boundary-awareness (BAS) BCE where sigmoid(D) > t.
+//! l3 the boundary-awareness (BAS) BCE where sigmoid(D) > t, normalised by the batch's pixels.
 
 use tch::{Kind, Reduction, Tensor};
 
@@ -94,10 +94,14 @@ pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor
     let l3 = match &d {
         Some(d) if w.lambda[3] != 0.0 => {
             // Only where the boundary head is confident: the selection carries no gradient.
+            // The sum over the selected pixels is divided by all the batch's pixels, as the
+            // method's code does (its zeroed logits outside add a constant, not a gradient).
+            // A mean over the selected pixels alone gives the first few confident pixels the
+            // weight of a whole loss term: training from scratch then blows up when the
+            // boundary head first passes t.
             let sel = d.detach().sigmoid().gt(w.t).to_kind(Kind::Float);
-            let n = sel.sum(Kind::Float).clamp_min(1.0);
             let pw = Tensor::from_slice(&[w.pos_weight as f32]);
-            main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Sum) / n
+            main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Mean)
         }
         _ => zero(),
     };
@@ -213,5 +217,40 @@ mod tests {
         let mixed = Tensor::from_slice(&(0..64).map(|i| if (i % 8 / 2) % 2 == 0 { 5.0f32 } else { -5.0 }).collect::<Vec<_>>()).view([1, 1, 8, 8]);
         let (u, m) = (pairwise_loss(&uniform, &lab, &boxes, &w).double_value(&[]), pairwise_loss(&mixed, &lab, &boxes, &w).double_value(&[]));
         assert!(u < 0.02 && m > 1.0, "uniform {u}, mixed {m}");
+    }
+
+    /// The four terms on a 1x4 "image", computed by hand: logits and labels chosen so each term
+    /// has a closed form (softplus(x) = ln(1 + e^x); BCE(x, 1) = pw·softplus(-x), BCE(x, 0) = softplus(x)).
+    #[test]
+    fn distillation_terms_equal_their_hand_computed_values() {
+        let t = |v: &[f32]| Tensor::from_slice(v).view([1, 1, 1, 4]);
+        let sp = |x: f64| (1.0 + x.exp()).ln();
+        let out = PidNetOutput {
+            p_logit: Some(t(&[2.0, -1.0, 0.0, 3.0])),
+            logit: t(&[1.0, -2.0, 0.5, -0.5]),
+            // sigmoid > 0.8 (logit > 1.386) at pixels 0 and 3 only.
+            boundary_logit: Some(t(&[3.0, 0.0, -3.0, 2.0])),
+        };
+        let masks = t(&[1.0, 0.0, 1.0, 0.0]);
+        let bounds = t(&[1.0, 0.0, 0.0, 0.0]);
+        let w = DistillWeights::default();
+        let pw = w.pos_weight;
+        let terms = distillation_loss(&out, &masks, &bounds, &w);
+        let v: std::collections::HashMap<_, _> = terms.values().into_iter().collect();
+        let l0 = (pw * sp(-2.0) + sp(-1.0) + pw * sp(0.0) + sp(3.0)) / 4.0;
+        // Class balance: one positive of four, so positives weigh 3/4, negatives 1/4.
+        let l1 = (0.75 * sp(-3.0) + 0.25 * (sp(0.0) + sp(-3.0) + sp(2.0))) / 4.0;
+        let l2 = (pw * sp(-1.0) + sp(-2.0) + pw * sp(-0.5) + sp(-0.5)) / 4.0;
+        // BAS: pixels 0 and 3 counted, over all four pixels.
+        let l3 = (pw * sp(-1.0) + sp(-0.5)) / 4.0;
+        for (name, want) in [("l0_p", l0), ("l1_boundary", l1), ("l2_main", l2), ("l3_bas", l3)] {
+            assert!((v[name] - want).abs() < 1e-6, "{name}: {} != {want}", v[name]);
+        }
+        let total = 0.4 * l0 + 20.0 * l1 + l2 + l3;
+        assert!((terms.total.double_value(&[]) - total).abs() < 1e-5);
+        // A term switched off is zero and leaves the total.
+        let off = DistillWeights { lambda: [0.4, 20.0, 1.0, 0.0], ..w };
+        let terms = distillation_loss(&out, &masks, &bounds, &off);
+        assert!((terms.total.double_value(&[]) - (total - l3)).abs() < 1e-5);
     }
 }

@@ -99,6 +99,10 @@ pub struct TrainConfig {
     /// Training batches over which BatchNorm statistics are re-estimated before each
     /// validation (0: keep the running averages).
     pub precise_bn: usize,
+    /// Stop after this epoch (the schedule still spans `epochs`): reruns of a run's first
+    /// epochs, to check they reproduce its metrics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_after: Option<usize>,
 }
 
 impl TrainConfig {
@@ -112,6 +116,7 @@ impl TrainConfig {
         c.epochs = 0;
         c.threads = None;
         c.export = false;
+        c.stop_after = None;
         serde_json::to_string(&c).unwrap_or_default()
     }
 }
@@ -565,7 +570,8 @@ impl Trainer {
     /// Trains up to `cfg.epochs`, validating, checkpointing and reporting after each epoch.
     pub fn run(&mut self, data: &RunData) -> Result<()> {
         let start = self.rows.len() + 1;
-        for epoch in start..=self.cfg.epochs {
+        let last = self.cfg.stop_after.map_or(self.cfg.epochs, |s| s.min(self.cfg.epochs));
+        for epoch in start..=last {
             let t0 = Instant::now();
             let (train_loss, train_terms) = self.train_epoch(data, epoch)?;
             let train_secs = t0.elapsed().as_secs_f64();
