@@ -2,6 +2,7 @@
 //! output bag read back by rosbags and by the MCAP reference reader, damaged inputs, `play` into
 //! the live node, and bags built from image folders.
 
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -22,6 +23,14 @@ fn check_bag(bag: &std::path::Path) -> Result<Value> {
     Ok(serde_json::from_str(out.lines().last().unwrap_or_default())?)
 }
 
+/// `smoke_seg replay INPUT --out OUT --timeline TIMELINE --quiet EXTRA...`
+fn replay(input: &Path, out_bag: &Path, timeline: &Path, extra: &[&str]) -> Result<std::process::Output> {
+    let mut args = vec!["replay", input.to_str().context("path")?, "--out", out_bag.to_str().context("path")?];
+    args.extend(["--timeline", timeline.to_str().context("path")?, "--quiet"]);
+    args.extend_from_slice(extra);
+    smoke_seg(&args)
+}
+
 #[test]
 fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_other_tools() -> Result<()> {
     let Some(shared) = shared_dir("replay") else { return Ok(()) };
@@ -32,24 +41,22 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     let timeline = dir.join("timeline.json");
     let frames = dir.join("frames");
     let input = shared.join("bags/figlib_rm_compressed");
-    let out = smoke_seg(&[
-        "replay",
-        input.to_str().context("path")?,
-        "--out",
-        out_bag.to_str().context("path")?,
-        "--model",
-        model.to_str().context("path")?,
-        "--timeline",
-        timeline.to_str().context("path")?,
-        "--frames",
-        frames.to_str().context("path")?,
-        "--overlay",
-        "--contact-sheet",
-        sheet.to_str().context("path")?,
-        "--ignition-stamp",
-        &IGNITION.to_string(),
-        "--quiet",
-    ])?;
+    let out = replay(
+        &input,
+        &out_bag,
+        &timeline,
+        &[
+            "--model",
+            model.to_str().context("path")?,
+            "--frames",
+            frames.to_str().context("path")?,
+            "--overlay",
+            "--contact-sheet",
+            sheet.to_str().context("path")?,
+            "--ignition-stamp",
+            &IGNITION.to_string(),
+        ],
+    )?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("replayed 81 frames"), "{stdout}");
@@ -70,18 +77,22 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
         assert_eq!((m[2].as_u64(), m[3].as_u64(), m[4].as_str()), (Some(1920), Some(1080), Some("mono8")));
     }
 
-    // Temporal behaviour on the real sequence, from the timeline.
+    // Temporal behaviour on the real sequence, from the timeline. The untrained model's output
+    // sits near 0.5, so whether it finds anything is chance; what must hold is the filter's rule
+    // (3 of 5, the default): an alert only on a frame with a region, and only after at least 3
+    // of the last 5 frames had one. (The shipped model's own temporal test is below.)
     let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
     assert_eq!(tl.len(), 81);
-    let before: Vec<&Value> = tl.iter().filter(|r| r["stamp"].as_f64().unwrap_or(0.0) < IGNITION).collect();
-    assert!(before.len() >= 30, "the bag holds the smokeless frames before ignition: {}", before.len());
-    assert!(before.iter().all(|r| r["alert"] == false), "no alert before ignition");
-    let by_ten = tl.iter().filter(|r| (IGNITION..=IGNITION + 600.0).contains(&r["stamp"].as_f64().unwrap_or(0.0))).any(|r| r["alert"] == true);
-    let with_detections = tl.iter().filter(|r| !r["detections"].as_array().map(Vec::is_empty).unwrap_or(true)).count();
-    // The shipped model does not pass this sequence yet (its card: a constant false alarm on the
-    // hazy horizon), so the pipeline is checked with the untrained model, which finds nothing;
-    // the shipped model's own figures are in models/pidnet_s_smoke.md.
-    eprintln!("replay temporal check (untrained model): alert within 10 min of ignition: {by_ten}; frames with detections: {with_detections}/81");
+    let before = tl.iter().filter(|r| r["stamp"].as_f64().unwrap_or(0.0) < IGNITION).count();
+    assert!(before >= 30, "the bag holds the smokeless frames before ignition: {before}");
+    let seen: Vec<bool> = tl.iter().map(|r| !r["detections"].as_array().map(Vec::is_empty).unwrap_or(true)).collect();
+    for (i, r) in tl.iter().enumerate() {
+        if r["alert"] == true {
+            let recent = seen[i.saturating_sub(4)..=i].iter().filter(|&&x| x).count();
+            assert!(seen[i] && recent >= 3, "alert at frame {i} with {recent} of the last 5 frames holding a region");
+        }
+    }
+    let with_detections = seen.iter().filter(|&&x| x).count();
     let pngs = std::fs::read_dir(&frames)?.count();
     assert_eq!(pngs, with_detections, "an overlay PNG per frame with detections");
     Ok(())
@@ -95,15 +106,7 @@ fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> 
     let dir = scratch_dir("replay_embedded")?;
     let (out_bag, timeline) = (dir.join("out"), dir.join("timeline.json"));
     let input = shared.join("bags/figlib_rm_compressed");
-    let out = smoke_seg(&[
-        "replay",
-        input.to_str().context("path")?,
-        "--out",
-        out_bag.to_str().context("path")?,
-        "--timeline",
-        timeline.to_str().context("path")?,
-        "--quiet",
-    ])?;
+    let out = replay(&input, &out_bag, &timeline, &[])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("model: pidnet_s_smoke.onnx (PIDNet-S)"), "the embedded model runs by default: {stdout}");
