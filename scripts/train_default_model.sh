@@ -15,7 +15,7 @@ DATA=${SMOKE_SEG_DATA:-../shared/data}
 RUNS=${RUNS:-out/runs}
 THREADS=${THREADS:-2}
 TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
-STUDENT_EPOCHS=${STUDENT_EPOCHS:-8}
+STUDENT_EPOCHS=${STUDENT_EPOCHS:-7}
 STAGE=${STAGE:-teacher}
 BIN=target/release/smoke_seg_train
 cargo build --release -p smoke_seg_train
@@ -28,10 +28,12 @@ run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] 
 
 # 1. The boxsup teacher: PIDNet-M trained on boxes alone (projection + pairwise losses), 192x192
 #    crops at full resolution (75 % around a box), validation views held out (seed 0, 20 %).
+#    Both networks were trained with the reference's head initialisation (`--head-init
+#    reference`; the default `prior` came later), which these commands keep so they reproduce.
 if run_stage teacher; then
   $BIN train --variant m --images "$AFM/images" --boxes "$AFM/boxes" --views "$AFM/views.csv" \
     --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --lr-schedule constant --crop 192x192 \
-    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0 --resume
+    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --threads "$THREADS" --seed 0 --resume
 fi
 
 # 2. Its pseudo-masks for every image (network mask inside each box, see the teachers docs).
@@ -45,10 +47,12 @@ fi
 # 3. PIDNet-S distilled from the teacher's masks (the method's four-term loss) on whole frames
 #    (crops around the smoke trained a student that found nothing on whole frames: its pyramid
 #    pooling sees another context), best epoch by validation mIoU against the human masks of the
-#    validation views.
+#    validation views. BAS as a mean over the selected pixels: with `--bas-norm all` (the
+#    method's code, the default) the same run had validation mIoU 0.004 after 6 epochs against
+#    0.095 (both at threshold 0.5).
 student=(train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv"
-  --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full
-  --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --threads "$THREADS" --seed 0)
+  --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full --bas-norm selected
+  --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --threads "$THREADS" --seed 0)
 if run_stage distil; then
   $BIN "${student[@]}" --out "$RUNS/student_s" --resume
 fi

@@ -258,6 +258,10 @@ struct TrainArgs {
     /// BCE positive weight.
     #[arg(long, default_value_t = 2.5)]
     pos_weight: f64,
+    /// What the BAS sum is divided by: `all` the batch's pixels (the method's code) or the
+    /// `selected` ones (PIDNet's reference; the shipped student's choice).
+    #[arg(long, value_enum, default_value = "all")]
+    bas_norm: smoke_seg_train::train::loss::BasNorm,
     /// Box supervision: weight of the pairwise colour-affinity term, and the steps it ramps in over.
     #[arg(long, default_value_t = 1.0)]
     pairwise_weight: f64,
@@ -296,6 +300,10 @@ struct TrainArgs {
     /// first epochs and compare their metrics.csv rows).
     #[arg(long)]
     stop_after: Option<usize>,
+    /// Heads' output convolutions of a fresh run: `prior` (small weights, bias of probability
+    /// 0.01; sigmoid losses learn at once) or `reference` (PIDNet's Kaiming init).
+    #[arg(long, value_enum, default_value = "prior")]
+    head_init: smoke_seg_train::train::HeadInit,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -339,6 +347,7 @@ impl TrainArgs {
                 lambda: [self.lambda0, self.lambda1, self.lambda2, self.lambda3],
                 t: self.bas_threshold,
                 pos_weight: self.pos_weight,
+                bas_norm: self.bas_norm,
             },
             boxsup: loss::BoxSupWeights { pairwise: self.pairwise_weight, ..Default::default() },
             pairwise_warmup: self.pairwise_warmup,
@@ -352,6 +361,7 @@ impl TrainArgs {
             export: !self.no_export,
             precise_bn: self.precise_bn,
             stop_after: self.stop_after,
+            head_init: self.head_init,
         };
         Ok((cfg, self.resume, self.show_augment))
     }

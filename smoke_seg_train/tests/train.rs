@@ -115,10 +115,11 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
         }
     }
 
-    // A rerun of the first epoch alone (the schedule still spans 4 epochs) reproduces its row.
+    // A rerun of the first epoch alone (the schedule still spans 4 epochs) reproduces its row,
+    // also when it is started with --resume on an empty folder (a fresh start all the same).
     let first = dir.join("first_epoch");
     let mut a1 = args(&first);
-    a1.extend(["--stop-after".into(), "1".into()]);
+    a1.extend(["--stop-after".into(), "1".into(), "--resume".into()]);
     ok(bin().args(&a1).output().expect("train"));
     let f = metrics(&first);
     assert_eq!(f.len(), 1, "--stop-after 1 trains one epoch");

@@ -3,11 +3,31 @@
 //!
 //! Term order follows PIDNet's paper and code: l0 the P-branch auxiliary BCE, l1 the D-branch
 //! boundary loss (class-balanced BCE, the reference's internal x20 is λ1 = 20), l2 the main BCE,
-//! l3 the boundary-awareness (BAS) BCE where sigmoid(D) > t, normalised by the batch's pixels.
+//! l3 the boundary-awareness (BAS) BCE where sigmoid(D) > t (normalised by the batch's pixels,
+//! or by the selected ones: [`BasNorm`]).
 
 use tch::{Kind, Reduction, Tensor};
 
 use crate::pidnet::PidNetOutput;
+
+/// What the boundary-awareness (BAS) sum over the pixels where sigmoid(D) > t is divided by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+pub enum BasNorm {
+    /// All the batch's pixels: the method's code (its zeroed logits outside the selection add a
+    /// constant, not a gradient). Stable from scratch.
+    All,
+    /// The selected pixels (a mean over them, as PIDNet's reference OHEM loss): the first few
+    /// confident pixels weigh as much as a whole term, which can blow up a run from scratch;
+    /// it also pushes the smoke's edges harder (the shipped student trained better with it).
+    Selected,
+}
+
+impl BasNorm {
+    /// Runs saved before the option existed used `selected`.
+    fn selected() -> Self {
+        BasNorm::Selected
+    }
+}
 
 /// Weights of the distillation loss.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -18,11 +38,13 @@ pub struct DistillWeights {
     pub t: f64,
     /// BCE positive weight of the segmentation terms.
     pub pos_weight: f64,
+    #[serde(default = "BasNorm::selected")]
+    pub bas_norm: BasNorm,
 }
 
 impl Default for DistillWeights {
     fn default() -> Self {
-        DistillWeights { lambda: [0.4, 20.0, 1.0, 1.0], t: 0.8, pos_weight: 2.5 }
+        DistillWeights { lambda: [0.4, 20.0, 1.0, 1.0], t: 0.8, pos_weight: 2.5, bas_norm: BasNorm::All }
     }
 }
 
@@ -94,14 +116,15 @@ pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor
     let l3 = match &d {
         Some(d) if w.lambda[3] != 0.0 => {
             // Only where the boundary head is confident: the selection carries no gradient.
-            // The sum over the selected pixels is divided by all the batch's pixels, as the
-            // method's code does (its zeroed logits outside add a constant, not a gradient).
-            // A mean over the selected pixels alone gives the first few confident pixels the
-            // weight of a whole loss term: training from scratch then blows up when the
-            // boundary head first passes t.
             let sel = d.detach().sigmoid().gt(w.t).to_kind(Kind::Float);
             let pw = Tensor::from_slice(&[w.pos_weight as f32]);
-            main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Mean)
+            match w.bas_norm {
+                BasNorm::All => main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Mean),
+                BasNorm::Selected => {
+                    let n = sel.sum(Kind::Float).clamp_min(1.0);
+                    main.binary_cross_entropy_with_logits(masks, Some(sel), Some(pw), Reduction::Sum) / n
+                }
+            }
         }
         _ => zero(),
     };
@@ -252,5 +275,9 @@ mod tests {
         let off = DistillWeights { lambda: [0.4, 20.0, 1.0, 0.0], ..w };
         let terms = distillation_loss(&out, &masks, &bounds, &off);
         assert!((terms.total.double_value(&[]) - (total - l3)).abs() < 1e-5);
+        // The reference's normalisation: a mean over the two selected pixels.
+        let sel = DistillWeights { bas_norm: BasNorm::Selected, ..w };
+        let v: std::collections::HashMap<_, _> = distillation_loss(&out, &masks, &bounds, &sel).values().into_iter().collect();
+        assert!((v["l3_bas"] - 2.0 * l3).abs() < 1e-6, "{}", v["l3_bas"]);
     }
 }

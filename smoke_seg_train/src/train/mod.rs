@@ -103,6 +103,25 @@ pub struct TrainConfig {
     /// epochs, to check they reproduce its metrics.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_after: Option<usize>,
+    /// How a fresh run initialises the heads' output convolutions.
+    #[serde(default = "HeadInit::prior")]
+    pub head_init: HeadInit,
+}
+
+/// The output convolutions of the heads (`final_layer`, `seghead_p`, `seghead_d`) of a fresh run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+pub enum HeadInit {
+    /// Small weights and a bias of prior probability 0.01 ([`prior_init_heads`]).
+    Prior,
+    /// The reference's Kaiming initialisation, as every other layer (logits of standard
+    /// deviation near 11 at the start; the shipped student was trained so).
+    Reference,
+}
+
+impl HeadInit {
+    fn prior() -> Self {
+        HeadInit::Prior
+    }
 }
 
 impl TrainConfig {
@@ -117,6 +136,8 @@ impl TrainConfig {
         c.threads = None;
         c.export = false;
         c.stop_after = None;
+        // The head initialisation only acts on a fresh start: a resumed run loads its state.
+        c.head_init = HeadInit::Prior;
         serde_json::to_string(&c).unwrap_or_default()
     }
 }
@@ -336,12 +357,16 @@ impl Trainer {
             rows = ck.metadata.get("smoke_seg.rows").map(|r| serde_json::from_str(r)).transpose().context("reading the rows of the run's state")?.unwrap_or_default();
             best = ck.metadata.get("smoke_seg.best").map(|r| serde_json::from_str(r)).transpose().context("reading the best epoch")?.flatten();
             eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len());
-        } else if resume {
-            eprintln!("no {} yet: starting the run from the beginning", state.display());
-        } else if state.is_file() {
-            bail!("{} already holds a run; pass --resume to continue it, or choose another --out", cfg.out.display());
         } else {
-            prior_init_heads(&vs, 0.01);
+            if state.is_file() {
+                bail!("{} already holds a run; pass --resume to continue it, or choose another --out", cfg.out.display());
+            }
+            if resume {
+                eprintln!("no {} yet: starting the run from the beginning", state.display());
+            }
+            if cfg.head_init == HeadInit::Prior {
+                prior_init_heads(&vs, 0.01);
+            }
             if let Some(init) = &cfg.init {
                 let ck = Checkpoint::read(init)?;
                 let report = ck.load_into(&vs, true)?;
