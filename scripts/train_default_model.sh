@@ -28,8 +28,9 @@ run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] 
 
 # 1. The boxsup teacher: PIDNet-M trained on boxes alone (projection + pairwise losses), 192x192
 #    crops at full resolution (75 % around a box), validation views held out (seed 0, 20 %).
-#    Both networks were trained with the reference's head initialisation (`--head-init
-#    reference`; the default `prior` came later), which these commands keep so they reproduce.
+#    Both shipped networks were trained with the reference's head initialisation (`--head-init
+#    reference`; the default `prior` came later), which these commands keep (the student's first
+#    epoch is checked by the reproduce stage; the teacher's rerun was not checked).
 if run_stage teacher; then
   $BIN train --variant m --images "$AFM/images" --boxes "$AFM/boxes" --views "$AFM/views.csv" \
     --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --lr-schedule constant --crop 192x192 \

@@ -74,7 +74,6 @@ pub struct NodeConfig {
     pub remaps: Vec<(String, String)>,
 }
 
-
 #[derive(Clone, Copy)]
 enum Kind {
     Bool,
