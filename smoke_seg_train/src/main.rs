@@ -324,6 +324,9 @@ impl TrainArgs {
         if self.epochs == 0 || self.batch_size == 0 {
             anyhow::bail!("--epochs and --batch-size must be at least 1");
         }
+        if self.stop_after == Some(0) {
+            anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
+        }
         let target = match (self.masks, self.boxes) {
             (Some(m), None) => Target::Masks(m),
             (None, Some(b)) => Target::Boxes(b),
