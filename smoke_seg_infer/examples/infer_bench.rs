@@ -25,6 +25,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mean = ms.iter().sum::<f64>() / n as f64;
     ms.sort_by(f64::total_cmp);
     let median = ms[n / 2];
-    println!("{{\"height\": {h}, \"width\": {w}, \"median_ms\": {median:.2}, \"mean_ms\": {mean:.2}, \"fps\": {:.3}}}", 1e3 / mean);
+    println!(
+        "{{\"height\": {h}, \"width\": {w}, \"median_ms\": {median:.2}, \"mean_ms\": {mean:.2}, \"fps\": {:.3}}}",
+        1e3 / mean
+    );
     Ok(())
 }

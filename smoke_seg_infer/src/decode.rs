@@ -74,8 +74,14 @@ impl BadInput {
         }
     }
 
-    pub const KINDS: [&'static str; 6] =
-        ["zero_size", "bad_layout", "unknown_encoding", "unknown_compressed_format", "corrupt_compressed", "malformed_cdr"];
+    pub const KINDS: [&'static str; 6] = [
+        "zero_size",
+        "bad_layout",
+        "unknown_encoding",
+        "unknown_compressed_format",
+        "corrupt_compressed",
+        "malformed_cdr",
+    ];
 }
 
 /// 8-bit pixels with a row stride, borrowed or owned.
@@ -166,7 +172,13 @@ pub fn pixels_from_compressed(msg: &CompressedImage) -> Result<Pixels<'static>, 
     if width == 0 || height == 0 {
         return Err(BadInput::ZeroSize { width: width as u32, height: height as u32 });
     }
-    Ok(Pixels { width, height, stride: width * 3, format: PixelFormat::Rgb8, data: std::borrow::Cow::Owned(rgb.into_raw()) })
+    Ok(Pixels {
+        width,
+        height,
+        stride: width * 3,
+        format: PixelFormat::Rgb8,
+        data: std::borrow::Cow::Owned(rgb.into_raw()),
+    })
 }
 
 #[cfg(test)]
@@ -199,17 +211,21 @@ mod tests {
         image::DynamicImage::ImageRgb8(img.clone())
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .expect("png");
-        let px = pixels_from_compressed(&CompressedImage { format: "png".into(), data: png.clone(), ..Default::default() }).expect("png");
+        let px =
+            pixels_from_compressed(&CompressedImage { format: "png".into(), data: png.clone(), ..Default::default() })
+                .expect("png");
         assert_eq!((px.width, px.height), (5, 3));
         assert_eq!(px.rgb(4, 2), [200, 160, 9]);
-        let px = pixels_from_compressed(&CompressedImage { format: String::new(), data: png, ..Default::default() }).expect("sniffed");
+        let px = pixels_from_compressed(&CompressedImage { format: String::new(), data: png, ..Default::default() })
+            .expect("sniffed");
         assert_eq!(px.width, 5);
 
         let mut jpeg = Vec::new();
         image::DynamicImage::ImageRgb8(img)
             .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)
             .expect("jpeg");
-        let ok = CompressedImage { format: "bgr8; jpeg compressed bgr8".into(), data: jpeg.clone(), ..Default::default() };
+        let ok =
+            CompressedImage { format: "bgr8; jpeg compressed bgr8".into(), data: jpeg.clone(), ..Default::default() };
         assert!(pixels_from_compressed(&ok).is_ok());
         let mut broken = ok.clone();
         broken.data.truncate(jpeg.len() / 3);

@@ -55,17 +55,24 @@ pub struct SmokeModel {
 }
 
 /// Registers the execution provider; CPU needs nothing.
-fn with_provider(builder: ort::session::builder::SessionBuilder, provider: ExecutionProvider) -> Result<ort::session::builder::SessionBuilder, String> {
+fn with_provider(
+    builder: ort::session::builder::SessionBuilder,
+    provider: ExecutionProvider,
+) -> Result<ort::session::builder::SessionBuilder, String> {
     match provider {
         ExecutionProvider::Cpu => Ok(builder),
         #[cfg(feature = "cuda")]
-        ExecutionProvider::Cuda => builder.with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()]).map_err(|e| e.to_string()),
+        ExecutionProvider::Cuda => builder
+            .with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()])
+            .map_err(|e| e.to_string()),
         #[cfg(feature = "tensorrt")]
-        ExecutionProvider::TensorRt => {
-            builder.with_execution_providers([ort::ep::TensorRT::default().build().error_on_failure()]).map_err(|e| e.to_string())
-        }
+        ExecutionProvider::TensorRt => builder
+            .with_execution_providers([ort::ep::TensorRT::default().build().error_on_failure()])
+            .map_err(|e| e.to_string()),
         #[allow(unreachable_patterns)]
-        other => Err(format!("execution provider {other:?} needs smoke_seg built with the cargo feature of that name (cuda, tensorrt)")),
+        other => Err(format!(
+            "execution provider {other:?} needs smoke_seg built with the cargo feature of that name (cuda, tensorrt)"
+        )),
     }
 }
 
@@ -87,7 +94,12 @@ impl SmokeModel {
 
     /// Opens a model held in memory (the one embedded in the node); `name` stands for its path
     /// in messages and in [`ModelInfo::path`].
-    pub fn load_bytes(name: &Path, bytes: &[u8], ort_path: Option<&Path>, config: &SessionConfig) -> Result<Self, ModelError> {
+    pub fn load_bytes(
+        name: &Path,
+        bytes: &[u8],
+        ort_path: Option<&Path>,
+        config: &SessionConfig,
+    ) -> Result<Self, ModelError> {
         let runtime = init_runtime(ort_path)?;
         Self::open(name, runtime, config, |b| b.commit_from_memory(bytes))
     }
@@ -119,8 +131,10 @@ impl SmokeModel {
         let meta = session.metadata().map_err(|e| load(e.to_string()))?;
         let get = |k: &str| meta.custom(&format!("smoke_seg.{k}"));
         let variant = get("variant").ok_or_else(|| not_pidnet("no smoke_seg.variant metadata".into()))?;
-        let mean = get("mean").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.mean".into()))?;
-        let std = get("std").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.std".into()))?;
+        let mean =
+            get("mean").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.mean".into()))?;
+        let std =
+            get("std").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.std".into()))?;
         let threshold = get("threshold").and_then(|t| t.parse().ok()).unwrap_or(0.5);
         let info = ModelInfo {
             path: path.into(),

@@ -59,7 +59,12 @@ pub struct Segmentation {
 /// Bilinearly samples `prob` (model resolution) at every pixel of a `width` x `height` image
 /// and thresholds it: `(mask 0/255, probability * 255)`. The probability bytes are exact on smoke
 /// pixels (the only ones regions read) and may be 0 elsewhere.
-pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: usize, threshold: f32) -> (Vec<u8>, Vec<u8>) {
+pub fn mask_from_probabilities(
+    prob: ArrayView2<'_, f32>,
+    width: usize,
+    height: usize,
+    threshold: f32,
+) -> (Vec<u8>, Vec<u8>) {
     let (ph, pw) = prob.dim();
     let mut mask = vec![0u8; width * height];
     let mut q = vec![0u8; width * height];
@@ -69,7 +74,8 @@ pub fn mask_from_probabilities(prob: ArrayView2<'_, f32>, width: usize, height: 
     // Bilinear values are convex combinations of their four taps: an output row whose two source
     // rows never exceed the threshold is all background. Skipping those rows (most of a frame,
     // all of a smokeless one) gives the same mask and regions; `q` is only read on smoke pixels.
-    let row_max: Vec<f32> = prob.rows().into_iter().map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect();
+    let row_max: Vec<f32> =
+        prob.rows().into_iter().map(|r| r.iter().copied().fold(f32::NEG_INFINITY, f32::max)).collect();
     let (xs, ys) = (axis_taps(pw, width), axis_taps(ph, height));
     for (y, &(y0, y1, wy)) in ys.iter().enumerate() {
         if row_max[y0].max(row_max[y1]) <= threshold {
@@ -129,7 +135,19 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             accs.resize(l + 1, None);
         }
         let (x, y) = ((i % width) as u32, (i / width) as u32);
-        let a = accs[l].get_or_insert(Acc { n: 0, sx: 0, sy: 0, sq: 0, x0: x, y0: y, x1: x, y1: y, base_y: y, base_sx: 0, base_n: 0 });
+        let a = accs[l].get_or_insert(Acc {
+            n: 0,
+            sx: 0,
+            sy: 0,
+            sq: 0,
+            x0: x,
+            y0: y,
+            x1: x,
+            y1: y,
+            base_y: y,
+            base_sx: 0,
+            base_n: 0,
+        });
         a.n += 1;
         a.sx += u64::from(x);
         a.sy += u64::from(y);
@@ -189,7 +207,11 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// From a CameraInfo's K (or P when K is zero), scaled from the calibration's size to the
     /// image's. `None` when neither holds a focal length.
-    pub fn from_camera_info(info: &smoke_seg_msgs::sensor_msgs::CameraInfo, width: usize, height: usize) -> Option<Self> {
+    pub fn from_camera_info(
+        info: &smoke_seg_msgs::sensor_msgs::CameraInfo,
+        width: usize,
+        height: usize,
+    ) -> Option<Self> {
         let (fx, fy, cx, cy) = if info.k[0] > 0.0 && info.k[4] > 0.0 {
             (info.k[0], info.k[4], info.k[2], info.k[5])
         } else if info.p[0] > 0.0 && info.p[5] > 0.0 {

@@ -55,7 +55,13 @@ mod tests {
     #[test]
     fn identity_size_normalises_each_channel_and_swaps_bgr() {
         // 2x1 bgr8: pixel 0 = (b=0, g=128, r=255), pixel 1 = (b=255, g=0, r=0)
-        let px = Pixels { width: 2, height: 1, stride: 6, format: PixelFormat::Bgr8, data: Cow::Owned(vec![0, 128, 255, 255, 0, 0]) };
+        let px = Pixels {
+            width: 2,
+            height: 1,
+            stride: 6,
+            format: PixelFormat::Bgr8,
+            data: Cow::Owned(vec![0, 128, 255, 255, 0, 0]),
+        };
         let t = preprocess(&px, 1, 2, [0.5, 0.5, 0.5], [0.5, 0.5, 0.5]);
         // red of pixel 0 is 255 -> (1 - 0.5) / 0.5 = 1; blue of pixel 0 is 0 -> -1
         assert!((t[[0, 0, 0, 0]] - 1.0).abs() < 1e-6);
@@ -67,7 +73,13 @@ mod tests {
     #[test]
     fn downscale_by_two_averages_pairs() {
         // mono 4x2 -> 2x1: half-pixel centres fall between source pixels
-        let px = Pixels { width: 4, height: 2, stride: 4, format: PixelFormat::Mono8, data: Cow::Owned(vec![0, 100, 200, 250, 0, 100, 200, 250]) };
+        let px = Pixels {
+            width: 4,
+            height: 2,
+            stride: 4,
+            format: PixelFormat::Mono8,
+            data: Cow::Owned(vec![0, 100, 200, 250, 0, 100, 200, 250]),
+        };
         let t = preprocess(&px, 1, 2, [0.0; 3], [1.0 / 255.0; 3]);
         assert!((t[[0, 0, 0, 0]] - 50.0).abs() < 1e-3, "{}", t[[0, 0, 0, 0]]);
         assert!((t[[0, 1, 0, 1]] - 225.0).abs() < 1e-3, "{}", t[[0, 1, 0, 1]]);

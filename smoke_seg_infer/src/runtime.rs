@@ -81,12 +81,11 @@ pub fn init_runtime(configured: Option<&Path>) -> Result<&'static Runtime, Runti
     let result = RUNTIME.get_or_init(|| {
         let cands = candidates(configured);
         let Some((_, path)) = cands.iter().find(|(_, p)| p.is_file()) else {
-            let tried = cands
-                .iter()
-                .map(|(from, p)| format!("{} ({from})", p.display()))
-                .collect::<Vec<_>>()
-                .join(", ");
-            return Err(RuntimeError::NotFound { tried: if tried.is_empty() { "nothing configured".into() } else { tried } });
+            let tried =
+                cands.iter().map(|(from, p)| format!("{} ({from})", p.display())).collect::<Vec<_>>().join(", ");
+            return Err(RuntimeError::NotFound {
+                tried: if tried.is_empty() { "nothing configured".into() } else { tried },
+            });
         };
         let load = |message: String| RuntimeError::Load { path: path.clone(), message };
         let env = ort::init_from(path)

@@ -47,4 +47,3 @@ pub fn gallery(tiles: &[(RgbImage, String)], columns: u32, tile_w: u32, tile_h: 
     }
     sheet
 }
-

@@ -64,17 +64,30 @@ fn overlap(a: (u32, u32, u32, u32), b: (u32, u32, u32, u32)) -> f32 {
     let inter = (ix as f64) * (iy as f64);
     let area = |r: (u32, u32, u32, u32)| ((r.2 - r.0) as f64) * ((r.3 - r.1) as f64);
     let smaller = area(a).min(area(b));
-    if smaller <= 0.0 { 0.0 } else { (inter / smaller) as f32 }
+    if smaller <= 0.0 {
+        0.0
+    } else {
+        (inter / smaller) as f32
+    }
 }
 
 impl TemporalFilter {
     pub fn new(cfg: TemporalConfig) -> Self {
         let n = cfg.n.clamp(1, 64);
-        TemporalFilter { cfg: TemporalConfig { n, k: cfg.k.clamp(1, n), ..cfg }, tracks: Vec::new(), next_id: 1, alert_since_ns: None }
+        TemporalFilter {
+            cfg: TemporalConfig { n, k: cfg.k.clamp(1, n), ..cfg },
+            tracks: Vec::new(),
+            next_id: 1,
+            alert_since_ns: None,
+        }
     }
 
     fn window(&self) -> u64 {
-        if self.cfg.n >= 64 { u64::MAX } else { (1u64 << self.cfg.n) - 1 }
+        if self.cfg.n >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << self.cfg.n) - 1
+        }
     }
 
     /// Feeds one processed frame (stamp in nanoseconds, its regions) and returns each region's
@@ -99,7 +112,14 @@ impl TemporalFilter {
             let i = match best {
                 Some(i) => i,
                 None => {
-                    self.tracks.push(Track { id: self.next_id, bbox, history: 0, frames_seen: 0, first_seen_ns: stamp_ns, confirmed: false });
+                    self.tracks.push(Track {
+                        id: self.next_id,
+                        bbox,
+                        history: 0,
+                        frames_seen: 0,
+                        first_seen_ns: stamp_ns,
+                        confirmed: false,
+                    });
                     claimed.push(false);
                     self.next_id = self.next_id.wrapping_add(1).max(1);
                     self.tracks.len() - 1
@@ -112,7 +132,12 @@ impl TemporalFilter {
             t.history |= 1;
             t.frames_seen += 1;
             t.confirmed = (t.history & window).count_ones() >= self.cfg.k;
-            states.push(TrackState { track_id: t.id, frames_seen: t.frames_seen, first_seen_ns: t.first_seen_ns, confirmed: t.confirmed });
+            states.push(TrackState {
+                track_id: t.id,
+                frames_seen: t.frames_seen,
+                first_seen_ns: t.first_seen_ns,
+                confirmed: t.confirmed,
+            });
         }
         let window = self.window();
         self.tracks.retain(|t| t.history & window != 0);

@@ -22,10 +22,7 @@ impl Time {
     pub fn from_nanos(nanos: i64) -> Self {
         let sec = nanos.div_euclid(1_000_000_000);
         let nanosec = nanos.rem_euclid(1_000_000_000);
-        Time {
-            sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
-            nanosec: nanosec as u32,
-        }
+        Time { sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32, nanosec: nanosec as u32 }
     }
 
     /// Seconds as a float.

@@ -46,10 +46,8 @@ pub fn encode<T: RosMessage>(msg: &T) -> Result<Vec<u8>, CdrError> {
 /// Appends the CDR body of `msg` (no header) to `out`. Alignment is relative to the body's
 /// start, so `out` must hold exactly the 4-byte header or nothing before the call.
 pub fn encode_body_into<T: RosMessage>(msg: &T, out: &mut Vec<u8>) -> Result<(), CdrError> {
-    cdr_encoding::to_writer::<T, LittleEndian, _>(out, msg).map_err(|source| CdrError::Encode {
-        type_name: T::type_name(),
-        source,
-    })
+    cdr_encoding::to_writer::<T, LittleEndian, _>(out, msg)
+        .map_err(|source| CdrError::Encode { type_name: T::type_name(), source })
 }
 
 /// Decodes a CDR message with its encapsulation header. Trailing bytes after the message are

@@ -37,11 +37,13 @@ fn short_name(type_name: &str) -> String {
 pub fn definition(type_name: &str) -> Option<&'static str> {
     let short = short_name(type_name);
     let full = |pkg_name: &str| pkg_name.replace('/', "/msg/");
-    STANDARD
-        .iter()
-        .find(|(n, _)| *n == short)
-        .map(|(_, d)| *d)
-        .or_else(|| crate::VISION_MSG_DEFINITIONS.iter().chain(crate::PROJECT_MSG_DEFINITIONS).find(|(n, _)| *n == full(&short)).map(|(_, d)| *d))
+    STANDARD.iter().find(|(n, _)| *n == short).map(|(_, d)| *d).or_else(|| {
+        crate::VISION_MSG_DEFINITIONS
+            .iter()
+            .chain(crate::PROJECT_MSG_DEFINITIONS)
+            .find(|(n, _)| *n == full(&short))
+            .map(|(_, d)| *d)
+    })
 }
 
 /// Types a definition refers to, as `pkg/Name`, in order of first use.
@@ -58,7 +60,13 @@ fn field_types(package: &str, text: &str) -> Vec<String> {
         if PRIMITIVES.contains(&base) {
             continue;
         }
-        let qualified = if base.contains('/') { short_name(base) } else if base == "Header" { "std_msgs/Header".into() } else { format!("{package}/{base}") };
+        let qualified = if base.contains('/') {
+            short_name(base)
+        } else if base == "Header" {
+            "std_msgs/Header".into()
+        } else {
+            format!("{package}/{base}")
+        };
         if !out.contains(&qualified) {
             out.push(qualified);
         }
@@ -71,7 +79,8 @@ pub fn mcap_schema(type_name: &str) -> Option<String> {
     let root = short_name(type_name);
     let mut text = definition(&root)?.to_string();
     let mut seen = vec![root.clone()];
-    let mut stack: Vec<String> = field_types(root.split('/').next().unwrap_or_default(), &text).into_iter().rev().collect();
+    let mut stack: Vec<String> =
+        field_types(root.split('/').next().unwrap_or_default(), &text).into_iter().rev().collect();
     while let Some(dep) = stack.pop() {
         if seen.contains(&dep) {
             continue;
@@ -101,11 +110,22 @@ mod tests {
     #[test]
     fn project_and_vision_schemas_resolve_every_type() {
         let s = mcap_schema("smoke_seg_msgs/msg/SmokeDetectionArray").expect("known");
-        for dep in ["smoke_seg_msgs/SmokeDetection", "sensor_msgs/RegionOfInterest", "std_msgs/Header", "builtin_interfaces/Time"] {
+        for dep in [
+            "smoke_seg_msgs/SmokeDetection",
+            "sensor_msgs/RegionOfInterest",
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+        ] {
             assert!(s.contains(&format!("MSG: {dep}\n")), "{dep} in\n{s}");
         }
         let v = mcap_schema("vision_msgs/msg/Detection2DArray").expect("known");
-        for dep in ["vision_msgs/Detection2D", "vision_msgs/ObjectHypothesisWithPose", "geometry_msgs/PoseWithCovariance", "geometry_msgs/Quaternion", "vision_msgs/Point2D"] {
+        for dep in [
+            "vision_msgs/Detection2D",
+            "vision_msgs/ObjectHypothesisWithPose",
+            "geometry_msgs/PoseWithCovariance",
+            "geometry_msgs/Quaternion",
+            "vision_msgs/Point2D",
+        ] {
             assert!(v.contains(&format!("MSG: {dep}\n")), "{dep}");
         }
         assert!(mcap_schema("std_msgs/msg/String").is_none());

@@ -79,8 +79,12 @@ impl BagSource {
             let md = |message: String| BagError::Metadata { path: meta.clone(), message };
             let text = std::fs::read_to_string(&meta).map_err(|e| md(e.to_string()))?;
             let v: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| md(e.to_string()))?;
-            let info = v.get("rosbag2_bagfile_information").ok_or_else(|| md("no rosbag2_bagfile_information".into()))?;
-            let files = info.get("relative_file_paths").and_then(|f| f.as_sequence()).ok_or_else(|| md("no relative_file_paths".into()))?;
+            let info =
+                v.get("rosbag2_bagfile_information").ok_or_else(|| md("no rosbag2_bagfile_information".into()))?;
+            let files = info
+                .get("relative_file_paths")
+                .and_then(|f| f.as_sequence())
+                .ok_or_else(|| md("no relative_file_paths".into()))?;
             files.iter().filter_map(|f| f.as_str()).map(|f| path.join(f)).collect()
         } else {
             let mut v: Vec<PathBuf> = std::fs::read_dir(path)
@@ -95,7 +99,10 @@ impl BagSource {
         damage.extend(missing.iter().cloned().map(Damage::MissingFile));
         if files.is_empty() {
             let missing = missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ");
-            return Err(BagError::NoFiles { bag: path.into(), missing: if missing.is_empty() { "none listed".into() } else { missing } });
+            return Err(BagError::NoFiles {
+                bag: path.into(),
+                missing: if missing.is_empty() { "none listed".into() } else { missing },
+            });
         }
         Ok(BagSource { path: path.into(), files, damage })
     }
@@ -125,7 +132,8 @@ impl BagSource {
     /// in `self.damage`); reading goes on with the next file. `f` returning an error stops all.
     pub fn for_each<E>(&mut self, mut f: impl FnMut(BagMessage) -> Result<(), E>) -> Result<Result<(), E>, BagError> {
         for file in self.files.clone() {
-            let bytes = std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
+            let bytes =
+                std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
             let stream = match mcap::MessageStream::new(&bytes) {
                 Ok(s) => s,
                 Err(e) => {
@@ -138,7 +146,8 @@ impl BagSource {
                 match item {
                     Ok(m) => {
                         n += 1;
-                        let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec()));
+                        let schema =
+                            m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec()));
                         let msg = BagMessage {
                             topic: m.channel.topic.clone(),
                             type_name: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
@@ -152,7 +161,11 @@ impl BagSource {
                         }
                     }
                     Err(e) => {
-                        self.record(Damage::Truncated { file: file.clone(), after_messages: n, message: e.to_string() });
+                        self.record(Damage::Truncated {
+                            file: file.clone(),
+                            after_messages: n,
+                            message: e.to_string(),
+                        });
                         break;
                     }
                 }
@@ -210,19 +223,28 @@ impl BagWriter {
     }
 
     /// Declares a topic with its type and `ros2msg` schema text (once per topic).
-    pub fn add_topic(&mut self, topic: &str, type_name: &str, schema_encoding: &str, schema: &[u8]) -> Result<(), BagError> {
+    pub fn add_topic(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema_encoding: &str,
+        schema: &[u8],
+    ) -> Result<(), BagError> {
         if self.topics.contains_key(topic) {
             return Ok(());
         }
-        let schema_id = self.writer.add_schema(type_name, schema_encoding, schema).map_err(|e| self.werr(e.to_string()))?;
-        let channel = self.writer.add_channel(schema_id, topic, "cdr", &BTreeMap::new()).map_err(|e| self.werr(e.to_string()))?;
+        let schema_id =
+            self.writer.add_schema(type_name, schema_encoding, schema).map_err(|e| self.werr(e.to_string()))?;
+        let channel =
+            self.writer.add_channel(schema_id, topic, "cdr", &BTreeMap::new()).map_err(|e| self.werr(e.to_string()))?;
         self.topics.insert(topic.into(), TopicOut { channel, type_name: type_name.into(), count: 0 });
         Ok(())
     }
 
     /// Declares a topic of one of the project's known types, with its schema from `smoke_seg_msgs`.
     pub fn add_known_topic(&mut self, topic: &str, type_name: &str) -> Result<(), BagError> {
-        let schema = smoke_seg_msgs::schema::mcap_schema(type_name).ok_or_else(|| self.werr(format!("no schema for {type_name}")))?;
+        let schema = smoke_seg_msgs::schema::mcap_schema(type_name)
+            .ok_or_else(|| self.werr(format!("no schema for {type_name}")))?;
         self.add_topic(topic, type_name, "ros2msg", schema.as_bytes())
     }
 
@@ -245,7 +267,12 @@ impl BagWriter {
     }
 
     /// Encodes and writes a message of a known type.
-    pub fn write_msg<M: smoke_seg_msgs::RosMessage>(&mut self, topic: &str, log_time: u64, msg: &M) -> Result<(), BagError> {
+    pub fn write_msg<M: smoke_seg_msgs::RosMessage>(
+        &mut self,
+        topic: &str,
+        log_time: u64,
+        msg: &M,
+    ) -> Result<(), BagError> {
         if !self.has_topic(topic) {
             self.add_known_topic(topic, &M::type_name())?;
         }

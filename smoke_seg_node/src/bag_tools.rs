@@ -36,9 +36,12 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
         bail!("--rate must be positive");
     }
     let mut source = BagSource::open(&opts.input)?;
-    let types: std::collections::BTreeMap<String, String> = source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
+    let types: std::collections::BTreeMap<String, String> =
+        source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
     let (_context, mut node) = crate::ros::start_node("/", &format!("smoke_seg_play_{}", std::process::id()), false)?;
-    let qos = QosProfile::publisher_default().reliability_reliable(WhenFull::Wait(Duration::from_millis(200))).history(History::KeepLast { depth: 10 });
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(200)))
+        .history(History::KeepLast { depth: 10 });
     let mut pubs = std::collections::BTreeMap::new();
     for (topic, ty) in &types {
         if !opts.topics.is_empty() && !opts.topics.contains(topic) {
@@ -47,9 +50,15 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
         let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
         let mk = |pkg: &str, n: &str| MessageTypeName::new(pkg, n);
         let p = match ty.as_str() {
-            IMAGE_TYPE => AnyPublisher::Image(node.create_publisher(&node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?),
-            COMPRESSED_TYPE => AnyPublisher::Compressed(node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?, None)?),
-            "sensor_msgs/msg/CameraInfo" => AnyPublisher::Info(node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?),
+            IMAGE_TYPE => AnyPublisher::Image(
+                node.create_publisher(&node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?,
+            ),
+            COMPRESSED_TYPE => AnyPublisher::Compressed(
+                node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?, None)?,
+            ),
+            "sensor_msgs/msg/CameraInfo" => AnyPublisher::Info(
+                node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?,
+            ),
             other => {
                 eprintln!("play: skipping topic {topic} of unsupported type {other}");
                 continue;
@@ -88,8 +97,12 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
             }
             let ok = match p {
                 AnyPublisher::Image(p) => smoke_seg_msgs::decode::<Image>(&m.data).map(|msg| p.publish(msg).is_ok()),
-                AnyPublisher::Compressed(p) => smoke_seg_msgs::decode::<CompressedImage>(&m.data).map(|msg| p.publish(msg).is_ok()),
-                AnyPublisher::Info(p) => smoke_seg_msgs::decode::<CameraInfo>(&m.data).map(|msg| p.publish(msg).is_ok()),
+                AnyPublisher::Compressed(p) => {
+                    smoke_seg_msgs::decode::<CompressedImage>(&m.data).map(|msg| p.publish(msg).is_ok())
+                }
+                AnyPublisher::Info(p) => {
+                    smoke_seg_msgs::decode::<CameraInfo>(&m.data).map(|msg| p.publish(msg).is_ok())
+                }
             };
             match ok {
                 Ok(true) => published += 1,
@@ -133,7 +146,11 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.dir)
         .with_context(|| format!("reading {}", opts.dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|x| x.to_str()).is_some_and(|x| ["jpg", "jpeg", "png"].contains(&x.to_ascii_lowercase().as_str())))
+        .filter(|p| {
+            p.extension()
+                .and_then(|x| x.to_str())
+                .is_some_and(|x| ["jpg", "jpeg", "png"].contains(&x.to_ascii_lowercase().as_str()))
+        })
         .collect();
     files.sort();
     if files.is_empty() {
@@ -145,8 +162,15 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
         (None, false) => bail!("give --fps F or --stamps-from-names"),
         _ => bail!("--fps must be positive and cannot be combined with --stamps-from-names"),
     };
-    let topic = opts.topic.clone().unwrap_or_else(|| if opts.compressed { "/camera/image_raw/compressed".into() } else { "/camera/image_raw".into() });
-    let start_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
+    let topic = opts.topic.clone().unwrap_or_else(|| {
+        if opts.compressed {
+            "/camera/image_raw/compressed".into()
+        } else {
+            "/camera/image_raw".into()
+        }
+    });
+    let start_ns =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
     let mut out = BagWriter::create(&opts.out)?;
     let mut n = 0u64;
     let mut skipped = 0u64;
@@ -155,7 +179,9 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
             Some(fps) => start_ns + (i as f64 * 1e9 / fps) as i64,
             None => match stamp_from_name(f) {
                 Some(s) => s * 1_000_000_000,
-                None => bail!("{} does not start with an epoch timestamp (<epoch>_...); use --fps instead", f.display()),
+                None => {
+                    bail!("{} does not start with an epoch timestamp (<epoch>_...); use --fps instead", f.display())
+                }
             },
         };
         let header = Header { stamp: Time::from_nanos(stamp_ns), frame_id: opts.frame_id.clone() };
@@ -179,7 +205,11 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
             let (w, h) = rgb.dimensions();
             let mut data = rgb.into_raw();
             data.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
-            out.write_msg(&topic, t, &Image { header, height: h, width: w, encoding: "bgr8".into(), is_bigendian: 0, step: w * 3, data })?;
+            out.write_msg(
+                &topic,
+                t,
+                &Image { header, height: h, width: w, encoding: "bgr8".into(), is_bigendian: 0, step: w * 3, data },
+            )?;
         }
         n += 1;
     }

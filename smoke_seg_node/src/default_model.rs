@@ -15,7 +15,11 @@ pub fn name() -> PathBuf {
 }
 
 /// Opens `path`, or the embedded model when there is none.
-pub fn open_model(path: Option<&Path>, ort_path: Option<&Path>, config: &SessionConfig) -> Result<SmokeModel, ModelError> {
+pub fn open_model(
+    path: Option<&Path>,
+    ort_path: Option<&Path>,
+    config: &SessionConfig,
+) -> Result<SmokeModel, ModelError> {
     match path {
         Some(p) => SmokeModel::load(p, ort_path, config),
         None => SmokeModel::load_bytes(&name(), BYTES, ort_path, config),

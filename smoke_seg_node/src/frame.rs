@@ -60,7 +60,14 @@ impl FrameProcessor {
     }
 
     /// Processes one frame of input `input` (its probabilities at model resolution).
-    pub fn process(&mut self, input: usize, header: &Header, pixels: &Pixels<'_>, prob: ArrayView2<'_, f32>, camera_info: Option<&CameraInfo>) -> ProcessedFrame {
+    pub fn process(
+        &mut self,
+        input: usize,
+        header: &Header,
+        pixels: &Pixels<'_>,
+        prob: ArrayView2<'_, f32>,
+        camera_info: Option<&CameraInfo>,
+    ) -> ProcessedFrame {
         let (w, h) = (pixels.width, pixels.height);
         let segmentation = segment(prob, w, h, &self.post);
         let last = self.filters.len() - 1;

@@ -16,6 +16,6 @@ pub mod frame;
 pub mod messages;
 pub mod params;
 pub mod pipeline;
-pub mod ros;
 pub mod replay;
+pub mod ros;
 pub mod ros_args;

@@ -31,7 +31,10 @@ fn main() -> ExitCode {
         }
     };
     let filter = args.log_level.clone().unwrap_or(log_filter);
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::new(filter)).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
+        .with_writer(std::io::stderr)
+        .init();
     if args.help {
         println!("{HELP}");
         for (name, default, doc) in parameter_table() {

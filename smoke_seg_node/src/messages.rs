@@ -67,7 +67,13 @@ pub fn frame_messages(
         smoke.push(SmokeDetection {
             track_id: t.track_id,
             score: r.score,
-            bbox: RegionOfInterest { x_offset: r.x0, y_offset: r.y0, height: r.height(), width: r.width(), do_rectify: false },
+            bbox: RegionOfInterest {
+                x_offset: r.x0,
+                y_offset: r.y0,
+                height: r.height(),
+                width: r.width(),
+                do_rectify: false,
+            },
             area_pixels: r.area_pixels,
             area_fraction: r.area_fraction,
             centroid_x: r.centroid.0,

@@ -93,25 +93,110 @@ struct Def {
 /// The parameter table: name, type and range, default (YAML), documentation.
 /// `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them equal.
 const DEFS: &[Def] = &[
-    Def { name: "model_path", kind: Kind::Str, default: "''", doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx, embedded in the binary" },
-    Def { name: "onnxruntime_path", kind: Kind::Str, default: "''", doc: "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy" },
-    Def { name: "execution_provider", kind: Kind::Str, default: "cpu", doc: "cpu, cuda or tensorrt (the last two need the cargo features of the same name)" },
+    Def {
+        name: "model_path",
+        kind: Kind::Str,
+        default: "''",
+        doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx, embedded in the binary",
+    },
+    Def {
+        name: "onnxruntime_path",
+        kind: Kind::Str,
+        default: "''",
+        doc: "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy",
+    },
+    Def {
+        name: "execution_provider",
+        kind: Kind::Str,
+        default: "cpu",
+        doc: "cpu, cuda or tensorrt (the last two need the cargo features of the same name)",
+    },
     Def { name: "threads", kind: Kind::Int { min: 1, max: 256 }, default: "2", doc: "ONNX Runtime intra-op threads" },
-    Def { name: "input_height", kind: Kind::Int { min: 64, max: 4096 }, default: "576", doc: "model input height, a multiple of 8" },
-    Def { name: "input_width", kind: Kind::Int { min: 64, max: 4096 }, default: "1024", doc: "model input width, a multiple of 8" },
-    Def { name: "image_topics", kind: Kind::StrList, default: "['/camera/image_raw']", doc: "sensor_msgs/Image inputs" },
-    Def { name: "compressed_topics", kind: Kind::StrList, default: "[]", doc: "sensor_msgs/CompressedImage inputs (JPEG, PNG)" },
-    Def { name: "use_camera_info", kind: Kind::Bool, default: "true", doc: "subscribe to <camera>/camera_info beside each input for bearings" },
+    Def {
+        name: "input_height",
+        kind: Kind::Int { min: 64, max: 4096 },
+        default: "576",
+        doc: "model input height, a multiple of 8",
+    },
+    Def {
+        name: "input_width",
+        kind: Kind::Int { min: 64, max: 4096 },
+        default: "1024",
+        doc: "model input width, a multiple of 8",
+    },
+    Def {
+        name: "image_topics",
+        kind: Kind::StrList,
+        default: "['/camera/image_raw']",
+        doc: "sensor_msgs/Image inputs",
+    },
+    Def {
+        name: "compressed_topics",
+        kind: Kind::StrList,
+        default: "[]",
+        doc: "sensor_msgs/CompressedImage inputs (JPEG, PNG)",
+    },
+    Def {
+        name: "use_camera_info",
+        kind: Kind::Bool,
+        default: "true",
+        doc: "subscribe to <camera>/camera_info beside each input for bearings",
+    },
     Def { name: "input_qos", kind: Kind::Str, default: "sensor_data", doc: "sensor_data (best effort) or reliable" },
-    Def { name: "input_depth", kind: Kind::Int { min: 1, max: 100 }, default: "5", doc: "input history depth (keep last)" },
-    Def { name: "threshold", kind: Kind::Double { min: -1.0, max: 1.0 }, default: "-1.0", doc: "smoke probability threshold; negative = the model's recommended one" },
-    Def { name: "min_area_fraction", kind: Kind::Double { min: 0.0, max: 1.0 }, default: "0.0001", doc: "smallest region reported, as a fraction of the image" },
-    Def { name: "confirm_k", kind: Kind::Int { min: 1, max: 64 }, default: "3", doc: "a track is confirmed when seen in confirm_k of the last confirm_n frames" },
-    Def { name: "confirm_n", kind: Kind::Int { min: 1, max: 64 }, default: "5", doc: "window of the temporal filter, in processed frames" },
-    Def { name: "track_min_overlap", kind: Kind::Double { min: 0.0, max: 1.0 }, default: "0.1", doc: "box overlap (intersection / smaller box) that continues a track" },
-    Def { name: "nominal_hfov_deg", kind: Kind::Double { min: 1.0, max: 179.0 }, default: "60.0", doc: "horizontal field of view for bearings when no camera_info is known" },
-    Def { name: "publish_overlay", kind: Kind::Bool, default: "true", doc: "publish ~/overlay (only computed while someone subscribes)" },
-    Def { name: "diagnostics_period", kind: Kind::Double { min: 0.1, max: 60.0 }, default: "1.0", doc: "seconds between /diagnostics messages" },
+    Def {
+        name: "input_depth",
+        kind: Kind::Int { min: 1, max: 100 },
+        default: "5",
+        doc: "input history depth (keep last)",
+    },
+    Def {
+        name: "threshold",
+        kind: Kind::Double { min: -1.0, max: 1.0 },
+        default: "-1.0",
+        doc: "smoke probability threshold; negative = the model's recommended one",
+    },
+    Def {
+        name: "min_area_fraction",
+        kind: Kind::Double { min: 0.0, max: 1.0 },
+        default: "0.0001",
+        doc: "smallest region reported, as a fraction of the image",
+    },
+    Def {
+        name: "confirm_k",
+        kind: Kind::Int { min: 1, max: 64 },
+        default: "3",
+        doc: "a track is confirmed when seen in confirm_k of the last confirm_n frames",
+    },
+    Def {
+        name: "confirm_n",
+        kind: Kind::Int { min: 1, max: 64 },
+        default: "5",
+        doc: "window of the temporal filter, in processed frames",
+    },
+    Def {
+        name: "track_min_overlap",
+        kind: Kind::Double { min: 0.0, max: 1.0 },
+        default: "0.1",
+        doc: "box overlap (intersection / smaller box) that continues a track",
+    },
+    Def {
+        name: "nominal_hfov_deg",
+        kind: Kind::Double { min: 1.0, max: 179.0 },
+        default: "60.0",
+        doc: "horizontal field of view for bearings when no camera_info is known",
+    },
+    Def {
+        name: "publish_overlay",
+        kind: Kind::Bool,
+        default: "true",
+        doc: "publish ~/overlay (only computed while someone subscribes)",
+    },
+    Def {
+        name: "diagnostics_period",
+        kind: Kind::Double { min: 0.1, max: 60.0 },
+        default: "1.0",
+        doc: "seconds between /diagnostics messages",
+    },
 ];
 
 /// `(name, default YAML, documentation)` of every parameter.
@@ -128,7 +213,8 @@ fn describe(v: &Value) -> String {
 
 fn check(def: &Def, v: &Value, source: &str) -> Result<Value, ParamError> {
     let ty = |expected| ParamError::Type { name: def.name.into(), origin: source.into(), expected, got: describe(v) };
-    let range = |value: String, range: String| ParamError::Range { name: def.name.into(), origin: source.into(), value, range };
+    let range =
+        |value: String, range: String| ParamError::Range { name: def.name.into(), origin: source.into(), value, range };
     match def.kind {
         Kind::Bool => v.as_bool().map(Value::Bool).ok_or_else(|| ty("a bool")),
         Kind::Int { min, max } => {
@@ -170,7 +256,8 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
 /// Parameters a file gives this node: `/**` first, then entries naming the node (`name`,
 /// `/name` in the root namespace, `/ns/name`, `/**/name`).
 fn file_params(path: &Path, fq_name: &str, base: &str) -> Result<Vec<(String, Value)>, ParamError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ParamError::File { path: path.into(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ParamError::File { path: path.into(), message: e.to_string() })?;
     let fmt = |message: String| ParamError::FileFormat { path: path.into(), message };
     let doc: Value = serde_yaml::from_str(&text).map_err(|e| fmt(e.to_string()))?;
     let Value::Mapping(top) = doc else {
@@ -184,9 +271,7 @@ fn file_params(path: &Path, fq_name: &str, base: &str) -> Result<Vec<(String, Va
         if key != "/**" && !matches_node {
             continue;
         }
-        let params = body
-            .get("ros__parameters")
-            .ok_or_else(|| fmt(format!("entry '{key}' has no ros__parameters")))?;
+        let params = body.get("ros__parameters").ok_or_else(|| fmt(format!("entry '{key}' has no ros__parameters")))?;
         flatten("", params, if key == "/**" { &mut wildcard } else { &mut named });
     }
     wildcard.extend(named);
@@ -209,7 +294,11 @@ pub fn resolve_topic(name: &str, namespace: &str, node: &str) -> String {
 impl NodeConfig {
     /// Applies the remaps to a resolved topic name.
     pub fn remap(&self, resolved: &str) -> String {
-        self.remaps.iter().find(|(from, _)| from == resolved).map(|(_, to)| to.clone()).unwrap_or_else(|| resolved.to_string())
+        self.remaps
+            .iter()
+            .find(|(from, _)| from == resolved)
+            .map(|(_, to)| to.clone())
+            .unwrap_or_else(|| resolved.to_string())
     }
 
     /// Resolved and remapped name of a topic as the node uses it.
@@ -229,15 +318,17 @@ impl NodeConfig {
         let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
         let known = || DEFS.iter().map(|d| d.name).collect::<Vec<_>>().join(", ");
         let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
-            let def = DEFS
-                .iter()
-                .find(|d| d.name == name)
-                .ok_or_else(|| ParamError::Unknown { name: name.into(), origin: source.into(), known: known() })?;
+            let def = DEFS.iter().find(|d| d.name == name).ok_or_else(|| ParamError::Unknown {
+                name: name.into(),
+                origin: source.into(),
+                known: known(),
+            })?;
             values.insert(def.name, check(def, v, source)?);
             Ok(())
         };
         for def in DEFS {
-            let v: Value = serde_yaml::from_str(def.default).map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
+            let v: Value = serde_yaml::from_str(def.default)
+                .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
             set(def.name, &v, "defaults")?;
         }
         for path in &args.params_files {
@@ -255,7 +346,11 @@ impl NodeConfig {
         let f = |n: &str| values.get(n).and_then(Value::as_f64).unwrap_or_default();
         let b = |n: &str| values.get(n).and_then(Value::as_bool).unwrap_or_default();
         let list = |n: &str| -> Vec<String> {
-            values.get(n).and_then(Value::as_sequence).map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+            values
+                .get(n)
+                .and_then(Value::as_sequence)
+                .map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+                .unwrap_or_default()
         };
         let invalid = |name: &str, message: String| ParamError::Invalid { name: name.into(), message };
 
@@ -288,8 +383,11 @@ impl NodeConfig {
             p => Some(PathBuf::from(p)),
         };
         let threshold = f("threshold");
-        let remaps =
-            args.remaps.iter().map(|(a, b)| (resolve_topic(a, &namespace, &node_name), resolve_topic(b, &namespace, &node_name))).collect();
+        let remaps = args
+            .remaps
+            .iter()
+            .map(|(a, b)| (resolve_topic(a, &namespace, &node_name), resolve_topic(b, &namespace, &node_name)))
+            .collect();
         Ok(NodeConfig {
             node_name,
             namespace,
@@ -362,7 +460,8 @@ mod tests {
 
     #[test]
     fn names_remaps_and_camera_info() {
-        let c = config("--ros-args -r __ns:=/uav1 -r __node:=det -r ~/mask:=/smoke/mask -r image:=/cam0/image").expect("cfg");
+        let c = config("--ros-args -r __ns:=/uav1 -r __node:=det -r ~/mask:=/smoke/mask -r image:=/cam0/image")
+            .expect("cfg");
         assert_eq!(c.topic("~/mask"), "/smoke/mask");
         assert_eq!(c.topic("~/alert"), "/uav1/det/alert");
         assert_eq!(c.topic("image"), "/cam0/image");

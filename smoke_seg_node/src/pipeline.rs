@@ -215,7 +215,13 @@ impl Stats {
         };
         DiagnosticArray {
             header,
-            status: vec![DiagnosticStatus { level, name: format!("{node}: pipeline"), message, hardware_id: node.into(), values }],
+            status: vec![DiagnosticStatus {
+                level,
+                name: format!("{node}: pipeline"),
+                message,
+                hardware_id: node.into(),
+                values,
+            }],
         }
     }
 }

@@ -146,7 +146,11 @@ fn pixels_from_cdr(type_name: &str, data: &[u8]) -> Result<(Header, Pixels<'stat
 pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
-    let mut model = crate::default_model::open_model(cfg.model_path.as_deref(), cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() })?;
+    let mut model = crate::default_model::open_model(
+        cfg.model_path.as_deref(),
+        cfg.onnxruntime_path.as_deref(),
+        &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
+    )?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let (mean, std) = (model.info.mean, model.info.std);
     let mut out = BagWriter::create(&opts.out)?;
@@ -166,7 +170,9 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
             match types.get(t).map(String::as_str) {
                 Some(IMAGE_TYPE) | Some(COMPRESSED_TYPE) => v.push(t.clone()),
                 Some(other) => {
-                    tracing::warn!("topic {t} has type {other}, not sensor_msgs/msg/Image or CompressedImage; skipped it");
+                    tracing::warn!(
+                        "topic {t} has type {other}, not sensor_msgs/msg/Image or CompressedImage; skipped it"
+                    );
                     summary.skipped_topics.push(format!("{t} ({other}: unsupported type)"));
                 }
                 None => {
@@ -186,7 +192,8 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         .map(|(i, t)| (crate::params::camera_info_topic(t), i))
         .filter(|(t, _)| types.get(t).is_some_and(|ty| ty == "sensor_msgs/msg/CameraInfo"))
         .collect();
-    let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>() * opts.loops.max(1) as u64;
+    let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>()
+        * opts.loops.max(1) as u64;
     let bar = if opts.progress { indicatif::ProgressBar::new(total_frames) } else { indicatif::ProgressBar::hidden() };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} replay [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
@@ -235,7 +242,8 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
                 }
             };
             if shift > 0 {
-                header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
+                header.stamp =
+                    smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
             }
             let tensor = preprocess(&pixels, cfg.input_height, cfg.input_width, mean, std);
             let prob = model.run(tensor.view())?;
@@ -248,10 +256,12 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
             out.write_msg(&topic_alert, log_time, &done.messages.alert)?;
             let n_det = done.segmentation.regions.len() as u64;
             let stamp = header.stamp.as_secs_f64();
-            let (sheet_det, sheet_strip) = if opts.contact_sheet.is_some() { sheet.wants(stamp, n_det, opts.ignition) } else { (false, false) };
+            let (sheet_det, sheet_strip) =
+                if opts.contact_sheet.is_some() { sheet.wants(stamp, n_det, opts.ignition) } else { (false, false) };
             if opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) || sheet_det || sheet_strip {
                 let overlay = done.overlay(&header, &pixels);
-                let rgb = image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
+                let rgb =
+                    image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
                 if sheet_det || sheet_strip {
                     let thumb = image::imageops::resize(&rgb, TILE.0, TILE.1, image::imageops::FilterType::Triangle);
                     let caption = SheetTiles::caption(stamp, n_det, opts.ignition);
@@ -264,8 +274,17 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
                 }
                 if opts.overlay {
                     let mut jpeg = Vec::new();
-                    image::DynamicImage::ImageRgb8(rgb.clone()).write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
-                    out.write_msg(&topic_overlay, log_time, &CompressedImage { header: header.clone(), format: "rgb8; jpeg compressed rgb8".into(), data: jpeg })?;
+                    image::DynamicImage::ImageRgb8(rgb.clone())
+                        .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
+                    out.write_msg(
+                        &topic_overlay,
+                        log_time,
+                        &CompressedImage {
+                            header: header.clone(),
+                            format: "rgb8; jpeg compressed rgb8".into(),
+                            data: jpeg,
+                        },
+                    )?;
                 }
                 if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
                     let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
@@ -290,7 +309,12 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
                         .regions
                         .iter()
                         .zip(&done.tracks)
-                        .map(|(r, t)| TimelineDetection { track_id: t.track_id, area_fraction: r.area_fraction, score: r.score, confirmed: t.confirmed })
+                        .map(|(r, t)| TimelineDetection {
+                            track_id: t.track_id,
+                            area_fraction: r.area_fraction,
+                            score: r.score,
+                            confirmed: t.confirmed,
+                        })
                         .collect(),
                     alert: done.alert.active,
                 });
@@ -318,7 +342,8 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         std::mem::take(&mut sheet).write(path)?;
     }
     if let Some(path) = &opts.timeline {
-        std::fs::write(path, serde_json::to_vec_pretty(&timeline)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_vec_pretty(&timeline)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
@@ -326,7 +351,12 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
 
 /// The summary as people read it.
 pub fn print_summary(s: &ReplaySummary, out: &Path) {
-    println!("replayed {} frames in {:.1} s ({:.2} frames/s)", s.frames, s.seconds, s.frames as f64 / s.seconds.max(1e-9));
+    println!(
+        "replayed {} frames in {:.1} s ({:.2} frames/s)",
+        s.frames,
+        s.seconds,
+        s.frames as f64 / s.seconds.max(1e-9)
+    );
     println!("  model: {} at threshold {}", s.model, s.threshold);
     println!("  detections: {} in {} frames", s.detections, s.frames_with_detections);
     if s.alert_intervals.is_empty() {

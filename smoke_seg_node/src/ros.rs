@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+};
 use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
@@ -49,14 +51,22 @@ fn input_qos(cfg: &NodeConfig) -> QosProfile {
 fn publisher<M: RosMessage>(node: &mut Node, cfg: &NodeConfig, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
     let resolved = cfg.topic(name);
     let topic = node
-        .create_topic(&Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?, type_name::<M>(), qos)
+        .create_topic(
+            &Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
+            type_name::<M>(),
+            qos,
+        )
         .with_context(|| format!("creating topic {resolved}"))?;
     node.create_publisher::<M>(&topic, None).with_context(|| format!("publishing {resolved}"))
 }
 
 fn subscription<M: RosMessage + 'static>(node: &mut Node, resolved: &str, qos: &QosProfile) -> Result<Subscription<M>> {
     let topic = node
-        .create_topic(&Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?, type_name::<M>(), qos)
+        .create_topic(
+            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
+            type_name::<M>(),
+            qos,
+        )
         .with_context(|| format!("creating topic {resolved}"))?;
     node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
 }
@@ -105,7 +115,13 @@ impl Shared {
 }
 
 /// Receives one input, keeps the newest message of each burst, decodes and pre-processes it.
-fn receive_loop(shared: Arc<Shared>, index: usize, topic: String, mut sub: InputSub, mut info_sub: Option<Subscription<CameraInfo>>) {
+fn receive_loop(
+    shared: Arc<Shared>,
+    index: usize,
+    topic: String,
+    mut sub: InputSub,
+    mut info_sub: Option<Subscription<CameraInfo>>,
+) {
     let mut poll = match Poll::new() {
         Ok(p) => p,
         Err(e) => {
@@ -260,7 +276,11 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
     while !shared.stop.load(Ordering::Relaxed) {
         if Instant::now() >= next_diag {
-            let d = shared.stats.diagnostics(Header { stamp: now_stamp(), frame_id: String::new() }, &fq, frames.model_name());
+            let d = shared.stats.diagnostics(
+                Header { stamp: now_stamp(), frame_id: String::new() },
+                &fq,
+                frames.model_name(),
+            );
             let _ = out.diagnostics.publish(d);
             next_diag += period;
         }
@@ -312,7 +332,11 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
-    let model = crate::default_model::open_model(cfg.model_path.as_deref(), cfg.onnxruntime_path.as_deref(), &SessionConfig { threads: cfg.threads, provider, spinning: true })?;
+    let model = crate::default_model::open_model(
+        cfg.model_path.as_deref(),
+        cfg.onnxruntime_path.as_deref(),
+        &SessionConfig { threads: cfg.threads, provider, spinning: true },
+    )?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let model_name = model.info.display_name();
     tracing::info!(model = %model_name, threshold, "model loaded");
@@ -345,7 +369,9 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let in_qos = input_qos(&cfg);
     let mut inputs: Vec<(String, InputSub, Option<Subscription<CameraInfo>>)> = Vec::new();
     let info_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
-    for (name, compressed) in cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true))) {
+    for (name, compressed) in
+        cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true)))
+    {
         let resolved = cfg.topic(name);
         let sub = if compressed {
             InputSub::Compressed(subscription::<CompressedImage>(&mut node, &resolved, &in_qos)?)
@@ -376,7 +402,8 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     });
     {
         let shared = shared.clone();
-        ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed)).context("installing the SIGINT/SIGTERM handler")?;
+        ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed))
+            .context("installing the SIGINT/SIGTERM handler")?;
     }
 
     let n_inputs = inputs.len();
@@ -386,13 +413,16 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     threads.push(std::thread::Builder::new().name("prepare".into()).spawn(move || prepare_loop(s, topics))?);
     for (i, (topic, sub, info)) in inputs.into_iter().enumerate() {
         let s = shared.clone();
-        threads.push(std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?);
+        threads.push(
+            std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?,
+        );
     }
     let s = shared.clone();
     threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
     let s = shared.clone();
     let frames = FrameProcessor::new(&cfg, threshold, model_name, n_inputs);
-    threads.push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
+    threads
+        .push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
     tracing::info!(node = %format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name), "running");
     for t in threads {
         let _ = t.join();

@@ -69,10 +69,12 @@ pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<RosArgs, ArgErro
                 }
             }
             "-p" | "--param" => out.params.push(assignment(&arg, it.next())?),
-            "--params-file" => {
-                out.params_files.push(PathBuf::from(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?))
+            "--params-file" => out
+                .params_files
+                .push(PathBuf::from(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?)),
+            "--log-level" => {
+                out.log_level = Some(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?)
             }
-            "--log-level" => out.log_level = Some(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?),
             "-e" | "--enclave" => {
                 it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?;
             }

@@ -35,15 +35,26 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Times `iterations` runs of each engine after one warm-up, alternating engines each
 /// iteration so drifts in machine load hit both alike.
-pub fn run(variant: Variant, sizes: &[(i64, i64)], threads: usize, iterations: usize, scratch: &Path, ort_path: Option<&Path>) -> Result<Vec<BenchRow>> {
+pub fn run(
+    variant: Variant,
+    sizes: &[(i64, i64)],
+    threads: usize,
+    iterations: usize,
+    scratch: &Path,
+    ort_path: Option<&Path>,
+) -> Result<Vec<BenchRow>> {
     tch::set_num_threads(threads as i32);
     let vs = VarStore::new(Device::Cpu);
     let net = PidNet::new(&vs.root(), variant, false);
     randomize_batchnorm(&net, &vs, 1);
     let model_path = scratch.join(format!("bench_pidnet_{variant}.onnx"));
     write_model(&export_pidnet(&net, &ExportOptions::default())?, &model_path)?;
-    let mut model = smoke_seg_infer::SmokeModel::load(&model_path, ort_path, &smoke_seg_infer::SessionConfig { threads, ..Default::default() })
-        .with_context(|| format!("opening {}", model_path.display()))?;
+    let mut model = smoke_seg_infer::SmokeModel::load(
+        &model_path,
+        ort_path,
+        &smoke_seg_infer::SessionConfig { threads, ..Default::default() },
+    )
+    .with_context(|| format!("opening {}", model_path.display()))?;
 
     let mut rows = Vec::new();
     for &(h, w) in sizes {

@@ -31,7 +31,9 @@ pub enum CheckpointError {
          (for example a backbone-only checkpoint)."
     )]
     Mismatch { path: PathBuf, report: LoadReport },
-    #[error("cannot tell the PIDNet variant of {path}: no {META_VARIANT} metadata and no conv1.0.weight; pass --variant")]
+    #[error(
+        "cannot tell the PIDNet variant of {path}: no {META_VARIANT} metadata and no conv1.0.weight; pass --variant"
+    )]
     UnknownVariant { path: PathBuf },
 }
 
@@ -110,7 +112,8 @@ fn dtype_of(kind: Kind) -> Option<Dtype> {
 impl Checkpoint {
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
         let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read { path: path.into(), source })?;
-        let format = |e: safetensors::SafeTensorError| CheckpointError::Format { path: path.into(), message: e.to_string() };
+        let format =
+            |e: safetensors::SafeTensorError| CheckpointError::Format { path: path.into(), message: e.to_string() };
         let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(format)?;
         let st = SafeTensors::deserialize(&bytes).map_err(format)?;
         let mut tensors = BTreeMap::new();
@@ -181,12 +184,17 @@ pub fn save(vs: &VarStore, metadata: &BTreeMap<String, String>, path: &Path) -> 
 
 /// Writes named tensors and `metadata` to `path`, atomically (training state: the model's
 /// variables plus the optimiser's).
-pub fn save_tensors(tensors: impl Iterator<Item = (String, Tensor)>, metadata: &BTreeMap<String, String>, path: &Path) -> Result<(), CheckpointError> {
+pub fn save_tensors(
+    tensors: impl Iterator<Item = (String, Tensor)>,
+    metadata: &BTreeMap<String, String>,
+    path: &Path,
+) -> Result<(), CheckpointError> {
     let write_err = |message: String| CheckpointError::Write { path: path.into(), message };
     let mut named: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
     for (name, t) in tensors {
         let t = t.detach().to_device(tch::Device::Cpu).contiguous();
-        let dtype = dtype_of(t.kind()).ok_or_else(|| write_err(format!("{name} has unsupported kind {:?}", t.kind())))?;
+        let dtype =
+            dtype_of(t.kind()).ok_or_else(|| write_err(format!("{name} has unsupported kind {:?}", t.kind())))?;
         let numel = t.numel();
         let mut data = vec![0u8; numel * t.kind().elt_size_in_bytes()];
         t.f_copy_data_u8(&mut data, numel)?;

@@ -15,7 +15,14 @@ use crate::pidnet::{PidNet, Variant};
 /// BatchNorm statistics, for testing inference paths).
 /// `output_bias`: zero the main head's output weights and set its bias, so the model outputs
 /// `sigmoid(bias)` everywhere (a known answer for pipeline tests).
-pub fn init(variant: Variant, out: &Path, seed: i64, random_bn: bool, aux_heads: bool, output_bias: Option<f64>) -> Result<()> {
+pub fn init(
+    variant: Variant,
+    out: &Path,
+    seed: i64,
+    random_bn: bool,
+    aux_heads: bool,
+    output_bias: Option<f64>,
+) -> Result<()> {
     tch::manual_seed(seed);
     let vs = VarStore::new(Device::Cpu);
     let net = PidNet::new(&vs.root(), variant, aux_heads);
@@ -41,7 +48,11 @@ pub fn init(variant: Variant, out: &Path, seed: i64, random_bn: bool, aux_heads:
 }
 
 /// Builds the network a checkpoint holds (with auxiliary heads if the file has them) and loads it.
-pub fn load_network(path: &Path, variant: Option<Variant>, allow_partial: bool) -> Result<(VarStore, PidNet, Checkpoint)> {
+pub fn load_network(
+    path: &Path,
+    variant: Option<Variant>,
+    allow_partial: bool,
+) -> Result<(VarStore, PidNet, Checkpoint)> {
     let ckpt = Checkpoint::read(path)?;
     let variant = match variant {
         Some(v) => v,
@@ -58,9 +69,17 @@ pub fn load_network(path: &Path, variant: Option<Variant>, allow_partial: bool) 
 }
 
 /// `export`: the checkpoint's inference graph as ONNX.
-pub fn export(checkpoint: &Path, out: &Path, fp16: bool, threshold: Option<f32>, variant: Option<Variant>, allow_partial: bool) -> Result<()> {
+pub fn export(
+    checkpoint: &Path,
+    out: &Path,
+    fp16: bool,
+    threshold: Option<f32>,
+    variant: Option<Variant>,
+    allow_partial: bool,
+) -> Result<()> {
     let (_vs, net, ckpt) = load_network(checkpoint, variant, allow_partial)?;
-    let mut opts = ExportOptions { precision: if fp16 { Precision::F16 } else { Precision::F32 }, ..Default::default() };
+    let mut opts =
+        ExportOptions { precision: if fp16 { Precision::F16 } else { Precision::F32 }, ..Default::default() };
     for key in ["smoke_seg.training_data", "smoke_seg.trained", "smoke_seg.threshold"] {
         if let Some(v) = ckpt.metadata.get(key) {
             opts.metadata.insert(key.to_string(), v.clone());

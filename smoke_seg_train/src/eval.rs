@@ -81,7 +81,11 @@ impl Predictor {
         let session = SessionConfig { threads: cfg.threads, ..Default::default() };
         let model = SmokeModel::load(&cfg.model, cfg.ort_path.as_deref(), &session)?;
         let threshold = cfg.threshold.unwrap_or(model.info.threshold);
-        Ok(Predictor { model, size: cfg.size, post: PostConfig { threshold, min_area_fraction: cfg.min_area_fraction } })
+        Ok(Predictor {
+            model,
+            size: cfg.size,
+            post: PostConfig { threshold, min_area_fraction: cfg.min_area_fraction },
+        })
     }
 
     /// `(mask 0/1 at the image's size, number of regions)`.
@@ -105,7 +109,11 @@ fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+        })
         .collect();
     v.sort();
     Ok(v)
@@ -174,8 +182,12 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
         overall.add(&c);
         by_source.entry(source.clone()).or_default().add(&c);
         if cfg.gallery.is_some() && tiles.len() < 24 {
-            let rgb = image::RgbImage::from_raw(px.width as u32, px.height as u32, px.to_rgb8()).context("image buffer")?;
-            tiles.push((crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)), format!("IoU {:.2} {name}", c.iou())));
+            let rgb =
+                image::RgbImage::from_raw(px.width as u32, px.height as u32, px.to_rgb8()).context("image buffer")?;
+            tiles.push((
+                crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)),
+                format!("IoU {:.2} {name}", c.iou()),
+            ));
         }
     }
     bar.finish_and_clear();
@@ -184,7 +196,9 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
         smokeless.extend(images_in(d)?);
     }
     for d in &cfg.smokeless_figlib {
-        smokeless.extend(images_in(d)?.into_iter().filter(|p| p.file_stem().and_then(|s| s.to_str()).is_some_and(figlib_smokeless)));
+        smokeless.extend(
+            images_in(d)?.into_iter().filter(|p| p.file_stem().and_then(|s| s.to_str()).is_some_and(figlib_smokeless)),
+        );
     }
     let mut fp_images = Vec::new();
     let mut n_smokeless = 0;

@@ -385,7 +385,21 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Teach { teacher, boxes, images, out, checkpoint, min_fill, boxsup_threshold, sam_encoder, sam_decoder, margin, prompts, jitter, ort_path } => {
+        Command::Teach {
+            teacher,
+            boxes,
+            images,
+            out,
+            checkpoint,
+            min_fill,
+            boxsup_threshold,
+            sam_encoder,
+            sam_decoder,
+            margin,
+            prompts,
+            jitter,
+            ort_path,
+        } => {
             use smoke_seg_train::teach;
             let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
             for s in &skipped {
@@ -394,8 +408,13 @@ fn run(cli: Cli) -> Result<()> {
             let s = match teacher.as_str() {
                 "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
                 "boxsup" => {
-                    let ck = checkpoint.context("--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)")?;
-                    let t = teach::boxsup::BoxSupTeacher::load(&ck, teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, ..Default::default() })?;
+                    let ck = checkpoint.context(
+                        "--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)",
+                    )?;
+                    let t = teach::boxsup::BoxSupTeacher::load(
+                        &ck,
+                        teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, ..Default::default() },
+                    )?;
                     teach::teach(&labelled, &out, |l| t.mask(l), true)?
                 }
                 "sam" => {
@@ -428,7 +447,8 @@ fn run(cli: Cli) -> Result<()> {
             };
             let mut r = smoke_seg_train::teach::report(&masks_dir, &human, only.as_ref())?;
             if let Some(s) = &split {
-                r["split"] = serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
+                r["split"] =
+                    serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
             }
             let text = serde_json::to_string_pretty(&r)?;
             println!("{text}");
@@ -436,11 +456,8 @@ fn run(cli: Cli) -> Result<()> {
                 std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
             }
             if let Some(g) = gallery {
-                let dirs = if images.is_empty() {
-                    vec![human.join("images"), human.join("../afm/images")]
-                } else {
-                    images
-                };
+                let dirs =
+                    if images.is_empty() { vec![human.join("images"), human.join("../afm/images")] } else { images };
                 let n = smoke_seg_train::teach::report_gallery(&masks_dir, &human, &dirs, only.as_ref(), 24, &g)?;
                 eprintln!("wrote {} ({n} images)", g.display());
             }
@@ -459,7 +476,23 @@ fn run(cli: Cli) -> Result<()> {
                 None => smoke_seg_train::train::train(cfg, resume),
             }
         }
-        Command::Eval { model, images, masks, index, split, views, smokeless, smokeless_figlib, size, threshold, min_area, threads, ort_path, json, gallery } => {
+        Command::Eval {
+            model,
+            images,
+            masks,
+            index,
+            split,
+            views,
+            smokeless,
+            smokeless_figlib,
+            size,
+            threshold,
+            min_area,
+            threads,
+            ort_path,
+            json,
+            gallery,
+        } => {
             let (h, w) = commands::parse_size(&size)?;
             let only = match (&split, &views) {
                 (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
@@ -496,7 +529,11 @@ fn run(cli: Cli) -> Result<()> {
                 tch::set_num_threads(t as i32);
             }
             let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
-            println!("PIDNet-{} training step (forward, four-term loss, backward, AdamW), batch {batch}, {} threads:", variant.as_str().to_uppercase(), tch::get_num_threads());
+            println!(
+                "PIDNet-{} training step (forward, four-term loss, backward, AdamW), batch {batch}, {} threads:",
+                variant.as_str().to_uppercase(),
+                tch::get_num_threads()
+            );
             for (h, w) in sizes {
                 let (secs, ips) = smoke_seg_train::bench::train_step(variant, batch, h, w, iterations.max(1))?;
                 println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
@@ -507,10 +544,14 @@ fn run(cli: Cli) -> Result<()> {
             let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
             let scratch = commands::scratch_dir();
             std::fs::create_dir_all(&scratch)?;
-            let rows = smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
+            let rows =
+                smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
             let _ = std::fs::remove_dir_all(&scratch);
             let rows = rows?;
-            println!("PIDNet-{} inference, {threads} threads, median of {iterations}:", variant.as_str().to_uppercase());
+            println!(
+                "PIDNet-{} inference, {threads} threads, median of {iterations}:",
+                variant.as_str().to_uppercase()
+            );
             println!("{:>10}  {:>10}  {:>10}  {:>12}  {:>10}", "size", "tch ms", "ORT ms", "tch/ORT", "max |diff|");
             for r in &rows {
                 println!(

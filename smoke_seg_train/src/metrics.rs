@@ -29,7 +29,11 @@ impl Counts {
     /// |A∩B| / |A∪B|, 1.0 when both are empty.
     pub fn iou(&self) -> f64 {
         let union = self.tp + self.fp + self.fn_;
-        if union == 0 { 1.0 } else { self.tp as f64 / union as f64 }
+        if union == 0 {
+            1.0
+        } else {
+            self.tp as f64 / union as f64
+        }
     }
 
     pub fn add(&mut self, o: &Counts) {
@@ -60,7 +64,11 @@ pub struct MetricsAcc {
 }
 
 fn ratio(a: u64, b: u64) -> f64 {
-    if b == 0 { 0.0 } else { a as f64 / b as f64 }
+    if b == 0 {
+        0.0
+    } else {
+        a as f64 / b as f64
+    }
 }
 
 impl MetricsAcc {

@@ -5,13 +5,21 @@
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
-pub use smoke_seg_infer::sheet::{draw_text, gallery};
 use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::rect::Rect;
+pub use smoke_seg_infer::sheet::{draw_text, gallery};
 
 /// Distinct line colours (colour-blind friendly order).
-pub const PALETTE: [[u8; 3]; 8] =
-    [[0, 114, 178], [213, 94, 0], [0, 158, 115], [204, 121, 167], [230, 159, 0], [86, 180, 233], [120, 120, 120], [240, 228, 66]];
+pub const PALETTE: [[u8; 3]; 8] = [
+    [0, 114, 178],
+    [213, 94, 0],
+    [0, 158, 115],
+    [204, 121, 167],
+    [230, 159, 0],
+    [86, 180, 233],
+    [120, 120, 120],
+    [240, 228, 66],
+];
 
 /// One line of a chart.
 pub struct Series<'a> {
@@ -49,11 +57,15 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series<'_>], width: u32,
         draw_line_segment_mut(&mut img, (left as f32 + 1.0, y), ((left + pw) as f32 - 1.0, y), grey);
     }
     let to_px = |x: f64, y: f64| -> (f32, f32) {
-        (left as f32 + ((x - x0) / (x1 - x0)) as f32 * pw as f32, (top + ph) as f32 - ((y - y0) / (y1 - y0)) as f32 * ph as f32)
+        (
+            left as f32 + ((x - x0) / (x1 - x0)) as f32 * pw as f32,
+            (top + ph) as f32 - ((y - y0) / (y1 - y0)) as f32 * ph as f32,
+        )
     };
     for (i, s) in series.iter().enumerate() {
         let c = Rgb(PALETTE[i % PALETTE.len()]);
-        let p: Vec<(f32, f32)> = s.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|&(x, y)| to_px(x, y)).collect();
+        let p: Vec<(f32, f32)> =
+            s.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|&(x, y)| to_px(x, y)).collect();
         for w in p.windows(2) {
             draw_line_segment_mut(&mut img, w[0], w[1], c);
             draw_line_segment_mut(&mut img, (w[0].0, w[0].1 + 1.0), (w[1].0, w[1].1 + 1.0), c);
@@ -74,14 +86,20 @@ pub fn line_chart(title: &str, x_label: &str, series: &[Series<'_>], width: u32,
 }
 
 fn short(v: f64) -> String {
-    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) { format!("{v:.2e}") } else { format!("{v:.3}") }
+    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.3}")
+    }
 }
 
 /// `image` with `pred` tinted red and the outline of `label` in green (masks 0/non-zero, same size).
 pub fn overlay(image: &RgbImage, pred: Option<&[u8]>, label: Option<&[u8]>) -> RgbImage {
     let (w, h) = image.dimensions();
     let mut out = image.clone();
-    let at = |m: &[u8], x: i64, y: i64| x >= 0 && y >= 0 && x < w as i64 && y < h as i64 && m[(y * w as i64 + x) as usize] != 0;
+    let at = |m: &[u8], x: i64, y: i64| {
+        x >= 0 && y >= 0 && x < w as i64 && y < h as i64 && m[(y * w as i64 + x) as usize] != 0
+    };
     for y in 0..h as i64 {
         for x in 0..w as i64 {
             let p = out.get_pixel_mut(x as u32, y as u32);
@@ -113,7 +131,10 @@ mod tests {
 
     #[test]
     fn chart_draws_each_series_in_its_colour() {
-        let s = [Series { name: "a", points: vec![(0.0, 0.0), (1.0, 1.0)] }, Series { name: "b", points: vec![(0.0, 1.0), (1.0, 0.0)] }];
+        let s = [
+            Series { name: "a", points: vec![(0.0, 0.0), (1.0, 1.0)] },
+            Series { name: "b", points: vec![(0.0, 1.0), (1.0, 0.0)] },
+        ];
         let img = line_chart("t", "epoch", &s, 300, 200);
         for colour in &PALETTE[..2] {
             assert!(img.pixels().filter(|p| p.0 == *colour).count() > 50, "series colour {colour:?} missing");

@@ -26,7 +26,8 @@ fn constant_model(dir: &Path, bias: &str) -> PathBuf {
 
 fn mask_png(path: &Path, pixels: usize) {
     // The first `pixels` pixels in row-major order are smoke.
-    let img = image::GrayImage::from_fn(16, 16, |x, y| image::Luma([if ((y * 16 + x) as usize) < pixels { 255 } else { 0 }]));
+    let img =
+        image::GrayImage::from_fn(16, 16, |x, y| image::Luma([if ((y * 16 + x) as usize) < pixels { 255 } else { 0 }]));
     img.save(path).expect("mask");
 }
 
@@ -43,19 +44,38 @@ fn eval_reports_hand_computed_metrics() {
     }
     // a: 64 smoke pixels, b: none (empty label), c: 128; sources x, x, y. Two smokeless images.
     for (name, n) in [("a", 64), ("b", 0), ("c", 128)] {
-        image::RgbImage::from_pixel(16, 16, image::Rgb([90, 100, 110])).save(images.join(format!("{name}.png"))).expect("png");
+        image::RgbImage::from_pixel(16, 16, image::Rgb([90, 100, 110]))
+            .save(images.join(format!("{name}.png")))
+            .expect("png");
         mask_png(&masks.join(format!("{name}.png")), n);
     }
     for name in ["s1", "s2"] {
-        image::RgbImage::from_pixel(16, 16, image::Rgb([20, 30, 40])).save(smokeless.join(format!("{name}.jpg"))).expect("jpg");
+        image::RgbImage::from_pixel(16, 16, image::Rgb([20, 30, 40]))
+            .save(smokeless.join(format!("{name}.jpg")))
+            .expect("jpg");
     }
     std::fs::write(dir.join("index.csv"), "image,source,view\na,x,1\nb,x,2\nc,y,3\n").expect("index");
     let p = |p: &Path| p.to_str().expect("p").to_string();
     let eval = |model: &Path| -> serde_json::Value {
         let json = dir.join("eval.json");
         ok(train(&[
-            "eval", "--model", &p(model), "--images", &p(&images), "--masks", &p(&masks), "--index", &p(&dir.join("index.csv")),
-            "--smokeless", &p(&smokeless), "--size", "16x16", "--json", &p(&json), "--gallery", &p(&dir.join("gallery.png")),
+            "eval",
+            "--model",
+            &p(model),
+            "--images",
+            &p(&images),
+            "--masks",
+            &p(&masks),
+            "--index",
+            &p(&dir.join("index.csv")),
+            "--smokeless",
+            &p(&smokeless),
+            "--size",
+            "16x16",
+            "--json",
+            &p(&json),
+            "--gallery",
+            &p(&dir.join("gallery.png")),
         ]));
         assert!(dir.join("gallery.png").is_file());
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("valid json")

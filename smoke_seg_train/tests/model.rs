@@ -47,7 +47,8 @@ fn reference_state_dict() -> Vec<(String, Vec<i64>)> {
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
             let (name, shape) = l.split_once(' ').expect("name shape");
-            let shape = if shape == "scalar" { vec![] } else { shape.split('x').map(|d| d.parse().expect("dim")).collect() };
+            let shape =
+                if shape == "scalar" { vec![] } else { shape.split('x').map(|d| d.parse().expect("dim")).collect() };
             (name.to_string(), shape)
         })
         .collect()
@@ -71,7 +72,9 @@ fn write_safetensors(path: &Path, tensors: &[(String, Vec<i64>)], metadata: Opti
         .collect();
     let views: Vec<(String, safetensors::tensor::TensorView)> = data
         .iter()
-        .map(|(n, dims, dt, bytes)| (n.clone(), safetensors::tensor::TensorView::new(*dt, dims.clone(), bytes).expect("view")))
+        .map(|(n, dims, dt, bytes)| {
+            (n.clone(), safetensors::tensor::TensorView::new(*dt, dims.clone(), bytes).expect("view"))
+        })
         .collect();
     let meta = metadata.map(|(k, v)| [(k.to_string(), v.to_string())].into_iter().collect());
     safetensors::serialize_to_file(views, meta, path).expect("write safetensors");
@@ -86,7 +89,10 @@ fn reference_state_dict_names_and_shapes_load_by_name() {
     let theirs: BTreeMap<String, Vec<i64>> = reference.iter().cloned().collect();
     let only_ours: Vec<&String> = ours.keys().filter(|k| !theirs.contains_key(*k)).collect();
     let only_theirs: Vec<&String> = theirs.keys().filter(|k| !ours.contains_key(*k)).collect();
-    assert!(only_ours.is_empty() && only_theirs.is_empty(), "not in reference: {only_ours:?}; missing: {only_theirs:?}");
+    assert!(
+        only_ours.is_empty() && only_theirs.is_empty(),
+        "not in reference: {only_ours:?}; missing: {only_theirs:?}"
+    );
     for (name, shape) in &theirs {
         assert_eq!(&ours[name], shape, "shape of {name}");
     }
@@ -121,7 +127,10 @@ fn partial_and_mismatched_checkpoints_are_refused_by_name() {
     let ckpt = Checkpoint::read(&path).expect("read");
     let err = ckpt.load_into(&vs, false).expect_err("partial load must be refused");
     let msg = err.to_string();
-    assert!(msg.contains("final_layer.bn1.bias") && msg.contains("fc.weight") && msg.contains("--allow-partial"), "{msg}");
+    assert!(
+        msg.contains("final_layer.bn1.bias") && msg.contains("fc.weight") && msg.contains("--allow-partial"),
+        "{msg}"
+    );
     let before = vs.variables()["layer1.0.conv1.weight"].copy();
     assert!(before.allclose(&vs.variables()["layer1.0.conv1.weight"], 0.0, 0.0, false));
     let CheckpointError::Mismatch { report, .. } = err else { panic!("expected a mismatch") };
@@ -191,7 +200,8 @@ fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
         checkpoint::randomize_batchnorm(&net, &vs, 11);
         let path = dir.join(format!("pidnet_{variant}.onnx"));
         write_model(&export_pidnet(&net, &ExportOptions::default()).expect("export"), &path).expect("write");
-        let mut model = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("ONNX Runtime loads the export");
+        let mut model =
+            smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("ONNX Runtime loads the export");
         assert_eq!(model.info.variant, variant.to_string());
         assert_eq!(model.info.mean, [0.485, 0.456, 0.406]);
         for (h, w) in [(256, 320), (480, 640)] {
@@ -203,7 +213,10 @@ fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
             let max_diff = ours.iter().zip(theirs.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
             // probabilities away from 0 and 1, so the comparison means something
             let informative = ours.iter().filter(|p| **p > 0.01 && **p < 0.99).count() as f64 / ours.len() as f64;
-            println!("PIDNet-{variant} {h}x{w}: max |ORT - tch| = {max_diff:.2e}, {:.0}% of pixels in (0.01, 0.99)", informative * 100.0);
+            println!(
+                "PIDNet-{variant} {h}x{w}: max |ORT - tch| = {max_diff:.2e}, {:.0}% of pixels in (0.01, 0.99)",
+                informative * 100.0
+            );
             assert!(informative > 0.2, "outputs are saturated ({informative})");
             assert!(max_diff <= 1e-4, "PIDNet-{variant} {h}x{w}: max abs difference {max_diff}");
         }
@@ -244,15 +257,20 @@ fn fp16_export_is_valid_and_close() {
 fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
     let dir = scratch("not_pidnet");
     let missing = dir.join("absent.onnx");
-    let msg = smoke_seg_infer::SmokeModel::load(&missing, None, &Default::default()).err().expect("missing").to_string();
+    let msg =
+        smoke_seg_infer::SmokeModel::load(&missing, None, &Default::default()).err().expect("missing").to_string();
     assert!(msg.contains("absent.onnx") && msg.contains("does not exist"), "{msg}");
     // a valid ONNX file with another signature
     let mut g = smoke_seg_train::onnx::graph::Graph::new(Precision::F32);
     let y = g.relu("x");
     let path = dir.join("relu.onnx");
     write_model(&smoke_seg_train::onnx::export::fragment_model(g, 3, &y), &path).expect("write");
-    let msg = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not pidnet").to_string();
-    assert!(msg.contains("relu.onnx") && msg.contains("not a smoke_seg PIDNet export") && msg.contains("image"), "{msg}");
+    let msg =
+        smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not pidnet").to_string();
+    assert!(
+        msg.contains("relu.onnx") && msg.contains("not a smoke_seg PIDNet export") && msg.contains("image"),
+        "{msg}"
+    );
     // not ONNX at all
     let junk = dir.join("junk.onnx");
     std::fs::write(&junk, b"this is not a protobuf").expect("write");

@@ -27,7 +27,12 @@ fn voc(name: &str, w: u32, h: u32, boxes: &[(u32, u32, u32, u32)]) -> String {
 /// The rectangle a box's mask is clipped to with margin 0.1 (floor / ceil, inside the image).
 fn clip_rect((x0, y0, x1, y1): (u32, u32, u32, u32), w: u32, h: u32) -> (u32, u32, u32, u32) {
     let (mx, my) = (0.1 * (x1 - x0) as f32, 0.1 * (y1 - y0) as f32);
-    (((x0 as f32 - mx).floor().max(0.0)) as u32, ((y0 as f32 - my).floor().max(0.0)) as u32, ((x1 as f32 + mx).ceil() as u32).min(w), ((y1 as f32 + my).ceil() as u32).min(h))
+    (
+        ((x0 as f32 - mx).floor().max(0.0)) as u32,
+        ((y0 as f32 - my).floor().max(0.0)) as u32,
+        ((x1 as f32 + mx).ceil() as u32).min(w),
+        ((y1 as f32 + my).ceil() as u32).min(h),
+    )
 }
 
 fn expected(w: u32, h: u32, boxes: &[(u32, u32, u32, u32)]) -> Vec<u8> {
@@ -56,12 +61,24 @@ fn sam_teacher_prompts_every_box_clips_and_unites_and_refuses_other_signatures()
     let cases: [(&str, u32, u32, Vec<(u32, u32, u32, u32)>); 2] =
         [("wide", 200, 120, vec![(40, 30, 80, 70)]), ("tall", 96, 160, vec![(10, 20, 40, 60), (60, 120, 96, 160)])];
     for (name, w, h, b) in &cases {
-        image::RgbImage::from_fn(*w, *h, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 128])).save(images.join(format!("{name}.png"))).expect("png");
+        image::RgbImage::from_fn(*w, *h, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 128]))
+            .save(images.join(format!("{name}.png")))
+            .expect("png");
         std::fs::write(boxes.join(format!("{name}.xml")), voc(name, *w, *h, b)).expect("xml");
     }
     let p = |p: &Path| p.to_str().expect("utf-8 path").to_string();
     let teach = |out: &Path, encoder: &Path, extra: &[&str]| {
-        let mut args = vec!["teach".to_string(), "--teacher".into(), "sam".into(), "--boxes".into(), p(&boxes), "--images".into(), p(&images), "--out".into(), p(out)];
+        let mut args = vec![
+            "teach".to_string(),
+            "--teacher".into(),
+            "sam".into(),
+            "--boxes".into(),
+            p(&boxes),
+            "--images".into(),
+            p(&images),
+            "--out".into(),
+            p(out),
+        ];
         args.extend(["--sam-encoder".into(), p(encoder), "--sam-decoder".into(), p(&models.join("decoder.onnx"))]);
         args.extend(extra.iter().map(|s| s.to_string()));
         train(&args.iter().map(String::as_str).collect::<Vec<_>>())
@@ -85,12 +102,21 @@ fn sam_teacher_prompts_every_box_clips_and_unites_and_refuses_other_signatures()
     let o = teach(&jittered, &models.join("encoder.onnx"), &["--prompts", "5", "--jitter", "0.05"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for (name, ..) in &cases {
-        assert_eq!(read_mask(&jittered.join(format!("{name}.png"))).expect("mask"), read_mask(&out.join(format!("{name}.png"))).expect("mask"), "{name}");
+        assert_eq!(
+            read_mask(&jittered.join(format!("{name}.png"))).expect("mask"),
+            read_mask(&out.join(format!("{name}.png"))).expect("mask"),
+            "{name}"
+        );
     }
 
     // Another signature: a clear error naming the file and the layout.
     let o = teach(&dir.join("masks_wrong"), &models.join("wrong_encoder.onnx"), &[]);
     assert!(!o.status.success(), "a wrong encoder must fail");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("wrong_encoder.onnx") && err.contains("is not a SAM image encoder") && err.contains("image_embeddings"), "{err}");
+    assert!(
+        err.contains("wrong_encoder.onnx")
+            && err.contains("is not a SAM image encoder")
+            && err.contains("image_embeddings"),
+        "{err}"
+    );
 }

@@ -15,7 +15,17 @@ fn box_teacher_writes_a_mask_per_image_resumably_and_skips_corrupt_labels() {
     let (boxes, images) = (shared.join("data/afm/boxes"), shared.join("data/afm/images"));
     let out = dir.join("masks");
     let run = |boxes: &std::path::Path, out: &std::path::Path| {
-        let o = train(&["teach", "--teacher", "box", "--boxes", boxes.to_str().expect("p"), "--images", images.to_str().expect("p"), "--out", out.to_str().expect("p")]);
+        let o = train(&[
+            "teach",
+            "--teacher",
+            "box",
+            "--boxes",
+            boxes.to_str().expect("p"),
+            "--images",
+            images.to_str().expect("p"),
+            "--out",
+            out.to_str().expect("p"),
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
     };
@@ -38,7 +48,13 @@ fn box_teacher_writes_a_mask_per_image_resumably_and_skips_corrupt_labels() {
     assert!(stderr.contains("broken.xml"), "{stderr}");
 
     // the report against the human masks
-    let o = train(&["teacher-report", "--masks-dir", out.to_str().expect("p"), "--human", shared.join("data/masks").to_str().expect("p")]);
+    let o = train(&[
+        "teacher-report",
+        "--masks-dir",
+        out.to_str().expect("p"),
+        "--human",
+        shared.join("data/masks").to_str().expect("p"),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     let afm = &r["per_source"]["afm"];

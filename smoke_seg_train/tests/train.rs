@@ -25,7 +25,20 @@ fn s(p: &Path) -> &str {
 fn box_masks(shared: &Path, dir: &Path) -> PathBuf {
     let out = dir.join("box_masks");
     let afm = shared.join("data/afm");
-    ok(bin().args(["teach", "--teacher", "box", "--boxes", s(&afm.join("boxes")), "--images", s(&afm.join("images")), "--out", s(&out)]).output().expect("teach"));
+    ok(bin()
+        .args([
+            "teach",
+            "--teacher",
+            "box",
+            "--boxes",
+            s(&afm.join("boxes")),
+            "--images",
+            s(&afm.join("images")),
+            "--out",
+            s(&out),
+        ])
+        .output()
+        .expect("teach"));
     out
 }
 
@@ -50,18 +63,50 @@ fn distillation_overfits_sixteen_images_and_writes_its_reports() {
     let afm = shared.join("data/afm");
     let run = dir.join("run");
     let log = ok(bin()
-        .args(["train", "--images", s(&afm.join("images")), "--masks", s(&masks), "--views", s(&afm.join("views.csv")), "--out", s(&run)])
-        .args(["--max-train", "16", "--val-fraction", "0", "--epochs", "20", "--batch-size", "8", "--lr", "2e-3", "--crop", "full"])
+        .args([
+            "train",
+            "--images",
+            s(&afm.join("images")),
+            "--masks",
+            s(&masks),
+            "--views",
+            s(&afm.join("views.csv")),
+            "--out",
+            s(&run),
+        ])
+        .args([
+            "--max-train",
+            "16",
+            "--val-fraction",
+            "0",
+            "--epochs",
+            "20",
+            "--batch-size",
+            "8",
+            "--lr",
+            "2e-3",
+            "--crop",
+            "full",
+        ])
         .args(["--no-augment", "--precise-bn", "2", "--seed", "1"])
         .output()
         .expect("train"));
     let loss = column(&run, "train_loss");
     let miou = column(&run, "val_miou_teacher");
-    println!("overfit: train loss {:.3} -> {:.3}, mIoU vs the teacher masks {:.3} -> {:.3} (best {:.3})", loss[0], loss[loss.len() - 1], miou[0], miou[miou.len() - 1], miou.iter().cloned().fold(0.0, f64::max));
+    println!(
+        "overfit: train loss {:.3} -> {:.3}, mIoU vs the teacher masks {:.3} -> {:.3} (best {:.3})",
+        loss[0],
+        loss[loss.len() - 1],
+        miou[0],
+        miou[miou.len() - 1],
+        miou.iter().cloned().fold(0.0, f64::max)
+    );
     assert_eq!(loss.len(), 20, "a row per epoch");
     assert!(loss[loss.len() - 1] < 0.5 * loss[0], "training loss must fall: {loss:?}");
     assert!(miou[miou.len() - 1] > 0.8, "the 16 images are not overfitted: mIoU {miou:?}\n{log}");
-    for f in ["best.safetensors", "state.safetensors", "curves.png", "split.json", "config.json", "timing.csv", "model.onnx"] {
+    for f in
+        ["best.safetensors", "state.safetensors", "curves.png", "split.json", "config.json", "timing.csv", "model.onnx"]
+    {
         assert!(run.join(f).is_file(), "{f} missing from the run directory");
     }
     let curves = image::open(run.join("curves.png")).expect("curves.png decodes");
@@ -75,14 +120,44 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let masks = box_masks(&shared, &dir);
     let afm = shared.join("data/afm");
     let args = |run: &Path| -> Vec<String> {
-        let mut a: Vec<String> = ["train", "--images", s(&afm.join("images")), "--masks", s(&masks), "--views", s(&afm.join("views.csv")), "--out", s(run)]
-            .iter()
-            .map(|x| x.to_string())
-            .collect();
+        let mut a: Vec<String> = [
+            "train",
+            "--images",
+            s(&afm.join("images")),
+            "--masks",
+            s(&masks),
+            "--views",
+            s(&afm.join("views.csv")),
+            "--out",
+            s(run),
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
         a.extend(
-            ["--max-train", "24", "--max-val", "4", "--epochs", "4", "--batch-size", "8", "--lr", "1e-3", "--crop", "192x192", "--precise-bn", "1", "--seed", "7", "--threads", "2", "--no-export"]
-                .iter()
-                .map(|x| x.to_string()),
+            [
+                "--max-train",
+                "24",
+                "--max-val",
+                "4",
+                "--epochs",
+                "4",
+                "--batch-size",
+                "8",
+                "--lr",
+                "1e-3",
+                "--crop",
+                "192x192",
+                "--precise-bn",
+                "1",
+                "--seed",
+                "7",
+                "--threads",
+                "2",
+                "--no-export",
+            ]
+            .iter()
+            .map(|x| x.to_string()),
         );
         a
     };
@@ -90,7 +165,12 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     ok(bin().args(args(&unbroken)).output().expect("train"));
 
     let broken = dir.join("broken");
-    let mut child = bin().args(args(&broken)).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().expect("spawn");
+    let mut child = bin()
+        .args(args(&broken))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
     let t0 = Instant::now();
     while metrics_rows(&broken) < 2 {
         assert!(t0.elapsed() < Duration::from_secs(600), "no second epoch after 10 minutes");
@@ -124,7 +204,12 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let f = metrics(&first);
     assert_eq!(f.len(), 1, "--stop-after 1 trains one epoch");
     for (x, y) in f[0].iter().zip(&a[0]) {
-        assert!((x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6, "first epoch rerun {:?}\nunbroken          {:?}", f[0], a[0]);
+        assert!(
+            (x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6,
+            "first epoch rerun {:?}\nunbroken          {:?}",
+            f[0],
+            a[0]
+        );
     }
 
     // The same flags with another seed give other numbers (the comparison above can fail).
@@ -143,7 +228,11 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     changed[l] = "5e-4".into();
     changed.push("--resume".into());
     let o = bin().args(&changed).output().expect("resume");
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("other settings"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("other settings"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 
     // The augmentation grid.
     let mut show = args(&dir.join("augment"));
@@ -165,8 +254,34 @@ fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
     let run = dir.join("boxsup");
     // A short run (PIDNet-S for the test's time; the shipped teacher is PIDNet-M).
     ok(bin()
-        .args(["train", "--images", s(&afm.join("images")), "--boxes", s(&afm.join("boxes")), "--views", s(&afm.join("views.csv")), "--out", s(&run)])
-        .args(["--variant", "s", "--max-train", "32", "--max-val", "4", "--epochs", "2", "--batch-size", "16", "--lr", "1e-3", "--crop", "192x192", "--no-export"])
+        .args([
+            "train",
+            "--images",
+            s(&afm.join("images")),
+            "--boxes",
+            s(&afm.join("boxes")),
+            "--views",
+            s(&afm.join("views.csv")),
+            "--out",
+            s(&run),
+        ])
+        .args([
+            "--variant",
+            "s",
+            "--max-train",
+            "32",
+            "--max-val",
+            "4",
+            "--epochs",
+            "2",
+            "--batch-size",
+            "16",
+            "--lr",
+            "1e-3",
+            "--crop",
+            "192x192",
+            "--no-export",
+        ])
         .output()
         .expect("train"));
     let pairwise = column(&run, "train_pairwise");
@@ -178,7 +293,8 @@ fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
         .output()
         .expect("teach"));
     assert!(log.contains("1876 masks written"), "{log}");
-    let boxes = smoke_seg_train::data::boxes::read_voc_dir(&afm.join("boxes"), &afm.join("images"), "smoke").expect("boxes").0;
+    let boxes =
+        smoke_seg_train::data::boxes::read_voc_dir(&afm.join("boxes"), &afm.join("images"), "smoke").expect("boxes").0;
     // Every mask lies inside its image's boxes and is not empty where there are boxes.
     for l in boxes.iter().step_by(97) {
         let m = smoke_seg_train::data::masks::read_mask(&out.join(format!("{}.png", l.name))).expect("mask");

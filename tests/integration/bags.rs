@@ -61,11 +61,23 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("replayed 81 frames"), "{stdout}");
     let sheet = image::open(&sheet).context("the contact sheet decodes")?;
-    assert!(sheet.width() >= 4 * 320 && sheet.height() >= 4 * 180, "contact sheet {}x{}", sheet.width(), sheet.height());
+    assert!(
+        sheet.width() >= 4 * 320 && sheet.height() >= 4 * 180,
+        "contact sheet {}x{}",
+        sheet.width(),
+        sheet.height()
+    );
 
     let report = check_bag(&out_bag)?;
     for reader in ["rosbags", "mcap_ros2"] {
-        for topic in ["/camera/image_raw/compressed", "/smoke_seg_node/mask", "/smoke_seg_node/detections", "/smoke_seg_node/smoke_detections", "/smoke_seg_node/alert", "/smoke_seg_node/overlay/compressed"] {
+        for topic in [
+            "/camera/image_raw/compressed",
+            "/smoke_seg_node/mask",
+            "/smoke_seg_node/detections",
+            "/smoke_seg_node/smoke_detections",
+            "/smoke_seg_node/alert",
+            "/smoke_seg_node/overlay/compressed",
+        ] {
             assert_eq!(report[reader][topic], 81, "{reader} decodes every {topic} message: {report}");
         }
     }
@@ -116,8 +128,14 @@ fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> 
     let alerts: Vec<f64> = tl.iter().filter(|r| r["alert"] == true).map(|r| stamp(r) - IGNITION).collect();
     eprintln!("embedded model: alert at offsets (s) {alerts:?}");
     assert!(tl.iter().filter(|r| stamp(r) < IGNITION).count() >= 30, "the smokeless frames before ignition are there");
-    assert!(alerts.iter().all(|&t| t >= 0.0), "no alert before ignition: alerts at {alerts:?} s from ignition\n{stdout}");
-    assert!(alerts.iter().any(|&t| t <= 600.0), "an alert within 10 minutes of ignition: alerts at {alerts:?} s\n{stdout}");
+    assert!(
+        alerts.iter().all(|&t| t >= 0.0),
+        "no alert before ignition: alerts at {alerts:?} s from ignition\n{stdout}"
+    );
+    assert!(
+        alerts.iter().any(|&t| t <= 600.0),
+        "an alert within 10 minutes of ignition: alerts at {alerts:?} s\n{stdout}"
+    );
     Ok(())
 }
 
@@ -134,7 +152,15 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
     let cut = dir.join("truncated.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10])?;
     let out_bag = dir.join("out_truncated");
-    let out = smoke_seg(&["replay", cut.to_str().context("p")?, "--out", out_bag.to_str().context("p")?, "--model", &model, "--quiet"])?;
+    let out = smoke_seg(&[
+        "replay",
+        cut.to_str().context("p")?,
+        "--out",
+        out_bag.to_str().context("p")?,
+        "--model",
+        &model,
+        "--quiet",
+    ])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("WARNING") && stdout.contains("truncated.mcap") && stdout.contains("damaged"), "{stdout}");
@@ -149,21 +175,43 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
     std::fs::create_dir_all(&bag)?;
     let meta = std::fs::read_to_string(shared.join("bags/figlib_rm_raw_bgr8/metadata.yaml"))?;
     std::fs::write(bag.join("metadata.yaml"), meta.replace("- figlib_rm_raw_bgr8.mcap", "- gone_0.mcap"))?;
-    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("o2").to_str().context("p")?, "--model", &model, "--quiet"])?;
+    let out = smoke_seg(&[
+        "replay",
+        bag.to_str().context("p")?,
+        "--out",
+        dir.join("o2").to_str().context("p")?,
+        "--model",
+        &model,
+        "--quiet",
+    ])?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(stderr.contains("gone_0.mcap"), "names the missing file: {stderr}");
     // with a second, present file the missing one is a warning and the rest is replayed
     std::fs::copy(&src, bag.join("present.mcap"))?;
-    std::fs::write(bag.join("metadata.yaml"), meta.replace("- figlib_rm_raw_bgr8.mcap", "- gone_0.mcap\n  - present.mcap"))?;
-    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("o3").to_str().context("p")?, "--model", &model, "--quiet"])?;
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        meta.replace("- figlib_rm_raw_bgr8.mcap", "- gone_0.mcap\n  - present.mcap"),
+    )?;
+    let out = smoke_seg(&[
+        "replay",
+        bag.to_str().context("p")?,
+        "--out",
+        dir.join("o3").to_str().context("p")?,
+        "--model",
+        &model,
+        "--quiet",
+    ])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     assert!(stdout.contains("gone_0.mcap") && stdout.contains("replayed 8 frames"), "{stdout}");
 
     // 3. a topic of an unsupported type
     let mixed = dir.join("mixed");
-    run_python("make_bag_with_string_topic.py", &[shared.join("bags/figlib_rm_compressed").as_os_str(), mixed.as_os_str()])?;
+    run_python(
+        "make_bag_with_string_topic.py",
+        &[shared.join("bags/figlib_rm_compressed").as_os_str(), mixed.as_os_str()],
+    )?;
     let out = smoke_seg(&[
         "replay",
         mixed.to_str().context("p")?,
@@ -177,10 +225,14 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
     ])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout} {}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("/chatter (std_msgs/msg/String: unsupported type)") && stdout.contains("replayed 2 frames"), "{stdout}");
+    assert!(
+        stdout.contains("/chatter (std_msgs/msg/String: unsupported type)") && stdout.contains("replayed 2 frames"),
+        "{stdout}"
+    );
 
     // a path that is not a bag
-    let out = smoke_seg(&["replay", "/nonexistent/bag", "--out", dir.join("o5").to_str().context("p")?, "--model", &model])?;
+    let out =
+        smoke_seg(&["replay", "/nonexistent/bag", "--out", dir.join("o5").to_str().context("p")?, "--model", &model])?;
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/nonexistent/bag"));
     Ok(())
 }
@@ -226,7 +278,15 @@ fn bags_built_from_image_folders_hold_every_image_with_its_stamp() -> Result<()>
     let dir = scratch_dir("from_images")?;
     let scene = shared.join("data/figlib/20190925_FIRE_wc-s-mobo-c");
     let bag = dir.join("wc");
-    let out = smoke_seg(&["bag", "from-images", scene.to_str().context("p")?, "--out", bag.to_str().context("p")?, "--compressed", "--stamps-from-names"])?;
+    let out = smoke_seg(&[
+        "bag",
+        "from-images",
+        scene.to_str().context("p")?,
+        "--out",
+        bag.to_str().context("p")?,
+        "--compressed",
+        "--stamps-from-names",
+    ])?;
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report = check_bag(&bag)?;
     assert_eq!(report["rosbags"]["/camera/image_raw/compressed"], 41);
@@ -235,12 +295,32 @@ fn bags_built_from_image_folders_hold_every_image_with_its_stamp() -> Result<()>
     assert_eq!(first[0], 1569441202u64, "stamp from the first file name");
     // and the bag replays
     let model = untrained_model()?;
-    let out = smoke_seg(&["replay", bag.to_str().context("p")?, "--out", dir.join("replayed").to_str().context("p")?, "--model", model.to_str().context("p")?, "--quiet"])?;
-    assert!(String::from_utf8_lossy(&out.stdout).contains("replayed 41 frames"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = smoke_seg(&[
+        "replay",
+        bag.to_str().context("p")?,
+        "--out",
+        dir.join("replayed").to_str().context("p")?,
+        "--model",
+        model.to_str().context("p")?,
+        "--quiet",
+    ])?;
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("replayed 41 frames"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // an empty folder is an error naming it
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty)?;
-    let out = smoke_seg(&["bag", "from-images", empty.to_str().context("p")?, "--out", dir.join("e").to_str().context("p")?, "--fps", "1"])?;
+    let out = smoke_seg(&[
+        "bag",
+        "from-images",
+        empty.to_str().context("p")?,
+        "--out",
+        dir.join("e").to_str().context("p")?,
+        "--fps",
+        "1",
+    ])?;
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("holds no"));
     Ok(())
 }

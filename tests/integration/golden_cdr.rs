@@ -117,11 +117,7 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
         case(d, "header_non_ascii", header(1532815326, 1, "caméra_光学_frame 🔥"))?,
         case(d, "bool_true", Bool { data: true })?,
         case(d, "bool_false", Bool { data: false })?,
-        case(
-            d,
-            "image_empty",
-            Image { header: header(1, 2, ""), encoding: "rgb8".into(), ..Default::default() },
-        )?,
+        case(d, "image_empty", Image { header: header(1, 2, ""), encoding: "rgb8".into(), ..Default::default() })?,
         case(
             d,
             "image_mono8_odd",
@@ -217,7 +213,13 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
         case(
             d,
             "smoke_detection_array_empty",
-            SmokeDetectionArray { header: header(1, 1, ""), image_width: 0, image_height: 0, model: "".into(), detections: vec![] },
+            SmokeDetectionArray {
+                header: header(1, 1, ""),
+                image_width: 0,
+                image_height: 0,
+                model: "".into(),
+                detections: vec![],
+            },
         )?,
         case(
             d,

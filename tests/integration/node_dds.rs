@@ -59,7 +59,9 @@ fn assert_one_mask_per_frame(report: &Value, width: u64, height: u64) {
 
 #[test]
 fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_raw", "figlib_rm_raw_bgr8", 8, &["--overlay"], "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_raw", "figlib_rm_raw_bgr8", 8, &["--overlay"], "")? else {
+        return Ok(());
+    };
     assert_eq!(report["sent"].as_array().map(Vec::len), Some(8));
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
@@ -68,14 +70,19 @@ fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
     let overlays = report["overlays"].as_array().expect("overlays");
     assert_eq!(overlays.len(), 8, "{report}");
     for o in overlays {
-        assert_eq!((o["encoding"].as_str(), o["width"].as_u64(), o["len"].as_u64()), (Some("rgb8"), Some(960), Some(960 * 540 * 3)));
+        assert_eq!(
+            (o["encoding"].as_str(), o["width"].as_u64(), o["len"].as_u64()),
+            (Some("rgb8"), Some(960), Some(960 * 540 * 3))
+        );
     }
     Ok(())
 }
 
 #[test]
 fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_malformed", "figlib_rm_raw_bgr8", 5, &["--malformed"], "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_malformed", "figlib_rm_raw_bgr8", 5, &["--malformed"], "")? else {
+        return Ok(());
+    };
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
     for kind in ["bad_layout", "unknown_encoding", "zero_size", "corrupt_compressed"] {
@@ -88,7 +95,9 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
 
 #[test]
 fn rclpy_fastdds_compressed_1080p_frames_each_get_a_mask() -> Result<()> {
-    let Some(report) = rclpy_session("dds_rclpy_compressed", "figlib_rm_compressed", 4, &[], "")? else { return Ok(()) };
+    let Some(report) = rclpy_session("dds_rclpy_compressed", "figlib_rm_compressed", 4, &[], "")? else {
+        return Ok(());
+    };
     assert_one_mask_per_frame(&report, 1920, 1080);
     Ok(())
 }
@@ -133,7 +142,10 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
         }
     }
     for m in report["received"]["mask"].as_array().expect("masks") {
-        assert_eq!((m[1]["width"].as_u64(), m[1]["height"].as_u64(), m[1]["encoding"].as_str()), (Some(960), Some(540), Some("mono8")));
+        assert_eq!(
+            (m[1]["width"].as_u64(), m[1]["height"].as_u64(), m[1]["encoding"].as_str()),
+            (Some(960), Some(540), Some("mono8"))
+        );
     }
     // detections and smoke detections describe the same regions
     let dets = report["received"]["detections"].as_array().expect("dets");
@@ -155,13 +167,19 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     assert_eq!(regions, 4, "one whole-image region per frame: {report}");
     for s in smoke {
         let d = &s[1]["detections"][0];
-        assert_eq!((d["bbox"]["width"].as_u64(), d["bbox"]["height"].as_u64(), d["area_pixels"].as_u64()), (Some(960), Some(540), Some(960 * 540)));
+        assert_eq!(
+            (d["bbox"]["width"].as_u64(), d["bbox"]["height"].as_u64(), d["area_pixels"].as_u64()),
+            (Some(960), Some(540), Some(960 * 540))
+        );
         // scores are means of probabilities quantised to 1/255
         assert!((d["score"].as_f64().unwrap_or_default() - 0.982).abs() < 3e-3, "score is sigmoid(4): {d}");
         assert_eq!(d["bearing_from_intrinsics"], false, "no camera_info in this bag");
     }
     let alerts = report["received"]["alert"].as_array().expect("alerts");
-    let active: Vec<bool> = sent.iter().map(|s| alerts.iter().find(|a| &a[0] == s).map(|a| a[1]["active"] == true).unwrap_or(false)).collect();
+    let active: Vec<bool> = sent
+        .iter()
+        .map(|s| alerts.iter().find(|a| &a[0] == s).map(|a| a[1]["active"] == true).unwrap_or(false))
+        .collect();
     assert_eq!(active, vec![false, true, true, true], "confirmed from the second frame (k=2 of n=3)");
     assert_eq!(report["node_exit"], 0);
     Ok(())

@@ -31,7 +31,19 @@ fn params_file_and_overrides_give_the_effective_values() -> Result<()> {
          other_node:\n  ros__parameters:\n    threads: 9\n",
     )?;
     let f = file.to_str().context("path")?;
-    let v = effective(&["--ros-args", "-r", "__node:=detector", "-r", "__ns:=/uav1", "--params-file", f, "-p", "confirm_k:=4", "-p", "threshold:=0.45"])?;
+    let v = effective(&[
+        "--ros-args",
+        "-r",
+        "__node:=detector",
+        "-r",
+        "__ns:=/uav1",
+        "--params-file",
+        f,
+        "-p",
+        "confirm_k:=4",
+        "-p",
+        "threshold:=0.45",
+    ])?;
     assert_eq!(v["node_name"], "detector");
     assert_eq!(v["namespace"], "/uav1");
     assert_eq!(v["threads"], 4, "the node's own entry wins over /**; other_node's is ignored");

@@ -11,7 +11,11 @@ use clap::{Parser, Subcommand};
 use smoke_seg_node::params::NodeConfig;
 
 #[derive(Parser)]
-#[command(name = "smoke_seg", version, about = "smoke_seg bag tools: replay bags through the detector, play them on DDS, build them from images")]
+#[command(
+    name = "smoke_seg",
+    version,
+    about = "smoke_seg bag tools: replay bags through the detector, play them on DDS, build them from images"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -102,14 +106,38 @@ enum BagCommand {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Replay { input, out, model, topics, params_file, overlay, timeline, frames, contact_sheet, ignition_stamp, loops, quiet } => {
+        Command::Replay {
+            input,
+            out,
+            model,
+            topics,
+            params_file,
+            overlay,
+            timeline,
+            frames,
+            contact_sheet,
+            ignition_stamp,
+            loops,
+            quiet,
+        } => {
             let mut args = smoke_seg_node::ros_args::RosArgs::default();
             args.params_files.extend(params_file);
             if let Some(m) = &model {
                 args.params.push(("model_path".into(), m.display().to_string()));
             }
             let cfg = NodeConfig::from_args(&args)?;
-            let opts = smoke_seg_node::replay::ReplayOptions { input, out: out.clone(), topics, overlay, timeline, frames_dir: frames, loops, progress: !quiet, contact_sheet, ignition: ignition_stamp };
+            let opts = smoke_seg_node::replay::ReplayOptions {
+                input,
+                out: out.clone(),
+                topics,
+                overlay,
+                timeline,
+                frames_dir: frames,
+                loops,
+                progress: !quiet,
+                contact_sheet,
+                ignition: ignition_stamp,
+            };
             let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
             smoke_seg_node::replay::print_summary(&summary, &out);
             Ok(())
@@ -117,14 +145,31 @@ fn run(cli: Cli) -> Result<()> {
         Command::Play { input, rate, loop_forever, topics, wait } => {
             let stop = Arc::new(AtomicBool::new(false));
             let s = stop.clone();
-            ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed)).context("signal handler")?;
-            let opts = smoke_seg_node::bag_tools::PlayOptions { input, rate, loop_forever, topics, wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)) };
+            ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed))
+                .context("signal handler")?;
+            let opts = smoke_seg_node::bag_tools::PlayOptions {
+                input,
+                rate,
+                loop_forever,
+                topics,
+                wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)),
+            };
             let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
             println!("published {n} messages");
             Ok(())
         }
-        Command::Bag { command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id } } => {
-            let opts = smoke_seg_node::bag_tools::FromImagesOptions { dir, out: out.clone(), topic, compressed, fps, stamps_from_names, frame_id };
+        Command::Bag {
+            command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id },
+        } => {
+            let opts = smoke_seg_node::bag_tools::FromImagesOptions {
+                dir,
+                out: out.clone(),
+                topic,
+                compressed,
+                fps,
+                stamps_from_names,
+                frame_id,
+            };
             let n = smoke_seg_node::bag_tools::from_images(&opts)?;
             println!("wrote {n} frames to {}", out.display());
             Ok(())
@@ -134,7 +179,9 @@ fn run(cli: Cli) -> Result<()> {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::new(std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into())))
+        .with_env_filter(tracing_subscriber::EnvFilter::new(
+            std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+        ))
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {

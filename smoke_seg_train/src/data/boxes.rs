@@ -29,7 +29,11 @@ pub fn parse_voc(xml: &str, path: &Path, images: &Path, class: &str) -> Result<L
     let filename = child_text(root, "filename").ok_or_else(|| fmt("no <filename>".into()))?;
     let size = root.children().find(|c| c.has_tag_name("size")).ok_or_else(|| fmt("no <size>".into()))?;
     let dim = |n: &str| -> Result<u32, BoxError> {
-        child_text(size, n).and_then(|t| t.parse::<f32>().ok()).map(|v| v as u32).filter(|v| *v > 0).ok_or_else(|| fmt(format!("bad <size><{n}>")))
+        child_text(size, n)
+            .and_then(|t| t.parse::<f32>().ok())
+            .map(|v| v as u32)
+            .filter(|v| *v > 0)
+            .ok_or_else(|| fmt(format!("bad <size><{n}>")))
     };
     let (width, height) = (dim("width")?, dim("height")?);
     let mut boxes = Vec::new();
@@ -37,9 +41,15 @@ pub fn parse_voc(xml: &str, path: &Path, images: &Path, class: &str) -> Result<L
         if child_text(obj, "name").is_some_and(|n| n != class) {
             continue;
         }
-        let bb = obj.children().find(|c| c.has_tag_name("bndbox")).ok_or_else(|| fmt("an <object> has no <bndbox>".into()))?;
+        let bb = obj
+            .children()
+            .find(|c| c.has_tag_name("bndbox"))
+            .ok_or_else(|| fmt("an <object> has no <bndbox>".into()))?;
         let coord = |n: &str| -> Result<f32, BoxError> {
-            child_text(bb, n).and_then(|t| t.parse::<f32>().ok()).filter(|v| v.is_finite()).ok_or_else(|| fmt(format!("bad <bndbox><{n}>")))
+            child_text(bb, n)
+                .and_then(|t| t.parse::<f32>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| fmt(format!("bad <bndbox><{n}>")))
         };
         let b = BBox {
             x0: coord("xmin")?.clamp(0.0, width as f32),
@@ -65,7 +75,10 @@ pub fn read_voc_dir(dir: &Path, images: &Path, class: &str) -> Result<(Vec<Label
     files.sort();
     let (mut ok, mut skipped) = (Vec::new(), Vec::new());
     for f in files {
-        match std::fs::read_to_string(&f).map_err(|e| e.to_string()).and_then(|t| parse_voc(&t, &f, images, class).map_err(|e| e.to_string())) {
+        match std::fs::read_to_string(&f)
+            .map_err(|e| e.to_string())
+            .and_then(|t| parse_voc(&t, &f, images, class).map_err(|e| e.to_string()))
+        {
             Ok(l) => ok.push(l),
             Err(reason) => skipped.push(Skipped { path: f, reason }),
         }
@@ -77,7 +90,8 @@ pub fn read_voc_dir(dir: &Path, images: &Path, class: &str) -> Result<(Vec<Label
 /// keeps the boxes of the category named `class`.
 pub fn read_coco(path: &Path, images: &Path, class: &str) -> Result<Vec<Labelled>, BoxError> {
     let fmt = |message: String| BoxError::Format { path: path.into(), message };
-    let text = std::fs::read_to_string(path).map_err(|e| BoxError::Read { path: path.into(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BoxError::Read { path: path.into(), message: e.to_string() })?;
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| fmt(format!("not valid JSON ({e})")))?;
     let cat = v["categories"]
         .as_array()
@@ -87,7 +101,9 @@ pub fn read_coco(path: &Path, images: &Path, class: &str) -> Result<Vec<Labelled
     let mut out: Vec<Labelled> = Vec::new();
     let mut by_id = std::collections::HashMap::new();
     for img in v["images"].as_array().ok_or_else(|| fmt("no images array".into()))? {
-        let (Some(id), Some(file), Some(w), Some(h)) = (img["id"].as_i64(), img["file_name"].as_str(), img["width"].as_u64(), img["height"].as_u64()) else {
+        let (Some(id), Some(file), Some(w), Some(h)) =
+            (img["id"].as_i64(), img["file_name"].as_str(), img["width"].as_u64(), img["height"].as_u64())
+        else {
             return Err(fmt(format!("image entry without id, file_name, width and height: {img}")));
         };
         let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -101,12 +117,20 @@ pub fn read_coco(path: &Path, images: &Path, class: &str) -> Result<Vec<Labelled
         let Some(&i) = a["image_id"].as_i64().and_then(|id| by_id.get(&id)) else {
             return Err(fmt(format!("annotation for an unknown image: {a}")));
         };
-        let bb: Vec<f32> = a["bbox"].as_array().map(|b| b.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect()).unwrap_or_default();
+        let bb: Vec<f32> = a["bbox"]
+            .as_array()
+            .map(|b| b.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect())
+            .unwrap_or_default();
         if bb.len() != 4 {
             return Err(fmt(format!("bbox is not [x, y, w, h]: {a}")));
         }
         let (w, h) = (out[i].width as f32, out[i].height as f32);
-        let b = BBox { x0: bb[0].clamp(0.0, w), y0: bb[1].clamp(0.0, h), x1: (bb[0] + bb[2]).clamp(0.0, w), y1: (bb[1] + bb[3]).clamp(0.0, h) };
+        let b = BBox {
+            x0: bb[0].clamp(0.0, w),
+            y0: bb[1].clamp(0.0, h),
+            x1: (bb[0] + bb[2]).clamp(0.0, w),
+            y1: (bb[1] + bb[3]).clamp(0.0, h),
+        };
         if b.area() > 0.0 {
             out[i].boxes.push(b);
         }
@@ -127,7 +151,11 @@ mod tests {
         let l = parse_voc(VOC, Path::new("a.xml"), Path::new("/img"), "smoke").expect("parse");
         assert_eq!((l.name.as_str(), l.width, l.height), ("a", 640, 480));
         assert_eq!(l.image, Path::new("/img/a.jpg"));
-        assert_eq!(l.boxes, vec![BBox { x0: 589.0, y0: 162.0, x1: 640.0, y1: 275.0 }], "inclusive max, clipped; other classes ignored");
+        assert_eq!(
+            l.boxes,
+            vec![BBox { x0: 589.0, y0: 162.0, x1: 640.0, y1: 275.0 }],
+            "inclusive max, clipped; other classes ignored"
+        );
     }
 
     #[test]

@@ -47,8 +47,12 @@ pub fn read_mask(path: &Path) -> Result<Mask, MaskError> {
 /// Writes a 0/1 mask as a 0/255 PNG, atomically.
 pub fn write_mask(path: &Path, mask: &Mask) -> Result<(), MaskError> {
     let err = |message: String| MaskError::Read { path: path.into(), message };
-    let img = image::GrayImage::from_raw(mask.width, mask.height, mask.data.iter().map(|&v| if v != 0 { 255 } else { 0 }).collect())
-        .ok_or_else(|| err("mask size does not match its data".into()))?;
+    let img = image::GrayImage::from_raw(
+        mask.width,
+        mask.height,
+        mask.data.iter().map(|&v| if v != 0 { 255 } else { 0 }).collect(),
+    )
+    .ok_or_else(|| err("mask size does not match its data".into()))?;
     let tmp = path.with_extension("png.tmp");
     img.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
     std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))

@@ -18,11 +18,17 @@ pub enum ViewsError {
 
 /// Image name (no extension) to view id, from a `views.csv` with columns `image,view`.
 pub fn read_views(path: &Path) -> Result<BTreeMap<String, String>, ViewsError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| ViewsError::Read { path: path.into(), message: e.to_string() })?;
-    let headers = r.headers().map_err(|e| ViewsError::Format { path: path.into(), line: 1, message: e.to_string() })?.clone();
+    let mut r =
+        csv::Reader::from_path(path).map_err(|e| ViewsError::Read { path: path.into(), message: e.to_string() })?;
+    let headers =
+        r.headers().map_err(|e| ViewsError::Format { path: path.into(), line: 1, message: e.to_string() })?.clone();
     let col = |name: &str| headers.iter().position(|h| h == name);
     let (Some(ci), Some(cv)) = (col("image"), col("view")) else {
-        return Err(ViewsError::Format { path: path.into(), line: 1, message: "needs the columns image and view".into() });
+        return Err(ViewsError::Format {
+            path: path.into(),
+            line: 1,
+            message: "needs the columns image and view".into(),
+        });
     };
     let mut out = BTreeMap::new();
     for (i, rec) in r.records().enumerate() {
@@ -82,7 +88,8 @@ mod tests {
     #[test]
     fn splits_never_share_a_view_and_are_reproducible() {
         let names: Vec<String> = (0..100).map(|i| format!("img{i}")).collect();
-        let views: BTreeMap<String, String> = names.iter().enumerate().map(|(i, n)| (n.clone(), format!("v{}", i % 13))).collect();
+        let views: BTreeMap<String, String> =
+            names.iter().enumerate().map(|(i, n)| (n.clone(), format!("v{}", i % 13))).collect();
         let a = split_by_view(&names, &views, 0.2, 7);
         let b = split_by_view(&names, &views, 0.2, 7);
         assert_eq!(a, b, "same seed, same split");

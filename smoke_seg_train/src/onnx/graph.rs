@@ -60,7 +60,12 @@ fn attr_ints(name: &str, v: &[i64]) -> AttributeProto {
 }
 
 fn attr_string(name: &str, v: &str) -> AttributeProto {
-    AttributeProto { name: name.into(), s: v.as_bytes().to_vec(), type_: AttributeType::STRING.into(), ..Default::default() }
+    AttributeProto {
+        name: name.into(),
+        s: v.as_bytes().to_vec(),
+        type_: AttributeType::STRING.into(),
+        ..Default::default()
+    }
 }
 
 impl Graph {
@@ -130,7 +135,15 @@ impl Graph {
         name
     }
 
-    pub fn conv(&mut self, x: &str, w: &Tensor, b: Option<&Tensor>, stride: i64, pad: i64, groups: i64) -> OnnxResult<String> {
+    pub fn conv(
+        &mut self,
+        x: &str,
+        w: &Tensor,
+        b: Option<&Tensor>,
+        stride: i64,
+        pad: i64,
+        groups: i64,
+    ) -> OnnxResult<String> {
         let size = w.size();
         let (k_h, k_w) = (size[2], size[3]);
         let w_name = self.float_initializer("weight", w, &size)?;
@@ -153,7 +166,15 @@ impl Graph {
     }
 
     /// An inference-mode BatchNorm folded into a per-channel `x * scale + shift`.
-    pub fn batch_norm(&mut self, x: &str, weight: &Tensor, bias: &Tensor, mean: &Tensor, var: &Tensor, eps: f64) -> OnnxResult<String> {
+    pub fn batch_norm(
+        &mut self,
+        x: &str,
+        weight: &Tensor,
+        bias: &Tensor,
+        mean: &Tensor,
+        var: &Tensor,
+        eps: f64,
+    ) -> OnnxResult<String> {
         let (scale, shift) = tch::no_grad(|| {
             let scale = weight / (var + eps).sqrt();
             let shift = bias - mean * &scale;
@@ -262,10 +283,7 @@ impl Graph {
         self.node(
             "Resize",
             &[x, "", "", &sizes],
-            vec![
-                attr_string("mode", "linear"),
-                attr_string("coordinate_transformation_mode", "pytorch_half_pixel"),
-            ],
+            vec![attr_string("mode", "linear"), attr_string("coordinate_transformation_mode", "pytorch_half_pixel")],
         )
     }
 

@@ -25,7 +25,16 @@ pub struct Conv2d {
 }
 
 impl Conv2d {
-    pub fn new(p: Path, c_in: i64, c_out: i64, kernel: i64, stride: i64, padding: i64, groups: i64, bias: bool) -> Self {
+    pub fn new(
+        p: Path,
+        c_in: i64,
+        c_out: i64,
+        kernel: i64,
+        stride: i64,
+        padding: i64,
+        groups: i64,
+        bias: bool,
+    ) -> Self {
         let weight = p.var(
             "weight",
             &[c_out, c_in / groups, kernel, kernel],
@@ -72,8 +81,7 @@ impl BatchNorm2d {
         let bias = p.var("bias", &[channels], Init::Const(0.0));
         let running_mean = p.zeros_no_train("running_mean", &[channels]);
         let running_var = p.ones_no_train("running_var", &[channels]);
-        let num_batches_tracked =
-            p.add("num_batches_tracked", Tensor::zeros([], (Kind::Int64, p.device())), false);
+        let num_batches_tracked = p.add("num_batches_tracked", Tensor::zeros([], (Kind::Int64, p.device())), false);
         BatchNorm2d { weight, bias, running_mean, running_var, num_batches_tracked }
     }
 
@@ -140,7 +148,10 @@ impl ConvBn {
 
 /// `nn.Sequential(Conv2d(bias=False), BatchNorm2d)` with the reference's `.0`/`.1` names.
 pub fn conv_bn_seq(p: &Path, c_in: i64, c_out: i64, kernel: i64, stride: i64, padding: i64) -> ConvBn {
-    ConvBn { conv: Conv2d::no_bias(p / "0", c_in, c_out, kernel, stride, padding), bn: BatchNorm2d::new(p / "1", c_out) }
+    ConvBn {
+        conv: Conv2d::no_bias(p / "0", c_in, c_out, kernel, stride, padding),
+        bn: BatchNorm2d::new(p / "1", c_out),
+    }
 }
 
 /// `nn.Sequential(BatchNorm2d, ReLU, Conv2d(bias=False))`: the pre-activation unit of the

@@ -54,7 +54,11 @@ impl BasicBlock {
             None => x.shallow_clone(),
         };
         let out = out + residual;
-        if self.no_relu { out } else { out.relu() }
+        if self.no_relu {
+            out
+        } else {
+            out.relu()
+        }
     }
 
     pub fn onnx(&self, g: &mut Graph, x: &str) -> OnnxResult<String> {
@@ -112,7 +116,11 @@ impl Bottleneck {
             None => x.shallow_clone(),
         };
         let out = out + residual;
-        if self.no_relu { out } else { out.relu() }
+        if self.no_relu {
+            out
+        } else {
+            out.relu()
+        }
     }
 
     pub fn onnx(&self, g: &mut Graph, x: &str) -> OnnxResult<String> {
@@ -277,8 +285,7 @@ impl Pappm {
     pub fn forward(&self, x: &Tensor, train: bool) -> Tensor {
         let (h, w) = (x.size()[2], x.size()[3]);
         let x_ = self.scale0.forward(x, train);
-        let scale_list: Vec<Tensor> =
-            self.scales.iter().map(|s| upsample(&s.forward(x, train), h, w) + &x_).collect();
+        let scale_list: Vec<Tensor> = self.scales.iter().map(|s| upsample(&s.forward(x, train), h, w) + &x_).collect();
         let scale_out = self.scale_process.forward(&Tensor::cat(&scale_list, 1), train);
         self.compression.forward(&Tensor::cat(&[x_, scale_out], 1), train) + self.shortcut.forward(x, train)
     }

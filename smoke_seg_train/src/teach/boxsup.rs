@@ -48,7 +48,9 @@ pub fn window_around(b: &BBox, width: u32, height: u32, min: u32) -> (u32, u32, 
         (want.div_ceil(32) * 32).min(img / 32 * 32).max(32.min(img))
     };
     let (w, h) = (side(b.x1 - b.x0, width), side(b.y1 - b.y0, height));
-    let place = |c: f32, len: u32, img: u32| -> u32 { ((c - len as f32 / 2.0).round().max(0.0) as u32).min(img.saturating_sub(len)) };
+    let place = |c: f32, len: u32, img: u32| -> u32 {
+        ((c - len as f32 / 2.0).round().max(0.0) as u32).min(img.saturating_sub(len))
+    };
     (place((b.x0 + b.x1) / 2.0, w, width), place((b.y0 + b.y1) / 2.0, h, height), w, h)
 }
 
@@ -80,7 +82,8 @@ impl BoxSupTeacher {
 
     /// The teacher's mask for one labelled image.
     pub fn mask(&self, l: &Labelled) -> Result<Mask> {
-        let rgb = image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
+        let rgb =
+            image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
         let (w, h) = rgb.dimensions();
         let mut data = vec![0u8; (w * h) as usize];
         for b in &l.boxes {
@@ -89,10 +92,15 @@ impl BoxSupTeacher {
             let (bx0, by0) = (b.x0.floor().max(0.0) as u32, b.y0.floor().max(0.0) as u32);
             let (bx1, by1) = ((b.x1.ceil() as u32).min(w), (b.y1.ceil() as u32).min(h));
             let inside = |x: u32, y: u32| {
-                x >= win.0 && y >= win.1 && x < win.0 + win.2 && y < win.1 + win.3 && prob[((y - win.1) * win.2 + (x - win.0)) as usize] > self.cfg.threshold
+                x >= win.0
+                    && y >= win.1
+                    && x < win.0 + win.2
+                    && y < win.1 + win.3
+                    && prob[((y - win.1) * win.2 + (x - win.0)) as usize] > self.cfg.threshold
             };
             let area = ((bx1 - bx0) * (by1 - by0)).max(1);
-            let hits = (by0..by1).flat_map(|y| (bx0..bx1).map(move |x| (x, y))).filter(|&(x, y)| inside(x, y)).count() as u32;
+            let hits =
+                (by0..by1).flat_map(|y| (bx0..bx1).map(move |x| (x, y))).filter(|&(x, y)| inside(x, y)).count() as u32;
             let use_box = (hits as f32) < self.cfg.min_fill * area as f32;
             for y in by0..by1 {
                 for x in bx0..bx1 {

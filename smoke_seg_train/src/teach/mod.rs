@@ -36,10 +36,19 @@ pub struct TeachSummary {
 }
 
 /// Writes `<out>/<name>.png` for every labelled image with `teacher`, keeping masks already there.
-pub fn teach(labelled: &[Labelled], out: &Path, mut teacher: impl FnMut(&Labelled) -> Result<Mask>, progress: bool) -> Result<TeachSummary> {
+pub fn teach(
+    labelled: &[Labelled],
+    out: &Path,
+    mut teacher: impl FnMut(&Labelled) -> Result<Mask>,
+    progress: bool,
+) -> Result<TeachSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let bar = if progress { indicatif::ProgressBar::new(labelled.len() as u64) } else { indicatif::ProgressBar::hidden() };
-    bar.set_style(indicatif::ProgressStyle::with_template("teach [{bar:30}] {pos}/{len} images, eta {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let bar =
+        if progress { indicatif::ProgressBar::new(labelled.len() as u64) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("teach [{bar:30}] {pos}/{len} images, eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let mut s = TeachSummary::default();
     for l in labelled {
         let path: PathBuf = out.join(format!("{}.png", l.name));
@@ -81,7 +90,11 @@ mod tests {
 
 /// One teacher's masks against human masks: overall and by source (the `source` column of the
 /// masks' `index.csv`). Images whose teacher mask is missing count as empty predictions.
-pub fn report(masks_dir: &Path, human_dir: &Path, only: Option<&std::collections::BTreeSet<String>>) -> Result<serde_json::Value> {
+pub fn report(
+    masks_dir: &Path,
+    human_dir: &Path,
+    only: Option<&std::collections::BTreeSet<String>>,
+) -> Result<serde_json::Value> {
     use crate::data::masks::read_mask;
     use crate::metrics::{Counts, MetricsAcc};
     let index = human_dir.join("index.csv");
@@ -116,7 +129,10 @@ pub fn report(masks_dir: &Path, human_dir: &Path, only: Option<&std::collections
             crate::data::masks::Mask { width: human.width, height: human.height, data: vec![0; human.data.len()] }
         };
         if (pred.width, pred.height) != (human.width, human.height) {
-            skipped.push(format!("{name}: teacher mask {}x{} vs human {}x{}", pred.width, pred.height, human.width, human.height));
+            skipped.push(format!(
+                "{name}: teacher mask {}x{} vs human {}x{}",
+                pred.width, pred.height, human.width, human.height
+            ));
             continue;
         }
         let c = Counts::of(&pred.data, &human.data);
@@ -133,7 +149,14 @@ pub fn report(masks_dir: &Path, human_dir: &Path, only: Option<&std::collections
 
 /// A contact sheet of up to `n` images of the report: the teacher's mask tinted red, the human
 /// mask's outline in green, the image's IoU in the caption. Images are looked up in `image_dirs`.
-pub fn report_gallery(masks_dir: &Path, human_dir: &Path, image_dirs: &[PathBuf], only: Option<&std::collections::BTreeSet<String>>, n: usize, out: &Path) -> Result<usize> {
+pub fn report_gallery(
+    masks_dir: &Path,
+    human_dir: &Path,
+    image_dirs: &[PathBuf],
+    only: Option<&std::collections::BTreeSet<String>>,
+    n: usize,
+    out: &Path,
+) -> Result<usize> {
     use crate::data::masks::read_mask;
     let index = human_dir.join("index.csv");
     let mut r = csv::Reader::from_path(&index).with_context(|| format!("reading {}", index.display()))?;
@@ -147,13 +170,20 @@ pub fn report_gallery(masks_dir: &Path, human_dir: &Path, image_dirs: &[PathBuf]
         if only.is_some_and(|o| !o.contains(name)) {
             continue;
         }
-        let Some(img_path) = image_dirs.iter().find_map(|d| crate::train::samples::find_image(d, name)) else { continue };
-        let (Ok(img), Ok(human)) = (image::open(&img_path), read_mask(&human_dir.join("masks").join(format!("{name}.png")))) else { continue };
+        let Some(img_path) = image_dirs.iter().find_map(|d| crate::train::samples::find_image(d, name)) else {
+            continue;
+        };
+        let (Ok(img), Ok(human)) =
+            (image::open(&img_path), read_mask(&human_dir.join("masks").join(format!("{name}.png"))))
+        else {
+            continue;
+        };
         let img = img.to_rgb8();
         if img.dimensions() != (human.width, human.height) {
             continue;
         }
-        let pred = read_mask(&masks_dir.join(format!("{name}.png"))).ok().filter(|m| (m.width, m.height) == img.dimensions());
+        let pred =
+            read_mask(&masks_dir.join(format!("{name}.png"))).ok().filter(|m| (m.width, m.height) == img.dimensions());
         let iou = pred.as_ref().map(|p| crate::metrics::Counts::of(&p.data, &human.data).iou()).unwrap_or(0.0);
         let tile = crate::pictures::overlay(&img, pred.as_ref().map(|p| p.data.as_slice()), Some(&human.data));
         tiles.push((tile, format!("IoU {iou:.2} {name}")));
@@ -166,8 +196,10 @@ pub fn report_gallery(masks_dir: &Path, human_dir: &Path, image_dirs: &[PathBuf]
 /// The validation images of a training run's `split.json` (`val_views` against `views.csv`,
 /// so images outside the run's own list count too).
 pub fn validation_names(split_json: &Path, views_csv: &Path) -> Result<std::collections::BTreeSet<String>> {
-    let text = std::fs::read_to_string(split_json).with_context(|| format!("reading {} (written by `smoke_seg_train train`)", split_json.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", split_json.display()))?;
+    let text = std::fs::read_to_string(split_json)
+        .with_context(|| format!("reading {} (written by `smoke_seg_train train`)", split_json.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", split_json.display()))?;
     let val_views: std::collections::BTreeSet<String> = v["val_views"]
         .as_array()
         .with_context(|| format!("{} has no val_views list", split_json.display()))?

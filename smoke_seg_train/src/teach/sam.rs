@@ -29,7 +29,8 @@ use crate::data::{BBox, Labelled};
 pub const SAM_SIDE: usize = 1024;
 const PIXEL_MEAN: [f32; 3] = [123.675, 116.28, 103.53];
 const PIXEL_STD: [f32; 3] = [58.395, 57.12, 57.375];
-const DECODER_INPUTS: [&str; 6] = ["image_embeddings", "point_coords", "point_labels", "mask_input", "has_mask_input", "orig_im_size"];
+const DECODER_INPUTS: [&str; 6] =
+    ["image_embeddings", "point_coords", "point_labels", "mask_input", "has_mask_input", "orig_im_size"];
 
 #[derive(Debug, thiserror::Error)]
 pub enum SamError {
@@ -74,8 +75,16 @@ pub struct SamTeacher {
 
 fn describe(session: &Session) -> String {
     let io = |v: Vec<(String, String)>| v.into_iter().map(|(n, t)| format!("{n} {t}")).collect::<Vec<_>>().join(", ");
-    let ins = session.inputs().iter().map(|o| (o.name().to_string(), format!("{:?}", o.dtype().tensor_shape().map(|s| s.to_vec())))).collect();
-    let outs = session.outputs().iter().map(|o| (o.name().to_string(), format!("{:?}", o.dtype().tensor_shape().map(|s| s.to_vec())))).collect();
+    let ins = session
+        .inputs()
+        .iter()
+        .map(|o| (o.name().to_string(), format!("{:?}", o.dtype().tensor_shape().map(|s| s.to_vec()))))
+        .collect();
+    let outs = session
+        .outputs()
+        .iter()
+        .map(|o| (o.name().to_string(), format!("{:?}", o.dtype().tensor_shape().map(|s| s.to_vec()))))
+        .collect();
     format!("found inputs [{}] and outputs [{}]", io(ins), io(outs))
 }
 
@@ -85,7 +94,10 @@ fn open(path: &Path, ort_path: Option<&Path>) -> Result<Session, SamError> {
     if !path.is_file() {
         return Err(load("no such file".into()));
     }
-    Session::builder(&runtime.env).map_err(|e| load(e.to_string()))?.commit_from_file(path).map_err(|e| load(e.to_string()))
+    Session::builder(&runtime.env)
+        .map_err(|e| load(e.to_string()))?
+        .commit_from_file(path)
+        .map_err(|e| load(e.to_string()))
 }
 
 /// Checks the encoder's and decoder's inputs and outputs against the SAM export layout.
@@ -96,7 +108,9 @@ fn check_signature(encoder: &Session, enc_path: &Path, decoder: &Session, dec_pa
         && ins[0].name() == "image"
         && ins[0].dtype().tensor_shape().is_some_and(|s| {
             let s = s.to_vec();
-            s.len() == 4 && s[0..2].iter().zip([1, 3]).all(|(&d, w)| d == w || d == -1) && s[2..].iter().all(|&d| d == SAM_SIDE as i64 || d == -1)
+            s.len() == 4
+                && s[0..2].iter().zip([1, 3]).all(|(&d, w)| d == w || d == -1)
+                && s[2..].iter().all(|&d| d == SAM_SIDE as i64 || d == -1)
         });
     if !ok_input || !encoder.outputs().iter().any(|o| o.name() == "image_embeddings") {
         return Err(enc_err(describe(encoder)));
@@ -104,7 +118,10 @@ fn check_signature(encoder: &Session, enc_path: &Path, decoder: &Session, dec_pa
     let dec_err = |m: String| SamError::Signature { path: dec_path.into(), role: "prompt decoder", message: m };
     let names: Vec<&str> = decoder.inputs().iter().map(|o| o.name()).collect();
     let outs: Vec<&str> = decoder.outputs().iter().map(|o| o.name()).collect();
-    if !DECODER_INPUTS.iter().all(|n| names.contains(n)) || !outs.contains(&"masks") || !outs.contains(&"iou_predictions") {
+    if !DECODER_INPUTS.iter().all(|n| names.contains(n))
+        || !outs.contains(&"masks")
+        || !outs.contains(&"iou_predictions")
+    {
         return Err(dec_err(describe(decoder)));
     }
     Ok(())
@@ -116,7 +133,12 @@ pub fn encoder_input(rgb: &image::RgbImage) -> (Array4<f32>, f32) {
     let (w, h) = rgb.dimensions();
     let scale = SAM_SIDE as f32 / w.max(h) as f32;
     let (nw, nh) = (((w as f32 * scale) + 0.5) as u32, ((h as f32 * scale) + 0.5) as u32);
-    let resized = image::imageops::resize(rgb, nw.min(SAM_SIDE as u32), nh.min(SAM_SIDE as u32), image::imageops::FilterType::Triangle);
+    let resized = image::imageops::resize(
+        rgb,
+        nw.min(SAM_SIDE as u32),
+        nh.min(SAM_SIDE as u32),
+        image::imageops::FilterType::Triangle,
+    );
     let mut x = Array4::<f32>::zeros((1, 3, SAM_SIDE, SAM_SIDE));
     for (px, py, p) in resized.enumerate_pixels() {
         for c in 0..3 {
@@ -136,7 +158,12 @@ fn jittered(b: &BBox, jitter: f32, rng: &mut impl Rng) -> BBox {
 
 impl SamTeacher {
     /// Opens both ONNX files and checks they have SAM's signature.
-    pub fn load(encoder_path: &Path, decoder_path: &Path, ort_path: Option<&Path>, cfg: SamConfig) -> Result<Self, SamError> {
+    pub fn load(
+        encoder_path: &Path,
+        decoder_path: &Path,
+        ort_path: Option<&Path>,
+        cfg: SamConfig,
+    ) -> Result<Self, SamError> {
         let encoder = open(encoder_path, ort_path)?;
         let decoder = open(decoder_path, ort_path)?;
         check_signature(&encoder, encoder_path, &decoder, decoder_path)?;
@@ -153,10 +180,17 @@ impl SamTeacher {
     }
 
     /// The decoder's best mask (by predicted IoU) for one box prompt, as 0/1 at the image size.
-    fn prompt(&mut self, emb: &ndarray::ArrayD<f32>, scale: f32, b: &BBox, (w, h): (u32, u32)) -> Result<Vec<u8>, SamError> {
+    fn prompt(
+        &mut self,
+        emb: &ndarray::ArrayD<f32>,
+        scale: f32,
+        b: &BBox,
+        (w, h): (u32, u32),
+    ) -> Result<Vec<u8>, SamError> {
         let path = self.decoder_path.clone();
         let run = |m: String| SamError::Run { path: path.clone(), message: m };
-        let coords = Array3::from_shape_vec((1, 2, 2), vec![b.x0 * scale, b.y0 * scale, b.x1 * scale, b.y1 * scale]).map_err(|e| run(e.to_string()))?;
+        let coords = Array3::from_shape_vec((1, 2, 2), vec![b.x0 * scale, b.y0 * scale, b.x1 * scale, b.y1 * scale])
+            .map_err(|e| run(e.to_string()))?;
         let labels = Array2::from_shape_vec((1, 2), vec![2f32, 3f32]).map_err(|e| run(e.to_string()))?;
         let mask_input = Array4::<f32>::zeros((1, 1, 256, 256));
         let has_mask = Array1::from_vec(vec![0f32]);
@@ -179,7 +213,8 @@ impl SamTeacher {
         if shape.len() != 4 || shape[2] != h as usize || shape[3] != w as usize || shape[1] == 0 {
             return Err(run(format!("masks has shape {shape:?}, expected [1, M, {h}, {w}]")));
         }
-        let best = iou.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0).min(shape[1] - 1);
+        let best =
+            iou.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0).min(shape[1] - 1);
         let plane = masks.index_axis(ndarray::Axis(0), 0);
         let m = plane.index_axis(ndarray::Axis(0), best);
         Ok(m.iter().map(|&v| u8::from(v > 0.0)).collect())
@@ -187,7 +222,8 @@ impl SamTeacher {
 
     /// The teacher's mask for one labelled image.
     pub fn mask(&mut self, l: &Labelled) -> Result<Mask> {
-        let rgb = image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
+        let rgb =
+            image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
         let (w, h) = rgb.dimensions();
         let (emb, scale) = self.embed(&rgb)?;
         let mut seed = self.cfg.seed;

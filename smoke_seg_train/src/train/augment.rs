@@ -31,11 +31,22 @@ pub enum Op {
 }
 
 impl Op {
-    pub const ALL: [Op; 10] =
-        [Op::Crop, Op::VFlip, Op::Rotate, Op::Perspective, Op::Erase, Op::Grayscale, Op::Blur, Op::Invert, Op::Sharpness, Op::ColourJitter];
+    pub const ALL: [Op; 10] = [
+        Op::Crop,
+        Op::VFlip,
+        Op::Rotate,
+        Op::Perspective,
+        Op::Erase,
+        Op::Grayscale,
+        Op::Blur,
+        Op::Invert,
+        Op::Sharpness,
+        Op::ColourJitter,
+    ];
 
     /// Operations that keep an axis-aligned box axis-aligned (box supervision needs them).
-    pub const BOX_SAFE: [Op; 8] = [Op::Crop, Op::VFlip, Op::Erase, Op::Grayscale, Op::Blur, Op::Invert, Op::Sharpness, Op::ColourJitter];
+    pub const BOX_SAFE: [Op; 8] =
+        [Op::Crop, Op::VFlip, Op::Erase, Op::Grayscale, Op::Blur, Op::Invert, Op::Sharpness, Op::ColourJitter];
 
     pub fn is_geometric(self) -> bool {
         matches!(self, Op::Crop | Op::VFlip | Op::Rotate | Op::Perspective)
@@ -79,7 +90,9 @@ pub fn apply(op: Op, strength: f32, s: &Sample, rng: &mut impl Rng) -> Sample {
         Op::Rotate => {
             let a = sign * strength * 30f32.to_radians();
             let (cx, cy) = (w / 2.0, h / 2.0);
-            let rot = |(x, y): (f32, f32)| (cx + (x - cx) * a.cos() - (y - cy) * a.sin(), cy + (x - cx) * a.sin() + (y - cy) * a.cos());
+            let rot = |(x, y): (f32, f32)| {
+                (cx + (x - cx) * a.cos() - (y - cy) * a.sin(), cy + (x - cx) * a.sin() + (y - cy) * a.cos())
+            };
             let c = corners(w, h);
             match Projection::from_control_points(c, c.map(rot)) {
                 Some(p) => warp_all(s, &p),
@@ -137,7 +150,10 @@ pub fn apply(op: Op, strength: f32, s: &Sample, rng: &mut impl Rng) -> Sample {
                     let mut acc = [0f32; 3];
                     for dy in -1i64..=1 {
                         for dx in -1i64..=1 {
-                            let (sx, sy) = ((x as i64 + dx).clamp(0, iw as i64 - 1) as u32, (y as i64 + dy).clamp(0, ih as i64 - 1) as u32);
+                            let (sx, sy) = (
+                                (x as i64 + dx).clamp(0, iw as i64 - 1) as u32,
+                                (y as i64 + dy).clamp(0, ih as i64 - 1) as u32,
+                            );
                             let k = if (dx, dy) == (0, 0) { 5.0 / 13.0 } else { 1.0 / 13.0 };
                             let p = s.image.get_pixel(sx, sy).0;
                             for c in 0..3 {
@@ -154,11 +170,13 @@ pub fn apply(op: Op, strength: f32, s: &Sample, rng: &mut impl Rng) -> Sample {
             out
         }
         Op::ColourJitter => {
-            let f = |rng: &mut dyn rand::RngCore| 1.0 + (if rng.random_bool(0.5) { 1.0 } else { -1.0 }) * 0.4 * strength;
+            let f =
+                |rng: &mut dyn rand::RngCore| 1.0 + (if rng.random_bool(0.5) { 1.0 } else { -1.0 }) * 0.4 * strength;
             let (b, c, sat) = (f(rng), f(rng), f(rng));
             let mean = {
                 let n = (s.image.width() * s.image.height()).max(1) as f64;
-                s.image.pixels().map(|p| 0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64).sum::<f64>() / n
+                s.image.pixels().map(|p| 0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64).sum::<f64>()
+                    / n
             } as f32;
             map_image(s, |p| {
                 let v = [p[0] as f32 * b, p[1] as f32 * b, p[2] as f32 * b];

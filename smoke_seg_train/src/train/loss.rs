@@ -137,7 +137,8 @@ fn projection_dice(prob: &Tensor, boxes: &Tensor, dim: i64) -> Tensor {
     let p = prob.amax([dim], false).flatten(1, -1);
     let b = boxes.amax([dim], false).flatten(1, -1);
     let inter = (&p * &b).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
-    let union = (&p * &p).sum_dim_intlist([1i64].as_slice(), false, Kind::Float) + (&b * &b).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
+    let union = (&p * &p).sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+        + (&b * &b).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
     let dice: Tensor = (inter * 2.0 + 1e-5) / (union + 1e-5);
     let loss: Tensor = 1.0 - dice;
     loss.mean(Kind::Float)
@@ -196,7 +197,13 @@ pub fn pairwise_loss(logit_up: &Tensor, lab: &Tensor, boxes: &Tensor, w: &BoxSup
 
 /// The box-supervision loss: projection on the main and P heads (P at 0.4, as PIDNet's
 /// auxiliary weight) plus the pairwise term, whose weight ramps in with `pairwise_ramp` in [0, 1].
-pub fn boxsup_loss(out: &PidNetOutput, boxes: &Tensor, lab: &Tensor, w: &BoxSupWeights, pairwise_ramp: f64) -> LossTerms {
+pub fn boxsup_loss(
+    out: &PidNetOutput,
+    boxes: &Tensor,
+    lab: &Tensor,
+    w: &BoxSupWeights,
+    pairwise_ramp: f64,
+) -> LossTerms {
     let main = up(&out.logit, boxes);
     let proj = projection_loss(&main, boxes);
     let proj_p = match &out.p_logit {
@@ -237,8 +244,13 @@ mod tests {
         let lab = Tensor::zeros([1, 3, 8, 8], (Kind::Float, tch::Device::Cpu));
         let w = BoxSupWeights::default();
         let uniform = boxes.zeros_like() + 5.0;
-        let mixed = Tensor::from_slice(&(0..64).map(|i| if (i % 8 / 2) % 2 == 0 { 5.0f32 } else { -5.0 }).collect::<Vec<_>>()).view([1, 1, 8, 8]);
-        let (u, m) = (pairwise_loss(&uniform, &lab, &boxes, &w).double_value(&[]), pairwise_loss(&mixed, &lab, &boxes, &w).double_value(&[]));
+        let mixed =
+            Tensor::from_slice(&(0..64).map(|i| if (i % 8 / 2) % 2 == 0 { 5.0f32 } else { -5.0 }).collect::<Vec<_>>())
+                .view([1, 1, 8, 8]);
+        let (u, m) = (
+            pairwise_loss(&uniform, &lab, &boxes, &w).double_value(&[]),
+            pairwise_loss(&mixed, &lab, &boxes, &w).double_value(&[]),
+        );
         assert!(u < 0.02 && m > 1.0, "uniform {u}, mixed {m}");
     }
 
@@ -277,7 +289,8 @@ mod tests {
         assert!((terms.total.double_value(&[]) - (total - l3)).abs() < 1e-5);
         // The reference's normalisation: a mean over the two selected pixels.
         let sel = DistillWeights { bas_norm: BasNorm::Selected, ..w };
-        let v: std::collections::HashMap<_, _> = distillation_loss(&out, &masks, &bounds, &sel).values().into_iter().collect();
+        let v: std::collections::HashMap<_, _> =
+            distillation_loss(&out, &masks, &bounds, &sel).values().into_iter().collect();
         assert!((v["l3_bas"] - 2.0 * l3).abs() < 1e-6, "{}", v["l3_bas"]);
     }
 }

@@ -164,7 +164,10 @@ impl EpochRow {
 fn csv_header(row: &EpochRow) -> String {
     let mut h = vec!["epoch".to_string(), "train_loss".into()];
     h.extend(row.train_terms.iter().map(|(n, _)| format!("train_{n}")));
-    h.extend(["val_loss", "val_miou_teacher", "val_precision_teacher", "val_recall_teacher", "val_f1_teacher"].map(String::from));
+    h.extend(
+        ["val_loss", "val_miou_teacher", "val_precision_teacher", "val_recall_teacher", "val_f1_teacher"]
+            .map(String::from),
+    );
     h.extend(["val_miou_human", "val_precision_human", "val_recall_human", "val_f1_human"].map(String::from));
     h.join(",")
 }
@@ -215,8 +218,12 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
             let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
             let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
             val_views = split.val_views.clone();
-            (names_train, names_val) = (limit(split.train, cfg.max_train), limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val));
-            let by_name: BTreeMap<&str, &crate::data::Labelled> = labelled.iter().map(|l| (l.name.as_str(), l)).collect();
+            (names_train, names_val) = (
+                limit(split.train, cfg.max_train),
+                limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val),
+            );
+            let by_name: BTreeMap<&str, &crate::data::Labelled> =
+                labelled.iter().map(|l| (l.name.as_str(), l)).collect();
             let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
             let (t, s1) = samples::load_boxes(&pick(&names_train));
             let (v, s2) = samples::load_boxes(&pick(&names_val));
@@ -235,7 +242,10 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
             }
             let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
             val_views = split.val_views.clone();
-            (names_train, names_val) = (limit(split.train, cfg.max_train), limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val));
+            (names_train, names_val) = (
+                limit(split.train, cfg.max_train),
+                limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val),
+            );
             let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir);
             let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir);
             (train_items, val_items) = (t, v);
@@ -342,7 +352,11 @@ impl Trainer {
         let state = cfg.out.join("state.safetensors");
         if resume && state.is_file() {
             let ck = Checkpoint::read(&state)?;
-            let stored = ck.metadata.get("smoke_seg.run_config").and_then(|c| serde_json::from_str::<TrainConfig>(c).ok()).map(|c| c.fingerprint());
+            let stored = ck
+                .metadata
+                .get("smoke_seg.run_config")
+                .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
+                .map(|c| c.fingerprint());
             if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
                 bail!(
                     "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
@@ -350,16 +364,36 @@ impl Trainer {
                     cfg.out.join("config.json").display()
                 );
             }
-            let model: BTreeMap<String, Tensor> = ck.tensors.iter().filter(|(k, _)| !k.starts_with("adamw.")).map(|(k, v)| (k.clone(), v.shallow_clone())).collect();
+            let model: BTreeMap<String, Tensor> = ck
+                .tensors
+                .iter()
+                .filter(|(k, _)| !k.starts_with("adamw."))
+                .map(|(k, v)| (k.clone(), v.shallow_clone()))
+                .collect();
             Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(&vs, false)?;
             let step = ck.metadata.get("smoke_seg.step").and_then(|s| s.parse().ok()).unwrap_or(0);
             opt.load_state(&ck.tensors, step);
-            rows = ck.metadata.get("smoke_seg.rows").map(|r| serde_json::from_str(r)).transpose().context("reading the rows of the run's state")?.unwrap_or_default();
-            best = ck.metadata.get("smoke_seg.best").map(|r| serde_json::from_str(r)).transpose().context("reading the best epoch")?.flatten();
+            rows = ck
+                .metadata
+                .get("smoke_seg.rows")
+                .map(|r| serde_json::from_str(r))
+                .transpose()
+                .context("reading the rows of the run's state")?
+                .unwrap_or_default();
+            best = ck
+                .metadata
+                .get("smoke_seg.best")
+                .map(|r| serde_json::from_str(r))
+                .transpose()
+                .context("reading the best epoch")?
+                .flatten();
             eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len());
         } else {
             if state.is_file() {
-                bail!("{} already holds a run; pass --resume to continue it, or choose another --out", cfg.out.display());
+                bail!(
+                    "{} already holds a run; pass --resume to continue it, or choose another --out",
+                    cfg.out.display()
+                );
             }
             if resume {
                 eprintln!("no {} yet: starting the run from the beginning", state.display());
@@ -388,13 +422,21 @@ impl Trainer {
     }
 
     fn ops(&self) -> &'static [Op] {
-        if self.cfg.is_boxsup() { &Op::BOX_SAFE } else { &Op::ALL }
+        if self.cfg.is_boxsup() {
+            &Op::BOX_SAFE
+        } else {
+            &Op::ALL
+        }
     }
 
     /// The loss of one forward pass.
     fn loss(&self, out: &crate::pidnet::PidNetOutput, b: &samples::Batch) -> loss::LossTerms {
         if self.cfg.is_boxsup() {
-            let ramp = if self.cfg.pairwise_warmup == 0 { 1.0 } else { (self.opt.step as f64 / self.cfg.pairwise_warmup as f64).min(1.0) };
+            let ramp = if self.cfg.pairwise_warmup == 0 {
+                1.0
+            } else {
+                (self.opt.step as f64 / self.cfg.pairwise_warmup as f64).min(1.0)
+            };
             loss::boxsup_loss(out, &b.masks, &b.lab, &self.cfg.boxsup, ramp)
         } else {
             loss::distillation_loss(out, &b.masks, &b.boundaries, &self.cfg.distill)
@@ -418,7 +460,8 @@ impl Trainer {
         let mut term_sums: Vec<(String, f64)> = Vec::new();
         let ops = self.ops();
         for chunk in order.chunks(bs) {
-            let drawn: Vec<_> = chunk.iter().map(|&i| draw_sample(&data.train[i], &crop, ops, self.cfg.augment, &mut rng)).collect();
+            let drawn: Vec<_> =
+                chunk.iter().map(|&i| draw_sample(&data.train[i], &crop, ops, self.cfg.augment, &mut rng)).collect();
             // Whole images of different sizes cannot share a batch: train them one size at a time.
             let mut by_size: BTreeMap<(u32, u32), Vec<augment::Sample>> = BTreeMap::new();
             for s in drawn {
@@ -450,7 +493,11 @@ impl Trainer {
             // Without a terminal the bar is hidden: a line every tenth of the epoch instead.
             let done = bar.position() as usize;
             if bar.is_hidden() && (done % batches.div_ceil(10).max(1) == 0 || done == batches) {
-                eprintln!("epoch {epoch}/{}: batch {done}/{batches}, loss {:.4}", self.cfg.epochs, sum / n.max(1) as f64);
+                eprintln!(
+                    "epoch {epoch}/{}: batch {done}/{batches}, loss {:.4}",
+                    self.cfg.epochs,
+                    sum / n.max(1) as f64
+                );
             }
         }
         bar.finish_and_clear();
@@ -466,8 +513,12 @@ impl Trainer {
         if batches == 0 {
             return;
         }
-        let stats: Vec<(String, Tensor)> =
-            self.vs.variables().into_iter().filter(|(n, _)| n.ends_with(".running_mean") || n.ends_with(".running_var")).collect();
+        let stats: Vec<(String, Tensor)> = self
+            .vs
+            .variables()
+            .into_iter()
+            .filter(|(n, _)| n.ends_with(".running_mean") || n.ends_with(".running_var"))
+            .collect();
         let mut avg: Vec<Tensor> = stats.iter().map(|(_, t)| t.zeros_like()).collect();
         let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed ^ 0x5EED_B4, epoch as u64));
         let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
@@ -479,7 +530,11 @@ impl Trainer {
                         let item = &data.train[rand::Rng::random_range(&mut rng, 0..data.train.len())];
                         draw_sample(item, &crop, &[], false, &mut rng)
                     })
-                    .filter(|s| data.train.first().is_none_or(|f| self.cfg.crop.is_some() || s.image.dimensions() == f.sample.image.dimensions()))
+                    .filter(|s| {
+                        data.train.first().is_none_or(|f| {
+                            self.cfg.crop.is_some() || s.image.dimensions() == f.sample.image.dimensions()
+                        })
+                    })
                     .collect();
                 if group.is_empty() {
                     continue;
@@ -514,7 +569,8 @@ impl Trainer {
                 loss_sum += self.loss(&out, &b).total.double_value(&[]);
                 n += 1;
                 let size = b.images.size();
-                let pred = out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
+                let pred =
+                    out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
                 teacher.add(&counts(&pred, &b.masks));
                 // A box-supervised network is a teacher: what counts is its mask inside the boxes.
                 let pred = if self.cfg.is_boxsup() { pred * &b.masks } else { pred };
@@ -531,8 +587,14 @@ impl Trainer {
         let mut m = BTreeMap::new();
         m.insert(META_VARIANT.to_string(), self.cfg.variant.to_string());
         let what = match &self.cfg.target {
-            Target::Masks(d) => format!("distilled from teacher masks {} (images {})", d.display(), self.cfg.images.display()),
-            Target::Boxes(d) => format!("box-supervised (projection + pairwise) on boxes {} (images {})", d.display(), self.cfg.images.display()),
+            Target::Masks(d) => {
+                format!("distilled from teacher masks {} (images {})", d.display(), self.cfg.images.display())
+            }
+            Target::Boxes(d) => format!(
+                "box-supervised (projection + pairwise) on boxes {} (images {})",
+                d.display(),
+                self.cfg.images.display()
+            ),
         };
         m.insert("smoke_seg.training_data".into(), what);
         m.insert("smoke_seg.trained".into(), format!("{epoch} epochs, seed {}", self.cfg.seed));
@@ -563,16 +625,25 @@ impl Trainer {
         }
         write_atomic(&self.cfg.out.join("metrics.csv"), &text)?;
         let timing_path = self.cfg.out.join("timing.csv");
-        let mut t = if timing_path.is_file() { std::fs::read_to_string(&timing_path).unwrap_or_default() } else { "epoch,seconds,images_per_second\n".into() };
+        let mut t = if timing_path.is_file() {
+            std::fs::read_to_string(&timing_path).unwrap_or_default()
+        } else {
+            "epoch,seconds,images_per_second\n".into()
+        };
         for (e, s, ips) in timing {
             t += &format!("{e},{s:.1},{ips:.2}\n");
         }
         write_atomic(&timing_path, &t)?;
-        let x = |f: &dyn Fn(&EpochRow) -> Option<f64>| self.rows.iter().filter_map(|r| f(r).map(|v| (r.epoch as f64, v))).collect::<Vec<_>>();
+        let x = |f: &dyn Fn(&EpochRow) -> Option<f64>| {
+            self.rows.iter().filter_map(|r| f(r).map(|v| (r.epoch as f64, v))).collect::<Vec<_>>()
+        };
         let losses = line_chart(
             "loss",
             "epoch",
-            &[Series { name: "train", points: x(&|r| Some(r.train_loss)) }, Series { name: "validation", points: x(&|r| Some(r.val_loss)) }],
+            &[
+                Series { name: "train", points: x(&|r| Some(r.train_loss)) },
+                Series { name: "validation", points: x(&|r| Some(r.val_loss)) },
+            ],
             640,
             300,
         );

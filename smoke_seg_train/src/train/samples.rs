@@ -29,7 +29,9 @@ pub struct Item {
 /// Boundary labels as the reference makes them: Canny edges of the mask, dilated with a 4x4
 /// kernel (OpenCV anchor: offsets -2..=1), and a 6-pixel image border cleared. 0/1.
 pub fn boundary_from_mask(mask: &GrayImage) -> GrayImage {
-    let scaled = GrayImage::from_fn(mask.width(), mask.height(), |x, y| image::Luma([if mask.get_pixel(x, y).0[0] != 0 { 255 } else { 0 }]));
+    let scaled = GrayImage::from_fn(mask.width(), mask.height(), |x, y| {
+        image::Luma([if mask.get_pixel(x, y).0[0] != 0 { 255 } else { 0 }])
+    });
     let edges = imageproc::edges::canny(&scaled, 50.0, 100.0);
     let (w, h) = (mask.width() as i64, mask.height() as i64);
     let mut out = GrayImage::new(mask.width(), mask.height());
@@ -53,7 +55,11 @@ pub fn boundary_from_mask(mask: &GrayImage) -> GrayImage {
 
 /// Bounding boxes of the 8-connected regions of a 0/1 mask.
 pub fn region_boxes(mask: &GrayImage) -> Vec<BBox> {
-    let labels = imageproc::region_labelling::connected_components(mask, imageproc::region_labelling::Connectivity::Eight, image::Luma([0u8]));
+    let labels = imageproc::region_labelling::connected_components(
+        mask,
+        imageproc::region_labelling::Connectivity::Eight,
+        image::Luma([0u8]),
+    );
     let mut boxes: BTreeMap<u32, BBox> = BTreeMap::new();
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0];
@@ -89,7 +95,14 @@ pub fn load_distillation(names: &[String], images: &Path, masks: &Path) -> (Vec<
             let image = read_rgb(&image_path)?;
             let m = read_mask(&mask_path)?;
             if (m.width, m.height) != image.dimensions() {
-                anyhow::bail!("mask {} is {}x{}, its image {}x{}", mask_path.display(), m.width, m.height, image.width(), image.height());
+                anyhow::bail!(
+                    "mask {} is {}x{}, its image {}x{}",
+                    mask_path.display(),
+                    m.width,
+                    m.height,
+                    image.width(),
+                    image.height()
+                );
             }
             let mask = GrayImage::from_raw(m.width, m.height, m.data).context("mask buffer")?;
             let boundary = boundary_from_mask(&mask);
@@ -115,10 +128,16 @@ pub fn load_boxes(labelled: &[&Labelled]) -> (Vec<Item>, Vec<Skipped>) {
         bar.inc(1);
         match read_rgb(&l.image) {
             Ok(image) => {
-                let m = crate::teach::box_mask(&Labelled { width: image.width(), height: image.height(), ..(*l).clone() });
-                let mask = GrayImage::from_raw(m.width, m.height, m.data).unwrap_or_else(|| GrayImage::new(image.width(), image.height()));
+                let m =
+                    crate::teach::box_mask(&Labelled { width: image.width(), height: image.height(), ..(*l).clone() });
+                let mask = GrayImage::from_raw(m.width, m.height, m.data)
+                    .unwrap_or_else(|| GrayImage::new(image.width(), image.height()));
                 let boundary = GrayImage::new(image.width(), image.height());
-                items.push(Item { name: l.name.clone(), sample: Sample { image, mask, boundary }, anchors: l.boxes.clone() });
+                items.push(Item {
+                    name: l.name.clone(),
+                    sample: Sample { image, mask, boundary },
+                    anchors: l.boxes.clone(),
+                });
             }
             Err(e) => skipped.push(Skipped { path: l.image.clone(), reason: format!("{e:#}") }),
         }
@@ -221,7 +240,11 @@ pub fn batch(samples: &[Sample], with_lab: bool) -> Batch {
         images: Tensor::from_slice(&img).view([n, 3, h, w]),
         masks: Tensor::from_slice(&masks).view([n, 1, h, w]),
         boundaries: Tensor::from_slice(&bnd).view([n, 1, h, w]),
-        lab: if with_lab { Tensor::from_slice(&lab).view([n, 3, h, w]) } else { Tensor::zeros([0], (tch::Kind::Float, tch::Device::Cpu)) },
+        lab: if with_lab {
+            Tensor::from_slice(&lab).view([n, 3, h, w])
+        } else {
+            Tensor::zeros([0], (tch::Kind::Float, tch::Device::Cpu))
+        },
     }
 }
 
@@ -229,7 +252,11 @@ pub fn batch(samples: &[Sample], with_lab: bool) -> Batch {
 pub fn rgb_to_lab(p: [u8; 3]) -> [f32; 3] {
     let lin = |c: u8| {
         let c = c as f32 / 255.0;
-        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
     };
     let (r, g, b) = (lin(p[0]), lin(p[1]), lin(p[2]));
     let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
@@ -246,7 +273,8 @@ mod tests {
 
     #[test]
     fn boundary_labels_follow_the_mask_edge() {
-        let mask = GrayImage::from_fn(40, 30, |x, y| image::Luma([u8::from((10..30).contains(&x) && (8..22).contains(&y))]));
+        let mask =
+            GrayImage::from_fn(40, 30, |x, y| image::Luma([u8::from((10..30).contains(&x) && (8..22).contains(&y))]));
         let b = boundary_from_mask(&mask);
         assert_eq!(b.get_pixel(10, 15).0[0], 1, "left edge");
         assert_eq!(b.get_pixel(20, 15).0[0], 0, "interior");
