@@ -4,7 +4,12 @@
 
 use ndarray::Array4;
 
-use crate::decode::Pixels;
+use crate::decode::{PixelFormat, Pixels};
+
+/// The ImageNet mean and standard deviation (RGB, of pixel / 255): the one normalisation every
+/// smoke_seg network is trained with, written into each exported model's metadata.
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 
 /// Source indices and weight for each destination index along one axis: half-pixel centres
 /// (PyTorch's `align_corners=False`), clamped at the edges. Pre- and post-processing share it.
@@ -43,6 +48,14 @@ pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], 
         }
     }
     out
+}
+
+/// An RGB image (row-major `width` x `height` x 3 bytes) normalised with the ImageNet mean and
+/// std, at its own size, as CHW floats appended to `out` (training batches and teachers).
+pub fn normalise_rgb_into(rgb: &[u8], width: usize, height: usize, out: &mut Vec<f32>) {
+    let px = Pixels { width, height, stride: width * 3, format: PixelFormat::Rgb8, data: rgb.into() };
+    let t = preprocess(&px, height, width, IMAGENET_MEAN, IMAGENET_STD);
+    out.extend_from_slice(t.as_slice().unwrap_or_default());
 }
 
 #[cfg(test)]

@@ -92,14 +92,31 @@ pub fn run(
     Ok(rows)
 }
 
-/// Median seconds of one training step of PIDNet `variant` with auxiliary heads at batch `b`
-/// and `h` x `w` (forward in train mode, the four-term loss, backward, AdamW), and images per
-/// second from it. One warm-up step first.
-pub fn train_step(variant: Variant, b: i64, h: i64, w: i64, iterations: usize) -> anyhow::Result<(f64, f64)> {
+/// How a benchmarked training step runs.
+#[derive(Clone, Copy, Debug)]
+pub struct StepOptions {
+    pub precision: crate::train::TrainPrecision,
+    pub channels_last: bool,
+    pub freeze_to_stride: i64,
+}
+
+/// Median seconds of one training step of `arch` (PIDNet with auxiliary heads) at batch `b`
+/// and `h` x `w` (forward in train mode, the distillation loss, backward, AdamW), with the
+/// convolutions in `precision`, and images per second from it. One warm-up step first.
+pub fn train_step(
+    arch: crate::net::Arch,
+    opts: StepOptions,
+    b: i64,
+    (h, w): (i64, i64),
+    iterations: usize,
+) -> anyhow::Result<(f64, f64)> {
     use crate::train::{loss, optim::AdamW};
     tch::manual_seed(0);
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-    let net = PidNet::new(&vs.root(), variant, true);
+    let mut net = crate::net::Net::new(&vs.root(), arch, true);
+    net.freeze_to_stride(opts.freeze_to_stride);
+    crate::pidnet::layers::set_bf16_convolutions(opts.precision == crate::train::TrainPrecision::Bf16);
+    crate::pidnet::layers::set_channels_last(opts.channels_last);
     let mut opt = AdamW::new(&vs, 1e-4, 1e-2);
     let x = crate::train::random_batch(b, h, w);
     let masks = tch::Tensor::rand([b, 1, h, w], (tch::Kind::Float, tch::Device::Cpu)).gt(0.9).to_kind(tch::Kind::Float);
@@ -116,7 +133,8 @@ pub fn train_step(variant: Variant, b: i64, h: i64, w: i64, iterations: usize) -
             times.push(t0.elapsed().as_secs_f64());
         }
     }
-    times.sort_by(f64::total_cmp);
-    let med = times[times.len() / 2];
+    crate::pidnet::layers::set_bf16_convolutions(false);
+    crate::pidnet::layers::set_channels_last(false);
+    let med = median(times);
     Ok((med, b as f64 / med))
 }

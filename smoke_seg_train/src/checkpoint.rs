@@ -9,9 +9,10 @@ use safetensors::{Dtype, SafeTensors};
 use tch::nn::VarStore;
 use tch::{Kind, Tensor};
 
-use crate::pidnet::{PidNet, Variant};
+use crate::net::Arch;
+use crate::pidnet::{PidNet, PidNetOutput, Variant};
 
-/// Metadata key holding the PIDNet variant (`s`, `m`, `l`).
+/// Metadata key holding the architecture (`s`, `m`, `l`: PIDNet; `lite0`..`lite2`: EfficientNet-Lite + FPN).
 pub const META_VARIANT: &str = "smoke_seg.variant";
 
 #[derive(Debug, thiserror::Error)]
@@ -146,6 +147,14 @@ impl Checkpoint {
         }
     }
 
+    /// The architecture recorded in the metadata, else a PIDNet variant inferred from the tensors.
+    pub fn arch(&self) -> Result<Arch, CheckpointError> {
+        if let Some(a) = self.metadata.get(META_VARIANT).and_then(|v| v.parse().ok()) {
+            return Ok(a);
+        }
+        self.variant().map(Arch::Pid)
+    }
+
     /// Copies the tensors into `vs` by name. Refuses (and changes nothing) when anything is
     /// missing, unexpected or mis-shaped, unless `allow_partial`, which loads what matches.
     pub fn load_into(&self, vs: &VarStore, allow_partial: bool) -> Result<LoadReport, CheckpointError> {
@@ -174,6 +183,50 @@ impl Checkpoint {
         })?;
         Ok(report)
     }
+}
+
+/// Loads pretrained weights stored under their reference names into the variables of `vs` below
+/// `prefix` (`encoder.` + `_conv_stem.weight`, ...). Every such variable must be in the file with
+/// its shape (a 1-element `num_batches_tracked` of older files counts as a scalar); tensors of the
+/// file starting with one of `unused` (a classifier's head) are skipped; any other is refused, by
+/// name, and nothing is loaded.
+pub fn load_prefixed(
+    vs: &VarStore,
+    path: &Path,
+    prefix: &str,
+    unused: &[&str],
+) -> Result<LoadReport, CheckpointError> {
+    let ck = Checkpoint::read(path)?;
+    let vars: BTreeMap<String, Tensor> =
+        vs.variables().into_iter().filter_map(|(k, v)| k.strip_prefix(prefix).map(|k| (k.to_string(), v))).collect();
+    let mut report = LoadReport::default();
+    let fits = |t: &Tensor, v: &Tensor| t.size() == v.size() || (t.numel() == 1 && v.numel() == 1);
+    for (name, var) in &vars {
+        match ck.tensors.get(name) {
+            None => report.missing.push(format!("{prefix}{name}")),
+            Some(t) if !fits(t, var) => report.mismatched.push((format!("{prefix}{name}"), var.size(), t.size())),
+            Some(_) => report.loaded += 1,
+        }
+    }
+    report.unexpected = ck
+        .tensors
+        .keys()
+        .filter(|k| !vars.contains_key(*k) && !unused.iter().any(|u| k.starts_with(u)))
+        .cloned()
+        .collect();
+    if !report.is_complete() {
+        return Err(CheckpointError::Mismatch { path: path.into(), report });
+    }
+    tch::no_grad(|| -> Result<(), CheckpointError> {
+        for (name, var) in &vars {
+            if let Some(t) = ck.tensors.get(name) {
+                let t = t.f_to_kind(var.kind())?.f_reshape(var.size())?;
+                var.shallow_clone().f_copy_(&t)?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(report)
 }
 
 /// Writes every variable of `vs` and `metadata` to `path`, atomically (a temporary file renamed
@@ -226,6 +279,11 @@ pub fn save_tensors(
 /// as a trained network has (untouched Kaiming-initialised PIDNets have logits near 1e4); and
 /// each head's output convolution is scaled so its logits have unit standard deviation.
 pub fn randomize_batchnorm(net: &PidNet, vs: &VarStore, seed: i64) {
+    randomize_batchnorm_with(|x, train| net.forward(x, train), vs, seed)
+}
+
+/// [`randomize_batchnorm`] for any network, given its forward pass (input, train mode).
+pub fn randomize_batchnorm_with(forward: impl Fn(&Tensor, bool) -> PidNetOutput, vs: &VarStore, seed: i64) {
     tch::manual_seed(seed);
     let vars = vs.variables();
     let bn_member = |name: &str| -> Option<(String, String)> {
@@ -247,7 +305,7 @@ pub fn randomize_batchnorm(net: &PidNet, vs: &VarStore, seed: i64) {
         }
         for _ in 0..CALIBRATION_PASSES {
             let x = Tensor::randn([2, 3, 128, 160], (Kind::Float, vs.device()));
-            let _ = net.forward(&x, true);
+            drop(forward(&x, true));
         }
         for (name, var) in &vars {
             if let Some((prefix, leaf)) = bn_member(name) {
@@ -265,13 +323,18 @@ pub fn randomize_batchnorm(net: &PidNet, vs: &VarStore, seed: i64) {
         // convolution gives weights of std 1.4 and logits of std ~15, where float32 rounding
         // alone (in tch as in ONNX Runtime) moves probabilities by 1e-4.
         let x = Tensor::randn([1, 3, 128, 160], (Kind::Float, vs.device()));
-        let out = net.forward(&x, false);
-        let heads = [("final_layer", Some(out.logit)), ("seghead_p", out.p_logit), ("seghead_d", out.boundary_logit)];
+        let out = forward(&x, false);
+        let heads = [
+            ("final_layer.conv2", Some(out.logit.shallow_clone())),
+            ("decoder.head", Some(out.logit)),
+            ("seghead_p.conv2", out.p_logit),
+            ("seghead_d.conv2", out.boundary_logit),
+        ];
         for (head, logit) in heads {
             let Some(logit) = logit else { continue };
             let std = logit.std(true).double_value(&[]).max(1e-6);
             for leaf in ["weight", "bias"] {
-                if let Some(v) = vars.get(&format!("{head}.conv2.{leaf}")) {
+                if let Some(v) = vars.get(&format!("{head}.{leaf}")) {
                     let _ = v.shallow_clone().g_div_scalar_(std);
                 }
             }

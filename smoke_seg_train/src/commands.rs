@@ -8,7 +8,8 @@ use tch::nn::VarStore;
 use tch::Device;
 
 use crate::checkpoint::{self, Checkpoint, META_VARIANT};
-use crate::onnx::{export_pidnet, write_model, ExportOptions, Precision};
+use crate::net::{Arch, Net};
+use crate::onnx::{export_net, write_model, ExportOptions, Precision};
 use crate::pidnet::{PidNet, Variant};
 
 /// `init`: a freshly initialised checkpoint (reference initialisation; optionally random
@@ -48,19 +49,15 @@ pub fn init(
 }
 
 /// Builds the network a checkpoint holds (with auxiliary heads if the file has them) and loads it.
-pub fn load_network(
-    path: &Path,
-    variant: Option<Variant>,
-    allow_partial: bool,
-) -> Result<(VarStore, PidNet, Checkpoint)> {
+pub fn load_network(path: &Path, arch: Option<Arch>, allow_partial: bool) -> Result<(VarStore, Net, Checkpoint)> {
     let ckpt = Checkpoint::read(path)?;
-    let variant = match variant {
-        Some(v) => v,
-        None => ckpt.variant()?,
+    let arch = match arch {
+        Some(a) => a,
+        None => ckpt.arch()?,
     };
     let aux = ckpt.tensors.keys().any(|k| k.starts_with("seghead_p."));
     let vs = VarStore::new(Device::Cpu);
-    let net = PidNet::new(&vs.root(), variant, aux);
+    let net = Net::new(&vs.root(), arch, aux);
     let report = ckpt.load_into(&vs, allow_partial)?;
     if !report.is_complete() {
         eprintln!("warning: partial load of {}: {report}", path.display());
@@ -74,10 +71,10 @@ pub fn export(
     out: &Path,
     fp16: bool,
     threshold: Option<f32>,
-    variant: Option<Variant>,
+    arch: Option<Arch>,
     allow_partial: bool,
 ) -> Result<()> {
-    let (_vs, net, ckpt) = load_network(checkpoint, variant, allow_partial)?;
+    let (_vs, net, ckpt) = load_network(checkpoint, arch, allow_partial)?;
     let mut opts =
         ExportOptions { precision: if fp16 { Precision::F16 } else { Precision::F32 }, ..Default::default() };
     for key in ["smoke_seg.training_data", "smoke_seg.trained", "smoke_seg.threshold"] {
@@ -92,9 +89,9 @@ pub fn export(
         opts.threshold = t;
         opts.metadata.insert("smoke_seg.threshold".into(), t.to_string());
     }
-    let model = export_pidnet(&net, &opts).context("building the ONNX graph")?;
+    let model = export_net(&net, &opts).context("building the ONNX graph")?;
     write_model(&model, out)?;
-    println!("wrote {} (PIDNet-{}, {})", out.display(), net.variant, if fp16 { "fp16 weights" } else { "fp32" });
+    println!("wrote {} ({}, {})", out.display(), net.arch().title(), if fp16 { "fp16 weights" } else { "fp32" });
     Ok(())
 }
 

@@ -155,7 +155,7 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
     let bar = indicatif::ProgressBar::new(rows.len() as u64);
     for (name, source) in &rows {
         bar.inc(1);
-        let Some(img_path) = cfg.images.iter().find_map(|d| crate::train::samples::find_image(d, name)) else {
+        let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
             skipped.push(format!("{name}: no image in {:?}", cfg.images));
             continue;
         };

@@ -1,6 +1,8 @@
-//! smoke_seg training: PIDNet S/M/L in tch, checkpoints, and ONNX export.
+//! smoke_seg training: PIDNet S/M/L and EfficientNet-Lite in tch, checkpoints, and ONNX export.
 //!
 //! * [`pidnet`]: the network, one file per reference file (`pidnet.py`, `model_utils.py`).
+//! * [`effnet`]: EfficientNet-Lite (`model.py`, `utils.py`) and its FPN segmenter.
+//! * [`net`]: the architectures a run trains (PIDNet or EfficientNet-Lite + FPN).
 //! * [`checkpoint`]: safetensors checkpoints loaded by reference name, with a report.
 //! * [`onnx`]: the inference graph written in pure Rust (BatchNorm folded, opset 17).
 //! * [`bench`]: tch against ONNX Runtime on the exported graph.
@@ -16,8 +18,10 @@ pub mod bench;
 pub mod checkpoint;
 pub mod commands;
 pub mod data;
+pub mod effnet;
 pub mod eval;
 pub mod metrics;
+pub mod net;
 pub mod onnx;
 pub mod pictures;
 pub mod pidnet;

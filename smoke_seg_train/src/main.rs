@@ -6,7 +6,9 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use smoke_seg_train::commands;
+use smoke_seg_train::net::Arch;
 use smoke_seg_train::pidnet::Variant;
+use smoke_seg_train::train::TrainPrecision;
 
 #[derive(Parser)]
 #[command(name = "smoke_seg_train", version, about = "Train, export and benchmark PIDNet smoke segmentation models")]
@@ -48,9 +50,9 @@ enum Command {
         /// Recommended threshold stored in the model's metadata.
         #[arg(long)]
         threshold: Option<f32>,
-        /// Variant, when the checkpoint does not say (converted reference checkpoints).
+        /// Architecture, when the checkpoint does not say (converted reference checkpoints).
         #[arg(long)]
-        variant: Option<Variant>,
+        variant: Option<Arch>,
         /// Load only the tensors that match (for example a backbone-only checkpoint).
         #[arg(long)]
         allow_partial: bool,
@@ -80,6 +82,10 @@ enum Command {
         /// boxsup: probability above which a pixel is smoke.
         #[arg(long, default_value_t = 0.5)]
         boxsup_threshold: f32,
+        /// boxsup: smallest side of the window the network sees around each box (whole frames:
+        /// at least the image's larger side).
+        #[arg(long, default_value_t = 192)]
+        window: u32,
         /// sam: the image encoder and prompt decoder ONNX files.
         #[arg(long)]
         sam_encoder: Option<PathBuf>,
@@ -170,8 +176,18 @@ enum Command {
     },
     /// Images per second of a PIDNet training step (forward, loss, backward, AdamW) in tch.
     BenchTrain {
+        /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite + FPN).
         #[arg(long, default_value = "s")]
-        variant: Variant,
+        variant: Arch,
+        /// Convolutions in bf16 or fp32 (default: bf16 where the CPU has it).
+        #[arg(long, value_enum)]
+        precision: Option<TrainPrecision>,
+        /// bf16 convolutions on channels-last tensors.
+        #[arg(long)]
+        channels_last: bool,
+        /// EfficientNet-Lite: stem and stages up to this output stride frozen (0: none).
+        #[arg(long, default_value_t = 0)]
+        freeze_to_stride: i64,
         #[arg(long, default_value_t = 16)]
         batch: i64,
         #[arg(long, value_delimiter = ',', default_value = "480x640,320x320")]
@@ -218,8 +234,9 @@ struct TrainArgs {
     /// Run directory (checkpoints, metrics.csv, curves.png, model.onnx).
     #[arg(long)]
     out: PathBuf,
+    /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite encoder + FPN decoder).
     #[arg(long, default_value = "s")]
-    variant: Variant,
+    variant: Arch,
     #[arg(long, default_value_t = 50)]
     epochs: usize,
     #[arg(long, default_value_t = 16)]
@@ -227,7 +244,7 @@ struct TrainArgs {
     #[arg(long, default_value_t = 1e-4)]
     lr: f64,
     /// Learning-rate schedule: poly (lr · (1 - step/steps)^0.9, PIDNet's) or constant.
-    #[arg(long, value_enum, default_value = "poly")]
+    #[arg(long, value_enum, default_value_t)]
     lr_schedule: smoke_seg_train::train::LrSchedule,
     #[arg(long, default_value_t = 1e-2)]
     weight_decay: f64,
@@ -304,6 +321,35 @@ struct TrainArgs {
     /// 0.01; sigmoid losses learn at once) or `reference` (PIDNet's Kaiming init).
     #[arg(long, value_enum, default_value = "prior")]
     head_init: smoke_seg_train::train::HeadInit,
+    /// Convolutions in bf16 (mixed precision; fp32 weights, BatchNorm, optimiser and losses) or
+    /// fp32. Default: bf16 where the CPU has native bf16 (AVX-512 BF16 or AMX), else fp32.
+    #[arg(long, value_enum)]
+    precision: Option<TrainPrecision>,
+    /// EfficientNet-Lite variants: the encoder's ImageNet weights (safetensors of
+    /// scripts/convert_effnet.py; `make setup` writes .cache/pretrained/efficientnet-lite0.safetensors).
+    #[arg(long)]
+    pretrained: Option<PathBuf>,
+    /// A folder of smokeless images mixed into training with all-background targets (hard
+    /// negatives; a FIgLib scene folder gives its frames before ignition). Repeatable.
+    #[arg(long)]
+    negatives: Vec<PathBuf>,
+    /// Negative draws per epoch as a share of the training images.
+    #[arg(long, default_value_t = 0.15)]
+    negative_share: f64,
+    /// Box supervision: weight of a BCE towards background outside every box (0: off).
+    #[arg(long, default_value_t = 0.0)]
+    outside_weight: f64,
+    /// Box supervision: pick the best epoch by the mask inside the boxes (teacher) or by the
+    /// whole prediction (detector), both against the human masks.
+    #[arg(long, value_enum, default_value_t)]
+    best_by: smoke_seg_train::train::BestBy,
+    /// EfficientNet-Lite: keep the stem and the stages up to this output stride frozen at their
+    /// ImageNet weights (2, 4, 8, 16; 0 trains everything).
+    #[arg(long, default_value_t = 0)]
+    freeze_to_stride: i64,
+    /// bf16 convolutions on channels-last tensors (PIDNet-S: 1.4x faster here; not Lite).
+    #[arg(long)]
+    channels_last: bool,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -323,6 +369,9 @@ impl TrainArgs {
         }
         if self.epochs == 0 || self.batch_size == 0 {
             anyhow::bail!("--epochs and --batch-size must be at least 1");
+        }
+        if !(0.0..=4.0).contains(&self.negative_share) {
+            anyhow::bail!("--negative-share {} must be in [0, 4]", self.negative_share);
         }
         if self.stop_after == Some(0) {
             anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
@@ -352,7 +401,11 @@ impl TrainArgs {
                 pos_weight: self.pos_weight,
                 bas_norm: self.bas_norm,
             },
-            boxsup: loss::BoxSupWeights { pairwise: self.pairwise_weight, ..Default::default() },
+            boxsup: loss::BoxSupWeights {
+                pairwise: self.pairwise_weight,
+                outside: self.outside_weight,
+                ..Default::default()
+            },
             pairwise_warmup: self.pairwise_warmup,
             val_fraction: self.val_fraction,
             seed: self.seed,
@@ -365,6 +418,13 @@ impl TrainArgs {
             precise_bn: self.precise_bn,
             stop_after: self.stop_after,
             head_init: self.head_init,
+            precision: self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available),
+            pretrained: self.pretrained,
+            negative_share: if self.negatives.is_empty() { 0.0 } else { self.negative_share },
+            freeze_stride: self.freeze_to_stride,
+            channels_last: self.channels_last,
+            best_by: self.best_by,
+            negatives: self.negatives,
         };
         Ok((cfg, self.resume, self.show_augment))
     }
@@ -393,6 +453,7 @@ fn run(cli: Cli) -> Result<()> {
             checkpoint,
             min_fill,
             boxsup_threshold,
+            window,
             sam_encoder,
             sam_decoder,
             margin,
@@ -413,7 +474,7 @@ fn run(cli: Cli) -> Result<()> {
                     )?;
                     let t = teach::boxsup::BoxSupTeacher::load(
                         &ck,
-                        teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, ..Default::default() },
+                        teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
                     )?;
                     teach::teach(&labelled, &out, |l| t.mask(l), true)?
                 }
@@ -524,18 +585,20 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::BenchTrain { variant, batch, sizes, iterations, threads } => {
+        Command::BenchTrain { variant, precision, channels_last, freeze_to_stride, batch, sizes, iterations, threads } => {
             if let Some(t) = threads {
                 tch::set_num_threads(t as i32);
             }
+            let precision = precision.unwrap_or_else(TrainPrecision::best_available);
             let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
             println!(
-                "PIDNet-{} training step (forward, four-term loss, backward, AdamW), batch {batch}, {} threads:",
-                variant.as_str().to_uppercase(),
+                "{} training step (forward, loss, backward, AdamW), batch {batch}, {precision:?}, {} threads:",
+                variant.title(),
                 tch::get_num_threads()
             );
             for (h, w) in sizes {
-                let (secs, ips) = smoke_seg_train::bench::train_step(variant, batch, h, w, iterations.max(1))?;
+                let opts = smoke_seg_train::bench::StepOptions { precision, channels_last, freeze_to_stride };
+                let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
                 println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
             }
             Ok(())

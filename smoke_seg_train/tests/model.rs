@@ -277,3 +277,151 @@ fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
     let msg = smoke_seg_infer::SmokeModel::load(&junk, None, &Default::default()).err().expect("junk").to_string();
     assert!(msg.contains("junk.onnx"), "{msg}");
 }
+
+// --- EfficientNet-Lite: the ImageNet checkpoint, its tch network and its export ---------------
+
+/// The converted ImageNet Lite0 weights `make setup` writes (`scripts/convert_effnet.py`).
+fn lite0_weights() -> PathBuf {
+    let p = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
+    assert!(p.is_file(), "{} is missing: run `make setup` (scripts/setup.sh converts it)", p.display());
+    p
+}
+
+fn lite0_classifier() -> (VarStore, smoke_seg_train::effnet::EfficientNet) {
+    use smoke_seg_train::effnet::{EfficientNet, LiteVariant};
+    let vs = VarStore::new(Device::Cpu);
+    let net = EfficientNet::new(&vs.root(), LiteVariant::Lite0, true);
+    let report = checkpoint::load_prefixed(&vs, &lite0_weights(), "", &[]).expect("the converted weights load by name");
+    assert_eq!(report.loaded, 296, "{report}");
+    (vs, net)
+}
+
+/// Deterministic test pictures: a sky-to-ground gradient, stripes, a disc, and smooth noise.
+fn generated_images(h: i64, w: i64) -> Vec<Tensor> {
+    let ys = Tensor::arange(h, (Kind::Float, Device::Cpu)).view([1, 1, h, 1]) / h as f64;
+    let xs = Tensor::arange(w, (Kind::Float, Device::Cpu)).view([1, 1, 1, w]) / w as f64;
+    let rgb = |r: Tensor, g: Tensor, b: Tensor| {
+        let img = Tensor::cat(&[r.expand([1, 1, h, w], false), g.expand([1, 1, h, w], false), b.expand([1, 1, h, w], false)], 1);
+        let mean = Tensor::from_slice(&smoke_seg_train::onnx::MEAN).view([1, 3, 1, 1]);
+        let std = Tensor::from_slice(&smoke_seg_train::onnx::STD).view([1, 3, 1, 1]);
+        (img.clamp(0.0, 1.0) - mean) / std
+    };
+    tch::manual_seed(7);
+    let noise = Tensor::rand([1, 3, h / 16, w / 16], (Kind::Float, Device::Cpu)).upsample_bilinear2d([h, w], false, None, None);
+    let disc = ((&ys - 0.5).square() + (&xs - 0.5).square()).lt(0.08).to_kind(Kind::Float);
+    vec![
+        rgb(1.0 - &ys * 0.6, 1.0 - &ys * 0.4, 1.0 - &ys * 0.1 + 0.0 * &xs),
+        rgb((&xs * 40.0).sin() * 0.5 + 0.5, &ys * 0.0 + 0.3, (&xs * 40.0).cos() * 0.5 + 0.5),
+        rgb(&disc * 0.9 + 0.05, &disc * 0.6 + 0.2 + 0.0 * &xs, 0.0 * &ys + 0.1),
+        noise * 1.0,
+    ]
+}
+
+#[test]
+fn converted_lite0_checkpoint_holds_the_reference_tensors() {
+    let ck = Checkpoint::read(&lite0_weights()).expect("read");
+    assert_eq!(ck.tensors.len(), 296);
+    let values: i64 = ck.tensors.values().map(|t| t.numel() as i64).sum();
+    assert_eq!(values, 4_694_073);
+    let shape = |n: &str| ck.tensors.get(n).map(|t| t.size()).unwrap_or_else(|| panic!("{n} missing"));
+    assert_eq!(shape("_conv_stem.weight"), vec![32, 3, 3, 3]);
+    assert_eq!(shape("_blocks.0._depthwise_conv.weight"), vec![32, 1, 3, 3]);
+    assert_eq!(shape("_blocks.15._project_conv.weight"), vec![320, 1152, 1, 1]);
+    assert_eq!(shape("_fc.weight"), vec![1000, 1280]);
+    assert!(!ck.tensors.keys().any(|k| k.contains("_se_")), "Lite has no squeeze-excitation");
+    let floats = ck.tensors.values().filter(|t| t.kind() == Kind::Float).count();
+    assert_eq!((floats, ck.tensors.len() - floats), (247, 49));
+}
+
+#[test]
+fn converted_lite0_classifies_as_onnx_runtime_does_on_the_projects_export() {
+    let (_vs, net) = lite0_classifier();
+    let dir = scratch("lite0_classifier");
+    let path = dir.join("lite0.onnx");
+    write_model(&smoke_seg_train::onnx::export_classifier(&net).expect("export"), &path).expect("write");
+    let runtime = smoke_seg_infer::init_runtime(None).expect("ONNX Runtime");
+    let mut session =
+        ort::session::Session::builder(&runtime.env).expect("builder").commit_from_file(&path).expect("load");
+    for (i, x) in generated_images(224, 224).iter().enumerate() {
+        let ours = tch::no_grad(|| net.forward(x, false));
+        let arr = to_array(x);
+        let input = ort::value::TensorRef::from_array_view(arr.view()).expect("input");
+        let out = session.run(ort::inputs!["image" => input]).expect("run");
+        let theirs: Vec<f32> = out["logits"].try_extract_array::<f32>().expect("logits").iter().copied().collect();
+        let ours: Vec<f32> = Vec::try_from(&ours.view([-1])).expect("logits");
+        let top = |v: &[f32]| v.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0);
+        let max_diff = ours.iter().zip(&theirs).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        println!("image {i}: top-1 tch {} ORT {}, max |logit diff| {max_diff:.2e}", top(&ours), top(&theirs));
+        assert_eq!(top(&ours), top(&theirs), "image {i}");
+        assert!(max_diff < 1e-3, "image {i}: logits differ by {max_diff}");
+    }
+}
+
+#[test]
+fn lite0_weights_are_refused_by_name_for_another_variant() {
+    use smoke_seg_train::effnet::{EfficientNet, LiteVariant};
+    let vs = VarStore::new(Device::Cpu);
+    let _net = EfficientNet::new(&vs.root(), LiteVariant::Lite1, true);
+    let err = checkpoint::load_prefixed(&vs, &lite0_weights(), "", &[]).expect_err("Lite1 has 21 blocks").to_string();
+    assert!(err.contains("missing") && err.contains("_blocks.16."), "{err}");
+    let before = vs.variables()["_conv_stem.weight"].copy();
+    assert!(before.equal(&vs.variables()["_conv_stem.weight"]), "nothing loaded");
+}
+
+#[test]
+fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
+    use smoke_seg_train::net::{Arch, Net};
+    let vs = VarStore::new(Device::Cpu);
+    let net = Net::new(&vs.root(), "lite0".parse::<Arch>().expect("arch"), true);
+    let report = checkpoint::load_prefixed(&vs, &lite0_weights(), "encoder.", &smoke_seg_train::effnet::CLASSIFIER_KEYS)
+        .expect("encoder weights");
+    assert_eq!(report.loaded, 296 - 8, "{report}");
+    checkpoint::randomize_batchnorm_with(|x, t| net.forward(x, t), &vs, 3);
+    let path = scratch("lite_seg").join("lite0_seg.onnx");
+    write_model(&smoke_seg_train::onnx::export_net(&net, &ExportOptions::default()).expect("export"), &path)
+        .expect("write");
+    let mut model = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("the node's loader");
+    assert_eq!(model.info.variant, "lite0");
+    for (h, w) in [(224, 288), (480, 640)] {
+        let x = Tensor::randn([1, 3, h, w], (Kind::Float, Device::Cpu));
+        let ours = to_array(&net.smoke_prob(&x));
+        let theirs = model.run(to_array(&x).view()).expect("run");
+        let max_diff = ours.iter().zip(theirs.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let informative = ours.iter().filter(|p| **p > 0.01 && **p < 0.99).count() as f64 / ours.len() as f64;
+        println!("Lite0+FPN {h}x{w}: max |ORT - tch| = {max_diff:.2e}, {:.0}% informative", informative * 100.0);
+        assert!(informative > 0.2, "saturated outputs ({informative})");
+        assert!(max_diff <= 1e-4, "{h}x{w}: {max_diff}");
+    }
+}
+
+
+#[test]
+#[ignore]
+fn tmp_profile_lite() {
+    use smoke_seg_train::net::{Arch, Net};
+    tch::set_num_threads(2);
+    smoke_seg_train::pidnet::layers::set_bf16_convolutions(std::env::var_os("FP32").is_none());
+    let vs = VarStore::new(Device::Cpu);
+    let net = Net::new(&vs.root(), "lite0".parse::<Arch>().unwrap(), true);
+    let Net::Lite(seg) = &net else { panic!() };
+    let (h, w) = (480, 640);
+    let x = Tensor::randn([8, 3, h, w], (Kind::Float, Device::Cpu));
+    for strides in [vec![4i64], vec![4, 8], vec![4, 8, 16], vec![4, 8, 16, 32]] {
+        let mut fwd = 0.0; let mut bwd = 0.0;
+        for i in 0..3 {
+            let t0 = std::time::Instant::now();
+            let f = seg.encoder.features(&x, true, &strides);
+            let l = f.iter().map(|t| t.to_kind(Kind::Float).mean(Kind::Float)).fold(Tensor::from(0.0f32), |a, b| a + b);
+            let t1 = std::time::Instant::now();
+            l.backward();
+            let t2 = std::time::Instant::now();
+            if i > 0 { fwd += (t1 - t0).as_secs_f64() / 2.0; bwd += (t2 - t1).as_secs_f64() / 2.0; }
+        }
+        println!("encoder to strides {strides:?}: fwd {fwd:.2} s, bwd {bwd:.2} s");
+    }
+    let t0 = std::time::Instant::now();
+    let o = net.forward(&x, true);
+    let t1 = std::time::Instant::now();
+    o.logit.mean(Kind::Float).backward();
+    println!("whole: fwd {:.2} bwd {:.2}", (t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64());
+}

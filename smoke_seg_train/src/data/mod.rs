@@ -46,3 +46,40 @@ impl std::fmt::Display for Skipped {
         write!(f, "skipped {}: {}", self.path.display(), self.reason)
     }
 }
+
+/// The filled boxes of `l` as a 0/1 mask.
+pub fn box_mask(l: &Labelled) -> masks::Mask {
+    let (w, h) = (l.width as usize, l.height as usize);
+    let mut data = vec![0u8; w * h];
+    for b in &l.boxes {
+        let (x0, x1) = (b.x0.floor().max(0.0) as usize, (b.x1.ceil() as usize).min(w));
+        let (y0, y1) = (b.y0.floor().max(0.0) as usize, (b.y1.ceil() as usize).min(h));
+        for y in y0..y1 {
+            data[y * w + x0..y * w + x1].fill(1);
+        }
+    }
+    masks::Mask { width: l.width, height: l.height, data }
+}
+
+/// `<dir>/<name>.jpg` (or .jpeg / .png).
+pub fn find_image(dir: &std::path::Path, name: &str) -> Option<PathBuf> {
+    ["jpg", "jpeg", "png", "JPG"].iter().map(|e| dir.join(format!("{name}.{e}"))).find(|p| p.is_file())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_teacher_fills_every_box() {
+        let l = Labelled {
+            name: "a".into(),
+            image: "a.jpg".into(),
+            width: 6,
+            height: 4,
+            boxes: vec![BBox { x0: 1.0, y0: 1.0, x1: 3.0, y1: 3.0 }, BBox { x0: 4.0, y0: 0.0, x1: 6.0, y1: 1.0 }],
+        };
+        let m = box_mask(&l);
+        assert_eq!(m.data, vec![0, 0, 0, 0, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
+    }
+}

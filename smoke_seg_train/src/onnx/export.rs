@@ -13,6 +13,8 @@ use onnx_protobuf::{
 };
 
 use super::graph::{Graph, OnnxError, OnnxResult, Precision};
+use crate::effnet::EfficientNet;
+use crate::net::{Arch, OnnxNet};
 use crate::pidnet::PidNet;
 
 pub const INPUT_NAME: &str = "image";
@@ -21,9 +23,8 @@ pub const OPSET: i64 = 17;
 /// ONNX IR version matching opset 17.
 pub const IR_VERSION: i64 = 8;
 
-/// ImageNet normalisation the network is trained with.
-pub const MEAN: [f32; 3] = [0.485, 0.456, 0.406];
-pub const STD: [f32; 3] = [0.229, 0.224, 0.225];
+/// ImageNet normalisation the network is trained with (defined once, in `smoke_seg_infer`).
+pub use smoke_seg_infer::preprocess::{IMAGENET_MEAN as MEAN, IMAGENET_STD as STD};
 
 /// Export settings. `metadata` is merged over the defaults (variant, normalisation, threshold).
 #[derive(Clone, Debug)]
@@ -64,11 +65,11 @@ pub fn value_info(name: &str, dims: Vec<Dimension>) -> ValueInfoProto {
 }
 
 /// The metadata properties every export carries (keys prefixed `smoke_seg.`).
-pub fn default_metadata(net: &PidNet, opts: &ExportOptions) -> BTreeMap<String, String> {
+pub fn default_metadata(net: &impl OnnxNet, opts: &ExportOptions) -> BTreeMap<String, String> {
     let join = |v: &[f32]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
     let mut m = BTreeMap::new();
     m.insert("smoke_seg.format".into(), "1".into());
-    m.insert("smoke_seg.variant".into(), net.variant.to_string());
+    m.insert("smoke_seg.variant".into(), net.arch().to_string());
     m.insert(
         "smoke_seg.input".into(),
         format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of 8"),
@@ -80,7 +81,12 @@ pub fn default_metadata(net: &PidNet, opts: &ExportOptions) -> BTreeMap<String, 
         format!("{OUTPUT_NAME}: float32 N x 1 x H x W, sigmoid of the main logit, bilinear to the input size"),
     );
     m.insert("smoke_seg.threshold".into(), opts.threshold.to_string());
-    m.insert("smoke_seg.size_multiple".into(), "8".into());
+    // EfficientNet's pads equal TensorFlow's "same" ones exactly when 32 divides H and W.
+    let multiple = match net.arch() {
+        Arch::Pid(_) => "8",
+        Arch::Lite(_) => "32",
+    };
+    m.insert("smoke_seg.size_multiple".into(), multiple.into());
     m.insert(
         "smoke_seg.precision".into(),
         match opts.precision {
@@ -94,8 +100,13 @@ pub fn default_metadata(net: &PidNet, opts: &ExportOptions) -> BTreeMap<String, 
     m
 }
 
-/// Builds the ONNX model of `net`'s inference path.
+/// [`export_net`] for a PIDNet.
 pub fn export_pidnet(net: &PidNet, opts: &ExportOptions) -> OnnxResult<ModelProto> {
+    export_net(net, opts)
+}
+
+/// Builds the ONNX model of `net`'s inference path.
+pub fn export_net(net: &impl OnnxNet, opts: &ExportOptions) -> OnnxResult<ModelProto> {
     let mut g = Graph::new(opts.precision);
     let x = match opts.precision {
         Precision::F32 => INPUT_NAME.to_string(),
@@ -117,7 +128,7 @@ pub fn export_pidnet(net: &PidNet, opts: &ExportOptions) -> OnnxResult<ModelProt
     let mut metadata = default_metadata(net, opts);
     metadata.extend(opts.metadata.clone());
     let graph = onnx_protobuf::GraphProto {
-        name: format!("pidnet_{}_smoke", net.variant),
+        name: format!("{}_smoke", net.arch().title().to_lowercase().replace(['-', '+'], "_")),
         node: g.nodes,
         initializer: g.initializers,
         input: vec![value_info(INPUT_NAME, vec![dim("batch"), dim_fixed(3), dim("height"), dim("width")])],
@@ -129,12 +140,35 @@ pub fn export_pidnet(net: &PidNet, opts: &ExportOptions) -> OnnxResult<ModelProt
         opset_import: vec![OperatorSetIdProto { domain: String::new(), version: OPSET, ..Default::default() }],
         producer_name: "smoke_seg_train".into(),
         producer_version: env!("CARGO_PKG_VERSION").into(),
-        doc_string: format!("PIDNet-{} binary smoke segmentation (smoke_seg)", net.variant.as_str().to_uppercase()),
+        doc_string: format!("{} binary smoke segmentation (smoke_seg)", net.arch().title()),
         graph: protobuf::MessageField::some(graph),
         metadata_props: metadata
             .into_iter()
             .map(|(key, value)| StringStringEntryProto { key, value, ..Default::default() })
             .collect(),
+        ..Default::default()
+    })
+}
+
+/// The ImageNet classifier of an EfficientNet-Lite built with its head: `image` (as the smoke
+/// models' input) -> `logits` `[N, 1000]`. For checking the converted weights against tch.
+pub fn export_classifier(net: &EfficientNet) -> OnnxResult<ModelProto> {
+    let mut g = Graph::new(Precision::F32);
+    let logits = net.onnx_classifier(&mut g, INPUT_NAME)?;
+    g.node_named("Identity", &[&logits], vec![], "logits");
+    let graph = onnx_protobuf::GraphProto {
+        name: format!("efficientnet_{}", net.variant),
+        node: g.nodes,
+        initializer: g.initializers,
+        input: vec![value_info(INPUT_NAME, vec![dim("batch"), dim_fixed(3), dim("height"), dim("width")])],
+        output: vec![value_info("logits", vec![dim("batch"), dim_fixed(1000)])],
+        ..Default::default()
+    };
+    Ok(ModelProto {
+        ir_version: IR_VERSION,
+        opset_import: vec![OperatorSetIdProto { domain: String::new(), version: OPSET, ..Default::default() }],
+        producer_name: "smoke_seg_train".into(),
+        graph: protobuf::MessageField::some(graph),
         ..Default::default()
     })
 }

@@ -141,7 +141,7 @@ impl Graph {
         w: &Tensor,
         b: Option<&Tensor>,
         stride: i64,
-        pad: i64,
+        pads: [i64; 4],
         groups: i64,
     ) -> OnnxResult<String> {
         let size = w.size();
@@ -158,7 +158,7 @@ impl Graph {
             vec![
                 attr_ints("kernel_shape", &[k_h, k_w]),
                 attr_ints("strides", &[stride, stride]),
-                attr_ints("pads", &[pad, pad, pad, pad]),
+                attr_ints("pads", &pads),
                 attr_ints("dilations", &[1, 1]),
                 attr_int("group", groups),
             ],
@@ -189,6 +189,21 @@ impl Graph {
 
     pub fn relu(&mut self, x: &str) -> String {
         self.node("Relu", &[x], vec![])
+    }
+
+    /// ReLU6 (`min(max(x, 0), 6)`) as `Clip`.
+    pub fn relu6(&mut self, x: &str) -> String {
+        let lo = self.float_scalar("zero", 0.0);
+        let hi = self.float_scalar("six", 6.0);
+        self.node("Clip", &[x, &lo, &hi], vec![])
+    }
+
+    /// `x · wᵀ + b` for `x` of `[N, C, 1, 1]` (pooled) or `[N, C]`: `Flatten` then `Gemm`.
+    pub fn linear(&mut self, x: &str, w: &Tensor, b: &Tensor) -> OnnxResult<String> {
+        let flat = self.node("Flatten", &[x], vec![attr_int("axis", 1)]);
+        let w_name = self.float_initializer("fc_weight", w, &w.size())?;
+        let b_name = self.float_initializer("fc_bias", b, &b.size())?;
+        Ok(self.node("Gemm", &[&flat, &w_name, &b_name], vec![attr_int("transB", 1)]))
     }
 
     pub fn sigmoid(&mut self, x: &str) -> String {

@@ -1,4 +1,4 @@
-//! The `boxsup` teacher: a PIDNet (M or L) trained on boxes alone (`train --boxes`: projection
+//! The `boxsup` teacher: a PIDNet (M or L) or EfficientNet-Lite + FPN trained on boxes alone (`train --boxes`: projection
 //! and pairwise losses, as BoxInst), run on a window around each box. Its mask is the network's
 //! smoke inside the box; where the network finds (almost) nothing in a box, the filled box stands
 //! in, since the box says smoke is there.
@@ -12,8 +12,7 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::Checkpoint;
 use crate::data::masks::Mask;
 use crate::data::{BBox, Labelled};
-use crate::pidnet::PidNet;
-use crate::train::samples::{MEAN, STD};
+use crate::net::Net;
 
 /// Settings of the boxsup teacher.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +35,7 @@ impl Default for BoxSupConfig {
 /// A loaded boxsup teacher.
 pub struct BoxSupTeacher {
     _vs: VarStore,
-    net: PidNet,
+    net: Net,
     pub cfg: BoxSupConfig,
 }
 
@@ -57,10 +56,10 @@ pub fn window_around(b: &BBox, width: u32, height: u32, min: u32) -> (u32, u32, 
 impl BoxSupTeacher {
     pub fn load(checkpoint: &Path, cfg: BoxSupConfig) -> Result<Self> {
         let ck = Checkpoint::read(checkpoint)?;
-        let variant = ck.variant()?;
+        let arch = ck.arch()?;
         let aux = ck.tensors.keys().any(|k| k.starts_with("seghead_p."));
         let vs = VarStore::new(Device::Cpu);
-        let net = PidNet::new(&vs.root(), variant, aux);
+        let net = Net::new(&vs.root(), arch, aux);
         ck.load_into(&vs, false)?;
         Ok(BoxSupTeacher { _vs: vs, net, cfg })
     }
@@ -68,13 +67,8 @@ impl BoxSupTeacher {
     /// Smoke probability of an RGB window (`w` x `h`, row-major RGB bytes).
     fn window_prob(&self, rgb: &image::RgbImage, (x0, y0, w, h): (u32, u32, u32, u32)) -> Vec<f32> {
         let crop = image::imageops::crop_imm(rgb, x0, y0, w, h).to_image();
-        let plane = (w * h) as usize;
-        let mut buf = vec![0f32; 3 * plane];
-        for (j, p) in crop.pixels().enumerate() {
-            for c in 0..3 {
-                buf[c * plane + j] = (p.0[c] as f32 / 255.0 - MEAN[c]) / STD[c];
-            }
-        }
+        let mut buf = Vec::with_capacity(3 * (w * h) as usize);
+        smoke_seg_infer::preprocess::normalise_rgb_into(crop.as_raw(), w as usize, h as usize, &mut buf);
         let x = Tensor::from_slice(&buf).view([1, 3, h as i64, w as i64]);
         let prob = self.net.smoke_prob(&x).to_kind(Kind::Float).flatten(0, -1);
         Vec::<f32>::try_from(&prob).unwrap_or_default()

@@ -10,22 +10,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
+pub use crate::data::box_mask;
 use crate::data::masks::{write_mask, Mask};
 use crate::data::{Labelled, Skipped};
-
-/// The filled boxes of `l` as a 0/1 mask.
-pub fn box_mask(l: &Labelled) -> Mask {
-    let (w, h) = (l.width as usize, l.height as usize);
-    let mut data = vec![0u8; w * h];
-    for b in &l.boxes {
-        let (x0, x1) = (b.x0.floor().max(0.0) as usize, (b.x1.ceil() as usize).min(w));
-        let (y0, y1) = (b.y0.floor().max(0.0) as usize, (b.y1.ceil() as usize).min(h));
-        for y in y0..y1 {
-            data[y * w + x0..y * w + x1].fill(1);
-        }
-    }
-    Mask { width: l.width, height: l.height, data }
-}
 
 /// What a `teach` run did.
 #[derive(Debug, Default)]
@@ -67,25 +54,6 @@ pub fn teach(
     }
     bar.finish_and_clear();
     Ok(s)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::data::BBox;
-
-    #[test]
-    fn box_teacher_fills_every_box() {
-        let l = Labelled {
-            name: "a".into(),
-            image: "a.jpg".into(),
-            width: 6,
-            height: 4,
-            boxes: vec![BBox { x0: 1.0, y0: 1.0, x1: 3.0, y1: 3.0 }, BBox { x0: 4.0, y0: 0.0, x1: 6.0, y1: 1.0 }],
-        };
-        let m = box_mask(&l);
-        assert_eq!(m.data, vec![0, 0, 0, 0, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
-    }
 }
 
 /// One teacher's masks against human masks: overall and by source (the `source` column of the
@@ -170,7 +138,7 @@ pub fn report_gallery(
         if only.is_some_and(|o| !o.contains(name)) {
             continue;
         }
-        let Some(img_path) = image_dirs.iter().find_map(|d| crate::train::samples::find_image(d, name)) else {
+        let Some(img_path) = image_dirs.iter().find_map(|d| crate::data::find_image(d, name)) else {
             continue;
         };
         let (Ok(img), Ok(human)) =

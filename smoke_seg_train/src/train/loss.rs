@@ -57,11 +57,16 @@ pub struct BoxSupWeights {
     pub affinity_threshold: f64,
     /// Neighbour spacing in pixels (BoxInst: 2).
     pub dilation: i64,
+    /// Weight of a BCE towards background on the pixels outside every box (0: off, BoxInst's
+    /// choice). Box labels enclose all the smoke of an image, so these pixels are known
+    /// background; it is the only term that teaches anything on a smokeless image.
+    #[serde(default)]
+    pub outside: f64,
 }
 
 impl Default for BoxSupWeights {
     fn default() -> Self {
-        BoxSupWeights { projection: 1.0, pairwise: 1.0, affinity_threshold: 0.3, dilation: 2 }
+        BoxSupWeights { projection: 1.0, pairwise: 1.0, affinity_threshold: 0.3, dilation: 2, outside: 0.0 }
     }
 }
 
@@ -211,8 +216,15 @@ pub fn boxsup_loss(
         None => Tensor::zeros([], (Kind::Float, tch::Device::Cpu)),
     };
     let pair = pairwise_loss(&main, lab, boxes, w);
-    let total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);
-    LossTerms { total, terms: vec![("projection", proj), ("projection_p", proj_p), ("pairwise", pair)] }
+    let mut total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);
+    let mut terms = vec![("projection", proj), ("projection_p", proj_p), ("pairwise", pair)];
+    if w.outside > 0.0 {
+        let outside: Tensor = 1.0 - boxes;
+        let bg = main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean);
+        total = total + &bg * w.outside;
+        terms.push(("outside", bg));
+    }
+    LossTerms { total, terms }
 }
 
 #[cfg(test)]

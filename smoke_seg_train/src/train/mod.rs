@@ -31,7 +31,7 @@ use crate::checkpoint::{self, Checkpoint, META_VARIANT};
 use crate::data::masks::read_mask;
 use crate::metrics::{Counts, MetricsAcc};
 use crate::pictures::{line_chart, save_png, Series};
-use crate::pidnet::{PidNet, Variant};
+use crate::net::{Arch, Net};
 use augment::Op;
 use loss::{BoxSupWeights, DistillWeights};
 use samples::{batch, draw_sample, CropConfig, Item};
@@ -45,17 +45,13 @@ pub enum Target {
     Boxes(PathBuf),
 }
 
-/// How the learning rate changes over a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+/// How the learning rate changes over a run. One default, for the command line and for saved
+/// configurations alike: `poly`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 pub enum LrSchedule {
     Constant,
+    #[default]
     Poly,
-}
-
-impl LrSchedule {
-    fn constant() -> Self {
-        LrSchedule::Constant
-    }
 }
 
 /// A training run's settings (validated flags).
@@ -65,13 +61,12 @@ pub struct TrainConfig {
     pub target: Target,
     pub views: PathBuf,
     pub out: PathBuf,
-    pub variant: Variant,
+    pub variant: Arch,
     pub epochs: usize,
     pub batch_size: usize,
     pub lr: f64,
     /// `poly`: lr · (1 - step / steps)^0.9 over the run (PIDNet's schedule); `constant`.
-    /// (Runs saved before the option existed were constant.)
-    #[serde(default = "LrSchedule::constant")]
+    #[serde(default)]
     pub lr_schedule: LrSchedule,
     pub weight_decay: f64,
     /// Crop size (height, width); `None`: whole images.
@@ -106,6 +101,69 @@ pub struct TrainConfig {
     /// How a fresh run initialises the heads' output convolutions.
     #[serde(default = "HeadInit::prior")]
     pub head_init: HeadInit,
+    /// Convolutions in bf16 (mixed precision) or fp32. (Runs saved before the option were fp32.)
+    #[serde(default = "TrainPrecision::fp32")]
+    pub precision: TrainPrecision,
+    /// ImageNet weights of an EfficientNet-Lite encoder (safetensors by reference names, from
+    /// `scripts/convert_effnet.py`), loaded into `encoder.*` of a fresh run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrained: Option<PathBuf>,
+    /// Smokeless images mixed into training with all-background targets (hard negatives).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub negatives: Vec<PathBuf>,
+    /// Negative draws per epoch, as a share of the training images.
+    #[serde(default)]
+    pub negative_share: f64,
+    /// EfficientNet-Lite: the stem and the stages up to this output stride stay frozen (0: none).
+    #[serde(default)]
+    pub freeze_stride: i64,
+    /// bf16 convolutions on channels-last (NHWC) tensors.
+    #[serde(default)]
+    pub channels_last: bool,
+    /// Box supervision: which validation mIoU picks the best epoch — the mask inside the boxes
+    /// (`teacher`, what `teach --teacher boxsup` uses) or the whole prediction (`detector`).
+    #[serde(default)]
+    pub best_by: BestBy,
+}
+
+/// Which validation figure picks a box-supervised run's best epoch.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+pub enum BestBy {
+    /// The prediction inside the boxes against the human masks (a teacher's quality).
+    #[default]
+    Teacher,
+    /// The whole prediction against the human masks (a detector's quality, no boxes given).
+    Detector,
+}
+
+/// The arithmetic of a training step's convolutions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+pub enum TrainPrecision {
+    /// bfloat16 convolutions (AMX / AVX-512 BF16), fp32 weights, BatchNorm, optimiser and losses.
+    Bf16,
+    Fp32,
+}
+
+impl TrainPrecision {
+    fn fp32() -> Self {
+        TrainPrecision::Fp32
+    }
+
+    /// bf16 where this CPU computes it natively (AVX-512 BF16 or AMX), else fp32.
+    pub fn best_available() -> Self {
+        if cpu_has_bf16() {
+            TrainPrecision::Bf16
+        } else {
+            TrainPrecision::Fp32
+        }
+    }
+}
+
+/// Whether the CPU has native bf16 arithmetic (`avx512_bf16` or `amx_bf16` in /proc/cpuinfo).
+pub fn cpu_has_bf16() -> bool {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .map(|c| c.split_whitespace().any(|f| f == "avx512_bf16" || f == "amx_bf16"))
+        .unwrap_or(false)
 }
 
 /// The output convolutions of the heads (`final_layer`, `seghead_p`, `seghead_d`) of a fresh run.
@@ -151,13 +209,21 @@ pub struct EpochRow {
     pub val_loss: f64,
     pub val_teacher: crate::metrics::Metrics,
     pub val_human: Option<crate::metrics::Metrics>,
+    /// Box supervision: the whole prediction (not only inside the boxes) against the human masks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_detector: Option<crate::metrics::Metrics>,
 }
 
 impl EpochRow {
-    /// The validation score that picks the best epoch: mIoU against human masks when given,
-    /// else against the teacher's.
-    pub fn score(&self) -> f64 {
-        self.val_human.as_ref().map(|m| m.miou).unwrap_or(self.val_teacher.miou)
+    /// The validation score that picks the best epoch: mIoU against human masks when given
+    /// (for a box-supervised run, of the mask inside the boxes or of the whole prediction, as
+    /// `best_by` says), else against the teacher's.
+    pub fn score(&self, best_by: BestBy) -> f64 {
+        let human = match best_by {
+            BestBy::Detector => self.val_detector.as_ref().or(self.val_human.as_ref()),
+            BestBy::Teacher => self.val_human.as_ref(),
+        };
+        human.map(|m| m.miou).unwrap_or(self.val_teacher.miou)
     }
 }
 
@@ -169,6 +235,9 @@ fn csv_header(row: &EpochRow) -> String {
             .map(String::from),
     );
     h.extend(["val_miou_human", "val_precision_human", "val_recall_human", "val_f1_human"].map(String::from));
+    if row.val_detector.is_some() {
+        h.extend(["val_miou_detector", "val_precision_detector", "val_recall_detector"].map(String::from));
+    }
     h.join(",")
 }
 
@@ -180,6 +249,9 @@ fn csv_line(r: &EpochRow) -> String {
     match &r.val_human {
         Some(h) => v.extend([h.miou, h.precision, h.recall, h.f1].map(|x| format!("{x:.9}"))),
         None => v.extend(["", "", "", ""].map(String::from)),
+    }
+    if let Some(d) = &r.val_detector {
+        v.extend([d.miou, d.precision, d.recall].map(|x| format!("{x:.9}")));
     }
     v.join(",")
 }
@@ -206,12 +278,21 @@ pub struct RunData {
     pub val_human: Vec<Option<Tensor>>,
     pub skipped: Vec<crate::data::Skipped>,
     pub val_on_train: bool,
+    /// Smokeless images (empty targets), drawn `negative_share · train.len()` times an epoch.
+    pub negatives: Vec<Item>,
+}
+
+impl RunData {
+    /// Training draw `i`: a training image, or past them a negative.
+    fn item(&self, i: usize) -> &Item {
+        self.train.get(i).unwrap_or_else(|| &self.negatives[(i - self.train.len()) % self.negatives.len().max(1)])
+    }
 }
 
 /// Reads and splits the data a config names.
 pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
     let views = crate::data::views::read_views(&cfg.views)?;
-    let (train_items, val_items, skipped, names_train, names_val, val_views);
+    let (train_items, val_items, mut skipped, names_train, names_val, val_views);
     match &cfg.target {
         Target::Boxes(dir) => {
             let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
@@ -270,7 +351,19 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
         None => (0..val.len()).map(|_| None).collect(),
         Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
     };
-    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train })
+    let negatives = match cfg.negatives.is_empty() {
+        true => Vec::new(),
+        false => {
+            let size = samples::common_size(&train_items);
+            let (n, sk) = samples::load_negatives(&cfg.negatives, size);
+            skipped.extend(sk);
+            if n.is_empty() {
+                bail!("no smokeless image could be read from --negatives {:?}", cfg.negatives);
+            }
+            n
+        }
+    };
+    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train, negatives })
 }
 
 /// With human masks, validation images that have one come first (a `--max-val` subset then
@@ -318,22 +411,33 @@ fn counts(pred: &Tensor, label: &Tensor) -> Counts {
 pub fn prior_init_heads(vs: &VarStore, prior: f64) {
     let vars = vs.variables();
     tch::no_grad(|| {
-        for head in ["final_layer", "seghead_p", "seghead_d"] {
-            if let Some(w) = vars.get(&format!("{head}.conv2.weight")) {
+        for head in ["final_layer.conv2", "seghead_p.conv2", "seghead_d.conv2", "decoder.head"] {
+            if let Some(w) = vars.get(&format!("{head}.weight")) {
                 let _ = w.shallow_clone().normal_(0.0, 0.01);
             }
-            if let Some(b) = vars.get(&format!("{head}.conv2.bias")) {
+            if let Some(b) = vars.get(&format!("{head}.bias")) {
                 let _ = b.shallow_clone().fill_(-((1.0 - prior) / prior).ln());
             }
         }
     });
 }
 
+/// Validation figures of one epoch.
+pub struct Validation {
+    pub loss: f64,
+    /// Against the targets (teacher masks, or filled boxes).
+    pub teacher: crate::metrics::Metrics,
+    /// Against the human masks (box supervision: the mask inside the boxes).
+    pub human: Option<crate::metrics::Metrics>,
+    /// Box supervision: the whole prediction against the human masks.
+    pub detector: Option<crate::metrics::Metrics>,
+}
+
 /// A run in progress: the network, its optimiser and where it stands.
 pub struct Trainer {
     pub cfg: TrainConfig,
     pub vs: VarStore,
-    pub net: PidNet,
+    pub net: Net,
     pub opt: optim::AdamW,
     pub rows: Vec<EpochRow>,
     pub best: Option<(usize, f64)>,
@@ -345,7 +449,8 @@ impl Trainer {
     pub fn new(cfg: TrainConfig, resume: bool) -> Result<Self> {
         tch::manual_seed(cfg.seed as i64);
         let vs = VarStore::new(Device::Cpu);
-        let net = PidNet::new(&vs.root(), cfg.variant, true);
+        let mut net = Net::new(&vs.root(), cfg.variant, true);
+        net.freeze_to_stride(cfg.freeze_stride);
         let mut opt = optim::AdamW::new(&vs, cfg.lr, cfg.weight_decay);
         let mut rows = Vec::new();
         let mut best = None;
@@ -406,19 +511,66 @@ impl Trainer {
                 let report = ck.load_into(&vs, true)?;
                 eprintln!("initial weights from {}: {report}", init.display());
             }
+            match (&cfg.pretrained, cfg.variant) {
+                (Some(p), Arch::Lite(_)) => {
+                    let report = checkpoint::load_prefixed(&vs, p, "encoder.", &crate::effnet::CLASSIFIER_KEYS)?;
+                    eprintln!("ImageNet encoder weights from {}: {report}", p.display());
+                }
+                (Some(_), Arch::Pid(_)) => {
+                    bail!("--pretrained is for the EfficientNet-Lite variants; a PIDNet starts from --init")
+                }
+                (None, Arch::Lite(v)) => eprintln!(
+                    "warning: EfficientNet-{v} from scratch; --pretrained takes its ImageNet weights \
+                     (scripts/setup.sh converts them to .cache/pretrained/efficientnet-{v}.safetensors)"
+                ),
+                (None, Arch::Pid(_)) => {}
+            }
         }
         Ok(Trainer { cfg, vs, net, opt, rows, best })
     }
 
-    /// The learning rate of optimiser step `step` (0-based) of a run over `n_train` images.
-    pub fn lr_at(&self, step: i64, n_train: usize) -> f64 {
+    /// The learning rate of optimiser step `step` (0-based) of a run of `total` steps.
+    pub fn lr_at(&self, step: i64, total: usize) -> f64 {
         match self.cfg.lr_schedule {
             LrSchedule::Constant => self.cfg.lr,
-            LrSchedule::Poly => {
-                let total = (self.cfg.epochs * n_train.div_ceil(self.cfg.batch_size.max(1))).max(1) as f64;
-                self.cfg.lr * (1.0 - (step as f64 / total).min(1.0)).powf(0.9)
-            }
+            LrSchedule::Poly => self.cfg.lr * (1.0 - (step as f64 / total.max(1) as f64).min(1.0)).powf(0.9),
         }
+    }
+
+    /// The draws of `epoch` in training order: every training image once and the epoch's share
+    /// of negatives (indices past the training images), shuffled by the epoch's random stream,
+    /// which goes on to draw the crops and augmentations.
+    fn epoch_order(&self, data: &RunData, epoch: usize) -> (Vec<usize>, rand::rngs::StdRng) {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed, epoch as u64));
+        let n = data.train.len();
+        let mut order: Vec<usize> = (0..n).collect();
+        if !data.negatives.is_empty() {
+            let k = (self.cfg.negative_share * n as f64).round() as usize;
+            let base = mix(self.cfg.seed ^ 0x0E6A_71FE, epoch as u64);
+            order.extend((0..k).map(|j| n + (mix(base, j as u64) % data.negatives.len() as u64) as usize));
+        }
+        order.shuffle(&mut rng);
+        (order, rng)
+    }
+
+    /// The size a draw of `item` has: the crop size (within the image), or the whole image.
+    fn draw_size(&self, item: &Item) -> (u32, u32) {
+        let (w, h) = item.sample.image.dimensions();
+        self.cfg.crop.map_or((w, h), |(ch, cw)| (cw.min(w), ch.min(h)))
+    }
+
+    /// The optimiser steps of `epoch`: a batch of draws of several sizes takes a step per size.
+    fn steps_in_epoch(&self, data: &RunData, epoch: usize) -> usize {
+        let (order, _) = self.epoch_order(data, epoch);
+        order
+            .chunks(self.cfg.batch_size.max(1))
+            .map(|c| c.iter().map(|&i| self.draw_size(data.item(i))).collect::<std::collections::BTreeSet<_>>().len())
+            .sum()
+    }
+
+    /// The run's optimiser steps over all its epochs (the poly schedule's length).
+    pub fn total_steps(&self, data: &RunData) -> usize {
+        (1..=self.cfg.epochs).map(|e| self.steps_in_epoch(data, e)).sum()
     }
 
     fn ops(&self) -> &'static [Op] {
@@ -444,10 +596,13 @@ impl Trainer {
     }
 
     /// One epoch of training; returns the mean loss and mean terms.
-    pub fn train_epoch(&mut self, data: &RunData, epoch: usize) -> Result<(f64, Vec<(String, f64)>)> {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed, epoch as u64));
-        let mut order: Vec<usize> = (0..data.train.len()).collect();
-        order.shuffle(&mut rng);
+    pub fn train_epoch(
+        &mut self,
+        data: &RunData,
+        epoch: usize,
+        total_steps: usize,
+    ) -> Result<(f64, Vec<(String, f64)>)> {
+        let (order, mut rng) = self.epoch_order(data, epoch);
         let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
         let bs = self.cfg.batch_size.max(1);
         let batches = order.len().div_ceil(bs);
@@ -461,7 +616,7 @@ impl Trainer {
         let ops = self.ops();
         for chunk in order.chunks(bs) {
             let drawn: Vec<_> =
-                chunk.iter().map(|&i| draw_sample(&data.train[i], &crop, ops, self.cfg.augment, &mut rng)).collect();
+                chunk.iter().map(|&i| draw_sample(data.item(i), &crop, ops, self.cfg.augment, &mut rng)).collect();
             // Whole images of different sizes cannot share a batch: train them one size at a time.
             let mut by_size: BTreeMap<(u32, u32), Vec<augment::Sample>> = BTreeMap::new();
             for s in drawn {
@@ -473,7 +628,7 @@ impl Trainer {
                 let terms = self.loss(&out, &b);
                 self.opt.zero_grad();
                 terms.total.backward();
-                self.opt.lr = self.lr_at(self.opt.step, data.train.len());
+                self.opt.lr = self.lr_at(self.opt.step, total_steps);
                 self.opt.step();
                 let v = terms.total.double_value(&[]);
                 if !v.is_finite() {
@@ -554,9 +709,10 @@ impl Trainer {
     }
 
     /// Validation loss and metrics at full image size (threshold 0.5).
-    pub fn validate(&self, data: &RunData) -> (f64, crate::metrics::Metrics, Option<crate::metrics::Metrics>) {
+    pub fn validate(&self, data: &RunData) -> Validation {
         let mut teacher = MetricsAcc::default();
         let mut human = MetricsAcc::default();
+        let mut detector = MetricsAcc::default();
         let mut any_human = false;
         let (mut loss_sum, mut n) = (0.0, 0usize);
         let crop = CropConfig { size: None, anchored: 0.0 };
@@ -572,15 +728,25 @@ impl Trainer {
                 let pred =
                     out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
                 teacher.add(&counts(&pred, &b.masks));
-                // A box-supervised network is a teacher: what counts is its mask inside the boxes.
-                let pred = if self.cfg.is_boxsup() { pred * &b.masks } else { pred };
+                // A box-supervised network is a teacher: what counts is its mask inside the boxes
+                // (and, as a detector, its whole prediction).
                 if let Some(h) = &data.val_human[i] {
-                    human.add(&counts(&pred, h));
+                    if self.cfg.is_boxsup() {
+                        detector.add(&counts(&pred, h));
+                        human.add(&counts(&(pred * &b.masks), h));
+                    } else {
+                        human.add(&counts(&pred, h));
+                    }
                     any_human = true;
                 }
             }
         });
-        (loss_sum / n.max(1) as f64, teacher.metrics(), any_human.then(|| human.metrics()))
+        Validation {
+            loss: loss_sum / n.max(1) as f64,
+            teacher: teacher.metrics(),
+            human: any_human.then(|| human.metrics()),
+            detector: (any_human && self.cfg.is_boxsup()).then(|| detector.metrics()),
+        }
     }
 
     fn metadata(&self, epoch: usize) -> BTreeMap<String, String> {
@@ -667,28 +833,41 @@ impl Trainer {
     pub fn run(&mut self, data: &RunData) -> Result<()> {
         let start = self.rows.len() + 1;
         let last = self.cfg.stop_after.map_or(self.cfg.epochs, |s| s.min(self.cfg.epochs));
+        let total_steps = self.total_steps(data);
+        crate::pidnet::layers::set_bf16_convolutions(self.cfg.precision == TrainPrecision::Bf16);
+        crate::pidnet::layers::set_channels_last(self.cfg.channels_last);
         for epoch in start..=last {
             let t0 = Instant::now();
-            let (train_loss, train_terms) = self.train_epoch(data, epoch)?;
+            let (train_loss, train_terms) = self.train_epoch(data, epoch, total_steps)?;
             let train_secs = t0.elapsed().as_secs_f64();
             self.precise_bn(data, epoch, self.cfg.precise_bn);
-            let (val_loss, val_teacher, val_human) = self.validate(data);
-            let row = EpochRow { epoch, train_loss, train_terms, val_loss, val_teacher, val_human };
-            let improved = self.best.is_none_or(|(_, s)| row.score() > s);
+            let v = self.validate(data);
+            let row = EpochRow {
+                epoch,
+                train_loss,
+                train_terms,
+                val_loss: v.loss,
+                val_teacher: v.teacher,
+                val_human: v.human,
+                val_detector: v.detector,
+            };
+            let score = row.score(self.cfg.best_by);
+            let improved = self.best.is_none_or(|(_, s)| score > s);
             if improved {
-                self.best = Some((epoch, row.score()));
+                self.best = Some((epoch, score));
             }
             eprintln!(
                 "epoch {epoch}: train loss {:.4}, val loss {:.4}, val mIoU {:.4} (teacher){}{}",
                 row.train_loss,
                 row.val_loss,
                 row.val_teacher.miou,
-                row.val_human.as_ref().map(|h| format!(", {:.4} (human)", h.miou)).unwrap_or_default(),
+                row.val_human.as_ref().map(|h| format!(", {:.4} (human)", h.miou)).unwrap_or_default()
+                    + &row.val_detector.as_ref().map(|h| format!(", {:.4} (detector)", h.miou)).unwrap_or_default(),
                 if improved { ", best so far" } else { "" }
             );
             self.rows.push(row);
             self.save(epoch, improved)?;
-            let ips = data.train.len() as f64 / train_secs.max(1e-9);
+            let ips = self.epoch_order(data, epoch).0.len() as f64 / train_secs.max(1e-9);
             self.write_reports(&[(epoch, t0.elapsed().as_secs_f64(), ips)])?;
         }
         Ok(())
@@ -706,12 +885,13 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
         eprintln!("warning: {s}");
     }
     eprintln!(
-        "{} training and {} validation images{} ({} skipped); PIDNet-{}, {}",
+        "{} training and {} validation images{} ({} skipped), {} negatives; {}, {}",
         data.train.len(),
         data.val.len(),
         if data.val_on_train { " (validation on the training images: --val-fraction 0 or no other view)" } else { "" },
         data.skipped.len(),
-        cfg.variant,
+        data.negatives.len(),
+        cfg.variant.title(),
         if cfg.is_boxsup() { "box supervision" } else { "distillation" }
     );
     write_atomic(&cfg.out.join("config.json"), &serde_json::to_string_pretty(&cfg)?)?;
@@ -724,7 +904,7 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
         let best = t.cfg.out.join("best.safetensors");
         let ck = Checkpoint::read(&best)?;
         let vs = VarStore::new(Device::Cpu);
-        let net = PidNet::new(&vs.root(), t.cfg.variant, true);
+        let net = Net::new(&vs.root(), t.cfg.variant, true);
         ck.load_into(&vs, false)?;
         let mut opts = crate::onnx::ExportOptions::default();
         for key in ["smoke_seg.training_data", "smoke_seg.trained"] {
@@ -732,7 +912,7 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
                 opts.metadata.insert(key.to_string(), v.clone());
             }
         }
-        let model = crate::onnx::export_pidnet(&net, &opts).context("building the ONNX graph")?;
+        let model = crate::onnx::export_net(&net, &opts).context("building the ONNX graph")?;
         crate::onnx::write_model(&model, &t.cfg.out.join("model.onnx"))?;
         eprintln!("exported {}", t.cfg.out.join("model.onnx").display());
     }

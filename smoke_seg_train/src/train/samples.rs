@@ -12,10 +12,7 @@ use tch::Tensor;
 
 use super::augment::{augment, Op, Sample};
 use crate::data::masks::read_mask;
-use crate::data::{BBox, Labelled, Skipped};
-
-/// ImageNet normalisation (the network's input convention, as the export records it).
-pub use crate::onnx::export::{MEAN, STD};
+use crate::data::{find_image, BBox, Labelled, Skipped};
 
 /// One image ready for training.
 #[derive(Clone, Debug)]
@@ -129,7 +126,7 @@ pub fn load_boxes(labelled: &[&Labelled]) -> (Vec<Item>, Vec<Skipped>) {
         match read_rgb(&l.image) {
             Ok(image) => {
                 let m =
-                    crate::teach::box_mask(&Labelled { width: image.width(), height: image.height(), ..(*l).clone() });
+                    crate::data::box_mask(&Labelled { width: image.width(), height: image.height(), ..(*l).clone() });
                 let mask = GrayImage::from_raw(m.width, m.height, m.data)
                     .unwrap_or_else(|| GrayImage::new(image.width(), image.height()));
                 let boundary = GrayImage::new(image.width(), image.height());
@@ -146,9 +143,72 @@ pub fn load_boxes(labelled: &[&Labelled]) -> (Vec<Item>, Vec<Skipped>) {
     (items, skipped)
 }
 
-/// `<dir>/<name>.jpg` (or .jpeg / .png).
-pub fn find_image(dir: &Path, name: &str) -> Option<std::path::PathBuf> {
-    ["jpg", "jpeg", "png", "JPG"].iter().map(|e| dir.join(format!("{name}.{e}"))).find(|p| p.is_file())
+/// The most common image size of `items` (ties: the larger), `(width, height)`.
+pub fn common_size(items: &[Item]) -> (u32, u32) {
+    let mut count: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    for it in items {
+        *count.entry(it.sample.image.dimensions()).or_default() += 1;
+    }
+    count.into_iter().max_by_key(|&(size, n)| (n, size)).map_or((640, 480), |(size, _)| size)
+}
+
+/// The largest centred part of `img` with the aspect of `(w, h)`, resized to `(w, h)`.
+fn fit_to(img: &RgbImage, (w, h): (u32, u32)) -> RgbImage {
+    let (iw, ih) = img.dimensions();
+    let (cw, ch) = if iw as u64 * h as u64 > ih as u64 * w as u64 {
+        ((ih as u64 * w as u64 / h as u64) as u32, ih)
+    } else {
+        (iw, (iw as u64 * h as u64 / w as u64) as u32)
+    };
+    let c = image::imageops::crop_imm(img, (iw - cw) / 2, (ih - ch) / 2, cw.max(1), ch.max(1)).to_image();
+    image::imageops::resize(&c, w, h, image::imageops::FilterType::Triangle)
+}
+
+/// Smokeless images (hard negatives) for training: every image of the folders, fitted to
+/// `size` (centred crop to its aspect, then resized) so they batch with the training images,
+/// with empty masks and boundaries. FIgLib scene folders (`<epoch>_<offset>.jpg`) give only
+/// their frames before ignition (negative offset), the smokeless ones. Unreadable files are
+/// skipped by name.
+pub fn load_negatives(dirs: &[std::path::PathBuf], size: (u32, u32)) -> (Vec<Item>, Vec<Skipped>) {
+    let mut items = Vec::new();
+    let mut skipped = Vec::new();
+    for dir in dirs {
+        let mut paths: Vec<std::path::PathBuf> = match std::fs::read_dir(dir) {
+            Ok(rd) => rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| is_smokeless_image(p)).collect(),
+            Err(e) => {
+                skipped.push(Skipped { path: dir.clone(), reason: format!("cannot read the folder: {e}") });
+                continue;
+            }
+        };
+        paths.sort();
+        for path in paths {
+            match read_rgb(&path) {
+                Ok(img) => {
+                    let image = fit_to(&img, size);
+                    let (w, h) = image.dimensions();
+                    let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+                    let sample = Sample { image, mask: GrayImage::new(w, h), boundary: GrayImage::new(w, h) };
+                    items.push(Item { name, sample, anchors: Vec::new() });
+                }
+                Err(e) => skipped.push(Skipped { path, reason: format!("{e:#}") }),
+            }
+        }
+    }
+    (items, skipped)
+}
+
+/// An image file that is not a FIgLib frame after ignition (`<epoch>_<offset>.jpg`, offset >= 0).
+fn is_smokeless_image(p: &Path) -> bool {
+    let ext_ok = p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")
+    });
+    let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+    let after_ignition = stem
+        .split_once('_')
+        .filter(|(epoch, _)| epoch.chars().all(|c| c.is_ascii_digit()))
+        .and_then(|(_, off)| off.parse::<i64>().ok())
+        .is_some_and(|off| off >= 0);
+    ext_ok && !after_ignition
 }
 
 /// Where training crops come from.
@@ -211,16 +271,14 @@ pub fn batch(samples: &[Sample], with_lab: bool) -> Batch {
     let n = samples.len() as i64;
     let (w, h) = samples.first().map(|s| s.image.dimensions()).unwrap_or((0, 0));
     let plane = (w * h) as usize;
-    let mut img = vec![0f32; samples.len() * 3 * plane];
+    let mut img = Vec::with_capacity(samples.len() * 3 * plane);
     let mut lab = if with_lab { vec![0f32; samples.len() * 3 * plane] } else { Vec::new() };
     let mut masks = vec![0f32; samples.len() * plane];
     let mut bnd = vec![0f32; samples.len() * plane];
     for (i, s) in samples.iter().enumerate() {
         let base = i * 3 * plane;
+        smoke_seg_infer::preprocess::normalise_rgb_into(s.image.as_raw(), w as usize, h as usize, &mut img);
         for (j, p) in s.image.pixels().enumerate() {
-            for c in 0..3 {
-                img[base + c * plane + j] = (p.0[c] as f32 / 255.0 - MEAN[c]) / STD[c];
-            }
             if with_lab {
                 let l = rgb_to_lab(p.0);
                 for c in 0..3 {
