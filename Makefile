@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test bench bench-node bench-soak clean-cache
+.PHONY: setup demo test lint bench bench-node bench-soak clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -11,8 +11,15 @@ setup:
 demo: setup
 	@bash scripts/demo.sh
 
-test: setup
+# House style first (rustfmt.toml; clippy with warnings as errors), then every test.
+test: setup lint
 	$(CARGO) test --workspace --no-fail-fast 2>&1
+
+lint:
+	@$(CARGO) fmt --version >/dev/null 2>&1 || { echo "rustfmt is missing: rustup component add rustfmt"; exit 1; }
+	@$(CARGO) clippy --version >/dev/null 2>&1 || { echo "clippy is missing: rustup component add clippy"; exit 1; }
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
 bench: setup
 	$(CARGO) bench -p smoke_seg_msgs --bench cdr

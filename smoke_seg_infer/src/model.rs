@@ -119,7 +119,7 @@ impl SmokeModel {
         if !config.spinning {
             builder = builder.with_intra_op_spinning(false).map_err(|e| load(e.to_string()))?;
         }
-        builder = with_provider(builder, config.provider).map_err(|message| load(message))?;
+        builder = with_provider(builder, config.provider).map_err(&load)?;
         let session = commit(&mut builder).map_err(|e| load(e.to_string()))?;
         let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();
         let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();

@@ -184,7 +184,7 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             score: a.sq as f32 / (255.0 * a.n as f32),
         })
         .collect();
-    regions.sort_by(|a, b| b.area_pixels.cmp(&a.area_pixels));
+    regions.sort_by_key(|r| std::cmp::Reverse(r.area_pixels));
     regions
 }
 
@@ -297,7 +297,7 @@ mod tests {
                 }
             }
         }
-        assert!(mask.iter().any(|&m| m == 255));
+        assert!(mask.contains(&255));
     }
 
     #[test]

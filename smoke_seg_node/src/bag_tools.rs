@@ -32,7 +32,7 @@ pub struct PlayOptions {
 
 /// Publishes the bag's image and camera_info messages; returns how many were published.
 pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<u64> {
-    if !(opts.rate > 0.0) {
+    if opts.rate.is_nan() || opts.rate <= 0.0 {
         bail!("--rate must be positive");
     }
     let mut source = BagSource::open(&opts.input)?;

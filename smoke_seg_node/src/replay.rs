@@ -71,7 +71,7 @@ impl SheetTiles {
         let mut tiles = self.detections;
         if !self.strip.is_empty() {
             // The strip starts on a new row.
-            while tiles.len() % 4 != 0 {
+            while !tiles.len().is_multiple_of(4) {
                 tiles.push((image::RgbImage::new(TILE.0, TILE.1), String::new()));
             }
             tiles.extend(self.strip);

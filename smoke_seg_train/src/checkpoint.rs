@@ -190,12 +190,7 @@ impl Checkpoint {
 /// its shape (a 1-element `num_batches_tracked` of older files counts as a scalar); tensors of the
 /// file starting with one of `unused` (a classifier's head) are skipped; any other is refused, by
 /// name, and nothing is loaded.
-pub fn load_prefixed(
-    vs: &VarStore,
-    path: &Path,
-    prefix: &str,
-    unused: &[&str],
-) -> Result<LoadReport, CheckpointError> {
+pub fn load_prefixed(vs: &VarStore, path: &Path, prefix: &str, unused: &[&str]) -> Result<LoadReport, CheckpointError> {
     let ck = Checkpoint::read(path)?;
     let vars: BTreeMap<String, Tensor> =
         vs.variables().into_iter().filter_map(|(k, v)| k.strip_prefix(prefix).map(|k| (k.to_string(), v))).collect();

@@ -585,7 +585,16 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::BenchTrain { variant, precision, channels_last, freeze_to_stride, batch, sizes, iterations, threads } => {
+        Command::BenchTrain {
+            variant,
+            precision,
+            channels_last,
+            freeze_to_stride,
+            batch,
+            sizes,
+            iterations,
+            threads,
+        } => {
             if let Some(t) = threads {
                 tch::set_num_threads(t as i32);
             }

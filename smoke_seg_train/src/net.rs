@@ -96,6 +96,8 @@ impl OnnxNet for Net {
 }
 
 /// A built network.
+// Built once per run and never moved in a loop: boxing the larger variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Net {
     Pid(PidNet),

@@ -301,13 +301,17 @@ fn generated_images(h: i64, w: i64) -> Vec<Tensor> {
     let ys = Tensor::arange(h, (Kind::Float, Device::Cpu)).view([1, 1, h, 1]) / h as f64;
     let xs = Tensor::arange(w, (Kind::Float, Device::Cpu)).view([1, 1, 1, w]) / w as f64;
     let rgb = |r: Tensor, g: Tensor, b: Tensor| {
-        let img = Tensor::cat(&[r.expand([1, 1, h, w], false), g.expand([1, 1, h, w], false), b.expand([1, 1, h, w], false)], 1);
+        let img = Tensor::cat(
+            &[r.expand([1, 1, h, w], false), g.expand([1, 1, h, w], false), b.expand([1, 1, h, w], false)],
+            1,
+        );
         let mean = Tensor::from_slice(&smoke_seg_train::onnx::MEAN).view([1, 3, 1, 1]);
         let std = Tensor::from_slice(&smoke_seg_train::onnx::STD).view([1, 3, 1, 1]);
         (img.clamp(0.0, 1.0) - mean) / std
     };
     tch::manual_seed(7);
-    let noise = Tensor::rand([1, 3, h / 16, w / 16], (Kind::Float, Device::Cpu)).upsample_bilinear2d([h, w], false, None, None);
+    let noise =
+        Tensor::rand([1, 3, h / 16, w / 16], (Kind::Float, Device::Cpu)).upsample_bilinear2d([h, w], false, None, None);
     let disc = ((&ys - 0.5).square() + (&xs - 0.5).square()).lt(0.08).to_kind(Kind::Float);
     vec![
         rgb(1.0 - &ys * 0.6, 1.0 - &ys * 0.4, 1.0 - &ys * 0.1 + 0.0 * &xs),
@@ -373,8 +377,9 @@ fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
     use smoke_seg_train::net::{Arch, Net};
     let vs = VarStore::new(Device::Cpu);
     let net = Net::new(&vs.root(), "lite0".parse::<Arch>().expect("arch"), true);
-    let report = checkpoint::load_prefixed(&vs, &lite0_weights(), "encoder.", &smoke_seg_train::effnet::CLASSIFIER_KEYS)
-        .expect("encoder weights");
+    let report =
+        checkpoint::load_prefixed(&vs, &lite0_weights(), "encoder.", &smoke_seg_train::effnet::CLASSIFIER_KEYS)
+            .expect("encoder weights");
     assert_eq!(report.loaded, 296 - 8, "{report}");
     checkpoint::randomize_batchnorm_with(|x, t| net.forward(x, t), &vs, 3);
     let path = scratch("lite_seg").join("lite0_seg.onnx");
@@ -392,36 +397,4 @@ fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
         assert!(informative > 0.2, "saturated outputs ({informative})");
         assert!(max_diff <= 1e-4, "{h}x{w}: {max_diff}");
     }
-}
-
-
-#[test]
-#[ignore]
-fn tmp_profile_lite() {
-    use smoke_seg_train::net::{Arch, Net};
-    tch::set_num_threads(2);
-    smoke_seg_train::pidnet::layers::set_bf16_convolutions(std::env::var_os("FP32").is_none());
-    let vs = VarStore::new(Device::Cpu);
-    let net = Net::new(&vs.root(), "lite0".parse::<Arch>().unwrap(), true);
-    let Net::Lite(seg) = &net else { panic!() };
-    let (h, w) = (480, 640);
-    let x = Tensor::randn([8, 3, h, w], (Kind::Float, Device::Cpu));
-    for strides in [vec![4i64], vec![4, 8], vec![4, 8, 16], vec![4, 8, 16, 32]] {
-        let mut fwd = 0.0; let mut bwd = 0.0;
-        for i in 0..3 {
-            let t0 = std::time::Instant::now();
-            let f = seg.encoder.features(&x, true, &strides);
-            let l = f.iter().map(|t| t.to_kind(Kind::Float).mean(Kind::Float)).fold(Tensor::from(0.0f32), |a, b| a + b);
-            let t1 = std::time::Instant::now();
-            l.backward();
-            let t2 = std::time::Instant::now();
-            if i > 0 { fwd += (t1 - t0).as_secs_f64() / 2.0; bwd += (t2 - t1).as_secs_f64() / 2.0; }
-        }
-        println!("encoder to strides {strides:?}: fwd {fwd:.2} s, bwd {bwd:.2} s");
-    }
-    let t0 = std::time::Instant::now();
-    let o = net.forward(&x, true);
-    let t1 = std::time::Instant::now();
-    o.logit.mean(Kind::Float).backward();
-    println!("whole: fwd {:.2} bwd {:.2}", (t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64());
 }

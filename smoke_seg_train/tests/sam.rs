@@ -58,7 +58,8 @@ fn sam_teacher_prompts_every_box_clips_and_unites_and_refuses_other_signatures()
     std::fs::create_dir_all(&images).expect("dir");
     std::fs::create_dir_all(&boxes).expect("dir");
     // A landscape image with one box, a portrait one with two (one at the edge).
-    let cases: [(&str, u32, u32, Vec<(u32, u32, u32, u32)>); 2] =
+    type Case = (&'static str, u32, u32, Vec<(u32, u32, u32, u32)>);
+    let cases: [Case; 2] =
         [("wide", 200, 120, vec![(40, 30, 80, 70)]), ("tall", 96, 160, vec![(10, 20, 40, 60), (60, 120, 96, 160)])];
     for (name, w, h, b) in &cases {
         image::RgbImage::from_fn(*w, *h, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 128]))

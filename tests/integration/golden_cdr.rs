@@ -54,6 +54,8 @@ fn header(sec: i32, nanosec: u32, frame_id: &str) -> Header {
     Header { stamp: Time { sec, nanosec }, frame_id: frame_id.into() }
 }
 
+// 0.7071 is a test value sent over the wire as written, not an approximation of 1/√2.
+#[allow(clippy::approx_constant)]
 fn detection(rng: &mut rand::rngs::StdRng, n_results: usize) -> Detection2D {
     let results = (0..n_results)
         .map(|i| {
@@ -96,7 +98,7 @@ fn smoke_detection(i: u32) -> SmokeDetection {
         base_y: 89.0,
         base_azimuth: -0.4,
         base_elevation: 0.0125,
-        bearing_from_intrinsics: i % 2 == 0,
+        bearing_from_intrinsics: i.is_multiple_of(2),
         frames_seen: 3 * i,
         first_seen: Time { sec: 1532815000, nanosec: 999_999_999 },
         confirmed: i > 1,

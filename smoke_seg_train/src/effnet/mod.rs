@@ -34,6 +34,8 @@ pub fn relu6(x: &Tensor) -> Tensor {
     x.clamp(0.0, 6.0)
 }
 
+// A convolution's arguments plus the two reference names: a struct would only rename them.
+#[allow(clippy::too_many_arguments)]
 fn conv_bn(p: &Path, conv: &str, bn: &str, c_in: i64, c_out: i64, k: i64, stride: i64, groups: i64) -> ConvBn {
     ConvBn {
         conv: Conv2d::new(p / conv, c_in, c_out, k, stride, 0, groups, false).tf_same(),
@@ -138,7 +140,11 @@ impl EfficientNet {
             let bound = 1.0 / (HEAD_CHANNELS as f64).sqrt();
             Head {
                 conv: conv_bn(p, "_conv_head", "_bn1", c_last, HEAD_CHANNELS, 1, 1, 1),
-                fc_weight: (p / "_fc").var("weight", &[NUM_CLASSES, HEAD_CHANNELS], Init::Uniform { lo: -bound, up: bound }),
+                fc_weight: (p / "_fc").var(
+                    "weight",
+                    &[NUM_CLASSES, HEAD_CHANNELS],
+                    Init::Uniform { lo: -bound, up: bound },
+                ),
                 fc_bias: (p / "_fc").var("bias", &[NUM_CLASSES], Init::Uniform { lo: -bound, up: bound }),
             }
         });
@@ -150,8 +156,14 @@ impl EfficientNet {
     /// pass, the costliest part of a training step here (the full-resolution depthwise layers:
     /// 2.75 of 5.4 s at batch 8, 480x640).
     pub fn freeze_to_stride(&mut self, stride: i64) {
-        self.frozen_blocks =
-            self.stage_strides.iter().zip(&self.stage_ends).filter(|(s, _)| **s <= stride).map(|(_, e)| e + 1).max().unwrap_or(0);
+        self.frozen_blocks = self
+            .stage_strides
+            .iter()
+            .zip(&self.stage_ends)
+            .filter(|(s, _)| **s <= stride)
+            .map(|(_, e)| e + 1)
+            .max()
+            .unwrap_or(0);
     }
 
     fn stem_forward(&self, x: &Tensor, train: bool) -> Tensor {

@@ -64,6 +64,8 @@ pub struct Conv2d {
 }
 
 impl Conv2d {
+    // The arguments of PyTorch's `nn.Conv2d`, in its order: a struct would only rename them.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         p: Path,
         c_in: i64,

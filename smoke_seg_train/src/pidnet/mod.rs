@@ -142,6 +142,8 @@ impl Layer {
 }
 
 /// The D branch's first two stages differ between S/M (`m == 2`) and L.
+// Network parts, built once: boxing the larger variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum DStage {
     /// `_make_single_layer(BasicBlock, ...)`: one block, no final ReLU, no index in its name.
@@ -165,12 +167,16 @@ impl DStage {
     }
 }
 
+// Network parts, built once: boxing the larger variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum Spp {
     Pappm(Pappm),
     Dappm(Dappm),
 }
 
+// Network parts, built once: boxing the larger variant would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum Fusion {
     Light(LightBag),

@@ -194,8 +194,8 @@ pub fn pairwise_loss(logit_up: &Tensor, lab: &Tensor, boxes: &Tensor, w: &BoxSup
         let (fa, fb) = pairs(&log_fg, dy, dx);
         let (ga, gb) = pairs(&log_bg, dy, dx);
         let same = Tensor::stack(&[fa + fb, ga + gb], 0).logsumexp([0i64].as_slice(), false);
-        sum = sum - (same * &weight).sum(Kind::Float);
-        count = count + weight.sum(Kind::Float);
+        sum -= (same * &weight).sum(Kind::Float);
+        count += weight.sum(Kind::Float);
     }
     sum / count.clamp_min(1.0)
 }
@@ -220,8 +220,9 @@ pub fn boxsup_loss(
     let mut terms = vec![("projection", proj), ("projection_p", proj_p), ("pairwise", pair)];
     if w.outside > 0.0 {
         let outside: Tensor = 1.0 - boxes;
-        let bg = main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean);
-        total = total + &bg * w.outside;
+        let bg =
+            main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean);
+        total += &bg * w.outside;
         terms.push(("outside", bg));
     }
     LossTerms { total, terms }

@@ -30,8 +30,8 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{self, Checkpoint, META_VARIANT};
 use crate::data::masks::read_mask;
 use crate::metrics::{Counts, MetricsAcc};
-use crate::pictures::{line_chart, save_png, Series};
 use crate::net::{Arch, Net};
+use crate::pictures::{line_chart, save_png, Series};
 use augment::Op;
 use loss::{BoxSupWeights, DistillWeights};
 use samples::{batch, draw_sample, CropConfig, Item};
@@ -647,7 +647,7 @@ impl Trainer {
             bar.inc(1);
             // Without a terminal the bar is hidden: a line every tenth of the epoch instead.
             let done = bar.position() as usize;
-            if bar.is_hidden() && (done % batches.div_ceil(10).max(1) == 0 || done == batches) {
+            if bar.is_hidden() && (done.is_multiple_of(batches.div_ceil(10).max(1)) || done == batches) {
                 eprintln!(
                     "epoch {epoch}/{}: batch {done}/{batches}, loss {:.4}",
                     self.cfg.epochs,
@@ -675,7 +675,7 @@ impl Trainer {
             .filter(|(n, _)| n.ends_with(".running_mean") || n.ends_with(".running_var"))
             .collect();
         let mut avg: Vec<Tensor> = stats.iter().map(|(_, t)| t.zeros_like()).collect();
-        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed ^ 0x5EED_B4, epoch as u64));
+        let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed ^ 0x005E_EDB4, epoch as u64));
         let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
         let bs = self.cfg.batch_size.max(1);
         tch::no_grad(|| {
@@ -936,7 +936,7 @@ pub fn show_augment(cfg: &TrainConfig, n: usize, out: &Path) -> Result<()> {
                 p.0 = [0, 255, 0];
             }
         }
-        tiles.push((img, format!("{}", op.map(|o| format!("{o:?}")).unwrap_or_default())));
+        tiles.push((img, op.map(|o| format!("{o:?}")).unwrap_or_default().to_string()));
     }
     let (w, h) = tiles.first().map(|t| t.0.dimensions()).unwrap_or((64, 64));
     let scale = (240.0 / w.max(h) as f32).min(1.0);

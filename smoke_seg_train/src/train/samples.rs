@@ -199,9 +199,10 @@ pub fn load_negatives(dirs: &[std::path::PathBuf], size: (u32, u32)) -> (Vec<Ite
 
 /// An image file that is not a FIgLib frame after ignition (`<epoch>_<offset>.jpg`, offset >= 0).
 fn is_smokeless_image(p: &Path) -> bool {
-    let ext_ok = p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-        matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")
-    });
+    let ext_ok = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"));
     let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
     let after_ignition = stem
         .split_once('_')
