@@ -14,7 +14,7 @@ use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
 
-use crate::bag::{BagSource, BagWriter, Damage};
+use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::FrameProcessor;
 use crate::params::NodeConfig;
 
@@ -143,26 +143,14 @@ fn pixels_from_cdr(type_name: &str, data: &[u8]) -> Result<(Header, Pixels<'stat
     }
 }
 
-pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
-    let started = Instant::now();
-    let mut source = BagSource::open(&opts.input)?;
-    let mut model = crate::default_model::open_model(
-        cfg.model_path.as_deref(),
-        cfg.onnxruntime_path.as_deref(),
-        &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
-    )?;
-    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
-    let (mean, std) = (model.info.mean, model.info.std);
-    let mut out = BagWriter::create(&opts.out)?;
-    if let Some(dir) = &opts.frames_dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-
-    // Pass 1: topics, types and counts (for the progress bar and the input topic choice).
-    let inventory = source.scan()?;
-    let types: BTreeMap<String, String> = inventory.topics.iter().map(|(k, (t, _))| (k.clone(), t.clone())).collect();
-    let mut summary = ReplaySummary { model: model.info.display_name(), threshold, ..Default::default() };
-    let image_topics: Vec<String> = if opts.topics.is_empty() {
+/// The image topics to replay: those asked for (others skipped with a warning, recorded in
+/// `summary`), or every Image and CompressedImage topic of the bag.
+fn choose_topics(
+    types: &BTreeMap<String, String>,
+    opts: &ReplayOptions,
+    summary: &mut ReplaySummary,
+) -> Result<Vec<String>> {
+    let topics: Vec<String> = if opts.topics.is_empty() {
         types.iter().filter(|(_, t)| *t == IMAGE_TYPE || *t == COMPRESSED_TYPE).map(|(k, _)| k.clone()).collect()
     } else {
         let mut v = Vec::new();
@@ -183,9 +171,261 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         }
         v
     };
-    if image_topics.is_empty() {
-        bail!("{} has no image topic to replay (topics: {:?}); pass --topics with sensor_msgs/Image or CompressedImage topics", opts.input.display(), types);
+    if topics.is_empty() {
+        bail!(
+            "{} has no image topic to replay (topics: {:?}); pass --topics with sensor_msgs/Image or CompressedImage topics",
+            opts.input.display(),
+            types
+        );
     }
+    Ok(topics)
+}
+
+/// The output topics of the node's default name.
+struct OutputTopics {
+    mask: String,
+    detections: String,
+    smoke_detections: String,
+    alert: String,
+    overlay: String,
+}
+
+impl OutputTopics {
+    fn new(cfg: &NodeConfig) -> Self {
+        OutputTopics {
+            mask: output_topic(cfg, "mask"),
+            detections: output_topic(cfg, "detections"),
+            smoke_detections: output_topic(cfg, "smoke_detections"),
+            alert: output_topic(cfg, "alert"),
+            overlay: format!("{}/compressed", output_topic(cfg, "overlay")),
+        }
+    }
+}
+
+/// A replay in progress: the model, the pipeline after inference, the output bag and what
+/// has been counted and collected so far.
+struct Replayer<'a> {
+    cfg: &'a NodeConfig,
+    opts: &'a ReplayOptions,
+    model: smoke_seg_infer::SmokeModel,
+    frames: FrameProcessor,
+    out: BagWriter,
+    image_topics: Vec<String>,
+    /// camera_info topic -> index of its image topic.
+    info_topics: BTreeMap<String, usize>,
+    camera_infos: Vec<Option<CameraInfo>>,
+    topics: OutputTopics,
+    sheet: SheetTiles,
+    timeline: Vec<TimelineRecord>,
+    alert_open: Option<(f64, f64)>,
+    summary: ReplaySummary,
+    bar: indicatif::ProgressBar,
+}
+
+/// Frame counts after which the peak resident memory is recorded.
+const RSS_MARKS: [u64; 2] = [200, 2000];
+
+impl Replayer<'_> {
+    /// One stored message of lap `lap` (stamps shifted by `shift` ns): copied into the output
+    /// bag on the first lap when it is an input topic, remembered when a camera_info, run when
+    /// an image.
+    fn message(&mut self, m: BagMessage, lap: usize, shift: u64) -> Result<()> {
+        let copy = self.image_topics.contains(&m.topic) || self.info_topics.contains_key(&m.topic);
+        if copy && lap == 0 {
+            if let Some((name, enc, data)) = &m.schema {
+                self.out.add_topic(&m.topic, name, enc, data)?;
+            }
+            if self.out.has_topic(&m.topic) {
+                self.out.write(&m.topic, m.log_time, m.publish_time, &m.data)?;
+            }
+        }
+        if let Some(&i) = self.info_topics.get(&m.topic) {
+            self.camera_infos[i] = smoke_seg_msgs::decode::<CameraInfo>(&m.data).ok();
+            return Ok(());
+        }
+        let Some(input) = self.image_topics.iter().position(|t| *t == m.topic) else { return Ok(()) };
+        let result = self.image(&m, input, shift);
+        self.bar.inc(1);
+        result
+    }
+
+    /// Counts a dropped frame by kind, with a warning naming it.
+    fn drop_frame(&mut self, m: &BagMessage, kind: &str, why: &dyn std::fmt::Display) {
+        *self.summary.bad_inputs.entry(kind.to_string()).or_insert(0) += 1;
+        tracing::warn!("{} at {}: dropped a bad frame ({kind}): {why}", m.topic, m.log_time);
+    }
+
+    /// One image through the pipeline and its messages into the output bag. A frame that
+    /// cannot be decoded or inferred is counted by kind and dropped, as the node does.
+    fn image(&mut self, m: &BagMessage, input: usize, shift: u64) -> Result<()> {
+        let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data) {
+            Ok(v) => v,
+            Err(bad) => {
+                self.drop_frame(m, bad.kind(), &bad);
+                return Ok(());
+            }
+        };
+        if shift > 0 {
+            header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
+        }
+        let (mean, std) = (self.model.info.mean, self.model.info.std);
+        let tensor = preprocess(&pixels, self.cfg.input_height, self.cfg.input_width, mean, std);
+        let prob = match self.model.run(tensor.view()) {
+            Ok(p) => p,
+            Err(e) => {
+                self.drop_frame(m, "inference", &e);
+                return Ok(());
+            }
+        };
+        let (ph, pw) = (prob.shape()[2], prob.shape()[3]);
+        let prob = prob.into_shape_with_order((ph, pw))?;
+        let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref());
+        let log_time = m.log_time + shift;
+        self.out.write_msg(&self.topics.mask, log_time, &done.messages.mask)?;
+        self.out.write_msg(&self.topics.detections, log_time, &done.messages.detections)?;
+        self.out.write_msg(&self.topics.smoke_detections, log_time, &done.messages.smoke_detections)?;
+        self.out.write_msg(&self.topics.alert, log_time, &done.messages.alert)?;
+        self.pictures(&done, &header, &pixels, log_time)?;
+        self.record(&m.topic, &done, &header);
+        Ok(())
+    }
+
+    /// Overlays where asked: on the overlay topic, as PNG files of frames with detections, and
+    /// as thumbnails for the contact sheet.
+    fn pictures(
+        &mut self,
+        done: &crate::frame::ProcessedFrame,
+        header: &Header,
+        pixels: &Pixels,
+        t: u64,
+    ) -> Result<()> {
+        let n_det = done.segmentation.regions.len() as u64;
+        let stamp = header.stamp.as_secs_f64();
+        let opts = self.opts;
+        let (sheet_det, sheet_strip) =
+            if opts.contact_sheet.is_some() { self.sheet.wants(stamp, n_det, opts.ignition) } else { (false, false) };
+        if !(opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) || sheet_det || sheet_strip) {
+            return Ok(());
+        }
+        let overlay = done.overlay(header, pixels);
+        let rgb = image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
+        if sheet_det || sheet_strip {
+            let thumb = image::imageops::resize(&rgb, TILE.0, TILE.1, image::imageops::FilterType::Triangle);
+            let caption = SheetTiles::caption(stamp, n_det, opts.ignition);
+            if sheet_det {
+                self.sheet.detections.push((thumb.clone(), caption.clone()));
+            }
+            if sheet_strip {
+                self.sheet.strip.push((thumb, caption));
+            }
+        }
+        if opts.overlay {
+            let mut jpeg = Vec::new();
+            image::DynamicImage::ImageRgb8(rgb.clone())
+                .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
+            let msg =
+                CompressedImage { header: header.clone(), format: "rgb8; jpeg compressed rgb8".into(), data: jpeg };
+            self.out.write_msg(&self.topics.overlay, t, &msg)?;
+        }
+        if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
+            let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
+            rgb.save(&path).with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// Counts, alert intervals, the timeline and memory marks of one processed frame.
+    fn record(&mut self, topic: &str, done: &crate::frame::ProcessedFrame, header: &Header) {
+        let n_det = done.segmentation.regions.len() as u64;
+        let stamp = header.stamp.as_secs_f64();
+        let s = &mut self.summary;
+        s.frames += 1;
+        s.detections += n_det;
+        s.frames_with_detections += u64::from(n_det > 0);
+        if done.alert.active {
+            self.alert_open = Some(self.alert_open.map_or((stamp, stamp), |(a, _)| (a, stamp)));
+        } else if let Some(iv) = self.alert_open.take() {
+            s.alert_intervals.push(iv);
+        }
+        if self.opts.timeline.is_some() {
+            let detections = done
+                .segmentation
+                .regions
+                .iter()
+                .zip(&done.tracks)
+                .map(|(r, t)| TimelineDetection {
+                    track_id: t.track_id,
+                    area_fraction: r.area_fraction,
+                    score: r.score,
+                    confirmed: t.confirmed,
+                })
+                .collect();
+            self.timeline.push(TimelineRecord {
+                topic: topic.to_string(),
+                stamp,
+                stamp_ns: header.stamp.as_nanos(),
+                detections,
+                alert: done.alert.active,
+            });
+        }
+        if RSS_MARKS.contains(&s.frames) {
+            if let Some(kb) = peak_rss_kb() {
+                s.peak_rss_kb.push((s.frames, kb));
+            }
+        }
+    }
+
+    /// Closes the output bag and writes the contact sheet and the timeline.
+    fn finish(mut self, source: &BagSource, started: Instant) -> Result<ReplaySummary> {
+        self.bar.finish_and_clear();
+        if let Some(iv) = self.alert_open.take() {
+            self.summary.alert_intervals.push(iv);
+        }
+        self.summary.damage = source.damage.iter().map(Damage::to_string).collect();
+        for d in &self.summary.damage {
+            tracing::warn!("{d}");
+        }
+        self.summary.output_counts = self.out.finish()?;
+        if let Some(path) = &self.opts.contact_sheet {
+            std::mem::take(&mut self.sheet).write(path)?;
+        }
+        if let Some(path) = &self.opts.timeline {
+            std::fs::write(path, serde_json::to_vec_pretty(&self.timeline)?)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        self.summary.seconds = started.elapsed().as_secs_f64();
+        Ok(self.summary)
+    }
+}
+
+fn progress_bar(show: bool, total_frames: u64) -> indicatif::ProgressBar {
+    let bar = if show { indicatif::ProgressBar::new(total_frames) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} replay [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// Replays `opts.input` through the node's pipeline into `opts.out`: opens the model and the
+/// bags, chooses the topics (a first pass counts them), then runs every lap.
+pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
+    let started = Instant::now();
+    let mut source = BagSource::open(&opts.input)?;
+    let model = crate::default_model::open_model(
+        cfg.model_path.as_deref(),
+        cfg.onnxruntime_path.as_deref(),
+        &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
+    )?;
+    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+    let out = BagWriter::create(&opts.out)?;
+    if let Some(dir) = &opts.frames_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let inventory = source.scan()?;
+    let types: BTreeMap<String, String> = inventory.topics.iter().map(|(k, (t, _))| (k.clone(), t.clone())).collect();
+    let mut summary = ReplaySummary { model: model.info.display_name(), threshold, ..Default::default() };
+    let image_topics = choose_topics(&types, opts, &mut summary)?;
     let info_topics: BTreeMap<String, usize> = image_topics
         .iter()
         .enumerate()
@@ -194,159 +434,28 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
         .collect();
     let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>()
         * opts.loops.max(1) as u64;
-    let bar = if opts.progress { indicatif::ProgressBar::new(total_frames) } else { indicatif::ProgressBar::hidden() };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} replay [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-
-    let mut frames = FrameProcessor::new(cfg, threshold, model.info.display_name(), image_topics.len());
-    let mut sheet = SheetTiles::default();
-    let topic_mask = output_topic(cfg, "mask");
-    let topic_det = output_topic(cfg, "detections");
-    let topic_smoke = output_topic(cfg, "smoke_detections");
-    let topic_alert = output_topic(cfg, "alert");
-    let topic_overlay = format!("{}/compressed", output_topic(cfg, "overlay"));
-    let mut timeline: Vec<TimelineRecord> = Vec::new();
-    let mut camera_infos: Vec<Option<CameraInfo>> = vec![None; image_topics.len()];
-    let mut alert_open: Option<(f64, f64)> = None;
+    let mut r = Replayer {
+        cfg,
+        opts,
+        frames: FrameProcessor::new(cfg, threshold, model.info.display_name(), image_topics.len()),
+        model,
+        out,
+        camera_infos: vec![None; image_topics.len()],
+        image_topics,
+        info_topics,
+        topics: OutputTopics::new(cfg),
+        sheet: SheetTiles::default(),
+        timeline: Vec::new(),
+        alert_open: None,
+        summary,
+        bar: progress_bar(opts.progress, total_frames),
+    };
     let span = inventory.span.map_or(0, |(a, b)| b - a + 1_000_000_000);
-    let rss_marks = [200u64, 2000];
-
     for lap in 0..opts.loops.max(1) {
         let shift = span * lap as u64;
-        let result = source.for_each(|m| -> Result<()> {
-            let log_time = m.log_time + shift;
-            // copy the input topics (and their camera_info) into the output bag
-            let copy = image_topics.contains(&m.topic) || info_topics.contains_key(&m.topic);
-            if copy && lap == 0 {
-                if let Some((name, enc, data)) = &m.schema {
-                    out.add_topic(&m.topic, name, enc, data)?;
-                }
-                if out.has_topic(&m.topic) {
-                    out.write(&m.topic, m.log_time, m.publish_time, &m.data)?;
-                }
-            }
-            if let Some(&i) = info_topics.get(&m.topic) {
-                camera_infos[i] = smoke_seg_msgs::decode::<CameraInfo>(&m.data).ok();
-                return Ok(());
-            }
-            let Some(input) = image_topics.iter().position(|t| *t == m.topic) else { return Ok(()) };
-            let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data) {
-                Ok(v) => v,
-                Err(bad) => {
-                    *summary.bad_inputs.entry(bad.kind().to_string()).or_insert(0) += 1;
-                    tracing::warn!("{} at {}: dropped a bad frame ({}): {bad}", m.topic, m.log_time, bad.kind());
-                    bar.inc(1);
-                    return Ok(());
-                }
-            };
-            if shift > 0 {
-                header.stamp =
-                    smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
-            }
-            let tensor = preprocess(&pixels, cfg.input_height, cfg.input_width, mean, std);
-            let prob = model.run(tensor.view())?;
-            let (ph, pw) = (prob.shape()[2], prob.shape()[3]);
-            let prob = prob.into_shape_with_order((ph, pw))?;
-            let done = frames.process(input, &header, &pixels, prob.view(), camera_infos[input].as_ref());
-            out.write_msg(&topic_mask, log_time, &done.messages.mask)?;
-            out.write_msg(&topic_det, log_time, &done.messages.detections)?;
-            out.write_msg(&topic_smoke, log_time, &done.messages.smoke_detections)?;
-            out.write_msg(&topic_alert, log_time, &done.messages.alert)?;
-            let n_det = done.segmentation.regions.len() as u64;
-            let stamp = header.stamp.as_secs_f64();
-            let (sheet_det, sheet_strip) =
-                if opts.contact_sheet.is_some() { sheet.wants(stamp, n_det, opts.ignition) } else { (false, false) };
-            if opts.overlay || (n_det > 0 && opts.frames_dir.is_some()) || sheet_det || sheet_strip {
-                let overlay = done.overlay(&header, &pixels);
-                let rgb =
-                    image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
-                if sheet_det || sheet_strip {
-                    let thumb = image::imageops::resize(&rgb, TILE.0, TILE.1, image::imageops::FilterType::Triangle);
-                    let caption = SheetTiles::caption(stamp, n_det, opts.ignition);
-                    if sheet_det {
-                        sheet.detections.push((thumb.clone(), caption.clone()));
-                    }
-                    if sheet_strip {
-                        sheet.strip.push((thumb, caption));
-                    }
-                }
-                if opts.overlay {
-                    let mut jpeg = Vec::new();
-                    image::DynamicImage::ImageRgb8(rgb.clone())
-                        .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
-                    out.write_msg(
-                        &topic_overlay,
-                        log_time,
-                        &CompressedImage {
-                            header: header.clone(),
-                            format: "rgb8; jpeg compressed rgb8".into(),
-                            data: jpeg,
-                        },
-                    )?;
-                }
-                if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
-                    let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
-                    rgb.save(&path).with_context(|| format!("writing {}", path.display()))?;
-                }
-            }
-            summary.frames += 1;
-            summary.detections += n_det;
-            summary.frames_with_detections += u64::from(n_det > 0);
-            if done.alert.active {
-                alert_open = Some(alert_open.map_or((stamp, stamp), |(a, _)| (a, stamp)));
-            } else if let Some(iv) = alert_open.take() {
-                summary.alert_intervals.push(iv);
-            }
-            if opts.timeline.is_some() {
-                timeline.push(TimelineRecord {
-                    topic: m.topic.clone(),
-                    stamp,
-                    stamp_ns: header.stamp.as_nanos(),
-                    detections: done
-                        .segmentation
-                        .regions
-                        .iter()
-                        .zip(&done.tracks)
-                        .map(|(r, t)| TimelineDetection {
-                            track_id: t.track_id,
-                            area_fraction: r.area_fraction,
-                            score: r.score,
-                            confirmed: t.confirmed,
-                        })
-                        .collect(),
-                    alert: done.alert.active,
-                });
-            }
-            if rss_marks.contains(&summary.frames) {
-                if let Some(kb) = peak_rss_kb() {
-                    summary.peak_rss_kb.push((summary.frames, kb));
-                }
-            }
-            bar.inc(1);
-            Ok(())
-        })?;
-        result?;
+        source.for_each(|m| r.message(m, lap, shift))??;
     }
-    bar.finish_and_clear();
-    if let Some(iv) = alert_open.take() {
-        summary.alert_intervals.push(iv);
-    }
-    summary.damage = source.damage.iter().map(Damage::to_string).collect();
-    for d in &summary.damage {
-        tracing::warn!("{d}");
-    }
-    summary.output_counts = out.finish()?;
-    if let Some(path) = &opts.contact_sheet {
-        std::mem::take(&mut sheet).write(path)?;
-    }
-    if let Some(path) = &opts.timeline {
-        std::fs::write(path, serde_json::to_vec_pretty(&timeline)?)
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    summary.seconds = started.elapsed().as_secs_f64();
-    Ok(summary)
+    r.finish(&source, started)
 }
 
 /// The summary as people read it.

@@ -60,71 +60,9 @@ enum Command {
     /// Print the parameter counts of PIDNet-S, -M and -L (one class).
     Params,
     /// Turn every image's boxes into a pseudo-mask PNG (resumable: existing masks are kept).
-    Teach {
-        /// box (filled boxes), boxsup (a box-supervised PIDNet-M/L: --checkpoint) or sam
-        /// (box-prompted Segment Anything in ONNX: --sam-encoder, --sam-decoder).
-        #[arg(long, default_value = "box")]
-        teacher: String,
-        /// Folder of Pascal VOC XML files.
-        #[arg(long)]
-        boxes: PathBuf,
-        /// Folder of the images the boxes refer to.
-        #[arg(long)]
-        images: PathBuf,
-        #[arg(long)]
-        out: PathBuf,
-        /// boxsup: the trained teacher (best.safetensors of `train --boxes`).
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// boxsup: share of a box the network must fill, else the box is used.
-        #[arg(long, default_value_t = 0.3)]
-        min_fill: f32,
-        /// boxsup: probability above which a pixel is smoke.
-        #[arg(long, default_value_t = 0.5)]
-        boxsup_threshold: f32,
-        /// boxsup: smallest side of the window the network sees around each box (whole frames:
-        /// at least the image's larger side).
-        #[arg(long, default_value_t = 192)]
-        window: u32,
-        /// sam: the image encoder and prompt decoder ONNX files.
-        #[arg(long)]
-        sam_encoder: Option<PathBuf>,
-        #[arg(long)]
-        sam_decoder: Option<PathBuf>,
-        /// sam: margin around each box (share of its size) its mask is clipped to.
-        #[arg(long, default_value_t = 0.1)]
-        margin: f32,
-        /// sam: prompts per box; above 1, corners are jittered and pixels take the majority vote.
-        #[arg(long, default_value_t = 1)]
-        prompts: usize,
-        /// sam: largest corner shift of a jittered prompt (share of the box size).
-        #[arg(long, default_value_t = 0.1)]
-        jitter: f32,
-        /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
-        #[arg(long)]
-        ort_path: Option<PathBuf>,
-    },
+    Teach(TeachArgs),
     /// A teacher's masks against human masks (the metrics of the method), as JSON.
-    TeacherReport {
-        #[arg(long)]
-        masks_dir: PathBuf,
-        /// Human masks: a folder with masks/ and index.csv (image, source, view).
-        #[arg(long)]
-        human: PathBuf,
-        /// Only the validation views of a training run (its split.json), with views.csv.
-        #[arg(long, requires = "views")]
-        split: Option<PathBuf>,
-        #[arg(long)]
-        views: Option<PathBuf>,
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Overlay gallery PNG (teacher mask red, human outline green).
-        #[arg(long)]
-        gallery: Option<PathBuf>,
-        /// Image folders for the gallery (default: <human>/images and ../afm/images beside it).
-        #[arg(long)]
-        images: Vec<PathBuf>,
-    },
+    TeacherReport(TeacherReportArgs),
     /// Train a PIDNet: distil a teacher's masks (--masks), or learn from boxes alone (--boxes,
     /// box supervision: the boxsup teacher). Resumable; writes metrics.csv, curves.png and
     /// model.onnx into --out.
@@ -132,89 +70,166 @@ enum Command {
     /// Measure an exported model the way the method reports it, through the node's pre- and
     /// post-processing: mIoU, accuracy, precision, recall, F1 (overall, per source) and the
     /// false-positive rate on smokeless images.
-    Eval {
-        #[arg(long)]
-        model: PathBuf,
-        /// Image folders, searched in order (repeat the flag).
-        #[arg(long, required = true)]
-        images: Vec<PathBuf>,
-        /// Human masks folder (<name>.png).
-        #[arg(long)]
-        masks: PathBuf,
-        /// index.csv (image, source, view): which masks and their source.
-        #[arg(long)]
-        index: Option<PathBuf>,
-        /// Only the validation views of a training run (its split.json), with views.csv.
-        #[arg(long, requires = "views")]
-        split: Option<PathBuf>,
-        #[arg(long)]
-        views: Option<PathBuf>,
-        /// A folder of smokeless images (repeatable).
-        #[arg(long)]
-        smokeless: Vec<PathBuf>,
-        /// A FIgLib scene folder: its frames with a negative offset are smokeless (repeatable).
-        #[arg(long)]
-        smokeless_figlib: Vec<PathBuf>,
-        /// Model input size HxW.
-        #[arg(long, default_value = "480x640")]
-        size: String,
-        /// Probability threshold (default: the model's metadata).
-        #[arg(long)]
-        threshold: Option<f32>,
-        /// Smallest region counted as a detection, as a share of the image (the node's default).
-        #[arg(long, default_value_t = 1e-4)]
-        min_area: f32,
-        #[arg(long, default_value_t = 2)]
-        threads: usize,
-        #[arg(long)]
-        ort_path: Option<PathBuf>,
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Contact sheet of overlays (prediction red, human outline green).
-        #[arg(long)]
-        gallery: Option<PathBuf>,
-    },
+    Eval(EvalArgs),
     /// Images per second of a PIDNet training step (forward, loss, backward, AdamW) in tch.
-    BenchTrain {
-        /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite + FPN).
-        #[arg(long, default_value = "s")]
-        variant: Arch,
-        /// Convolutions in bf16 or fp32 (default: bf16 where the CPU has it).
-        #[arg(long, value_enum)]
-        precision: Option<TrainPrecision>,
-        /// bf16 convolutions on channels-last tensors.
-        #[arg(long)]
-        channels_last: bool,
-        /// EfficientNet-Lite: stem and stages up to this output stride frozen (0: none).
-        #[arg(long, default_value_t = 0)]
-        freeze_to_stride: i64,
-        #[arg(long, default_value_t = 16)]
-        batch: i64,
-        #[arg(long, value_delimiter = ',', default_value = "480x640,320x320")]
-        sizes: Vec<String>,
-        #[arg(long, default_value_t = 3)]
-        iterations: usize,
-        #[arg(long)]
-        threads: Option<usize>,
-    },
+    BenchTrain(BenchTrainArgs),
     /// Time tch against ONNX Runtime on the exported graph, same input, one run.
-    Bench {
-        #[arg(long, default_value = "s")]
-        variant: Variant,
-        /// Input sizes, HxW, multiples of 8.
-        #[arg(long, value_delimiter = ',', default_value = "576x1024,1080x1920")]
-        sizes: Vec<String>,
-        #[arg(long, default_value_t = 2)]
-        threads: usize,
-        #[arg(long, default_value_t = 10)]
-        iterations: usize,
-        /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
-        #[arg(long)]
-        ort_path: Option<PathBuf>,
-        /// Also write the rows as JSON here.
-        #[arg(long)]
-        json: Option<PathBuf>,
-    },
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct TeachArgs {
+    /// box (filled boxes), boxsup (a box-supervised PIDNet-M/L: --checkpoint) or sam
+    /// (box-prompted Segment Anything in ONNX: --sam-encoder, --sam-decoder).
+    #[arg(long, default_value = "box")]
+    teacher: String,
+    /// Folder of Pascal VOC XML files.
+    #[arg(long)]
+    boxes: PathBuf,
+    /// Folder of the images the boxes refer to.
+    #[arg(long)]
+    images: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    /// boxsup: the trained teacher (best.safetensors of `train --boxes`).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// boxsup: share of a box the network must fill, else the box is used.
+    #[arg(long, default_value_t = 0.3)]
+    min_fill: f32,
+    /// boxsup: probability above which a pixel is smoke.
+    #[arg(long, default_value_t = 0.5)]
+    boxsup_threshold: f32,
+    /// boxsup: smallest side of the window the network sees around each box (whole frames:
+    /// at least the image's larger side).
+    #[arg(long, default_value_t = 192)]
+    window: u32,
+    /// sam: the image encoder and prompt decoder ONNX files.
+    #[arg(long)]
+    sam_encoder: Option<PathBuf>,
+    #[arg(long)]
+    sam_decoder: Option<PathBuf>,
+    /// sam: margin around each box (share of its size) its mask is clipped to.
+    #[arg(long, default_value_t = 0.1)]
+    margin: f32,
+    /// sam: prompts per box; above 1, corners are jittered and pixels take the majority vote.
+    #[arg(long, default_value_t = 1)]
+    prompts: usize,
+    /// sam: largest corner shift of a jittered prompt (share of the box size).
+    #[arg(long, default_value_t = 0.1)]
+    jitter: f32,
+    /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
+    #[arg(long)]
+    ort_path: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct TeacherReportArgs {
+    #[arg(long)]
+    masks_dir: PathBuf,
+    /// Human masks: a folder with masks/ and index.csv (image, source, view).
+    #[arg(long)]
+    human: PathBuf,
+    /// Only the validation views of a training run (its split.json), with views.csv.
+    #[arg(long, requires = "views")]
+    split: Option<PathBuf>,
+    #[arg(long)]
+    views: Option<PathBuf>,
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Overlay gallery PNG (teacher mask red, human outline green).
+    #[arg(long)]
+    gallery: Option<PathBuf>,
+    /// Image folders for the gallery (default: <human>/images and ../afm/images beside it).
+    #[arg(long)]
+    images: Vec<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    #[arg(long)]
+    model: PathBuf,
+    /// Image folders, searched in order (repeat the flag).
+    #[arg(long, required = true)]
+    images: Vec<PathBuf>,
+    /// Human masks folder (<name>.png).
+    #[arg(long)]
+    masks: PathBuf,
+    /// index.csv (image, source, view): which masks and their source.
+    #[arg(long)]
+    index: Option<PathBuf>,
+    /// Only the validation views of a training run (its split.json), with views.csv.
+    #[arg(long, requires = "views")]
+    split: Option<PathBuf>,
+    #[arg(long)]
+    views: Option<PathBuf>,
+    /// A folder of smokeless images (repeatable).
+    #[arg(long)]
+    smokeless: Vec<PathBuf>,
+    /// A FIgLib scene folder: its frames with a negative offset are smokeless (repeatable).
+    #[arg(long)]
+    smokeless_figlib: Vec<PathBuf>,
+    /// Model input size HxW.
+    #[arg(long, default_value = "480x640")]
+    size: String,
+    /// Probability threshold (default: the model's metadata).
+    #[arg(long)]
+    threshold: Option<f32>,
+    /// Smallest region counted as a detection, as a share of the image (the node's default).
+    #[arg(long, default_value_t = 1e-4)]
+    min_area: f32,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    #[arg(long)]
+    ort_path: Option<PathBuf>,
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Contact sheet of overlays (prediction red, human outline green).
+    #[arg(long)]
+    gallery: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct BenchTrainArgs {
+    /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite + FPN).
+    #[arg(long, default_value = "s")]
+    variant: Arch,
+    /// Convolutions in bf16 or fp32 (default: bf16 where the CPU has it).
+    #[arg(long, value_enum)]
+    precision: Option<TrainPrecision>,
+    /// bf16 convolutions on channels-last tensors.
+    #[arg(long)]
+    channels_last: bool,
+    /// EfficientNet-Lite: stem and stages up to this output stride frozen (0: none).
+    #[arg(long, default_value_t = 0)]
+    freeze_to_stride: i64,
+    #[arg(long, default_value_t = 16)]
+    batch: i64,
+    #[arg(long, value_delimiter = ',', default_value = "480x640,320x320")]
+    sizes: Vec<String>,
+    #[arg(long, default_value_t = 3)]
+    iterations: usize,
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[arg(long, default_value = "s")]
+    variant: Variant,
+    /// Input sizes, HxW, multiples of 8.
+    #[arg(long, value_delimiter = ',', default_value = "576x1024,1080x1920")]
+    sizes: Vec<String>,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    #[arg(long, default_value_t = 10)]
+    iterations: usize,
+    /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
+    #[arg(long)]
+    ort_path: Option<PathBuf>,
+    /// Also write the rows as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -445,85 +460,8 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Teach {
-            teacher,
-            boxes,
-            images,
-            out,
-            checkpoint,
-            min_fill,
-            boxsup_threshold,
-            window,
-            sam_encoder,
-            sam_decoder,
-            margin,
-            prompts,
-            jitter,
-            ort_path,
-        } => {
-            use smoke_seg_train::teach;
-            let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
-            for s in &skipped {
-                eprintln!("warning: {s}");
-            }
-            let s = match teacher.as_str() {
-                "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
-                "boxsup" => {
-                    let ck = checkpoint.context(
-                        "--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)",
-                    )?;
-                    let t = teach::boxsup::BoxSupTeacher::load(
-                        &ck,
-                        teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
-                    )?;
-                    teach::teach(&labelled, &out, |l| t.mask(l), true)?
-                }
-                "sam" => {
-                    let (Some(enc), Some(dec)) = (sam_encoder, sam_decoder) else {
-                        anyhow::bail!("--teacher sam needs --sam-encoder and --sam-decoder (README: SAM teacher)");
-                    };
-                    let cfg = teach::sam::SamConfig { margin, prompts, jitter, seed: 0 };
-                    let mut t = teach::sam::SamTeacher::load(&enc, &dec, ort_path.as_deref(), cfg)?;
-                    teach::teach(&labelled, &out, |l| t.mask(l), true)?
-                }
-                other => anyhow::bail!("unknown teacher {other:?} (available: box, boxsup, sam)"),
-            };
-            for sk in &s.skipped {
-                eprintln!("warning: {sk}");
-            }
-            println!(
-                "teach ({teacher}): {} masks written, {} already there, {} label files and {} images skipped; masks in {}",
-                s.written,
-                s.kept,
-                skipped.len(),
-                s.skipped.len(),
-                out.display()
-            );
-            Ok(())
-        }
-        Command::TeacherReport { masks_dir, human, split, views, json, gallery, images } => {
-            let only = match (&split, &views) {
-                (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
-                _ => None,
-            };
-            let mut r = smoke_seg_train::teach::report(&masks_dir, &human, only.as_ref())?;
-            if let Some(s) = &split {
-                r["split"] =
-                    serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
-            }
-            let text = serde_json::to_string_pretty(&r)?;
-            println!("{text}");
-            if let Some(p) = json {
-                std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
-            }
-            if let Some(g) = gallery {
-                let dirs =
-                    if images.is_empty() { vec![human.join("images"), human.join("../afm/images")] } else { images };
-                let n = smoke_seg_train::teach::report_gallery(&masks_dir, &human, &dirs, only.as_ref(), 24, &g)?;
-                eprintln!("wrote {} ({n} images)", g.display());
-            }
-            Ok(())
-        }
+        Command::Teach(args) => teach(args),
+        Command::TeacherReport(args) => teacher_report(args),
         Command::Train(args) => {
             let (cfg, resume, show) = args.into_config()?;
             match show {
@@ -537,109 +475,9 @@ fn run(cli: Cli) -> Result<()> {
                 None => smoke_seg_train::train::train(cfg, resume),
             }
         }
-        Command::Eval {
-            model,
-            images,
-            masks,
-            index,
-            split,
-            views,
-            smokeless,
-            smokeless_figlib,
-            size,
-            threshold,
-            min_area,
-            threads,
-            ort_path,
-            json,
-            gallery,
-        } => {
-            let (h, w) = commands::parse_size(&size)?;
-            let only = match (&split, &views) {
-                (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
-                _ => None,
-            };
-            let cfg = smoke_seg_train::eval::EvalConfig {
-                model,
-                images,
-                masks,
-                index,
-                only,
-                smokeless,
-                smokeless_figlib,
-                size: (h as usize, w as usize),
-                threshold,
-                min_area_fraction: min_area,
-                threads,
-                ort_path,
-                gallery: gallery.clone(),
-            };
-            let r = smoke_seg_train::eval::evaluate(&cfg)?;
-            let text = serde_json::to_string_pretty(&r)?;
-            println!("{text}");
-            if let Some(p) = json {
-                std::fs::write(&p, &text).with_context(|| format!("writing {}", p.display()))?;
-            }
-            if let Some(g) = gallery {
-                eprintln!("wrote {}", g.display());
-            }
-            Ok(())
-        }
-        Command::BenchTrain {
-            variant,
-            precision,
-            channels_last,
-            freeze_to_stride,
-            batch,
-            sizes,
-            iterations,
-            threads,
-        } => {
-            if let Some(t) = threads {
-                tch::set_num_threads(t as i32);
-            }
-            let precision = precision.unwrap_or_else(TrainPrecision::best_available);
-            let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
-            println!(
-                "{} training step (forward, loss, backward, AdamW), batch {batch}, {precision:?}, {} threads:",
-                variant.title(),
-                tch::get_num_threads()
-            );
-            for (h, w) in sizes {
-                let opts = smoke_seg_train::bench::StepOptions { precision, channels_last, freeze_to_stride };
-                let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
-                println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
-            }
-            Ok(())
-        }
-        Command::Bench { variant, sizes, threads, iterations, ort_path, json } => {
-            let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
-            let scratch = commands::scratch_dir();
-            std::fs::create_dir_all(&scratch)?;
-            let rows =
-                smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
-            let _ = std::fs::remove_dir_all(&scratch);
-            let rows = rows?;
-            println!(
-                "PIDNet-{} inference, {threads} threads, median of {iterations}:",
-                variant.as_str().to_uppercase()
-            );
-            println!("{:>10}  {:>10}  {:>10}  {:>12}  {:>10}", "size", "tch ms", "ORT ms", "tch/ORT", "max |diff|");
-            for r in &rows {
-                println!(
-                    "{:>10}  {:>10.1}  {:>10.1}  {:>12.2}  {:>10.2e}",
-                    format!("{}x{}", r.height, r.width),
-                    r.tch_ms_median,
-                    r.ort_ms_median,
-                    r.ort_speedup,
-                    r.max_abs_diff
-                );
-            }
-            if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_vec_pretty(&rows)?)?;
-            }
-            Ok(())
-        }
+        Command::Eval(args) => eval(args),
+        Command::BenchTrain(args) => bench_train(args),
+        Command::Bench(args) => bench(args),
     }
 }
 
@@ -651,4 +489,182 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn teach(args: TeachArgs) -> Result<()> {
+    let TeachArgs {
+        teacher,
+        boxes,
+        images,
+        out,
+        checkpoint,
+        min_fill,
+        boxsup_threshold,
+        window,
+        sam_encoder,
+        sam_decoder,
+        margin,
+        prompts,
+        jitter,
+        ort_path,
+    } = args;
+    use smoke_seg_train::teach;
+    let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
+    for s in &skipped {
+        eprintln!("warning: {s}");
+    }
+    let s = match teacher.as_str() {
+        "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
+        "boxsup" => {
+            let ck = checkpoint.context(
+                "--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)",
+            )?;
+            let t = teach::boxsup::BoxSupTeacher::load(
+                &ck,
+                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
+            )?;
+            teach::teach(&labelled, &out, |l| t.mask(l), true)?
+        }
+        "sam" => {
+            let (Some(enc), Some(dec)) = (sam_encoder, sam_decoder) else {
+                anyhow::bail!("--teacher sam needs --sam-encoder and --sam-decoder (README: SAM teacher)");
+            };
+            let cfg = teach::sam::SamConfig { margin, prompts, jitter, seed: 0 };
+            let mut t = teach::sam::SamTeacher::load(&enc, &dec, ort_path.as_deref(), cfg)?;
+            teach::teach(&labelled, &out, |l| t.mask(l), true)?
+        }
+        other => anyhow::bail!("unknown teacher {other:?} (available: box, boxsup, sam)"),
+    };
+    for sk in &s.skipped {
+        eprintln!("warning: {sk}");
+    }
+    println!(
+        "teach ({teacher}): {} masks written, {} already there, {} label files and {} images skipped; masks in {}",
+        s.written,
+        s.kept,
+        skipped.len(),
+        s.skipped.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn teacher_report(args: TeacherReportArgs) -> Result<()> {
+    let TeacherReportArgs { masks_dir, human, split, views, json, gallery, images } = args;
+    let only = match (&split, &views) {
+        (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
+        _ => None,
+    };
+    let mut r = smoke_seg_train::teach::report(&masks_dir, &human, only.as_ref())?;
+    if let Some(s) = &split {
+        r["split"] = serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
+    }
+    let text = serde_json::to_string_pretty(&r)?;
+    println!("{text}");
+    if let Some(p) = json {
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(g) = gallery {
+        let dirs = if images.is_empty() { vec![human.join("images"), human.join("../afm/images")] } else { images };
+        let n = smoke_seg_train::teach::report_gallery(&masks_dir, &human, &dirs, only.as_ref(), 24, &g)?;
+        eprintln!("wrote {} ({n} images)", g.display());
+    }
+    Ok(())
+}
+
+fn eval(args: EvalArgs) -> Result<()> {
+    let EvalArgs {
+        model,
+        images,
+        masks,
+        index,
+        split,
+        views,
+        smokeless,
+        smokeless_figlib,
+        size,
+        threshold,
+        min_area,
+        threads,
+        ort_path,
+        json,
+        gallery,
+    } = args;
+    let (h, w) = commands::parse_size(&size)?;
+    let only = match (&split, &views) {
+        (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
+        _ => None,
+    };
+    let cfg = smoke_seg_train::eval::EvalConfig {
+        model,
+        images,
+        masks,
+        index,
+        only,
+        smokeless,
+        smokeless_figlib,
+        size: (h as usize, w as usize),
+        threshold,
+        min_area_fraction: min_area,
+        threads,
+        ort_path,
+        gallery: gallery.clone(),
+    };
+    let r = smoke_seg_train::eval::evaluate(&cfg)?;
+    let text = serde_json::to_string_pretty(&r)?;
+    println!("{text}");
+    if let Some(p) = json {
+        std::fs::write(&p, &text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(g) = gallery {
+        eprintln!("wrote {}", g.display());
+    }
+    Ok(())
+}
+
+fn bench_train(args: BenchTrainArgs) -> Result<()> {
+    let BenchTrainArgs { variant, precision, channels_last, freeze_to_stride, batch, sizes, iterations, threads } =
+        args;
+    if let Some(t) = threads {
+        tch::set_num_threads(t as i32);
+    }
+    let precision = precision.unwrap_or_else(TrainPrecision::best_available);
+    let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
+    println!(
+        "{} training step (forward, loss, backward, AdamW), batch {batch}, {precision:?}, {} threads:",
+        variant.title(),
+        tch::get_num_threads()
+    );
+    for (h, w) in sizes {
+        let opts = smoke_seg_train::bench::StepOptions { precision, channels_last, freeze_to_stride };
+        let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
+        println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
+    }
+    Ok(())
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    let BenchArgs { variant, sizes, threads, iterations, ort_path, json } = args;
+    let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
+    let scratch = commands::scratch_dir();
+    std::fs::create_dir_all(&scratch)?;
+    let rows = smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
+    let _ = std::fs::remove_dir_all(&scratch);
+    let rows = rows?;
+    println!("PIDNet-{} inference, {threads} threads, median of {iterations}:", variant.as_str().to_uppercase());
+    println!("{:>10}  {:>10}  {:>10}  {:>12}  {:>10}", "size", "tch ms", "ORT ms", "tch/ORT", "max |diff|");
+    for r in &rows {
+        println!(
+            "{:>10}  {:>10.1}  {:>10.1}  {:>12.2}  {:>10.2e}",
+            format!("{}x{}", r.height, r.width),
+            r.tch_ms_median,
+            r.ort_ms_median,
+            r.ort_speedup,
+            r.max_abs_diff
+        );
+    }
+    if let Some(path) = json {
+        std::fs::write(&path, serde_json::to_vec_pretty(&rows)?)?;
+    }
+    Ok(())
 }
