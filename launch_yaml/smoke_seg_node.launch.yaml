@@ -1,5 +1,5 @@
 # ROS 2 launch file (YAML frontend): `ros2 launch launch_yaml/smoke_seg_node.launch.yaml`
-# with the node binary on PATH (cargo install --path smoke_seg_node) or `exec:=` pointing at it.
+# with the node binary on PATH (cargo install --path smoke_seg_node, or the target/ folder added to PATH).
 launch:
   - arg: {name: namespace, default: ''}
   - arg: {name: params_file, default: "$(dirname)/smoke_seg_node.params.yaml"}

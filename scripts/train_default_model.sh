@@ -1,12 +1,23 @@
 #!/usr/bin/env bash
-# Trains the shipped default model, every step recorded: the boxsup teacher (PIDNet-M, boxes
-# only) on the training views of the AI For Mankind set, its pseudo-masks for every image, then
-# PIDNet-S distilled from them and chosen by validation mIoU against the human masks of the
-# validation views. Every stage resumes: run the script again after an interruption.
+# Trains the models this project ships, every step recorded. Every stage resumes: run the script
+# again after an interruption.
 #
-#   scripts/train_default_model.sh            # all stages
-#   STAGE=distil scripts/train_default_model.sh   # from one stage on (teacher|teach|distil|ship|reproduce)
-#   STAGE=reproduce scripts/train_default_model.sh  # only: rerun the student's first epoch, compare
+# The shipped default (models/lite0_fpn_smoke.onnx, MODEL=lite0, the default): EfficientNet-Lite0
+# from its ImageNet weights (`make setup` converts them) with an FPN decoder, trained on the
+# training views' boxes alone (box supervision: projection + pairwise + background outside the
+# boxes) with smokeless FIgLib frames of the wc scene as hard negatives, best epoch by the whole
+# prediction's validation mIoU against the human masks of the validation views.
+#
+#   scripts/train_default_model.sh                  # lite0, then ship_lite0
+#   STAGE=ship_lite0 scripts/train_default_model.sh
+#
+# The method's PIDNet path (MODEL=pidnet; the model shipped before, models/pidnet_s_smoke.onnx):
+# the boxsup teacher (PIDNet-M, boxes only), its pseudo-masks for every image, then PIDNet-S
+# distilled from them.
+#
+#   MODEL=pidnet scripts/train_default_model.sh            # all PIDNet stages
+#   MODEL=pidnet STAGE=distil scripts/train_default_model.sh   # from one stage on (teacher|teach|distil|ship|reproduce)
+#   MODEL=pidnet STAGE=reproduce scripts/train_default_model.sh  # only: rerun the student's first epoch, compare
 #
 # Data: ../shared (or SMOKE_SEG_DATA) with data/afm/{images,boxes,views.csv} and data/masks.
 set -euo pipefail
@@ -16,15 +27,63 @@ RUNS=${RUNS:-out/runs}
 THREADS=${THREADS:-2}
 TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
 STUDENT_EPOCHS=${STUDENT_EPOCHS:-7}
-STAGE=${STAGE:-teacher}
+MODEL=${MODEL:-lite0}
 BIN=target/release/smoke_seg_train
 cargo build --release -p smoke_seg_train
 mkdir -p "$RUNS"
 AFM="$DATA/afm"
-stages=(teacher teach distil ship reproduce)
+if [[ $MODEL == lite0 ]]; then
+  STAGE=${STAGE:-lite0}
+  stages=(lite0 ship_lite0)
+else
+  STAGE=${STAGE:-teacher}
+  stages=(teacher teach distil ship reproduce)
+fi
 start=0
 for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$STAGE" ]] && start=$i; done
 run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] && [[ $i -ge $start ]] && return 0; done; return 1; }
+
+# L1. EfficientNet-Lite0 + FPN, box supervision from ImageNet weights. Stem and stages to stride 4
+#     frozen (their backward was half of a step's time), bf16 convolutions, 320x416 crops (75 %
+#     around a box) of the 640x480 frames, the wc scene's smokeless frames as 15 % extra draws.
+#     As run: the first epoch under a 12-epoch schedule (`--stop-after 1`), then resumed with
+#     `--epochs 5` so the run fit the session (the poly schedule shortened from epoch 2 on).
+lite0=(train --variant lite0 --pretrained .cache/pretrained/efficientnet-lite0.safetensors
+  --boxes "$AFM/boxes" --images "$AFM/images" --views "$AFM/views.csv" --human-masks "$DATA/masks"
+  --batch-size 8 --lr 1e-3 --crop 320x416 --anchored 0.75
+  --negatives "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --negative-share 0.15 --outside-weight 1.0
+  --best-by detector --freeze-to-stride 4 --precision bf16 --precise-bn 4 --max-val 221 --threads "$THREADS" --seed 0)
+if run_stage lite0; then
+  [[ -f "$RUNS/lite0_boxsup/metrics.csv" ]] || $BIN "${lite0[@]}" --out "$RUNS/lite0_boxsup" --epochs 12 --stop-after 1 --resume
+  $BIN "${lite0[@]}" --out "$RUNS/lite0_boxsup" --epochs "${LITE0_EPOCHS:-5}" --resume
+fi
+
+# L2. Threshold by validation mIoU (human masks of the validation views), the card's evaluation,
+#     false positives on the rm scene's smokeless frames (never trained on), the copy in models/.
+if run_stage ship_lite0; then
+  L="$RUNS/lite0_boxsup"
+  best_t=0.5; best_m=-1
+  for t in 0.7 0.6 0.5 0.4 0.3 0.2; do
+    $BIN eval --model "$L/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
+      --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
+      --size 480x640 --threshold "$t" --json "$L/threshold_$t.json" > /dev/null
+    m=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['miou'])" "$L/threshold_$t.json")
+    echo "threshold $t: validation mIoU $m"
+    if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$m" "$best_m"; then best_t=$t; best_m=$m; fi
+  done
+  echo "chosen threshold $best_t (validation mIoU $best_m)"
+  $BIN export --checkpoint "$L/best.safetensors" --threshold "$best_t" --out "$L/model_calibrated.onnx"
+  $BIN eval --model "$L/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
+    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
+    --size 480x640 --json "$L/eval.json" --gallery "$L/eval_gallery.png"
+  mkdir -p "$RUNS/no_masks"
+  $BIN eval --model "$L/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
+    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" \
+    --size 576x864 --json "$L/eval_rm_smokeless.json"
+  mkdir -p models
+  cp "$L/model_calibrated.onnx" models/lite0_fpn_smoke.onnx
+  cp "$L/metrics.csv" models/lite0_fpn_smoke.metrics.csv
+fi
 
 # 1. The boxsup teacher: PIDNet-M trained on boxes alone (projection + pairwise losses), 192x192
 #    crops at full resolution (75 % around a box), validation views held out (seed 0, 20 %).
@@ -34,7 +93,7 @@ run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] 
 if run_stage teacher; then
   $BIN train --variant m --images "$AFM/images" --boxes "$AFM/boxes" --views "$AFM/views.csv" \
     --out "$RUNS/boxsup_m" --epochs "$TEACHER_EPOCHS" --batch-size 16 --lr 1e-3 --lr-schedule constant --crop 192x192 \
-    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --threads "$THREADS" --seed 0 --resume
+    --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --precision fp32 --threads "$THREADS" --seed 0 --resume
 fi
 
 # 2. Its pseudo-masks for every image (network mask inside each box, see the teachers docs).
@@ -53,7 +112,7 @@ fi
 #    0.095 (both at threshold 0.5).
 student=(train --variant s --images "$AFM/images" --masks "$RUNS/boxsup_masks" --views "$AFM/views.csv"
   --epochs "$STUDENT_EPOCHS" --batch-size 8 --lr 1.5e-3 --crop full --bas-norm selected
-  --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --threads "$THREADS" --seed 0)
+  --human-masks "$DATA/masks" --max-val 100 --precise-bn 4 --head-init reference --precision fp32 --threads "$THREADS" --seed 0)
 if run_stage distil; then
   $BIN "${student[@]}" --out "$RUNS/student_s" --resume
 fi

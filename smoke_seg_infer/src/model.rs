@@ -44,7 +44,10 @@ impl ModelInfo {
     /// A short name for messages: file name and variant.
     pub fn display_name(&self) -> String {
         let file = self.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-        format!("{file} (PIDNet-{})", self.variant.to_uppercase())
+        match self.variant.strip_prefix("lite") {
+            Some(n) => format!("{file} (EfficientNet-Lite{n}+FPN)"),
+            None => format!("{file} (PIDNet-{})", self.variant.to_uppercase()),
+        }
     }
 }
 

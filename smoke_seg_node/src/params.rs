@@ -337,7 +337,11 @@ impl NodeConfig {
             }
         }
         for (name, raw) in &args.params {
-            let v: Value = serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone()));
+            // `-p name:=` is the empty string, as in ROS 2 (YAML would read it as null).
+            let v: Value = match raw.trim() {
+                "" => Value::String(String::new()),
+                _ => serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone())),
+            };
             set(name, &v, "-p")?;
         }
 
@@ -456,6 +460,15 @@ mod tests {
         assert!(e.contains("'input_width'") && e.contains("multiple of 8"), "{e}");
         let e = config("--ros-args -p confirm_k:=6").expect_err("k > n").to_string();
         assert!(e.contains("confirm_k"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_value_is_the_empty_string_as_in_ros2() {
+        // What the launch file passes with its default arguments: the embedded model.
+        let c = config("--ros-args -p model_path:=").expect("empty model_path");
+        assert_eq!(c.model_path, None);
+        let e = config("--ros-args -p threshold:=").expect_err("empty number").to_string();
+        assert!(e.contains("'threshold'"), "{e}");
     }
 
     #[test]

@@ -55,13 +55,11 @@ fn column(run: &Path, name: &str) -> Vec<f64> {
     metrics(run).iter().map(|r| r[i]).collect()
 }
 
-#[test]
-fn distillation_overfits_sixteen_images_and_writes_its_reports() {
-    let Some(shared) = shared_dir("training overfit test") else { return };
-    let dir = scratch_dir("train_overfit").expect("scratch");
-    let masks = box_masks(&shared, &dir);
+/// 20 epochs of distillation on 16 images with convolutions in `precision`; returns the run
+/// directory and the log.
+fn overfit_sixteen(shared: &Path, dir: &Path, masks: &Path, precision: &str) -> (PathBuf, String) {
     let afm = shared.join("data/afm");
-    let run = dir.join("run");
+    let run = dir.join(format!("run_{precision}"));
     let log = ok(bin()
         .args([
             "train",
@@ -88,9 +86,20 @@ fn distillation_overfits_sixteen_images_and_writes_its_reports() {
             "--crop",
             "full",
         ])
-        .args(["--no-augment", "--precise-bn", "2", "--seed", "1"])
+        .args(["--no-augment", "--precise-bn", "2", "--seed", "1", "--precision", precision])
         .output()
         .expect("train"));
+    (run, log)
+}
+
+#[test]
+fn distillation_overfits_sixteen_images_alike_in_bf16_and_fp32_and_writes_its_reports() {
+    let Some(shared) = shared_dir("training overfit test") else { return };
+    let dir = scratch_dir("train_overfit").expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let (run_fp32, _) = overfit_sixteen(&shared, &dir, &masks, "fp32");
+    let (run, log) = overfit_sixteen(&shared, &dir, &masks, "bf16");
+    let final_fp32 = *column(&run_fp32, "val_miou_teacher").last().expect("rows");
     let loss = column(&run, "train_loss");
     let miou = column(&run, "val_miou_teacher");
     println!(
@@ -104,6 +113,13 @@ fn distillation_overfits_sixteen_images_and_writes_its_reports() {
     assert_eq!(loss.len(), 20, "a row per epoch");
     assert!(loss[loss.len() - 1] < 0.5 * loss[0], "training loss must fall: {loss:?}");
     assert!(miou[miou.len() - 1] > 0.8, "the 16 images are not overfitted: mIoU {miou:?}\n{log}");
+    let final_bf16 = miou[miou.len() - 1];
+    println!("final mIoU: bf16 {final_bf16:.4}, fp32 {final_fp32:.4}");
+    assert!(final_fp32 > 0.8, "fp32 does not overfit: {final_fp32}");
+    assert!(
+        (final_bf16 - final_fp32).abs() <= 0.02,
+        "bf16 {final_bf16:.4} and fp32 {final_fp32:.4} differ by more than 0.02"
+    );
     for f in
         ["best.safetensors", "state.safetensors", "curves.png", "split.json", "config.json", "timing.csv", "model.onnx"]
     {

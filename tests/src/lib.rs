@@ -26,16 +26,21 @@ pub fn python() -> PathBuf {
     path
 }
 
-/// `../shared`, the read-only data beside the checkout, or `None` (with a message saying what is
-/// skipped) where it is absent.
+/// `../shared`, the read-only data beside the checkout, or `None` where it is absent: then the
+/// test says SKIPPED (visible in `cargo test` output), and under CI
+/// (`CI=true`) it fails instead, since there a skipped test must not look green.
 pub fn shared_dir(what: &str) -> Option<PathBuf> {
     let dir = repo_root().join("../shared");
     if dir.join("README.md").exists() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED {what}: ../shared is absent (see README: 'Data')");
-        None
+        return Some(dir);
     }
+    let why = format!("SKIPPED {what}: ../shared is absent (see README: 'Data')");
+    assert!(std::env::var("CI").map_or(true, |v| v != "true"), "{why}; CI=true requires it");
+    // Written to the stderr handle itself: the test harness captures only the print macros,
+    // so this line shows in `cargo test` output even for a passing test.
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{why}");
+    None
 }
 
 /// A script under `tests/py/`.
