@@ -315,36 +315,7 @@ impl NodeConfig {
         }
         let fq_name = format!("{}/{}", namespace.trim_end_matches('/'), node_name);
 
-        let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
-        let known = || DEFS.iter().map(|d| d.name).collect::<Vec<_>>().join(", ");
-        let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
-            let def = DEFS.iter().find(|d| d.name == name).ok_or_else(|| ParamError::Unknown {
-                name: name.into(),
-                origin: source.into(),
-                known: known(),
-            })?;
-            values.insert(def.name, check(def, v, source)?);
-            Ok(())
-        };
-        for def in DEFS {
-            let v: Value = serde_yaml::from_str(def.default)
-                .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
-            set(def.name, &v, "defaults")?;
-        }
-        for path in &args.params_files {
-            for (name, v) in file_params(path, &fq_name, &node_name)? {
-                set(&name, &v, &path.display().to_string())?;
-            }
-        }
-        for (name, raw) in &args.params {
-            // `-p name:=` is the empty string, as in ROS 2 (YAML would read it as null).
-            let v: Value = match raw.trim() {
-                "" => Value::String(String::new()),
-                _ => serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone())),
-            };
-            set(name, &v, "-p")?;
-        }
-
+        let values = raw_values(args, &fq_name, &node_name)?;
         let s = |n: &str| values.get(n).and_then(Value::as_str).unwrap_or_default().to_string();
         let i = |n: &str| values.get(n).and_then(Value::as_i64).unwrap_or_default();
         let f = |n: &str| values.get(n).and_then(Value::as_f64).unwrap_or_default();
@@ -417,6 +388,41 @@ impl NodeConfig {
             remaps,
         })
     }
+}
+
+/// Every parameter's value, checked against its definition: the defaults, then each params
+/// file (for this node: `fq_name` or `node_name`, or `/**`), then the `-p` overrides.
+fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap<&'static str, Value>, ParamError> {
+    let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
+    let known = || DEFS.iter().map(|d| d.name).collect::<Vec<_>>().join(", ");
+    let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
+        let def = DEFS.iter().find(|d| d.name == name).ok_or_else(|| ParamError::Unknown {
+            name: name.into(),
+            origin: source.into(),
+            known: known(),
+        })?;
+        values.insert(def.name, check(def, v, source)?);
+        Ok(())
+    };
+    for def in DEFS {
+        let v: Value = serde_yaml::from_str(def.default)
+            .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
+        set(def.name, &v, "defaults")?;
+    }
+    for path in &args.params_files {
+        for (name, v) in file_params(path, fq_name, node_name)? {
+            set(&name, &v, &path.display().to_string())?;
+        }
+    }
+    for (name, raw) in &args.params {
+        // `-p name:=` is the empty string, as in ROS 2 (YAML would read it as null).
+        let v: Value = match raw.trim() {
+            "" => Value::String(String::new()),
+            _ => serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone())),
+        };
+        set(name, &v, "-p")?;
+    }
+    Ok(values)
 }
 
 /// The `camera_info` topic beside an image topic: `/cam/image_raw` and

@@ -326,6 +326,91 @@ pub fn start_node(namespace: &str, name: &str, rosout: bool) -> Result<(Context,
 }
 
 /// Runs the node until SIGINT or SIGTERM.
+/// The node's publishers, and the label map sent once on the latched `~/label_info`.
+fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Outputs> {
+    let qos = output_qos();
+    let latched = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let outputs = Outputs {
+        mask: publisher(node, cfg, "~/mask", &qos)?,
+        detections: publisher(node, cfg, "~/detections", &qos)?,
+        smoke: publisher(node, cfg, "~/smoke_detections", &qos)?,
+        alert: publisher(node, cfg, "~/alert", &qos)?,
+        overlay: if cfg.publish_overlay { Some(publisher(node, cfg, "~/overlay", &qos)?) } else { None },
+        diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
+        _label_info: publisher(node, cfg, "~/label_info", &latched)?,
+    };
+    let _ = outputs._label_info.publish(LabelInfo {
+        header: Header { stamp: now_stamp(), frame_id: String::new() },
+        class_map: vec![
+            VisionClass { class_id: 0, class_name: "background".into() },
+            VisionClass { class_id: 255, class_name: "smoke".into() },
+        ],
+        threshold,
+    });
+    Ok(outputs)
+}
+
+/// One input: its resolved topic, its image subscription and, when used, its camera_info one.
+type Input = (String, InputSub, Option<Subscription<CameraInfo>>);
+
+/// The subscriptions of every image and compressed topic (and their camera_info).
+fn open_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<Input>> {
+    let in_qos = input_qos(cfg);
+    let mut inputs: Vec<Input> = Vec::new();
+    let info_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
+    for (name, compressed) in
+        cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true)))
+    {
+        let resolved = cfg.topic(name);
+        let sub = if compressed {
+            InputSub::Compressed(subscription::<CompressedImage>(node, &resolved, &in_qos)?)
+        } else {
+            InputSub::Image(subscription::<Image>(node, &resolved, &in_qos)?)
+        };
+        let info = if cfg.use_camera_info {
+            let info_topic = cfg.remap(&camera_info_topic(&resolved));
+            Some(subscription::<CameraInfo>(node, &info_topic, &info_qos)?)
+        } else {
+            None
+        };
+        tracing::info!(topic = %resolved, compressed, "input");
+        inputs.push((resolved, sub, info));
+    }
+    Ok(inputs)
+}
+
+/// Starts the pipeline's threads: a receiver per input, prepare, inference, output.
+fn spawn_pipeline(
+    shared: &Arc<Shared>,
+    inputs: Vec<Input>,
+    model: SmokeModel,
+    node: Node,
+    outputs: Outputs,
+    frames: FrameProcessor,
+) -> Result<Vec<JoinHandle<()>>> {
+    let topics: Vec<String> = inputs.iter().map(|(t, _, _)| t.clone()).collect();
+    let mut threads: Vec<JoinHandle<()>> = Vec::new();
+    let s = shared.clone();
+    threads.push(std::thread::Builder::new().name("prepare".into()).spawn(move || prepare_loop(s, topics))?);
+    for (i, (topic, sub, info)) in inputs.into_iter().enumerate() {
+        let s = shared.clone();
+        threads.push(
+            std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?,
+        );
+    }
+    let s = shared.clone();
+    threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
+    let s = shared.clone();
+    threads
+        .push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
+    Ok(threads)
+}
+
+/// Runs the node until SIGINT/SIGTERM: the model, the DDS node, its outputs and inputs, the
+/// pipeline threads.
 pub fn run(cfg: NodeConfig) -> Result<()> {
     let provider = match cfg.execution_provider {
         Provider::Cpu => ExecutionProvider::Cpu,
@@ -342,52 +427,8 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     tracing::info!(model = %model_name, threshold, "model loaded");
 
     let (context, mut node) = start_node(&cfg.namespace, &cfg.node_name, true)?;
-
-    let qos = output_qos();
-    let latched = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 });
-    let outputs = Outputs {
-        mask: publisher(&mut node, &cfg, "~/mask", &qos)?,
-        detections: publisher(&mut node, &cfg, "~/detections", &qos)?,
-        smoke: publisher(&mut node, &cfg, "~/smoke_detections", &qos)?,
-        alert: publisher(&mut node, &cfg, "~/alert", &qos)?,
-        overlay: if cfg.publish_overlay { Some(publisher(&mut node, &cfg, "~/overlay", &qos)?) } else { None },
-        diagnostics: publisher(&mut node, &cfg, "/diagnostics", &qos)?,
-        _label_info: publisher(&mut node, &cfg, "~/label_info", &latched)?,
-    };
-    let _ = outputs._label_info.publish(LabelInfo {
-        header: Header { stamp: now_stamp(), frame_id: String::new() },
-        class_map: vec![
-            VisionClass { class_id: 0, class_name: "background".into() },
-            VisionClass { class_id: 255, class_name: "smoke".into() },
-        ],
-        threshold,
-    });
-
-    let in_qos = input_qos(&cfg);
-    let mut inputs: Vec<(String, InputSub, Option<Subscription<CameraInfo>>)> = Vec::new();
-    let info_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
-    for (name, compressed) in
-        cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true)))
-    {
-        let resolved = cfg.topic(name);
-        let sub = if compressed {
-            InputSub::Compressed(subscription::<CompressedImage>(&mut node, &resolved, &in_qos)?)
-        } else {
-            InputSub::Image(subscription::<Image>(&mut node, &resolved, &in_qos)?)
-        };
-        let info = if cfg.use_camera_info {
-            let info_topic = cfg.remap(&camera_info_topic(&resolved));
-            Some(subscription::<CameraInfo>(&mut node, &info_topic, &info_qos)?)
-        } else {
-            None
-        };
-        tracing::info!(topic = %resolved, compressed, "input");
-        inputs.push((resolved, sub, info));
-    }
-
+    let outputs = open_outputs(&mut node, &cfg, threshold)?;
+    let inputs = open_inputs(&mut node, &cfg)?;
     let shared = Arc::new(Shared {
         mean: model.info.mean,
         std: model.info.std,
@@ -405,24 +446,8 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed))
             .context("installing the SIGINT/SIGTERM handler")?;
     }
-
-    let n_inputs = inputs.len();
-    let topics: Vec<String> = inputs.iter().map(|(t, _, _)| t.clone()).collect();
-    let mut threads: Vec<JoinHandle<()>> = Vec::new();
-    let s = shared.clone();
-    threads.push(std::thread::Builder::new().name("prepare".into()).spawn(move || prepare_loop(s, topics))?);
-    for (i, (topic, sub, info)) in inputs.into_iter().enumerate() {
-        let s = shared.clone();
-        threads.push(
-            std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?,
-        );
-    }
-    let s = shared.clone();
-    threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
-    let s = shared.clone();
-    let frames = FrameProcessor::new(&cfg, threshold, model_name, n_inputs);
-    threads
-        .push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
+    let frames = FrameProcessor::new(&cfg, threshold, model_name, inputs.len());
+    let threads = spawn_pipeline(&shared, inputs, model, node, outputs, frames)?;
     tracing::info!(node = %format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name), "running");
     for t in threads {
         let _ = t.join();

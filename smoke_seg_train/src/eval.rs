@@ -120,9 +120,8 @@ fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Runs the evaluation.
-pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
-    let mut pred = Predictor::new(cfg)?;
-    // (name, source) of every labelled image.
+/// `(name, source)` of every labelled image: the index's rows, or every mask in the folder.
+fn labelled_rows(cfg: &EvalConfig) -> Result<Vec<(String, String)>> {
     let mut rows: Vec<(String, String)> = match &cfg.index {
         Some(index) => {
             let mut r = csv::Reader::from_path(index).with_context(|| format!("reading {}", index.display()))?;
@@ -148,49 +147,64 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
     if let Some(only) = &cfg.only {
         rows.retain(|(n, _)| only.contains(n));
     }
-    let mut overall = MetricsAcc::default();
-    let mut by_source: BTreeMap<String, MetricsAcc> = BTreeMap::new();
-    let mut skipped = Vec::new();
-    let mut tiles = Vec::new();
-    let bar = indicatif::ProgressBar::new(rows.len() as u64);
-    for (name, source) in &rows {
-        bar.inc(1);
-        let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
-            skipped.push(format!("{name}: no image in {:?}", cfg.images));
-            continue;
-        };
-        let label = match read_mask(&cfg.masks.join(format!("{name}.png"))) {
-            Ok(m) => m,
-            Err(e) => {
-                skipped.push(e.to_string());
-                continue;
-            }
-        };
-        let px = match read_pixels(&img_path) {
-            Ok(p) => p,
-            Err(e) => {
-                skipped.push(format!("{e:#}"));
-                continue;
-            }
-        };
-        if (px.width, px.height) != (label.width as usize, label.height as usize) {
-            skipped.push(format!("{name}: image {}x{} but mask {}x{}", px.width, px.height, label.width, label.height));
-            continue;
+    Ok(rows)
+}
+
+/// Segmentation metrics over the labelled images, overall and per source.
+#[derive(Default)]
+struct Scored {
+    overall: MetricsAcc,
+    by_source: BTreeMap<String, MetricsAcc>,
+    tiles: Vec<Tile>,
+}
+
+/// A gallery tile: an overlay and its caption.
+type Tile = (image::RgbImage, String);
+
+/// One labelled image's counts; `Ok(None)` (with the reason in `skipped`) when it cannot be scored.
+fn score_one(
+    pred: &mut Predictor,
+    cfg: &EvalConfig,
+    name: &str,
+    skipped: &mut Vec<String>,
+) -> Result<Option<(Counts, Option<Tile>)>> {
+    let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
+        skipped.push(format!("{name}: no image in {:?}", cfg.images));
+        return Ok(None);
+    };
+    let label = match read_mask(&cfg.masks.join(format!("{name}.png"))) {
+        Ok(m) => m,
+        Err(e) => {
+            skipped.push(e.to_string());
+            return Ok(None);
         }
-        let (mask, _) = pred.predict(&px)?;
-        let c = Counts::of(&mask, &label.data);
-        overall.add(&c);
-        by_source.entry(source.clone()).or_default().add(&c);
-        if cfg.gallery.is_some() && tiles.len() < 24 {
+    };
+    let px = match read_pixels(&img_path) {
+        Ok(p) => p,
+        Err(e) => {
+            skipped.push(format!("{e:#}"));
+            return Ok(None);
+        }
+    };
+    if (px.width, px.height) != (label.width as usize, label.height as usize) {
+        skipped.push(format!("{name}: image {}x{} but mask {}x{}", px.width, px.height, label.width, label.height));
+        return Ok(None);
+    }
+    let (mask, _) = pred.predict(&px)?;
+    let c = Counts::of(&mask, &label.data);
+    let tile = match cfg.gallery.is_some() {
+        true => {
             let rgb =
                 image::RgbImage::from_raw(px.width as u32, px.height as u32, px.to_rgb8()).context("image buffer")?;
-            tiles.push((
-                crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)),
-                format!("IoU {:.2} {name}", c.iou()),
-            ));
+            Some((crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)), format!("IoU {:.2} {name}", c.iou())))
         }
-    }
-    bar.finish_and_clear();
+        false => None,
+    };
+    Ok(Some((c, tile)))
+}
+
+/// The smokeless images the configuration names, and those of them with a region.
+fn false_positives(pred: &mut Predictor, cfg: &EvalConfig, skipped: &mut Vec<String>) -> Result<(usize, Vec<String>)> {
     let mut smokeless: Vec<PathBuf> = Vec::new();
     for d in &cfg.smokeless {
         smokeless.extend(images_in(d)?);
@@ -213,16 +227,38 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
             Err(e) => skipped.push(format!("{e:#}")),
         }
     }
+    Ok((n_smokeless, fp_images))
+}
+
+/// Runs the evaluation a configuration describes.
+pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
+    let mut pred = Predictor::new(cfg)?;
+    let rows = labelled_rows(cfg)?;
+    let mut scored = Scored::default();
+    let mut skipped = Vec::new();
+    let bar = indicatif::ProgressBar::new(rows.len() as u64);
+    for (name, source) in &rows {
+        bar.inc(1);
+        if let Some((c, tile)) = score_one(&mut pred, cfg, name, &mut skipped)? {
+            scored.overall.add(&c);
+            scored.by_source.entry(source.clone()).or_default().add(&c);
+            if scored.tiles.len() < 24 {
+                scored.tiles.extend(tile);
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let (n_smokeless, fp_images) = false_positives(&mut pred, cfg, &mut skipped)?;
     if let Some(g) = &cfg.gallery {
-        crate::pictures::save_png(&crate::pictures::gallery(&tiles, 6, 320, 240), g)?;
+        crate::pictures::save_png(&crate::pictures::gallery(&scored.tiles, 6, 320, 240), g)?;
     }
     Ok(EvalReport {
         model: cfg.model.display().to_string(),
         size: format!("{}x{}", cfg.size.0, cfg.size.1),
         threshold: pred.post.threshold,
         min_area_fraction: pred.post.min_area_fraction,
-        overall: overall.metrics(),
-        per_source: by_source.into_iter().map(|(k, v)| (k, v.metrics())).collect(),
+        overall: scored.overall.metrics(),
+        per_source: scored.by_source.into_iter().map(|(k, v)| (k, v.metrics())).collect(),
         fp_rate: (n_smokeless > 0).then(|| fp_images.len() as f64 / n_smokeless as f64),
         n_smokeless,
         fp_images,

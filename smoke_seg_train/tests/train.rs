@@ -66,7 +66,7 @@ fn overfit_sixteen(shared: &Path, dir: &Path, masks: &Path, precision: &str) -> 
             "--images",
             s(&afm.join("images")),
             "--masks",
-            s(&masks),
+            s(masks),
             "--views",
             s(&afm.join("views.csv")),
             "--out",
