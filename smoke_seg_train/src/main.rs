@@ -194,12 +194,13 @@ struct BenchTrainArgs {
     /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite + FPN).
     #[arg(long, default_value = "s")]
     variant: Arch,
-    /// Convolutions in bf16 or fp32 (default: bf16 where the CPU has it).
-    #[arg(long, value_enum)]
-    precision: Option<TrainPrecision>,
-    /// bf16 convolutions on channels-last tensors.
-    #[arg(long)]
-    channels_last: bool,
+    /// The precisions to time, side by side in this run (each row also gives its speed-up over
+    /// the first).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "fp32,bf16")]
+    precision: Vec<TrainPrecision>,
+    /// bf16 convolutions on channels-last tensors (default: on for PIDNet, off for Lite).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    channels_last: Option<bool>,
     /// EfficientNet-Lite: stem and stages up to this output stride frozen (0: none).
     #[arg(long, default_value_t = 0)]
     freeze_to_stride: i64,
@@ -362,9 +363,10 @@ struct TrainArgs {
     /// ImageNet weights (2, 4, 8, 16; 0 trains everything).
     #[arg(long, default_value_t = 0)]
     freeze_to_stride: i64,
-    /// bf16 convolutions on channels-last tensors (PIDNet-S: 1.4x faster here; not Lite).
-    #[arg(long)]
-    channels_last: bool,
+    /// bf16 convolutions on channels-last tensors (default: on for PIDNet with bf16, 1.4x faster
+    /// here; off for Lite, whose depthwise backward is slower so).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    channels_last: Option<bool>,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -391,6 +393,7 @@ impl TrainArgs {
         if self.stop_after == Some(0) {
             anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
         }
+        let precision = self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available);
         let target = match (self.masks, self.boxes) {
             (Some(m), None) => Target::Masks(m),
             (None, Some(b)) => Target::Boxes(b),
@@ -433,11 +436,11 @@ impl TrainArgs {
             precise_bn: self.precise_bn,
             stop_after: self.stop_after,
             head_init: self.head_init,
-            precision: self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available),
+            precision,
             pretrained: self.pretrained,
             negative_share: if self.negatives.is_empty() { 0.0 } else { self.negative_share },
             freeze_stride: self.freeze_to_stride,
-            channels_last: self.channels_last,
+            channels_last: self.channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(self.variant, precision)),
             best_by: self.best_by,
             negatives: self.negatives,
         };
@@ -628,17 +631,24 @@ fn bench_train(args: BenchTrainArgs) -> Result<()> {
     if let Some(t) = threads {
         tch::set_num_threads(t as i32);
     }
-    let precision = precision.unwrap_or_else(TrainPrecision::best_available);
     let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
     println!(
-        "{} training step (forward, loss, backward, AdamW), batch {batch}, {precision:?}, {} threads:",
+        "{} training step (forward, loss, backward, AdamW), batch {batch}, {} threads:",
         variant.title(),
         tch::get_num_threads()
     );
     for (h, w) in sizes {
-        let opts = smoke_seg_train::bench::StepOptions { precision, channels_last, freeze_to_stride };
-        let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
-        println!("{h}x{w}: {:.2} s a step (median of {iterations}), {ips:.2} images/s", secs);
+        let mut first = None;
+        for &p in &precision {
+            let channels_last = channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(variant, p));
+            let opts = smoke_seg_train::bench::StepOptions { precision: p, channels_last, freeze_to_stride };
+            let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
+            let speedup = ips / *first.get_or_insert(ips);
+            let layout = if channels_last && p == TrainPrecision::Bf16 { ", channels-last" } else { "" };
+            println!(
+                "{h}x{w} {p:?}{layout}: {secs:.2} s a step (median of {iterations}), {ips:.2} images/s, {speedup:.2}x"
+            );
+        }
     }
     Ok(())
 }

@@ -159,6 +159,12 @@ impl TrainPrecision {
     }
 }
 
+/// Channels-last where it was measured faster: PIDNet with bf16 convolutions (1.78 -> 1.27 s a
+/// step at batch 8, 480x640, 2 cores); not EfficientNet-Lite (its depthwise backward slows).
+pub fn default_channels_last(arch: Arch, precision: TrainPrecision) -> bool {
+    precision == TrainPrecision::Bf16 && matches!(arch, Arch::Pid(_))
+}
+
 /// Whether the CPU has native bf16 arithmetic (`avx512_bf16` or `amx_bf16` in /proc/cpuinfo).
 pub fn cpu_has_bf16() -> bool {
     std::fs::read_to_string("/proc/cpuinfo")
