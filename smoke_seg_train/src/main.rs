@@ -440,7 +440,9 @@ impl TrainArgs {
             pretrained: self.pretrained,
             negative_share: if self.negatives.is_empty() { 0.0 } else { self.negative_share },
             freeze_stride: self.freeze_to_stride,
-            channels_last: self.channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(self.variant, precision)),
+            channels_last: self
+                .channels_last
+                .unwrap_or_else(|| smoke_seg_train::train::default_channels_last(self.variant, precision)),
             best_by: self.best_by,
             negatives: self.negatives,
         };
@@ -640,7 +642,8 @@ fn bench_train(args: BenchTrainArgs) -> Result<()> {
     for (h, w) in sizes {
         let mut first = None;
         for &p in &precision {
-            let channels_last = channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(variant, p));
+            let channels_last =
+                channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(variant, p));
             let opts = smoke_seg_train::bench::StepOptions { precision: p, channels_last, freeze_to_stride };
             let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
             let speedup = ips / *first.get_or_insert(ips);
