@@ -4,7 +4,7 @@
 # applies after it and wins.
 /**:
   ros__parameters:
-    # Exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx, embedded in the binary.
+    # Exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary.
     model_path: ''
     # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.
     onnxruntime_path: ''

@@ -28,8 +28,10 @@ THREADS=${THREADS:-2}
 TEACHER_EPOCHS=${TEACHER_EPOCHS:-6}
 STUDENT_EPOCHS=${STUDENT_EPOCHS:-7}
 MODEL=${MODEL:-lite0}
-BIN=target/release/smoke_seg_train
-cargo build --release -p smoke_seg_train
+if [[ -z ${BIN:-} ]]; then
+  BIN=target/release/smoke_seg_train
+  cargo build --release -p smoke_seg_train
+fi
 mkdir -p "$RUNS"
 AFM="$DATA/afm"
 if [[ $MODEL == lite0 ]]; then

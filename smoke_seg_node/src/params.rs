@@ -97,7 +97,7 @@ const DEFS: &[Def] = &[
         name: "model_path",
         kind: Kind::Str,
         default: "''",
-        doc: "exported PIDNet ONNX file; '' = the shipped models/pidnet_s_smoke.onnx, embedded in the binary",
+        doc: "exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary",
     },
     Def {
         name: "onnxruntime_path",

@@ -26,7 +26,7 @@ impl Arch {
     pub fn title(self) -> String {
         match self {
             Arch::Pid(v) => format!("PIDNet-{}", v.as_str().to_uppercase()),
-            Arch::Lite(v) => format!("EfficientNet-{}+FPN", &v.as_str()[..1].to_uppercase()) + &v.as_str()[1..],
+            Arch::Lite(v) => format!("EfficientNet-L{}+FPN", &v.as_str()[1..]),
         }
     }
 }

@@ -113,7 +113,6 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
 /// The temporal test with the model the node runs by default (embedded in the binary):
 /// on the rm scene, no alert before ignition and an alert within 10 minutes after it.
 #[test]
-#[ignore = "the shipped model does not pass it yet (a standing false alarm on the hazy horizon, see models/pidnet_s_smoke.md); run with --ignored"]
 fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> Result<()> {
     let Some(shared) = shared_dir("replay with the embedded model") else { return Ok(()) };
     let dir = scratch_dir("replay_embedded")?;
@@ -122,7 +121,10 @@ fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> 
     let out = replay(&input, &out_bag, &timeline, &[])?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("model: pidnet_s_smoke.onnx (PIDNet-S)"), "the embedded model runs by default: {stdout}");
+    assert!(
+        stdout.contains("model: lite0_fpn_smoke.onnx (EfficientNet-Lite0+FPN)"),
+        "the embedded model runs by default: {stdout}"
+    );
     let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
     let stamp = |r: &Value| r["stamp"].as_f64().unwrap_or(f64::NAN);
     let alerts: Vec<f64> = tl.iter().filter(|r| r["alert"] == true).map(|r| stamp(r) - IGNITION).collect();
