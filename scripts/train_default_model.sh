@@ -45,6 +45,26 @@ start=0
 for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$STAGE" ]] && start=$i; done
 run_stage() { local i; for i in "${!stages[@]}"; do [[ ${stages[$i]} == "$1" ]] && [[ $i -ge $start ]] && return 0; done; return 1; }
 
+# calibrate RUN THRESHOLDS...: evaluates RUN/model.onnx on the validation views' human masks at
+# each threshold, exports RUN/best.safetensors with the best one to RUN/model_calibrated.onnx and
+# writes the card's evaluation (RUN/eval.json, RUN/eval_gallery.png).
+calibrate() {
+  local run="$1" t m best_t=0.5 best_m=-1; shift
+  for t in "$@"; do
+    $BIN eval --model "$run/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
+      --index "$DATA/masks/index.csv" --split "$run/split.json" --views "$AFM/views.csv" \
+      --size 480x640 --threshold "$t" --json "$run/threshold_$t.json" > /dev/null
+    m=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['miou'])" "$run/threshold_$t.json")
+    echo "threshold $t: validation mIoU $m"
+    if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$m" "$best_m"; then best_t=$t; best_m=$m; fi
+  done
+  echo "chosen threshold $best_t (validation mIoU $best_m)"
+  $BIN export --checkpoint "$run/best.safetensors" --threshold "$best_t" --out "$run/model_calibrated.onnx"
+  $BIN eval --model "$run/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
+    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$run/split.json" --views "$AFM/views.csv" \
+    --size 480x640 --json "$run/eval.json" --gallery "$run/eval_gallery.png"
+}
+
 # L1. EfficientNet-Lite0 + FPN, box supervision from ImageNet weights. Stem and stages to stride 4
 #     frozen (their backward was half of a step's time), bf16 convolutions, 320x416 crops (75 %
 #     around a box) of the 640x480 frames, the wc scene's smokeless frames as 15 % extra draws.
@@ -64,20 +84,7 @@ fi
 #     false positives on the rm scene's smokeless frames (never trained on), the copy in models/.
 if run_stage ship_lite0; then
   L="$RUNS/lite0_boxsup"
-  best_t=0.5; best_m=-1
-  for t in 0.7 0.6 0.5 0.4 0.3 0.2; do
-    $BIN eval --model "$L/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
-      --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
-      --size 480x640 --threshold "$t" --json "$L/threshold_$t.json" > /dev/null
-    m=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['miou'])" "$L/threshold_$t.json")
-    echo "threshold $t: validation mIoU $m"
-    if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$m" "$best_m"; then best_t=$t; best_m=$m; fi
-  done
-  echo "chosen threshold $best_t (validation mIoU $best_m)"
-  $BIN export --checkpoint "$L/best.safetensors" --threshold "$best_t" --out "$L/model_calibrated.onnx"
-  $BIN eval --model "$L/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
-    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
-    --size 480x640 --json "$L/eval.json" --gallery "$L/eval_gallery.png"
+  calibrate "$L" 0.7 0.6 0.5 0.4 0.3 0.2
   mkdir -p "$RUNS/no_masks"
   $BIN eval --model "$L/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
     --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" \
@@ -123,20 +130,7 @@ fi
 #    written into the model's metadata; then the evaluation the model card reports, and the copy
 #    under models/.
 if run_stage ship; then
-  best_t=0.5; best_m=-1
-  for t in 0.5 0.4 0.3 0.2 0.15 0.1 0.05; do
-    $BIN eval --model "$RUNS/student_s/model.onnx" --images "$AFM/images" --masks "$DATA/masks/masks" \
-      --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
-      --size 480x640 --threshold "$t" --json "$RUNS/student_s/threshold_$t.json" > /dev/null
-    m=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['miou'])" "$RUNS/student_s/threshold_$t.json")
-    echo "threshold $t: validation mIoU $m"
-    if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$m" "$best_m"; then best_t=$t; best_m=$m; fi
-  done
-  echo "chosen threshold $best_t (validation mIoU $best_m)"
-  $BIN export --checkpoint "$RUNS/student_s/best.safetensors" --threshold "$best_t" --out "$RUNS/student_s/model_calibrated.onnx"
-  $BIN eval --model "$RUNS/student_s/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
-    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
-    --size 480x640 --json "$RUNS/student_s/eval.json" --gallery "$RUNS/student_s/eval_gallery.png"
+  calibrate "$RUNS/student_s" 0.5 0.4 0.3 0.2 0.15 0.1 0.05
   # False positives on the smokeless FIgLib frames (1920x1280, so 576x864 keeps their aspect).
   mkdir -p "$RUNS/no_masks"
   $BIN eval --model "$RUNS/student_s/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
