@@ -140,7 +140,8 @@ impl Checkpoint {
         if self.tensors.keys().any(|k| k.starts_with("spp.process1.")) {
             return Ok(Variant::L);
         }
-        match self.tensors.get("conv1.0.weight").map(|t| t.size()[0]) {
+        // A foreign file's `conv1.0.weight` may have any shape: only a 4-D one names a width.
+        match self.tensors.get("conv1.0.weight").map(|t| t.size()).filter(|s| s.len() == 4).map(|s| s[0]) {
             Some(32) => Ok(Variant::S),
             Some(64) => Ok(Variant::M),
             _ => Err(CheckpointError::UnknownVariant { path: self.path.clone() }),

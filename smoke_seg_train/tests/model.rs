@@ -398,3 +398,14 @@ fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
         assert!(max_diff <= 1e-4, "{h}x{w}: {max_diff}");
     }
 }
+
+#[test]
+fn a_foreign_checkpoint_whose_stem_is_not_4d_is_refused_not_a_panic() {
+    let path = scratch("foreign_stem").join("foreign.safetensors");
+    let t = vec![("conv1.0.weight".to_string(), Tensor::zeros([32], (Kind::Float, Device::Cpu)))];
+    checkpoint::save_tensors(t.into_iter(), &BTreeMap::new(), &path).expect("write");
+    let ck = Checkpoint::read(&path).expect("read");
+    let err = ck.variant().expect_err("a 1-D stem names no variant");
+    assert!(matches!(err, CheckpointError::UnknownVariant { .. }), "{err}");
+    assert!(err.to_string().contains("--variant"), "the message names the fix: {err}");
+}
