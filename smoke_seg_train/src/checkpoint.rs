@@ -159,9 +159,13 @@ impl Checkpoint {
     /// Copies the tensors into `vs` by name. Refuses (and changes nothing) when anything is
     /// missing, unexpected or mis-shaped, unless `allow_partial`, which loads what matches.
     pub fn load_into(&self, vs: &VarStore, allow_partial: bool) -> Result<LoadReport, CheckpointError> {
-        let vars = vs.variables();
+        self.load_vars(&vs.variables(), allow_partial)
+    }
+
+    /// [`Self::load_into`] for a chosen set of variables (by name).
+    fn load_vars(&self, vars: &HashMap<String, Tensor>, allow_partial: bool) -> Result<LoadReport, CheckpointError> {
         let mut report = LoadReport::default();
-        for (name, var) in &vars {
+        for (name, var) in vars {
             match self.tensors.get(name) {
                 None => report.missing.push(name.clone()),
                 Some(t) if t.size() != var.size() => report.mismatched.push((name.clone(), var.size(), t.size())),
@@ -175,7 +179,7 @@ impl Checkpoint {
             return Err(CheckpointError::Mismatch { path: self.path.clone(), report });
         }
         tch::no_grad(|| -> Result<(), CheckpointError> {
-            for (name, var) in &vars {
+            for (name, var) in vars {
                 if let Some(t) = self.tensors.get(name).filter(|t| t.size() == var.size()) {
                     var.shallow_clone().f_copy_(&t.f_to_kind(var.kind())?.f_to_device(var.device())?)?;
                 }
@@ -193,36 +197,23 @@ impl Checkpoint {
 /// name, and nothing is loaded.
 pub fn load_prefixed(vs: &VarStore, path: &Path, prefix: &str, unused: &[&str]) -> Result<LoadReport, CheckpointError> {
     let ck = Checkpoint::read(path)?;
-    let vars: BTreeMap<String, Tensor> =
-        vs.variables().into_iter().filter_map(|(k, v)| k.strip_prefix(prefix).map(|k| (k.to_string(), v))).collect();
-    let mut report = LoadReport::default();
-    let fits = |t: &Tensor, v: &Tensor| t.size() == v.size() || (t.numel() == 1 && v.numel() == 1);
-    for (name, var) in &vars {
-        match ck.tensors.get(name) {
-            None => report.missing.push(format!("{prefix}{name}")),
-            Some(t) if !fits(t, var) => report.mismatched.push((format!("{prefix}{name}"), var.size(), t.size())),
-            Some(_) => report.loaded += 1,
-        }
-    }
-    report.unexpected = ck
+    let vars: HashMap<String, Tensor> = vs.variables().into_iter().filter(|(k, _)| k.starts_with(prefix)).collect();
+    // The file's tensors under the model's names, the classifier's left out, 1-element tensors
+    // in the shape of the scalar they stand for; then the ordinary load, which refuses any mismatch.
+    let tensors = ck
         .tensors
-        .keys()
-        .filter(|k| !vars.contains_key(*k) && !unused.iter().any(|u| k.starts_with(u)))
-        .cloned()
+        .iter()
+        .filter(|(k, _)| !unused.iter().any(|u| k.starts_with(u)))
+        .map(|(k, t)| {
+            let name = format!("{prefix}{k}");
+            let t = match vars.get(&name) {
+                Some(v) if t.numel() == 1 && v.numel() == 1 => t.reshape(v.size()),
+                _ => t.shallow_clone(),
+            };
+            (name, t)
+        })
         .collect();
-    if !report.is_complete() {
-        return Err(CheckpointError::Mismatch { path: path.into(), report });
-    }
-    tch::no_grad(|| -> Result<(), CheckpointError> {
-        for (name, var) in &vars {
-            if let Some(t) = ck.tensors.get(name) {
-                let t = t.f_to_kind(var.kind())?.f_reshape(var.size())?;
-                var.shallow_clone().f_copy_(&t)?;
-            }
-        }
-        Ok(())
-    })?;
-    Ok(report)
+    Checkpoint { path: ck.path, tensors, metadata: ck.metadata }.load_vars(&vars, false)
 }
 
 /// Writes every variable of `vs` and `metadata` to `path`, atomically (a temporary file renamed
