@@ -551,12 +551,20 @@ impl Trainer {
         let n = data.train.len();
         let mut order: Vec<usize> = (0..n).collect();
         if !data.negatives.is_empty() {
-            let k = (self.cfg.negative_share * n as f64).round() as usize;
+            let k = self.negative_draws(data);
             let base = mix(self.cfg.seed ^ 0x0E6A_71FE, epoch as u64);
             order.extend((0..k).map(|j| n + (mix(base, j as u64) % data.negatives.len() as u64) as usize));
         }
         order.shuffle(&mut rng);
         (order, rng)
+    }
+
+    /// Negative draws an epoch: `negative_share` of the training images (0 without negatives).
+    fn negative_draws(&self, data: &RunData) -> usize {
+        match data.negatives.is_empty() {
+            true => 0,
+            false => (self.cfg.negative_share * data.train.len() as f64).round() as usize,
+        }
     }
 
     /// The size a draw of `item` has: the crop size (within the image), or the whole image.
@@ -873,7 +881,7 @@ impl Trainer {
             );
             self.rows.push(row);
             self.save(epoch, improved)?;
-            let ips = self.epoch_order(data, epoch).0.len() as f64 / train_secs.max(1e-9);
+            let ips = (data.train.len() + self.negative_draws(data)) as f64 / train_secs.max(1e-9);
             self.write_reports(&[(epoch, t0.elapsed().as_secs_f64(), ips)])?;
         }
         Ok(())
