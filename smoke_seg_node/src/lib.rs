@@ -1,6 +1,7 @@
 //! The smoke_seg ROS 2 node.
 //!
 //! * [`ros_args`]: the ROS command line, raw.
+//! * [`logging`]: ROS 2 log levels (`--log-level`) as `tracing` filters.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
 //! * [`default_model`]: the shipped model, embedded in the binary.
@@ -13,6 +14,7 @@ pub mod bag;
 pub mod bag_tools;
 pub mod default_model;
 pub mod frame;
+pub mod logging;
 pub mod messages;
 pub mod params;
 pub mod pipeline;

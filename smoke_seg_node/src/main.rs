@@ -2,12 +2,14 @@
 
 use std::process::ExitCode;
 
+use smoke_seg_node::logging;
 use smoke_seg_node::params::{parameter_table, NodeConfig};
 
 const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (PIDNet in ONNX Runtime)
 
 USAGE:
-    smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE] ...]
+    smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE]
+                   [--log-level LEVEL] [--log-level NAME:=LEVEL] ...]
 
 Subscribes to camera images (image_topics: sensor_msgs/Image; compressed_topics:
 sensor_msgs/CompressedImage), publishes ~/mask (mono8), ~/detections (vision_msgs/Detection2DArray),
@@ -19,10 +21,13 @@ OPTIONS:
     -h, --help        this help
     -V, --version     version
 
+LOGS: the node's messages at INFO, its dependencies at WARN. --log-level LEVEL (debug, info, warn,
+error, fatal) sets the node's; --log-level NAME:=LEVEL one logger's (rustdds, ros2_client, ort, or
+the node's name). RUST_LOG, when set, replaces both.
+
 PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
 
 fn main() -> ExitCode {
-    let log_filter = std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into());
     let args = match smoke_seg_node::ros_args::parse(std::env::args().skip(1)) {
         Ok(a) => a,
         Err(e) => {
@@ -30,11 +35,14 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let filter = args.log_level.clone().unwrap_or(log_filter);
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
-        .with_writer(std::io::stderr)
-        .init();
+    let node_name = args.node_name.as_deref().unwrap_or("smoke_seg_node");
+    match logging::filter_directives(&args.log_levels, node_name) {
+        Ok(d) => logging::init(&d),
+        Err(e) => {
+            eprintln!("smoke_seg_node: {e}");
+            return ExitCode::from(2);
+        }
+    }
     if args.help {
         println!("{HELP}");
         for (name, default, doc) in parameter_table() {

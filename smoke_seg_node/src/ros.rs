@@ -259,7 +259,8 @@ struct Outputs {
     detections: Publisher<Detection2DArray>,
     smoke: Publisher<SmokeDetectionArray>,
     alert: Publisher<SmokeAlert>,
-    overlay: Option<Publisher<Image>>,
+    /// The publisher and its resolved topic.
+    overlay: Option<(Publisher<Image>, String)>,
     diagnostics: Publisher<DiagnosticArray>,
     _label_info: Publisher<LabelInfo>,
 }
@@ -287,9 +288,12 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
         let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
         let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
         let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
-        if let Some(overlay) = &out.overlay {
-            if overlay.get_subscription_count(&node) > 0 {
+        if let Some((overlay, topic)) = &out.overlay {
+            // The graph's readers of the topic: ros2-client's per-publisher count logs an
+            // ERROR for a publisher no reader has matched yet.
+            if node.subscription_count(topic) > 0 {
                 let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
+                shared.stats.overlays.fetch_add(1, Ordering::Relaxed);
             }
         }
         let msgs = done.messages;
@@ -338,7 +342,11 @@ fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Out
         detections: publisher(node, cfg, "~/detections", &qos)?,
         smoke: publisher(node, cfg, "~/smoke_detections", &qos)?,
         alert: publisher(node, cfg, "~/alert", &qos)?,
-        overlay: if cfg.publish_overlay { Some(publisher(node, cfg, "~/overlay", &qos)?) } else { None },
+        overlay: if cfg.publish_overlay {
+            Some((publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")))
+        } else {
+            None
+        },
         diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
         _label_info: publisher(node, cfg, "~/label_info", &latched)?,
     };

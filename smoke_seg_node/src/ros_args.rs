@@ -1,7 +1,7 @@
 //! The ROS 2 command line, parsed raw (validation happens in [`crate::params`]):
 //! `--ros-args` sections with `-r/--remap from:=to` (including `__node:=` and `__ns:=`),
 //! `-p/--param name:=value`, `--params-file FILE`, and the flags a launch system passes that
-//! this node accepts and ignores (`--log-level`, `-e/--enclave`, `--disable-*`, `--enable-*`).
+//! this node accepts (`--log-level`, see [`crate::logging`]) or ignores (`-e/--enclave`, `--disable-*`, `--enable-*`).
 //! A `--` ends a section. Outside sections the node takes `--help`, `--version` and
 //! `--print-params`.
 
@@ -27,7 +27,8 @@ pub struct RosArgs {
     /// `-p name:=value` with the value's raw YAML text, in order.
     pub params: Vec<(String, String)>,
     pub params_files: Vec<PathBuf>,
-    pub log_level: Option<String>,
+    /// `--log-level LEVEL` and `--log-level NAME:=LEVEL`, in order (see [`crate::logging`]).
+    pub log_levels: Vec<String>,
     pub help: bool,
     pub version: bool,
     pub print_params: bool,
@@ -73,7 +74,7 @@ pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<RosArgs, ArgErro
                 .params_files
                 .push(PathBuf::from(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?)),
             "--log-level" => {
-                out.log_level = Some(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?)
+                out.log_levels.push(it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?)
             }
             "-e" | "--enclave" => {
                 it.next().ok_or_else(|| ArgError::MissingValue { flag: arg.clone() })?;
@@ -105,7 +106,7 @@ mod tests {
         assert_eq!(a.remaps, vec![("/camera/image_raw".into(), "/cam0/image".into())]);
         assert_eq!(a.params, vec![("threads".into(), "4".into()), ("threshold".into(), "0.6".into())]);
         assert_eq!(a.params_files, vec![PathBuf::from("p.yaml")]);
-        assert_eq!(a.log_level.as_deref(), Some("debug"));
+        assert_eq!(a.log_levels, vec!["debug".to_string()]);
     }
 
     #[test]

@@ -36,7 +36,18 @@ fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_
     let out = run_python_in_netns("rclpy_peer.py", &args, Duration::from_secs(300))
         .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(Some(report))
+}
+
+/// The node's log at the default level: no ERROR in normal operation, nothing from its
+/// dependencies below WARN, a handful of lines.
+fn assert_quiet_log(log: &str) {
+    let lines: Vec<&str> = log.lines().collect();
+    assert!(!lines.iter().any(|l| l.contains(" ERROR ")), "an ERROR in normal operation:\n{log}");
+    let foreign_info = |l: &&&str| (l.contains(" INFO ") || l.contains(" DEBUG ")) && !l.contains(" smoke_seg");
+    assert!(!lines.iter().any(|l| foreign_info(&l)), "a dependency's INFO at the default level:\n{log}");
+    assert!(lines.len() <= 30, "{} log lines:\n{log}", lines.len());
 }
 
 /// Every sent frame got exactly one mono8 0/255 mask of its size and stamp.
@@ -69,6 +80,7 @@ fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
     // a subscriber to ~/overlay gets an rgb8 picture of every frame
     let overlays = report["overlays"].as_array().expect("overlays");
     assert_eq!(overlays.len(), 8, "{report}");
+    assert_eq!(d["overlays_published"], "8", "computed only for the subscriber's frames: {d}");
     for o in overlays {
         assert_eq!(
             (o["encoding"].as_str(), o["width"].as_u64(), o["len"].as_u64()),
@@ -90,6 +102,8 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
         assert_eq!(d[format!("bad_{kind}")], "1", "diagnostics count {kind}: {d}");
     }
     assert_eq!(d["bad_inputs"], "4");
+    // publish_overlay is on by default, but with no subscriber no overlay is ever computed
+    assert_eq!(d["overlays_published"], "0", "{d}");
     Ok(())
 }
 

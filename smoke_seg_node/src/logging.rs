@@ -1,0 +1,181 @@
+//! Log levels as ROS 2 sets them: the node's own messages at INFO and its dependencies (RustDDS,
+//! ros2-client, ONNX Runtime) at WARN by default; `--log-level LEVEL` sets the node's level and
+//! `--log-level NAME:=LEVEL` one logger's, where NAME is the node's name (or `smoke_seg`) or a
+//! dependency's target (`rustdds`, `ros2_client`, `ort`). `RUST_LOG`, when set, replaces all of it.
+//! RustDDS's note on every large UDP datagram is dropped at any level.
+
+/// The crates whose messages are the node's own.
+const OWN_TARGETS: &[&str] = &["smoke_seg_node", "smoke_seg_infer", "smoke_seg_msgs", "smoke_seg"];
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LogLevelError {
+    #[error("unknown log level {0:?} (one of debug, info, warn, error, fatal, unset)")]
+    Level(String),
+    #[error("--log-level {0:?}: the logger name is empty")]
+    EmptyName(String),
+}
+
+/// A ROS severity name (any case) as a `tracing` level directive.
+fn level(ros: &str) -> Result<&'static str, LogLevelError> {
+    match ros.to_ascii_lowercase().as_str() {
+        "debug" => Ok("debug"),
+        "info" | "unset" => Ok("info"),
+        "warn" | "warning" => Ok("warn"),
+        "error" | "fatal" => Ok("error"),
+        _ => Err(LogLevelError::Level(ros.to_string())),
+    }
+}
+
+/// The more severe (quieter) of two directives.
+fn quieter(a: &'static str, b: &'static str) -> &'static str {
+    let rank = |l: &str| ["debug", "info", "warn", "error"].iter().position(|x| *x == l).unwrap_or(1);
+    if rank(a) >= rank(b) {
+        a
+    } else {
+        b
+    }
+}
+
+/// The `EnvFilter` directives for the node's `--log-level` arguments, in order (a later one
+/// overrides an earlier one for the same logger). `node_name` is this node's name.
+pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, LogLevelError> {
+    let mut own = "info";
+    let mut deps = "warn";
+    let mut named: Vec<(String, &'static str)> = Vec::new();
+    for arg in levels {
+        match arg.split_once(":=") {
+            None => {
+                own = level(arg)?;
+                deps = quieter("warn", own);
+            }
+            Some((name, _)) if name.is_empty() => return Err(LogLevelError::EmptyName(arg.clone())),
+            Some((name, l)) if name == node_name || OWN_TARGETS.contains(&name) => own = level(l)?,
+            Some((name, l)) => named.push((name.replace('.', "::"), level(l)?)),
+        }
+    }
+    let mut d = vec![deps.to_string()];
+    d.extend(OWN_TARGETS.iter().map(|t| format!("{t}={own}")));
+    d.extend(named.into_iter().map(|(n, l)| format!("{n}={l}")));
+    Ok(d.join(","))
+}
+
+/// RustDDS warns of every UDP datagram over 1500 bytes, which is each fragment of every image
+/// it sends or relays: a note, not a problem. This drops exactly those notes; the sender's other
+/// warnings (failed sends, a full queue) still show.
+struct DropDatagramSizeNotes;
+
+/// An event's `message`, and its `log.target` when it came from the `log` crate (as RustDDS's
+/// do: their metadata's own target is then `log`).
+#[derive(Default)]
+struct MessageText {
+    message: String,
+    log_target: String,
+}
+
+impl tracing::field::Visit for MessageText {
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        match field.name() {
+            "log.target" => self.log_target = value.to_string(),
+            "message" => self.message = value.to_string(),
+            _ => {}
+        }
+    }
+
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        match field.name() {
+            "log.target" => self.log_target = format!("{value:?}"),
+            "message" => self.message = format!("{value:?}"),
+            _ => {}
+        }
+    }
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for DropDatagramSizeNotes {
+    fn event_enabled(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) -> bool {
+        const SENDER: &str = "rustdds::network::udp_sender";
+        let own = event.metadata().target();
+        if own != "log" && !own.starts_with(SENDER) {
+            return true;
+        }
+        let mut text = MessageText::default();
+        event.record(&mut text);
+        let target = if own == "log" { text.log_target.as_str() } else { own };
+        !(target.starts_with(SENDER) && text.message.contains("Message size = "))
+    }
+}
+
+/// Installs the stderr subscriber: `RUST_LOG` when set, else `directives`.
+pub fn init(directives: &str) {
+    use std::io::IsTerminal as _;
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| directives.to_string());
+    let fmt = tracing_subscriber::fmt::layer().with_ansi(std::io::stderr().is_terminal()).with_writer(std::io::stderr);
+    tracing_subscriber::registry()
+        .with(tracing_subscriber::EnvFilter::new(filter))
+        .with(DropDatagramSizeNotes)
+        .with(fmt)
+        .init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn defaults_keep_dependencies_at_warn() {
+        let d = filter_directives(&[], "smoke_seg_node").expect("directives");
+        assert!(d.starts_with("warn,"), "{d}");
+        assert!(d.contains("smoke_seg_node=info") && d.contains("smoke_seg_infer=info"), "{d}");
+    }
+
+    #[test]
+    fn ros_style_levels_set_the_node_or_one_logger() {
+        let d = filter_directives(&s(&["DEBUG", "rustdds:=info", "detector:=error"]), "detector").expect("d");
+        assert!(d.starts_with("warn,"), "a bare level leaves the dependencies at WARN: {d}");
+        assert!(d.contains("smoke_seg_node=error"), "the node's own name:=LEVEL wins, later: {d}");
+        assert!(d.ends_with("rustdds=info"), "{d}");
+        let quiet = filter_directives(&s(&["fatal"]), "n").expect("d");
+        assert!(quiet.starts_with("error,") && quiet.contains("smoke_seg_node=error"), "{quiet}");
+        assert_eq!(filter_directives(&s(&["loud"]), "n"), Err(LogLevelError::Level("loud".into())));
+        assert!(matches!(filter_directives(&s(&[":=info"]), "n"), Err(LogLevelError::EmptyName(_))));
+    }
+
+    #[test]
+    fn only_the_datagram_size_notes_are_dropped() {
+        use std::sync::{Arc, Mutex};
+        use tracing_subscriber::layer::SubscriberExt as _;
+        let buf = Arc::new(Mutex::new(Vec::<u8>::new()));
+        let sink = buf.clone();
+        let writer = move || Sink(sink.clone());
+        let sub = tracing_subscriber::registry()
+            .with(DropDatagramSizeNotes)
+            .with(tracing_subscriber::fmt::layer().with_ansi(false).with_writer(writer));
+        tracing::subscriber::with_default(sub, || {
+            tracing::warn!(target: "rustdds::network::udp_sender", "send_to_locator: Message size = {}", 65348);
+            tracing::warn!(target: "rustdds::network::udp_sender", "raw_send: to 127.0.0.1 : refused");
+            tracing::warn!(target: "smoke_seg_node::ros", "Message size = 1 of ours");
+        });
+        let text = String::from_utf8(buf.lock().map(|b| b.clone()).unwrap_or_default()).unwrap_or_default();
+        assert!(!text.contains("65348"), "{text}");
+        assert!(text.contains("raw_send") && text.contains("of ours"), "{text}");
+    }
+
+    struct Sink(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Sink {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            if let Ok(mut v) = self.0.lock() {
+                v.extend_from_slice(b);
+            }
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+}
