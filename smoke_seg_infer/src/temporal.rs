@@ -73,13 +73,17 @@ fn overlap(a: (u32, u32, u32, u32), b: (u32, u32, u32, u32)) -> f32 {
 
 impl TemporalFilter {
     pub fn new(cfg: TemporalConfig) -> Self {
+        TemporalFilter { cfg: Self::clamped(cfg), tracks: Vec::new(), next_id: 1, alert_since_ns: None }
+    }
+
+    fn clamped(cfg: TemporalConfig) -> TemporalConfig {
         let n = cfg.n.clamp(1, 64);
-        TemporalFilter {
-            cfg: TemporalConfig { n, k: cfg.k.clamp(1, n), ..cfg },
-            tracks: Vec::new(),
-            next_id: 1,
-            alert_since_ns: None,
-        }
+        TemporalConfig { n, k: cfg.k.clamp(1, n), ..cfg }
+    }
+
+    /// New settings from the next update on; the tracks and their histories carry over.
+    pub fn set_config(&mut self, cfg: TemporalConfig) {
+        self.cfg = Self::clamped(cfg);
     }
 
     fn window(&self) -> u64 {
@@ -208,5 +212,18 @@ mod tests {
             let (s, a) = h.update(i * sec, &[region(10 + 100 * i as u32, 10)]);
             assert!(!a.active && s[0].frames_seen == 1);
         }
+    }
+
+    #[test]
+    fn a_new_config_applies_from_the_next_frame_and_keeps_the_tracks() {
+        let mut f = TemporalFilter::new(TemporalConfig { k: 3, n: 5, min_overlap: 0.1 });
+        let (s, a) = f.update(0, &[region(100, 100)]);
+        assert!(!s[0].confirmed && !a.active);
+        f.set_config(TemporalConfig { k: 1, n: 5, min_overlap: 0.1 });
+        let (s, a) = f.update(1, &[region(101, 100)]);
+        assert!(s[0].confirmed && a.active && s[0].track_id == 1 && s[0].frames_seen == 2, "{s:?}");
+        // clamped as at construction: k never above n
+        f.set_config(TemporalConfig { k: 9, n: 2, min_overlap: 0.1 });
+        assert_eq!((f.cfg.k, f.cfg.n), (2, 2));
     }
 }

@@ -38,7 +38,11 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     let mut source = BagSource::open(&opts.input)?;
     let types: std::collections::BTreeMap<String, String> =
         source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
-    let (_context, mut node) = crate::ros::start_node("/", &format!("smoke_seg_play_{}", std::process::id()), false)?;
+    let (_context, mut node) = crate::ros::start_node(
+        "/",
+        &format!("smoke_seg_play_{}", std::process::id()),
+        ros2_client::NodeOptions::new().enable_rosout(false),
+    )?;
     let qos = QosProfile::publisher_default()
         .reliability_reliable(WhenFull::Wait(Duration::from_millis(200)))
         .history(History::KeepLast { depth: 10 });

@@ -9,7 +9,7 @@ use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::std_msgs::Header;
 
 use crate::messages::{frame_messages, BearingSource, FrameMessages};
-use crate::params::NodeConfig;
+use crate::params::{NodeConfig, Tunables};
 
 /// Everything known about one processed frame.
 pub struct ProcessedFrame {
@@ -36,6 +36,10 @@ impl ProcessedFrame {
     }
 }
 
+fn temporal_config(t: &Tunables) -> TemporalConfig {
+    TemporalConfig { k: t.confirm_k, n: t.confirm_n, min_overlap: t.track_min_overlap }
+}
+
 /// Post-processing state: thresholds, one temporal filter per input, the model's name.
 pub struct FrameProcessor {
     post: PostConfig,
@@ -46,12 +50,21 @@ pub struct FrameProcessor {
 
 impl FrameProcessor {
     pub fn new(cfg: &NodeConfig, threshold: f32, model_name: String, inputs: usize) -> Self {
-        let tcfg = TemporalConfig { k: cfg.confirm_k, n: cfg.confirm_n, min_overlap: cfg.track_min_overlap };
+        let t = cfg.tunables(threshold);
         FrameProcessor {
-            post: PostConfig { threshold, min_area_fraction: cfg.min_area_fraction },
-            filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(tcfg)).collect(),
-            nominal_hfov: cfg.nominal_hfov_deg.to_radians(),
+            post: PostConfig { threshold, min_area_fraction: t.min_area_fraction },
+            filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(&t))).collect(),
+            nominal_hfov: t.nominal_hfov_deg.to_radians(),
             model_name,
+        }
+    }
+
+    /// Takes new run-time settings from the next frame on; the tracks carry over.
+    pub fn retune(&mut self, t: &Tunables) {
+        self.post = PostConfig { threshold: t.threshold, min_area_fraction: t.min_area_fraction };
+        self.nominal_hfov = t.nominal_hfov_deg.to_radians();
+        for f in &mut self.filters {
+            f.set_config(temporal_config(t));
         }
     }
 

@@ -2,6 +2,7 @@
 //!
 //! * [`ros_args`]: the ROS command line, raw.
 //! * [`logging`]: ROS 2 log levels (`--log-level`) as `tracing` filters.
+//! * [`live_params`]: the parameters on the ROS graph (`ros2 param`), set at run time.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
 //! * [`default_model`]: the shipped model, embedded in the binary.
@@ -14,6 +15,7 @@ pub mod bag;
 pub mod bag_tools;
 pub mod default_model;
 pub mod frame;
+pub mod live_params;
 pub mod logging;
 pub mod messages;
 pub mod params;

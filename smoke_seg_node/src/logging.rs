@@ -48,7 +48,7 @@ pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, L
                 own = level(arg)?;
                 deps = quieter("warn", own);
             }
-            Some((name, _)) if name.is_empty() => return Err(LogLevelError::EmptyName(arg.clone())),
+            Some(("", _)) => return Err(LogLevelError::EmptyName(arg.clone())),
             Some((name, l)) if name == node_name || OWN_TARGETS.contains(&name) => own = level(l)?,
             Some((name, l)) => named.push((name.replace('.', "::"), level(l)?)),
         }

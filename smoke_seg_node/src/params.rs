@@ -72,6 +72,70 @@ pub struct NodeConfig {
     pub diagnostics_period: f64,
     /// Topic remaps after resolution (`from -> to`).
     pub remaps: Vec<(String, String)>,
+    /// Every parameter's checked value, as the node declares it on the ROS graph.
+    #[serde(skip)]
+    pub values: BTreeMap<&'static str, Value>,
+}
+
+/// The parameters that `ros2 param set` may change while the node runs (from the next frame);
+/// every other one is read-only after start-up.
+pub const RUNTIME_PARAMETERS: &[&str] = &[
+    "threshold",
+    "min_area_fraction",
+    "confirm_k",
+    "confirm_n",
+    "track_min_overlap",
+    "nominal_hfov_deg",
+    "publish_overlay",
+];
+
+/// The post-processing settings the run-time parameters change.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tunables {
+    pub threshold: f32,
+    pub min_area_fraction: f32,
+    pub confirm_k: u32,
+    pub confirm_n: u32,
+    pub track_min_overlap: f32,
+    pub nominal_hfov_deg: f64,
+    pub publish_overlay: bool,
+}
+
+impl Tunables {
+    /// Sets one run-time parameter after checking it as the command line does; a negative
+    /// `threshold` is `model_threshold`. On error nothing changes.
+    pub fn set(&mut self, name: &str, v: &Value, model_threshold: f32) -> Result<(), ParamError> {
+        if !RUNTIME_PARAMETERS.contains(&name) {
+            return Err(ParamError::Invalid {
+                name: name.into(),
+                message: "read-only while the node runs: set it at start-up (-p or --params-file)".into(),
+            });
+        }
+        let def = DEFS
+            .iter()
+            .find(|d| d.name == name)
+            .ok_or_else(|| ParamError::Invalid { name: name.into(), message: "no such parameter".into() })?;
+        let v = check(def, v, "ros2 param set")?;
+        let mut next = self.clone();
+        let f = v.as_f64().unwrap_or_default();
+        match name {
+            "threshold" => next.threshold = if f < 0.0 { model_threshold } else { f as f32 },
+            "min_area_fraction" => next.min_area_fraction = f as f32,
+            "confirm_k" => next.confirm_k = v.as_i64().unwrap_or_default() as u32,
+            "confirm_n" => next.confirm_n = v.as_i64().unwrap_or_default() as u32,
+            "track_min_overlap" => next.track_min_overlap = f as f32,
+            "nominal_hfov_deg" => next.nominal_hfov_deg = f,
+            _ => next.publish_overlay = v.as_bool().unwrap_or_default(),
+        }
+        if next.confirm_k > next.confirm_n {
+            return Err(ParamError::Invalid {
+                name: name.into(),
+                message: format!("confirm_k ({}) must not exceed confirm_n ({})", next.confirm_k, next.confirm_n),
+            });
+        }
+        *self = next;
+        Ok(())
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -306,6 +370,19 @@ impl NodeConfig {
         self.remap(&resolve_topic(name, &self.namespace, &self.node_name))
     }
 
+    /// The run-time settings at start-up, with the threshold in use.
+    pub fn tunables(&self, threshold: f32) -> Tunables {
+        Tunables {
+            threshold,
+            min_area_fraction: self.min_area_fraction,
+            confirm_k: self.confirm_k,
+            confirm_n: self.confirm_n,
+            track_min_overlap: self.track_min_overlap,
+            nominal_hfov_deg: self.nominal_hfov_deg,
+            publish_overlay: self.publish_overlay,
+        }
+    }
+
     /// Validates what `args` set into a configuration.
     pub fn from_args(args: &RosArgs) -> Result<Self, ParamError> {
         let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_node".into());
@@ -386,6 +463,7 @@ impl NodeConfig {
             publish_overlay: b("publish_overlay"),
             diagnostics_period: f("diagnostics_period"),
             remaps,
+            values,
         })
     }
 }
@@ -475,6 +553,26 @@ mod tests {
         assert_eq!(c.model_path, None);
         let e = config("--ros-args -p threshold:=").expect_err("empty number").to_string();
         assert!(e.contains("'threshold'"), "{e}");
+    }
+
+    #[test]
+    fn run_time_settings_are_checked_and_refused_whole() {
+        let c = config("--ros-args -p threshold:=0.6").expect("cfg");
+        let mut t = c.tunables(0.6);
+        t.set("confirm_k", &Value::from(2), 0.5).expect("confirm_k 2");
+        assert_eq!(t.confirm_k, 2);
+        let before = t.clone();
+        let e = t.set("threshold", &Value::from(7.0), 0.5).expect_err("out of range").to_string();
+        assert!(e.contains("'threshold'") && e.contains("out of range"), "{e}");
+        let e = t.set("confirm_k", &Value::from(9), 0.5).expect_err("k > n").to_string();
+        assert!(e.contains("confirm_k"), "{e}");
+        let e = t.set("threads", &Value::from(4), 0.5).expect_err("read-only").to_string();
+        assert!(e.contains("read-only"), "{e}");
+        assert_eq!(t, before, "a refused value changes nothing");
+        t.set("threshold", &Value::from(-1.0), 0.5).expect("model's threshold");
+        assert_eq!(t.threshold, 0.5);
+        assert_eq!(c.values.get("threshold").and_then(Value::as_f64), Some(0.6));
+        assert_eq!(c.values.len(), parameter_table().len(), "every parameter has its value");
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! that inference runs) and no CPU goes into frames that would be replaced.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -111,6 +111,8 @@ pub struct Stats {
     pub inference_errors: AtomicU64,
     /// Overlays computed and sent (only while `~/overlay` has a subscriber).
     pub overlays: AtomicU64,
+    /// Whether the last processed frame raised the alert.
+    pub alert_active: AtomicBool,
     bad: Mutex<BTreeMap<&'static str, u64>>,
     window: Mutex<Window>,
     started: Instant,
@@ -132,6 +134,7 @@ impl Default for Stats {
             dropped: AtomicU64::new(0),
             inference_errors: AtomicU64::new(0),
             overlays: AtomicU64::new(0),
+            alert_active: AtomicBool::new(false),
             bad: Mutex::new(BadInput::KINDS.iter().map(|k| (*k, 0)).collect()),
             window: Mutex::new(Window { since: now, received: 0, processed: 0, latencies_ms: Vec::new() }),
             started: now,
@@ -202,6 +205,7 @@ impl Stats {
             kv("frames_dropped", dropped.to_string()),
             kv("inference_errors", self.inference_errors.load(Ordering::Relaxed).to_string()),
             kv("overlays_published", self.overlays.load(Ordering::Relaxed).to_string()),
+            kv("alert_active", self.alert_active.load(Ordering::Relaxed).to_string()),
             kv("latency_p50_ms", format!("{:.1}", percentile(&lat, 50.0))),
             kv("latency_p90_ms", format!("{:.1}", percentile(&lat, 90.0))),
             kv("latency_p99_ms", format!("{:.1}", percentile(&lat, 99.0))),

@@ -25,6 +25,7 @@ use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 use smoke_seg_msgs::RosMessage;
 
 use crate::frame::FrameProcessor;
+use crate::live_params::LiveParams;
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, Stats};
 
@@ -103,6 +104,8 @@ struct Shared {
     mean: [f32; 3],
     std: [f32; 3],
     warn: RateLimiter,
+    /// The run-time parameters (`ros2 param set`).
+    live: Arc<LiveParams>,
 }
 
 impl Shared {
@@ -259,8 +262,8 @@ struct Outputs {
     detections: Publisher<Detection2DArray>,
     smoke: Publisher<SmokeDetectionArray>,
     alert: Publisher<SmokeAlert>,
-    /// The publisher and its resolved topic.
-    overlay: Option<(Publisher<Image>, String)>,
+    /// The publisher and its resolved topic (created always: `publish_overlay` may change).
+    overlay: (Publisher<Image>, String),
     diagnostics: Publisher<DiagnosticArray>,
     _label_info: Publisher<LabelInfo>,
 }
@@ -275,6 +278,7 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
     let period = Duration::from_secs_f64(cfg.diagnostics_period);
     let mut next_diag = Instant::now() + period;
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let (mut seen, mut overlay_on) = (0u64, cfg.publish_overlay);
     while !shared.stop.load(Ordering::Relaxed) {
         if Instant::now() >= next_diag {
             let d = shared.stats.diagnostics(
@@ -287,15 +291,19 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
         }
         let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
         let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
-        let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
-        if let Some((overlay, topic)) = &out.overlay {
-            // The graph's readers of the topic: ros2-client's per-publisher count logs an
-            // ERROR for a publisher no reader has matched yet.
-            if node.subscription_count(topic) > 0 {
-                let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
-                shared.stats.overlays.fetch_add(1, Ordering::Relaxed);
-            }
+        if let Some(t) = shared.live.changed_since(&mut seen) {
+            frames.retune(&t);
+            overlay_on = t.publish_overlay;
         }
+        let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
+        let (overlay, topic) = &out.overlay;
+        // The graph's readers of the topic: ros2-client's per-publisher count logs an ERROR for
+        // a publisher no reader has matched yet.
+        if overlay_on && node.subscription_count(topic) > 0 {
+            let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
+            shared.stats.overlays.fetch_add(1, Ordering::Relaxed);
+        }
+        shared.stats.alert_active.store(done.alert.active, Ordering::Relaxed);
         let msgs = done.messages;
         let results = [
             out.mask.publish(msgs.mask).is_ok(),
@@ -313,13 +321,13 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
 
 /// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node, its spinner (discovery,
 /// parameter and rosout plumbing) running on its own thread until the node is dropped.
-pub fn start_node(namespace: &str, name: &str, rosout: bool) -> Result<(Context, Node)> {
+pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<(Context, Node)> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
     let mut node = context
         .new_node(
             NodeName::new(namespace, name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?,
-            NodeOptions::new().enable_rosout(rosout),
+            options,
         )
         .context("creating the node")?;
     let spinner = node.spinner().context("node spinner")?;
@@ -342,11 +350,7 @@ fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Out
         detections: publisher(node, cfg, "~/detections", &qos)?,
         smoke: publisher(node, cfg, "~/smoke_detections", &qos)?,
         alert: publisher(node, cfg, "~/alert", &qos)?,
-        overlay: if cfg.publish_overlay {
-            Some((publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")))
-        } else {
-            None
-        },
+        overlay: (publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")),
         diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
         _label_info: publisher(node, cfg, "~/label_info", &latched)?,
     };
@@ -432,9 +436,11 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     )?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let model_name = model.info.display_name();
-    tracing::info!(model = %model_name, threshold, "model loaded");
+    tracing::info!(model = %model_name, threshold = %threshold, "model loaded");
 
-    let (context, mut node) = start_node(&cfg.namespace, &cfg.node_name, true)?;
+    let live = LiveParams::new(cfg.tunables(threshold), model.info.threshold);
+    let (context, mut node) = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg, threshold))?;
+    live.mark_started();
     let outputs = open_outputs(&mut node, &cfg, threshold)?;
     let inputs = open_inputs(&mut node, &cfg)?;
     let shared = Arc::new(Shared {
@@ -448,6 +454,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         infer_slot: Slot::default(),
         post_slot: Slot::default(),
         warn: RateLimiter::new(Duration::from_secs(5)),
+        live,
     });
     {
         let shared = shared.clone();

@@ -198,3 +198,61 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     assert_eq!(report["node_exit"], 0);
     Ok(())
 }
+
+#[test]
+fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Result<()> {
+    let name = "dds_rclpy_params";
+    let Some(shared) = shared_dir(name) else { return Ok(()) };
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let model = all_smoke_model()?;
+    let log = scratch_dir(name)?.join("node.log");
+    let bag = shared.join("bags/figlib_rm_raw_bgr8");
+    let node_args = format!(
+        "-p model_path:={} -p threshold:=0.6 -p image_topics:=[/camera/image_raw] -p diagnostics_period:=0.2",
+        model.display()
+    );
+    let args = [
+        "--node",
+        node.to_str().context("node path")?,
+        "--node-args",
+        &node_args,
+        "--bag",
+        bag.to_str().context("bag path")?,
+        "--log",
+        log.to_str().context("log path")?,
+    ];
+    let out = run_python_in_netns("param_peer.py", &args, Duration::from_secs(240))
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    // every parameter is declared, with the value the command line gave
+    let listed: Vec<&str> = r["list"].as_array().expect("list").iter().filter_map(Value::as_str).collect();
+    for (p, _, _) in smoke_seg_node::params::parameter_table() {
+        assert!(listed.contains(&p), "{p} not listed: {listed:?}");
+    }
+    assert_eq!(r["get"]["threshold"], 0.6, "as given, not its f32 rounding: {r}");
+    assert_eq!(r["get"]["confirm_k"], 3);
+    assert_eq!(r["get"]["image_topics"], serde_json::json!(["/camera/image_raw"]));
+    assert_eq!(r["describe_threshold_type"], 3, "PARAMETER_DOUBLE: {r}");
+    // confirm_k 3 of 5: one frame of smoke is no alert; set to 2, the next frame confirms it
+    assert_eq!(r["frame0"]["alert_active"], "false", "{r}");
+    assert_eq!(r["set_confirm_k"]["successful"], true, "{r}");
+    assert_eq!(r["frame1"]["alert_active"], "true", "{r}");
+    // refused with the reason, changing nothing
+    for (set, word) in
+        [("set_threshold_7", "out of range"), ("set_model_path", "read-only"), ("set_confirm_k_above_n", "confirm_k")]
+    {
+        assert_eq!(r[set]["successful"], false, "{set}: {r}");
+        assert!(r[set]["reason"].as_str().unwrap_or_default().contains(word), "{set}: {r}");
+    }
+    assert_eq!(r["get_after"]["confirm_k"], 2);
+    assert_eq!(r["get_after"]["model_path"], model.display().to_string());
+    // a threshold above every probability (0.982) empties the next mask
+    assert_eq!(r["frame0"]["mask_values"], serde_json::json!([255]), "{r}");
+    assert_eq!(r["frame2"]["mask_values"], serde_json::json!([0]), "{r}");
+    let events: Vec<&str> = r["events"].as_array().expect("events").iter().filter_map(Value::as_str).collect();
+    assert!(events.contains(&"confirm_k") && events.contains(&"threshold"), "/parameter_events: {events:?}");
+    assert!(!events.contains(&"model_path"), "a refused set is no event: {events:?}");
+    assert_eq!(r["node_exit"], 0);
+    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
+    Ok(())
+}

@@ -1,0 +1,142 @@
+//! The node's parameters on the ROS graph (`ros2 param list`, `get`, `set`): every parameter
+//! declared with its start-up value; the [`crate::params::RUNTIME_PARAMETERS`] settable while the node runs,
+//! checked by the same table as the command line and taking effect from the next frame; the
+//! others refused as read-only. Changes go out on `/parameter_events` (ros2-client's store).
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use ros2_client::parameters::ParameterValue;
+use ros2_client::NodeOptions;
+use serde_yaml::Value;
+
+use crate::params::{NodeConfig, Tunables};
+
+/// The run-time settings, shared between the parameter services and the output thread.
+pub struct LiveParams {
+    tunables: Mutex<Tunables>,
+    /// Bumped on every accepted change.
+    generation: AtomicU64,
+    /// Before the node is up, the store's first check of each declared value passes as is.
+    started: AtomicBool,
+    model_threshold: f32,
+}
+
+/// A YAML value of the parameter table as a ROS parameter value.
+fn to_ros(v: &Value) -> ParameterValue {
+    match v {
+        Value::Bool(b) => ParameterValue::Boolean(*b),
+        Value::Number(n) if n.is_i64() => ParameterValue::Integer(n.as_i64().unwrap_or_default()),
+        Value::Number(n) => ParameterValue::Double(n.as_f64().unwrap_or_default()),
+        Value::String(s) => ParameterValue::String(s.clone()),
+        Value::Sequence(items) => {
+            ParameterValue::StringArray(items.iter().filter_map(|i| i.as_str().map(String::from)).collect())
+        }
+        _ => ParameterValue::NotSet,
+    }
+}
+
+/// A ROS parameter value as YAML, for the table's checks.
+fn from_ros(v: &ParameterValue) -> Value {
+    match v {
+        ParameterValue::Boolean(b) => Value::Bool(*b),
+        ParameterValue::Integer(i) => Value::from(*i),
+        ParameterValue::Double(f) => Value::from(*f),
+        ParameterValue::String(s) => Value::String(s.clone()),
+        ParameterValue::StringArray(a) => Value::Sequence(a.iter().map(|s| Value::String(s.clone())).collect()),
+        _ => Value::Null,
+    }
+}
+
+impl LiveParams {
+    pub fn new(tunables: Tunables, model_threshold: f32) -> Arc<Self> {
+        Arc::new(LiveParams {
+            tunables: Mutex::new(tunables),
+            generation: AtomicU64::new(0),
+            started: AtomicBool::new(false),
+            model_threshold,
+        })
+    }
+
+    /// From now on, sets are checked (call once the node is created).
+    pub fn mark_started(&self) {
+        self.started.store(true, Ordering::SeqCst);
+    }
+
+    /// The settings, when they changed since generation `seen` (which is updated).
+    pub fn changed_since(&self, seen: &mut u64) -> Option<Tunables> {
+        let now = self.generation.load(Ordering::SeqCst);
+        if now == *seen {
+            return None;
+        }
+        *seen = now;
+        self.tunables.lock().ok().map(|t| t.clone())
+    }
+
+    /// Checks a set without applying it.
+    fn check(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
+        if !self.started.load(Ordering::SeqCst) {
+            return Ok(());
+        }
+        let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?.clone();
+        t.set(name, &from_ros(value), self.model_threshold).map_err(|e| e.to_string())
+    }
+
+    /// Applies a checked set.
+    fn apply(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
+        if !self.started.load(Ordering::SeqCst) {
+            return Ok(());
+        }
+        let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?;
+        t.set(name, &from_ros(value), self.model_threshold).map_err(|e| e.to_string())?;
+        self.generation.fetch_add(1, Ordering::SeqCst);
+        let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
+        tracing::info!(parameter = name, value = %text.trim(), "parameter set");
+        Ok(())
+    }
+
+    /// Node options that declare every parameter of `cfg` (the threshold as in use) and route
+    /// sets through these checks.
+    pub fn node_options(self: &Arc<Self>, cfg: &NodeConfig, threshold: f32) -> NodeOptions {
+        let mut options = NodeOptions::new().enable_rosout(true).allow_undeclared_parameters(false);
+        for (name, value) in &cfg.values {
+            // The threshold in use, as short as it prints (0.6, not 0.6000000238418579).
+            let in_use = || ParameterValue::Double(threshold.to_string().parse().unwrap_or(threshold.into()));
+            let value = if *name == "threshold" { in_use() } else { to_ros(value) };
+            options = options.declare_parameter(name, value);
+        }
+        let (c, a) = (self.clone(), self.clone());
+        options
+            .parameter_validator(Box::new(move |name, value| c.check(name, value)))
+            .parameter_set_action(Box::new(move |name, value| a.apply(name, value)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_cross_to_ros_and_back() {
+        for v in [Value::Bool(true), Value::from(3), Value::from(0.25), Value::String("x".into())] {
+            assert_eq!(from_ros(&to_ros(&v)), v);
+        }
+        let list = Value::Sequence(vec![Value::String("/a".into())]);
+        assert_eq!(to_ros(&list), ParameterValue::StringArray(vec!["/a".into()]));
+    }
+
+    #[test]
+    fn sets_are_checked_after_start_and_bump_the_generation() {
+        let cfg = NodeConfig::from_args(&Default::default()).expect("defaults");
+        let live = LiveParams::new(cfg.tunables(0.5), 0.5);
+        assert!(live.check("threads", &ParameterValue::Integer(9)).is_ok(), "start-up values pass as declared");
+        live.mark_started();
+        let mut seen = 0;
+        assert!(live.changed_since(&mut seen).is_none());
+        assert!(live.check("threads", &ParameterValue::Integer(9)).expect_err("ro").contains("read-only"));
+        assert!(live.check("threshold", &ParameterValue::Double(7.0)).is_err());
+        live.apply("confirm_k", &ParameterValue::Integer(2)).expect("confirm_k");
+        assert_eq!(live.changed_since(&mut seen).map(|t| t.confirm_k), Some(2));
+        assert!(live.changed_since(&mut seen).is_none());
+    }
+}
