@@ -1,5 +1,9 @@
 # ROS 2 launch file (YAML frontend): `ros2 launch launch_yaml/smoke_seg_node.launch.yaml`
 # with the node binary on PATH (cargo install --path smoke_seg_node, or the target/ folder added to PATH).
+# Arguments: namespace (with or without its leading slash), params_file, camera (the image topic the
+# node's /camera/image_raw is remapped to), model_path ('' = the model embedded in the binary; it is
+# passed after the params file, so it wins over a model_path there). tests/integration/launch.rs
+# expands this file and runs the command with its defaults and with each argument.
 launch:
   - arg: {name: namespace, default: ''}
   - arg: {name: params_file, default: "$(dirname)/smoke_seg_node.params.yaml"}

@@ -386,10 +386,8 @@ impl NodeConfig {
     /// Validates what `args` set into a configuration.
     pub fn from_args(args: &RosArgs) -> Result<Self, ParamError> {
         let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_node".into());
-        let mut namespace = args.namespace.clone().unwrap_or_else(|| "/".into());
-        if !namespace.starts_with('/') {
-            namespace.insert(0, '/');
-        }
+        // `uav1`, `/uav1` and `//uav1/` (a launch file's `/$(var namespace)`) are one namespace.
+        let namespace = format!("/{}", args.namespace.as_deref().unwrap_or_default().trim_matches('/'));
         let fq_name = format!("{}/{}", namespace.trim_end_matches('/'), node_name);
 
         let values = raw_values(args, &fq_name, &node_name)?;
@@ -582,6 +580,10 @@ mod tests {
         assert_eq!(c.topic("~/mask"), "/smoke/mask");
         assert_eq!(c.topic("~/alert"), "/uav1/det/alert");
         assert_eq!(c.topic("image"), "/cam0/image");
+        for ns in ["uav1", "/uav1", "//uav1/"] {
+            assert_eq!(config(&format!("--ros-args -r __ns:={ns}")).expect("ns").namespace, "/uav1");
+        }
+        assert_eq!(config("--ros-args -r __ns:=/").expect("root").topic("~/mask"), "/smoke_seg_node/mask");
         assert_eq!(camera_info_topic("/cam/image_raw/compressed"), "/cam/camera_info");
         assert_eq!(camera_info_topic("/cam/image_raw"), "/cam/camera_info");
     }

@@ -3,5 +3,6 @@
 
 mod bags;
 mod golden_cdr;
+mod launch;
 mod node_dds;
 mod node_params;
