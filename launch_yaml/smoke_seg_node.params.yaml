@@ -1,7 +1,9 @@
 # smoke_seg_node parameters: every parameter with its default.
 # Use with: smoke_seg_node --ros-args --params-file launch_yaml/smoke_seg_node.params.yaml
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
-# applies after it and wins.
+# applies after it and wins. While the node runs, `ros2 param set` changes threshold,
+# min_area_fraction, confirm_k, confirm_n, track_min_overlap, nominal_hfov_deg and publish_overlay
+# (from the next frame); the others are read-only then.
 /**:
   ros__parameters:
     # Exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary.
@@ -24,6 +26,10 @@
     # sensor_data (best effort, volatile) or reliable; and the keep-last depth.
     input_qos: sensor_data
     input_depth: 5
+    # The outputs: reliable (the default) or sensor_data (best effort); and the keep-last depth.
+    # ~/label_info is always reliable and transient local (late subscribers get it).
+    output_qos: reliable
+    output_depth: 5
     # Smoke probability threshold; negative = the model's recommended one (its metadata).
     threshold: -1.0
     # Smallest region reported, as a fraction of the image.

@@ -35,7 +35,7 @@ pub enum Provider {
     Tensorrt,
 }
 
-/// Reliability of the input subscriptions.
+/// Reliability of the input subscriptions or of the outputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InputQos {
@@ -61,6 +61,9 @@ pub struct NodeConfig {
     pub use_camera_info: bool,
     pub input_qos: InputQos,
     pub input_depth: usize,
+    /// Reliability of the outputs (`~/label_info` is always reliable, transient local).
+    pub output_qos: InputQos,
+    pub output_depth: usize,
     /// `None`: the model's recommended threshold.
     pub threshold: Option<f32>,
     pub min_area_fraction: f32,
@@ -212,6 +215,18 @@ const DEFS: &[Def] = &[
         kind: Kind::Int { min: 1, max: 100 },
         default: "5",
         doc: "input history depth (keep last)",
+    },
+    Def {
+        name: "output_qos",
+        kind: Kind::Str,
+        default: "reliable",
+        doc: "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local",
+    },
+    Def {
+        name: "output_depth",
+        kind: Kind::Int { min: 1, max: 100 },
+        default: "5",
+        doc: "output history depth (keep last)",
     },
     Def {
         name: "threshold",
@@ -410,11 +425,12 @@ impl NodeConfig {
             "tensorrt" => Provider::Tensorrt,
             other => return Err(invalid("execution_provider", format!("{other:?} is not one of cpu, cuda, tensorrt"))),
         };
-        let input_qos = match s("input_qos").as_str() {
-            "sensor_data" | "best_effort" => InputQos::SensorData,
-            "reliable" => InputQos::Reliable,
-            other => return Err(invalid("input_qos", format!("{other:?} is not one of sensor_data, reliable"))),
+        let qos = |name: &str| match s(name).as_str() {
+            "sensor_data" | "best_effort" => Ok(InputQos::SensorData),
+            "reliable" => Ok(InputQos::Reliable),
+            other => Err(invalid(name, format!("{other:?} is not one of sensor_data, reliable"))),
         };
+        let (input_qos, output_qos) = (qos("input_qos")?, qos("output_qos")?);
         for n in ["input_height", "input_width"] {
             if i(n) % 8 != 0 {
                 return Err(invalid(n, format!("{} is not a multiple of 8", i(n))));
@@ -452,6 +468,8 @@ impl NodeConfig {
             use_camera_info: b("use_camera_info"),
             input_qos,
             input_depth: i("input_depth") as usize,
+            output_qos,
+            output_depth: i("output_depth") as usize,
             threshold: (threshold >= 0.0).then_some(threshold as f32),
             min_area_fraction: f("min_area_fraction") as f32,
             confirm_k: k,
@@ -540,6 +558,9 @@ mod tests {
         assert!(e.contains("unknown parameter 'thresold'"), "{e}");
         let e = config("--ros-args -p input_width:=1001").expect_err("multiple").to_string();
         assert!(e.contains("'input_width'") && e.contains("multiple of 8"), "{e}");
+        let e = config("--ros-args -p output_qos:=fast").expect_err("qos").to_string();
+        assert!(e.contains("'output_qos'") && e.contains("sensor_data, reliable"), "{e}");
+        assert_eq!(config("--ros-args -p output_qos:=sensor_data").expect("qos").output_qos, InputQos::SensorData);
         let e = config("--ros-args -p confirm_k:=6").expect_err("k > n").to_string();
         assert!(e.contains("confirm_k"), "{e}");
     }

@@ -35,10 +35,12 @@ fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
 }
 
-fn output_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::Wait(Duration::from_millis(20)))
-        .history(History::KeepLast { depth: 5 })
+fn output_qos(cfg: &NodeConfig) -> QosProfile {
+    let q = QosProfile::publisher_default().history(History::KeepLast { depth: cfg.output_depth });
+    match cfg.output_qos {
+        InputQos::SensorData => q.reliability(Reliability::BestEffort),
+        InputQos::Reliable => q.reliability_reliable(WhenFull::Wait(Duration::from_millis(20))),
+    }
 }
 
 fn input_qos(cfg: &NodeConfig) -> QosProfile {
@@ -340,7 +342,7 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<(
 /// Runs the node until SIGINT or SIGTERM.
 /// The node's publishers, and the label map sent once on the latched `~/label_info`.
 fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Outputs> {
-    let qos = output_qos();
+    let qos = output_qos(cfg);
     let latched = QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::TransientLocal)
