@@ -6,6 +6,9 @@
 # (from the next frame); the others are read-only then.
 /**:
   ros__parameters:
+    # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
+    # publishing (lifecycle_msgs services ~/change_state, ~/get_state, ...; ~/transition_event).
+    managed: false
     # Exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary.
     model_path: ''
     # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.

@@ -13,6 +13,7 @@ pub mod builtin_interfaces;
 pub mod cdr;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
+pub mod lifecycle_msgs;
 pub mod schema;
 pub mod sensor_msgs;
 pub mod smoke_seg_msgs;

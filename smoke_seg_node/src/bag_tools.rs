@@ -38,7 +38,7 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     let mut source = BagSource::open(&opts.input)?;
     let types: std::collections::BTreeMap<String, String> =
         source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
-    let (_context, mut node) = crate::ros::start_node(
+    let mut ros = crate::ros::start_node(
         "/",
         &format!("smoke_seg_play_{}", std::process::id()),
         ros2_client::NodeOptions::new().enable_rosout(false),
@@ -55,13 +55,18 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
         let mk = |pkg: &str, n: &str| MessageTypeName::new(pkg, n);
         let p = match ty.as_str() {
             IMAGE_TYPE => AnyPublisher::Image(
-                node.create_publisher(&node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?,
+                ros.node
+                    .create_publisher(&ros.node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?,
             ),
-            COMPRESSED_TYPE => AnyPublisher::Compressed(
-                node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?, None)?,
-            ),
+            COMPRESSED_TYPE => {
+                AnyPublisher::Compressed(ros.node.create_publisher(
+                    &ros.node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?,
+                    None,
+                )?)
+            }
             "sensor_msgs/msg/CameraInfo" => AnyPublisher::Info(
-                node.create_publisher(&node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?,
+                ros.node
+                    .create_publisher(&ros.node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?,
             ),
             other => {
                 eprintln!("play: skipping topic {topic} of unsupported type {other}");
@@ -75,9 +80,8 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     }
     let deadline = Instant::now() + opts.wait_for_subscribers;
     while Instant::now() < deadline {
-        let all = pubs.values().all(|p| match p {
-            AnyPublisher::Image(p) => p.get_subscription_count(&node) > 0,
-            AnyPublisher::Compressed(p) => p.get_subscription_count(&node) > 0,
+        let all = pubs.iter().all(|(topic, p)| match p {
+            AnyPublisher::Image(_) | AnyPublisher::Compressed(_) => crate::ros::readers_of(&ros.context, topic) > 0,
             AnyPublisher::Info(_) => true,
         });
         if all {
@@ -126,7 +130,7 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     // let reliable delivery finish before the participant goes away
     std::thread::sleep(Duration::from_millis(500));
     drop(pubs);
-    drop(node);
+    ros.close();
     Ok(published)
 }
 

@@ -50,10 +50,13 @@ pub struct FrameProcessor {
 
 impl FrameProcessor {
     pub fn new(cfg: &NodeConfig, threshold: f32, model_name: String, inputs: usize) -> Self {
-        let t = cfg.tunables(threshold);
+        Self::with_tunables(&cfg.tunables(threshold), model_name, inputs)
+    }
+
+    pub fn with_tunables(t: &Tunables, model_name: String, inputs: usize) -> Self {
         FrameProcessor {
-            post: PostConfig { threshold, min_area_fraction: t.min_area_fraction },
-            filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(&t))).collect(),
+            post: PostConfig { threshold: t.threshold, min_area_fraction: t.min_area_fraction },
+            filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(t))).collect(),
             nominal_hfov: t.nominal_hfov_deg.to_radians(),
             model_name,
         }

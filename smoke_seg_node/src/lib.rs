@@ -9,14 +9,17 @@
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
 //! * [`bag`]: rosbag2/MCAP bags, read and written.
-//! * [`ros`]: DDS entities and the threads that move frames (the only file that knows DDS).
+//! * [`ros`]: DDS entities and the threads that move frames; [`managed`]: the lifecycle services
+//!   ([`lifecycle`]: the state machine without DDS). The only files that know DDS.
 
 pub mod bag;
 pub mod bag_tools;
 pub mod default_model;
 pub mod frame;
+pub mod lifecycle;
 pub mod live_params;
 pub mod logging;
+pub mod managed;
 pub mod messages;
 pub mod params;
 pub mod pipeline;

@@ -19,7 +19,14 @@ pub struct LiveParams {
     generation: AtomicU64,
     /// Before the node is up, the store's first check of each declared value passes as is.
     started: AtomicBool,
-    model_threshold: f32,
+    /// The loaded model's recommended threshold (what a negative `threshold` means); 0.5 until
+    /// a model is loaded.
+    model_threshold: Mutex<f32>,
+}
+
+/// An f32 as the f64 it prints as (0.6, not 0.6000000238418579).
+pub fn short_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x.into())
 }
 
 /// A YAML value of the parameter table as a ROS parameter value.
@@ -49,13 +56,36 @@ fn from_ros(v: &ParameterValue) -> Value {
 }
 
 impl LiveParams {
-    pub fn new(tunables: Tunables, model_threshold: f32) -> Arc<Self> {
+    /// `tunables.threshold` negative: the model's, once one is loaded.
+    pub fn new(tunables: Tunables) -> Arc<Self> {
         Arc::new(LiveParams {
             tunables: Mutex::new(tunables),
             generation: AtomicU64::new(0),
             started: AtomicBool::new(false),
-            model_threshold,
+            model_threshold: Mutex::new(0.5),
         })
+    }
+
+    /// A model was loaded: a negative threshold becomes its recommended one.
+    pub fn set_model_threshold(&self, threshold: f32) {
+        if let Ok(mut m) = self.model_threshold.lock() {
+            *m = threshold;
+        }
+        if let Ok(mut t) = self.tunables.lock() {
+            if t.threshold < 0.0 {
+                t.threshold = threshold;
+                self.generation.fetch_add(1, Ordering::SeqCst);
+            }
+        }
+    }
+
+    /// The settings now.
+    pub fn current(&self) -> Tunables {
+        self.tunables.lock().map(|t| t.clone()).unwrap_or_else(|e| e.into_inner().clone())
+    }
+
+    fn model_threshold(&self) -> f32 {
+        self.model_threshold.lock().map(|m| *m).unwrap_or(0.5)
     }
 
     /// From now on, sets are checked (call once the node is created).
@@ -79,7 +109,7 @@ impl LiveParams {
             return Ok(());
         }
         let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?.clone();
-        t.set(name, &from_ros(value), self.model_threshold).map_err(|e| e.to_string())
+        t.set(name, &from_ros(value), self.model_threshold()).map_err(|e| e.to_string())
     }
 
     /// Applies a checked set.
@@ -87,23 +117,21 @@ impl LiveParams {
         if !self.started.load(Ordering::SeqCst) {
             return Ok(());
         }
+        let model_threshold = self.model_threshold();
         let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?;
-        t.set(name, &from_ros(value), self.model_threshold).map_err(|e| e.to_string())?;
+        t.set(name, &from_ros(value), model_threshold).map_err(|e| e.to_string())?;
         self.generation.fetch_add(1, Ordering::SeqCst);
         let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
         tracing::info!(parameter = name, value = %text.trim(), "parameter set");
         Ok(())
     }
 
-    /// Node options that declare every parameter of `cfg` (the threshold as in use) and route
-    /// sets through these checks.
-    pub fn node_options(self: &Arc<Self>, cfg: &NodeConfig, threshold: f32) -> NodeOptions {
+    /// Node options that declare every parameter with its value in `cfg` and route sets
+    /// through these checks.
+    pub fn node_options(self: &Arc<Self>, cfg: &NodeConfig) -> NodeOptions {
         let mut options = NodeOptions::new().enable_rosout(true).allow_undeclared_parameters(false);
         for (name, value) in &cfg.values {
-            // The threshold in use, as short as it prints (0.6, not 0.6000000238418579).
-            let in_use = || ParameterValue::Double(threshold.to_string().parse().unwrap_or(threshold.into()));
-            let value = if *name == "threshold" { in_use() } else { to_ros(value) };
-            options = options.declare_parameter(name, value);
+            options = options.declare_parameter(name, to_ros(value));
         }
         let (c, a) = (self.clone(), self.clone());
         options
@@ -128,7 +156,9 @@ mod tests {
     #[test]
     fn sets_are_checked_after_start_and_bump_the_generation() {
         let cfg = NodeConfig::from_args(&Default::default()).expect("defaults");
-        let live = LiveParams::new(cfg.tunables(0.5), 0.5);
+        let live = LiveParams::new(cfg.tunables(-1.0));
+        live.set_model_threshold(0.4);
+        assert_eq!(live.current().threshold, 0.4, "a negative threshold is the model's");
         assert!(live.check("threads", &ParameterValue::Integer(9)).is_ok(), "start-up values pass as declared");
         live.mark_started();
         let mut seen = 0;

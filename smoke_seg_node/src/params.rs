@@ -49,6 +49,8 @@ pub enum InputQos {
 pub struct NodeConfig {
     pub node_name: String,
     pub namespace: String,
+    /// A lifecycle (managed) node.
+    pub managed: bool,
     /// `None`: the shipped model embedded in the binary.
     pub model_path: Option<PathBuf>,
     pub onnxruntime_path: Option<PathBuf>,
@@ -160,6 +162,12 @@ struct Def {
 /// The parameter table: name, type and range, default (YAML), documentation.
 /// `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them equal.
 const DEFS: &[Def] = &[
+    Def {
+        name: "managed",
+        kind: Kind::Bool,
+        default: "false",
+        doc: "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown",
+    },
     Def {
         name: "model_path",
         kind: Kind::Str,
@@ -457,6 +465,7 @@ impl NodeConfig {
         Ok(NodeConfig {
             node_name,
             namespace,
+            managed: b("managed"),
             model_path,
             onnxruntime_path: Some(s("onnxruntime_path")).filter(|p| !p.is_empty()).map(PathBuf::from),
             execution_provider,

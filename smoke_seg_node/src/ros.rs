@@ -97,6 +97,9 @@ struct Shared {
     cfg: NodeConfig,
     stats: Stats,
     stop: AtomicBool,
+    /// Inactive (a managed node before `activate`): inputs are taken and dropped, nothing is
+    /// published.
+    active: AtomicBool,
     /// One per input, newest message wins.
     raw_slots: Vec<Slot<Received>>,
     /// Rung by the receivers when a raw slot is filled.
@@ -179,7 +182,7 @@ fn receive_loop(
                 }
             }
         }
-        if n == 0 {
+        if n == 0 || !shared.active.load(Ordering::Relaxed) {
             continue;
         }
         shared.stats.count_received(n);
@@ -267,7 +270,6 @@ struct Outputs {
     /// The publisher and its resolved topic (created always: `publish_overlay` may change).
     overlay: (Publisher<Image>, String),
     diagnostics: Publisher<DiagnosticArray>,
-    _label_info: Publisher<LabelInfo>,
 }
 
 fn now_stamp() -> Time {
@@ -275,14 +277,27 @@ fn now_stamp() -> Time {
     Time::from_nanos(d.as_nanos() as i64)
 }
 
-fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameProcessor) {
+/// Readers of a ROS topic on the graph (ros2-client's per-publisher count logs an ERROR for a
+/// publisher that no reader has matched yet).
+pub(crate) fn readers_of(context: &Context, topic: &str) -> usize {
+    let dds_name = format!("rt{topic}");
+    context
+        .domain_participant()
+        .discovered_readers()
+        .iter()
+        .filter(|r| r.subscription_topic_data.topic_name == dds_name)
+        .count()
+}
+
+fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: FrameProcessor) {
     let cfg = &shared.cfg;
     let period = Duration::from_secs_f64(cfg.diagnostics_period);
     let mut next_diag = Instant::now() + period;
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
     let (mut seen, mut overlay_on) = (0u64, cfg.publish_overlay);
     while !shared.stop.load(Ordering::Relaxed) {
-        if Instant::now() >= next_diag {
+        let active = shared.active.load(Ordering::Relaxed);
+        if Instant::now() >= next_diag && active {
             let d = shared.stats.diagnostics(
                 Header { stamp: now_stamp(), frame_id: String::new() },
                 &fq,
@@ -293,15 +308,16 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
         }
         let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
         let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
+        if !active {
+            continue;
+        }
         if let Some(t) = shared.live.changed_since(&mut seen) {
             frames.retune(&t);
             overlay_on = t.publish_overlay;
         }
         let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
         let (overlay, topic) = &out.overlay;
-        // The graph's readers of the topic: ros2-client's per-publisher count logs an ERROR for
-        // a publisher no reader has matched yet.
-        if overlay_on && node.subscription_count(topic) > 0 {
+        if overlay_on && readers_of(&context, topic) > 0 {
             let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
             shared.stats.overlays.fetch_add(1, Ordering::Relaxed);
         }
@@ -318,12 +334,29 @@ fn output_loop(shared: Arc<Shared>, node: Node, out: Outputs, mut frames: FrameP
         }
         shared.stats.count_processed(frame.received.elapsed());
     }
-    drop(node);
 }
 
-/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node, its spinner (discovery,
-/// parameter and rosout plumbing) running on its own thread until the node is dropped.
-pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<(Context, Node)> {
+/// A DDS participant with one ROS node and the thread of its spinner (discovery, parameter
+/// services, rosout), which runs until the node is dropped.
+pub struct RosNode {
+    pub context: Context,
+    pub node: Node,
+    spin: JoinHandle<()>,
+}
+
+impl RosNode {
+    /// Ends the node cleanly: the node (which stops its spinner), the spinner's thread (which
+    /// drops its services while the participant lives), then the participant. Any other order
+    /// logs an ERROR per entity from RustDDS.
+    pub fn close(self) {
+        drop(self.node);
+        let _ = self.spin.join();
+        drop(self.context);
+    }
+}
+
+/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner.
+pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
     let mut node = context
@@ -333,15 +366,14 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<(
         )
         .context("creating the node")?;
     let spinner = node.spinner().context("node spinner")?;
-    std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
+    let spin = std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
         let _ = futures::executor::block_on(spinner.spin());
     })?;
-    Ok((context, node))
+    Ok(RosNode { context, node, spin })
 }
 
-/// Runs the node until SIGINT or SIGTERM.
-/// The node's publishers, and the label map sent once on the latched `~/label_info`.
-fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Outputs> {
+/// The node's publishers, and the latched `~/label_info` one.
+fn open_outputs(node: &mut Node, cfg: &NodeConfig) -> Result<(Outputs, Publisher<LabelInfo>)> {
     let qos = output_qos(cfg);
     let latched = QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
@@ -354,17 +386,8 @@ fn open_outputs(node: &mut Node, cfg: &NodeConfig, threshold: f32) -> Result<Out
         alert: publisher(node, cfg, "~/alert", &qos)?,
         overlay: (publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")),
         diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
-        _label_info: publisher(node, cfg, "~/label_info", &latched)?,
     };
-    let _ = outputs._label_info.publish(LabelInfo {
-        header: Header { stamp: now_stamp(), frame_id: String::new() },
-        class_map: vec![
-            VisionClass { class_id: 0, class_name: "background".into() },
-            VisionClass { class_id: 255, class_name: "smoke".into() },
-        ],
-        threshold,
-    });
-    Ok(outputs)
+    Ok((outputs, publisher(node, cfg, "~/label_info", &latched)?))
 }
 
 /// One input: its resolved topic, its image subscription and, when used, its camera_info one.
@@ -401,7 +424,7 @@ fn spawn_pipeline(
     shared: &Arc<Shared>,
     inputs: Vec<Input>,
     model: SmokeModel,
-    node: Node,
+    context: Context,
     outputs: Outputs,
     frames: FrameProcessor,
 ) -> Result<Vec<JoinHandle<()>>> {
@@ -418,64 +441,146 @@ fn spawn_pipeline(
     let s = shared.clone();
     threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
     let s = shared.clone();
-    threads
-        .push(std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, node, outputs, frames))?);
+    threads.push(
+        std::thread::Builder::new().name("output".into()).spawn(move || output_loop(s, context, outputs, frames))?,
+    );
     Ok(threads)
 }
 
-/// Runs the node until SIGINT/SIGTERM: the model, the DDS node, its outputs and inputs, the
-/// pipeline threads.
-pub fn run(cfg: NodeConfig) -> Result<()> {
+/// A configured pipeline: the model loaded, the DDS entities made, the threads running; it
+/// publishes only while active.
+pub(crate) struct Pipeline {
+    shared: Arc<Shared>,
+    threads: Vec<JoinHandle<()>>,
+    label_info: Publisher<LabelInfo>,
+    /// The model's recommended threshold.
+    pub(crate) model_threshold: f32,
+}
+
+/// The configured model (or the embedded one), in an ONNX Runtime session.
+pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
     let provider = match cfg.execution_provider {
         Provider::Cpu => ExecutionProvider::Cpu,
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
-    let model = crate::default_model::open_model(
+    crate::default_model::open_model(
         cfg.model_path.as_deref(),
         cfg.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.threads, provider, spinning: true },
-    )?;
-    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
-    let model_name = model.info.display_name();
-    tracing::info!(model = %model_name, threshold = %threshold, "model loaded");
+    )
+    .map_err(Into::into)
+}
 
-    let live = LiveParams::new(cfg.tunables(threshold), model.info.threshold);
-    let (context, mut node) = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg, threshold))?;
+impl Pipeline {
+    /// Takes the model (its threshold goes to `live`), opens the outputs and inputs and starts
+    /// the threads, inactive.
+    pub(crate) fn start(
+        cfg: &NodeConfig,
+        context: &Context,
+        node: &mut Node,
+        live: &Arc<LiveParams>,
+        model: SmokeModel,
+    ) -> Result<Self> {
+        live.set_model_threshold(model.info.threshold);
+        let tunables = live.current();
+        let model_name = model.info.display_name();
+        tracing::info!(model = %model_name, threshold = %tunables.threshold, "model loaded");
+        let (outputs, label_info) = open_outputs(node, cfg)?;
+        let inputs = open_inputs(node, cfg)?;
+        let shared = Arc::new(Shared {
+            mean: model.info.mean,
+            std: model.info.std,
+            cfg: cfg.clone(),
+            stats: Stats::default(),
+            stop: AtomicBool::new(false),
+            active: AtomicBool::new(false),
+            raw_slots: (0..inputs.len()).map(|_| Slot::default()).collect(),
+            doorbell: Doorbell::default(),
+            infer_slot: Slot::default(),
+            post_slot: Slot::default(),
+            warn: RateLimiter::new(Duration::from_secs(5)),
+            live: live.clone(),
+        });
+        let model_threshold = model.info.threshold;
+        let frames = FrameProcessor::with_tunables(&tunables, model_name, inputs.len());
+        let threads = spawn_pipeline(&shared, inputs, model, context.clone(), outputs, frames)?;
+        Ok(Pipeline { shared, threads, label_info, model_threshold })
+    }
+
+    /// Activates (sends the label map on the latched `~/label_info`) or deactivates.
+    pub(crate) fn set_active(&self, on: bool) {
+        if on {
+            let _ = self.label_info.publish(LabelInfo {
+                header: Header { stamp: now_stamp(), frame_id: String::new() },
+                class_map: vec![
+                    VisionClass { class_id: 0, class_name: "background".into() },
+                    VisionClass { class_id: 255, class_name: "smoke".into() },
+                ],
+                threshold: self.shared.live.current().threshold,
+            });
+        }
+        self.shared.active.store(on, Ordering::Relaxed);
+    }
+
+    /// Stops and joins the threads; the DDS entities go with `self`.
+    pub(crate) fn stop(self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        for t in self.threads {
+            let _ = t.join();
+        }
+        let st = &self.shared.stats;
+        tracing::info!(
+            received = st.received.load(Ordering::Relaxed),
+            processed = st.processed.load(Ordering::Relaxed),
+            dropped = st.dropped.load(Ordering::Relaxed),
+            "stopped"
+        );
+    }
+}
+
+/// Set by SIGINT/SIGTERM.
+fn interrupted() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || f.store(true, Ordering::Relaxed)).context("installing the SIGINT/SIGTERM handler")?;
+    Ok(flag)
+}
+
+/// Runs the node until SIGINT/SIGTERM: configured and active from the start, or (`managed`)
+/// as a lifecycle node that waits for `configure`.
+pub fn run(cfg: NodeConfig) -> Result<()> {
+    let stop = interrupted()?;
+    // A model that cannot load stops start-up before any DDS traffic.
+    let model = if cfg.managed { None } else { Some(open_model(&cfg)?) };
+    let live = LiveParams::new(cfg.tunables(cfg.threshold.unwrap_or(-1.0)));
+    let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();
-    let outputs = open_outputs(&mut node, &cfg, threshold)?;
-    let inputs = open_inputs(&mut node, &cfg)?;
-    let shared = Arc::new(Shared {
-        mean: model.info.mean,
-        std: model.info.std,
-        cfg: cfg.clone(),
-        stats: Stats::default(),
-        stop: AtomicBool::new(false),
-        raw_slots: (0..inputs.len()).map(|_| Slot::default()).collect(),
-        doorbell: Doorbell::default(),
-        infer_slot: Slot::default(),
-        post_slot: Slot::default(),
-        warn: RateLimiter::new(Duration::from_secs(5)),
-        live,
-    });
-    {
-        let shared = shared.clone();
-        ctrlc::set_handler(move || shared.stop.store(true, Ordering::Relaxed))
-            .context("installing the SIGINT/SIGTERM handler")?;
+    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let Some(model) = model else {
+        tracing::info!(node = %fq, "unconfigured (managed: waiting for configure)");
+        let served = crate::managed::run(&cfg, &ros.context, &mut ros.node, &live, &stop);
+        ros.close();
+        return served;
+    };
+    let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model)?;
+    announce_threshold(&cfg, &ros.node, pipeline.model_threshold);
+    pipeline.set_active(true);
+    tracing::info!(node = %fq, "running");
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(POLL);
     }
-    let frames = FrameProcessor::new(&cfg, threshold, model_name, inputs.len());
-    let threads = spawn_pipeline(&shared, inputs, model, node, outputs, frames)?;
-    tracing::info!(node = %format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name), "running");
-    for t in threads {
-        let _ = t.join();
-    }
-    let st = &shared.stats;
-    tracing::info!(
-        received = st.received.load(Ordering::Relaxed),
-        processed = st.processed.load(Ordering::Relaxed),
-        dropped = st.dropped.load(Ordering::Relaxed),
-        "stopped"
-    );
-    drop(context);
+    pipeline.stop();
+    ros.close();
     Ok(())
+}
+
+/// With no `threshold` given, the declared parameter becomes the model's (from -1.0).
+pub(crate) fn announce_threshold(cfg: &NodeConfig, node: &Node, model_threshold: f32) {
+    if cfg.threshold.is_none() {
+        let v = ros2_client::parameters::ParameterValue::Double(crate::live_params::short_f64(model_threshold));
+        if let Err(e) = node.set_parameter("threshold", v) {
+            tracing::warn!("cannot show the model's threshold as the parameter: {e}");
+        }
+    }
 }

@@ -256,3 +256,49 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
     assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(())
 }
+
+#[test]
+fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_active() -> Result<()> {
+    let name = "dds_rclpy_lifecycle";
+    let Some(shared) = shared_dir(name) else { return Ok(()) };
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let model = all_smoke_model()?;
+    let log = scratch_dir(name)?.join("node.log");
+    let bag = shared.join("bags/figlib_rm_raw_bgr8");
+    let node_args = format!("-p managed:=true -p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
+    let args = [
+        "--node",
+        node.to_str().context("node path")?,
+        "--node-args",
+        &node_args,
+        "--bag",
+        bag.to_str().context("bag path")?,
+        "--log",
+        log.to_str().context("log path")?,
+    ];
+    let out = run_python_in_netns("lifecycle_peer.py", &args, Duration::from_secs(240))
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    assert_eq!(r["initial"], "unconfigured", "{r}");
+    let states: Vec<&str> = r["steps"].as_array().expect("steps").iter().filter_map(|s| s["state"].as_str()).collect();
+    assert_eq!(states, ["inactive", "active", "inactive", "active"], "{r}");
+    assert!(r["steps"].as_array().expect("steps").iter().all(|s| s["success"] == true), "{r}");
+    assert_eq!(r["steps"][0]["available"], serde_json::json!(["activate", "cleanup", "shutdown"]), "{r}");
+    assert_eq!(r["steps"][1]["available"], serde_json::json!(["deactivate", "shutdown"]), "{r}");
+    // publishing only while active
+    assert_eq!(r["inactive_answered"], false, "{r}");
+    assert_eq!(r["active_answered"], true, "{r}");
+    assert_eq!(r["deactivated_answered"], false, "{r}");
+    assert_eq!(r["reactivated_answered"], true, "{r}");
+    assert_eq!(r["configure_while_active"], false, "not available from active: {r}");
+    assert_eq!(r["shutdown"], true);
+    assert_eq!(r["exit_after_shutdown"], 0, "the node ends after shutdown: {r}");
+    // each transition passes through its transition state on ~/transition_event
+    let events = r["events"].as_array().expect("events");
+    assert_eq!(events.len(), 10, "{r}");
+    assert_eq!(events[0], serde_json::json!([1, "unconfigured", "configuring"]));
+    assert_eq!(events[1], serde_json::json!([10, "configuring", "inactive"]));
+    assert_eq!(events[9], serde_json::json!([50, "shuttingdown", "finalized"]));
+    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
+    Ok(())
+}

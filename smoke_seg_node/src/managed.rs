@@ -1,0 +1,208 @@
+//! The node as a ROS 2 managed (lifecycle) node (`-p managed:=true`): the five `lifecycle_msgs`
+//! services (`~/change_state`, `~/get_state`, `~/get_available_states`,
+//! `~/get_available_transitions`, `~/get_transition_graph`) and `~/transition_event`, driving
+//! [`crate::lifecycle`]'s state machine over a [`Pipeline`]: configure loads the model and makes
+//! the topics, activate starts publishing, deactivate stops it, cleanup drops the model and
+//! topics, shutdown ends the node.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::qos::History;
+use ros2_client::service::Server;
+use ros2_client::{Context, Name, Node, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
+use smoke_seg_msgs::lifecycle_msgs::{
+    ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableStatesResponse, GetAvailableTransitionsResponse,
+    GetStateResponse, TransitionEvent,
+};
+
+use crate::lifecycle::{self, Primary, Step};
+use crate::live_params::LiveParams;
+use crate::params::NodeConfig;
+use crate::ros::{announce_threshold, open_model, Pipeline};
+
+const POLL: Duration = Duration::from_millis(100);
+
+/// The lifecycle services and event topic of one node.
+struct Services {
+    change_state: Server<ChangeStateRequest, ChangeStateResponse>,
+    get_state: Server<EmptyRequest, GetStateResponse>,
+    available_states: Server<EmptyRequest, GetAvailableStatesResponse>,
+    available_transitions: Server<EmptyRequest, GetAvailableTransitionsResponse>,
+    transition_graph: Server<EmptyRequest, GetAvailableTransitionsResponse>,
+    events: Publisher<TransitionEvent>,
+}
+
+fn server<Q, R>(node: &mut Node, cfg: &NodeConfig, name: &str, ty: &str) -> Result<Server<Q, R>>
+where
+    Q: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + 'static,
+{
+    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
+    node.create_server(
+        ServiceMapping::Enhanced,
+        &service,
+        &ServiceTypeName::new("lifecycle_msgs", ty),
+        qos.clone(),
+        qos,
+    )
+    .with_context(|| format!("creating the service {fq}/{name}"))
+}
+
+impl Services {
+    fn open(node: &mut Node, cfg: &NodeConfig) -> Result<Self> {
+        let topic = cfg.topic("~/transition_event");
+        let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+        let t = node
+            .create_topic(
+                &Name::parse(&topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?,
+                ros2_client::MessageTypeName::new("lifecycle_msgs", "TransitionEvent"),
+                &qos,
+            )
+            .with_context(|| format!("creating topic {topic}"))?;
+        Ok(Services {
+            change_state: server(node, cfg, "change_state", "ChangeState")?,
+            get_state: server(node, cfg, "get_state", "GetState")?,
+            available_states: server(node, cfg, "get_available_states", "GetAvailableStates")?,
+            available_transitions: server(node, cfg, "get_available_transitions", "GetAvailableTransitions")?,
+            transition_graph: server(node, cfg, "get_transition_graph", "GetTransitionGraph")?,
+            events: node.create_publisher(&t, None).with_context(|| format!("publishing {topic}"))?,
+        })
+    }
+
+    fn register(&mut self, poll: &Poll) -> Result<()> {
+        let r = poll.registry();
+        r.register(&mut self.change_state, Token(0), Interest::READABLE)?;
+        r.register(&mut self.get_state, Token(1), Interest::READABLE)?;
+        r.register(&mut self.available_states, Token(2), Interest::READABLE)?;
+        r.register(&mut self.available_transitions, Token(3), Interest::READABLE)?;
+        r.register(&mut self.transition_graph, Token(4), Interest::READABLE)?;
+        Ok(())
+    }
+
+    /// Answers the read-only queries waiting.
+    fn answer_queries(&self, state: Primary) {
+        while let Ok(Some((id, _))) = self.get_state.receive_request() {
+            let _ = self.get_state.send_response(id, GetStateResponse { current_state: state.state() });
+        }
+        while let Ok(Some((id, _))) = self.available_states.receive_request() {
+            let r = GetAvailableStatesResponse { available_states: lifecycle::all_states() };
+            let _ = self.available_states.send_response(id, r);
+        }
+        while let Ok(Some((id, _))) = self.available_transitions.receive_request() {
+            let r = GetAvailableTransitionsResponse { available_transitions: state.available() };
+            let _ = self.available_transitions.send_response(id, r);
+        }
+        while let Ok(Some((id, _))) = self.transition_graph.receive_request() {
+            let r = GetAvailableTransitionsResponse { available_transitions: lifecycle::graph() };
+            let _ = self.transition_graph.send_response(id, r);
+        }
+    }
+}
+
+/// What the node needs to make and drop its pipeline.
+struct Machine<'a> {
+    cfg: &'a NodeConfig,
+    context: &'a Context,
+    node: &'a mut Node,
+    live: &'a Arc<LiveParams>,
+    pipeline: Option<Pipeline>,
+    state: Primary,
+}
+
+impl Machine<'_> {
+    /// Runs one step's work; whether it succeeded.
+    fn work(&mut self, step: Step) -> bool {
+        match step {
+            Step::Configure => match open_model(self.cfg)
+                .and_then(|model| Pipeline::start(self.cfg, self.context, self.node, self.live, model))
+            {
+                Ok(p) => {
+                    announce_threshold(self.cfg, self.node, p.model_threshold);
+                    self.pipeline = Some(p);
+                    true
+                }
+                Err(e) => {
+                    tracing::error!("configure failed, still unconfigured: {e:#}");
+                    false
+                }
+            },
+            Step::Activate | Step::Deactivate => {
+                self.pipeline.as_ref().map(|p| p.set_active(step == Step::Activate)).is_some()
+            }
+            Step::Cleanup | Step::Shutdown => {
+                if let Some(p) = self.pipeline.take() {
+                    p.stop();
+                }
+                true
+            }
+        }
+    }
+
+    /// Serves one `ChangeState` request: refused when not available from this state.
+    fn change_state(&mut self, req: &ChangeStateRequest, events: &Publisher<TransitionEvent>) -> bool {
+        let Some((id, step)) = self.state.step_for(&req.transition) else {
+            tracing::warn!(
+                transition = req.transition.id,
+                label = %req.transition.label,
+                state = %self.state.state().label,
+                "transition not available from this state"
+            );
+            return false;
+        };
+        let ok = self.work(step);
+        let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        for e in lifecycle::events(self.state, id, step, ok, stamp.as_nanos() as u64) {
+            let _ = events.publish(e);
+        }
+        self.state = step.outcome(self.state, ok).0;
+        tracing::info!(state = %self.state.state().label, "lifecycle transition {}", step_name(step));
+        ok
+    }
+}
+
+fn step_name(step: Step) -> &'static str {
+    match step {
+        Step::Configure => "configure",
+        Step::Cleanup => "cleanup",
+        Step::Activate => "activate",
+        Step::Deactivate => "deactivate",
+        Step::Shutdown => "shutdown",
+    }
+}
+
+/// Serves the lifecycle until `shutdown` (or SIGINT/SIGTERM).
+pub fn run(
+    cfg: &NodeConfig,
+    context: &Context,
+    node: &mut Node,
+    live: &Arc<LiveParams>,
+    stop: &AtomicBool,
+) -> Result<()> {
+    let mut services = Services::open(node, cfg)?;
+    let mut poll = Poll::new().context("creating a poller")?;
+    services.register(&poll).context("polling the lifecycle services")?;
+    let mut events = Events::with_capacity(8);
+    let mut m = Machine { cfg, context, node, live, pipeline: None, state: Primary::Unconfigured };
+    while !stop.load(Ordering::Relaxed) && m.state != Primary::Finalized {
+        if poll.poll(&mut events, Some(POLL)).is_err() {
+            continue;
+        }
+        while let Ok(Some((id, req))) = services.change_state.receive_request() {
+            let success = m.change_state(&req, &services.events);
+            let _ = services.change_state.send_response(id, ChangeStateResponse { success });
+        }
+        services.answer_queries(m.state);
+    }
+    if let Some(p) = m.pipeline.take() {
+        p.stop();
+    }
+    // Let the last response and events leave before the participant goes.
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(())
+}
