@@ -2,7 +2,15 @@
 //! ros2-client, ONNX Runtime) at WARN by default; `--log-level LEVEL` sets the node's level and
 //! `--log-level NAME:=LEVEL` one logger's, where NAME is the node's name (or `smoke_seg`) or a
 //! dependency's target (`rustdds`, `ros2_client`, `ort`). `RUST_LOG`, when set, replaces all of it.
-//! RustDDS's note on every large UDP datagram is dropped at any level.
+//! RustDDS's note on every large UDP datagram is dropped at any level. Once the node exists, its
+//! own records also go to `/rosout` ([`publish_to_rosout`]).
+
+use std::cell::Cell;
+use std::sync::OnceLock;
+
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::log::{Log, LogLevel};
+use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw as _};
 
 /// The crates whose messages are the node's own.
 const OWN_TARGETS: &[&str] = &["smoke_seg_node", "smoke_seg_infer", "smoke_seg_msgs", "smoke_seg"];
@@ -104,6 +112,75 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for DropDatagramSizeNo
     }
 }
 
+/// The node's `/rosout` publisher, once the node exists.
+static ROSOUT: OnceLock<NodeLoggingHandle> = OnceLock::new();
+
+thread_local! {
+    /// Set while a record is being published, so publishing never logs into itself.
+    static IN_ROSOUT: Cell<bool> = const { Cell::new(false) };
+}
+
+/// From now on the node's own records (the `smoke_seg*` targets, at the levels the filter lets
+/// through) are also published on `/rosout` as `rcl_interfaces/msg/Log`. The dependencies'
+/// records are not: RustDDS may log while holding the locks a publish needs.
+pub fn publish_to_rosout(handle: NodeLoggingHandle) {
+    let _ = ROSOUT.set(handle);
+}
+
+/// An event's message and its other fields as `key=value`.
+#[derive(Default)]
+struct RecordText(String, Vec<String>);
+
+impl tracing::field::Visit for RecordText {
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        match field.name() {
+            "message" => self.0 = format!("{value:?}"),
+            name => self.1.push(format!("{name}={value:?}")),
+        }
+    }
+
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        match field.name() {
+            "message" => self.0 = value.to_string(),
+            name => self.1.push(format!("{name}={value}")),
+        }
+    }
+}
+
+struct RosoutLayer;
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
+    fn on_event(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) {
+        let meta = event.metadata();
+        let Some(handle) = ROSOUT.get() else { return };
+        if !meta.target().starts_with("smoke_seg") || IN_ROSOUT.get() {
+            return;
+        }
+        IN_ROSOUT.set(true);
+        let mut text = RecordText::default();
+        event.record(&mut text);
+        let msg = if text.1.is_empty() { text.0 } else { format!("{} ({})", text.0, text.1.join(", ")) };
+        let level = match *meta.level() {
+            tracing::Level::ERROR => LogLevel::Error,
+            tracing::Level::WARN => LogLevel::Warn,
+            tracing::Level::INFO => LogLevel::Info,
+            _ => LogLevel::Debug,
+        };
+        if let Some(writer) = handle.rosout_writer().as_ref() {
+            let _ = writer.publish(Log {
+                stamp: Time::now(),
+                level: level as u8,
+                name: handle.base_name().to_string(),
+                msg,
+                file: meta.file().unwrap_or_default().to_string(),
+                function: meta.target().to_string(),
+                line: meta.line().unwrap_or_default(),
+            });
+        }
+        IN_ROSOUT.set(false);
+    }
+}
+
 /// Installs the stderr subscriber: `RUST_LOG` when set, else `directives`.
 pub fn init(directives: &str) {
     use std::io::IsTerminal as _;
@@ -115,6 +192,7 @@ pub fn init(directives: &str) {
         .with(tracing_subscriber::EnvFilter::new(filter))
         .with(DropDatagramSizeNotes)
         .with(fmt)
+        .with(RosoutLayer)
         .init();
 }
 

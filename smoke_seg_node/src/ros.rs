@@ -556,6 +556,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let live = LiveParams::new(cfg.tunables(cfg.threshold.unwrap_or(-1.0)));
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();
+    crate::logging::publish_to_rosout(ros.node.logging_handle());
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
     let Some(model) = model else {
         tracing::info!(node = %fq, "unconfigured (managed: waiting for configure)");

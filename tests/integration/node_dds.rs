@@ -102,6 +102,12 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
         assert_eq!(d[format!("bad_{kind}")], "1", "diagnostics count {kind}: {d}");
     }
     assert_eq!(d["bad_inputs"], "4");
+    // the node's own records also go to /rosout (rcl_interfaces/msg/Log): WARN is 30
+    let rosout = report["rosout"].as_array().expect("rosout");
+    assert!(
+        rosout.iter().any(|r| r[0] == 30 && r[1].as_str().is_some_and(|m| m.contains("dropped a bad input"))),
+        "/rosout: {rosout:?}"
+    );
     // publish_overlay is on by default, but with no subscriber no overlay is ever computed
     assert_eq!(d["overlays_published"], "0", "{d}");
     Ok(())

@@ -29,12 +29,14 @@ def main():
     frames = bag_messages(a.bag, a.max_frames)
 
     node = start_node(a.node, a.node_args, a.log)
-    report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None}
+    report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None,
+              "rosout": []}
     try:
         import rclpy
         from rclpy.qos import QoSProfile
         from rclpy.serialization import deserialize_message
         from diagnostic_msgs.msg import DiagnosticArray
+        from rcl_interfaces.msg import Log
         from sensor_msgs.msg import CompressedImage, Image
 
         rclpy.init()
@@ -68,6 +70,12 @@ def main():
         if a.overlay:
             peer.create_subscription(Image, "/smoke_seg_node/overlay", on_overlay, qos)
         peer.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos)
+
+        def on_log(m):
+            if m.name == "smoke_seg_node":
+                report["rosout"].append([int.from_bytes(m.level, "little") if isinstance(m.level, bytes) else int(m.level), m.msg])
+
+        peer.create_subscription(Log, "/rosout", on_log, QoSProfile(depth=100))
 
         deadline = time.time() + 30
         while time.time() < deadline:
