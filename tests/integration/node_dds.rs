@@ -5,7 +5,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serde_json::Value;
-use smoke_seg_tests::{all_smoke_model, cargo_bin, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
+use smoke_seg_tests::{
+    all_smoke_model, cargo_bin, colcon_env, run_python_in_netns, run_python_in_netns_with, scratch_dir, shared_dir,
+    untrained_model,
+};
 
 /// Runs the rclpy peer against the node and returns its JSON report.
 fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
@@ -306,5 +309,56 @@ fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_act
     assert_eq!(events[1], serde_json::json!([10, "configuring", "inactive"]));
     assert_eq!(events[9], serde_json::json!([50, "shuttingdown", "finalized"]));
     assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
+    Ok(())
+}
+
+#[test]
+fn colcon_generated_classes_decode_every_project_and_vision_output_of_the_live_node() -> Result<()> {
+    let name = "dds_rclpy_generated";
+    let Some(shared) = shared_dir(name) else { return Ok(()) };
+    let env = colcon_env()?;
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let model = all_smoke_model()?;
+    let log = scratch_dir(name)?.join("node.log");
+    let bag = shared.join("bags/figlib_rm_raw_bgr8");
+    let node_args = format!("-p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
+    let args = [
+        "--node",
+        node.to_str().context("node path")?,
+        "--node-args",
+        &node_args,
+        "--bag",
+        bag.to_str().context("bag path")?,
+        "--log",
+        log.to_str().context("log path")?,
+    ];
+    let out = run_python_in_netns_with("generated_peer.py", &args, Duration::from_secs(240), &env)
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let sent = r["sent"].as_array().expect("sent");
+    assert_eq!(sent.len(), 3, "{r}");
+    // the all-smoke model: one region, the whole 960x540 frame, one track seen once per frame
+    for (i, k) in sent.iter().filter_map(Value::as_str).enumerate() {
+        let s = &r["smoke"][k];
+        assert_eq!((s["width"].as_u64(), s["height"].as_u64()), (Some(960), Some(540)), "{k}: {r}");
+        assert!(s["model"].as_str().is_some_and(|m| m.contains("pidnet_s_all_smoke")), "{s}");
+        assert_eq!(s["frame_id"], "camera_optical_frame");
+        let d = &s["detections"].as_array().expect("detections")[..];
+        assert_eq!(d.len(), 1, "{s}");
+        assert_eq!(d[0]["bbox"], serde_json::json!([0, 0, 960, 540]), "{s}");
+        assert!((d[0]["area_fraction"].as_f64().expect("area") - 1.0).abs() < 1e-6, "{s}");
+        assert_eq!((d[0]["track_id"].as_u64(), d[0]["frames_seen"].as_u64()), (Some(1), Some(i as u64 + 1)), "{s}");
+        assert_eq!(d[0]["confirmed"], i >= 2, "confirmed in 3 of 5 frames: {s}");
+        assert_eq!(r["alert"][k]["active"], i >= 2, "{r}");
+        let v = &r["detections"][k].as_array().expect("vision detections")[..];
+        assert_eq!(v.len(), 1, "{r}");
+        assert_eq!(v[0]["center"], serde_json::json!([480.0, 270.0]), "{v:?}");
+        assert_eq!(v[0]["size"], serde_json::json!([960.0, 540.0]), "{v:?}");
+        assert_eq!(v[0]["class_id"], serde_json::json!(["smoke"]), "{v:?}");
+    }
+    assert_eq!(r["alert"][sent[2].as_str().expect("k")]["confirmed_count"], 1);
+    assert_eq!(r["label_info"]["class_map"], serde_json::json!([[0, "background"], [255, "smoke"]]), "{r}");
+    assert!((r["label_info"]["threshold"].as_f64().expect("threshold") - 0.5).abs() < 1e-6, "{r}");
+    assert_eq!(r["node_exit"], 0);
     Ok(())
 }

@@ -147,6 +147,36 @@ fn path_str(p: &Path) -> Result<&str> {
 /// (`unshare -n`; the script brings `lo` up with multicast), bounded by `timeout`. Returns
 /// stdout.
 pub fn run_python_in_netns(script: &str, args: &[&str], timeout: std::time::Duration) -> Result<String> {
+    run_python_in_netns_with(script, args, timeout, &[])
+}
+
+/// The environment that makes the colcon-built interface packages (`smoke_seg_msgs` and the
+/// test-only `vision_msgs`, built by `scripts/build_interfaces.sh`) importable by rclpy, as
+/// sourcing `install/setup.bash` would.
+pub fn colcon_env() -> Result<Vec<(String, String)>> {
+    let install = repo_root().join(".cache/colcon/install");
+    let mut py = Vec::new();
+    let mut lib = Vec::new();
+    for pkg in ["smoke_seg_msgs", "vision_msgs"] {
+        let dir = install.join(pkg);
+        anyhow::ensure!(
+            dir.exists(),
+            "{} is missing: run `make setup` (scripts/build_interfaces.sh colcon-builds it)",
+            dir.display()
+        );
+        py.push(dir.join("lib/python3.11/site-packages").display().to_string());
+        lib.push(dir.join("lib").display().to_string());
+    }
+    Ok(vec![("PYTHONPATH".into(), py.join(":")), ("LD_LIBRARY_PATH".into(), lib.join(":"))])
+}
+
+/// [`run_python_in_netns`] with extra environment variables.
+pub fn run_python_in_netns_with(
+    script: &str,
+    args: &[&str],
+    timeout: std::time::Duration,
+    env: &[(String, String)],
+) -> Result<String> {
     let out = Command::new("timeout")
         .arg("--signal=KILL")
         .arg(format!("{}", timeout.as_secs()))
@@ -156,6 +186,7 @@ pub fn run_python_in_netns(script: &str, args: &[&str], timeout: std::time::Dura
         .arg(py_script(script))
         .args(args)
         .env("PYTHONUNBUFFERED", "1")
+        .envs(env.iter().map(|(k, v)| (k.as_str(), v.as_str())))
         .output()
         .with_context(|| format!("starting {script} in a network namespace"))?;
     stdout_of(script, out)
