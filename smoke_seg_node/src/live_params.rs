@@ -119,10 +119,13 @@ impl LiveParams {
         }
         let model_threshold = self.model_threshold();
         let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?;
+        let before = t.clone();
         t.set(name, &from_ros(value), model_threshold).map_err(|e| e.to_string())?;
-        self.generation.fetch_add(1, Ordering::SeqCst);
-        let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
-        tracing::info!(parameter = name, value = %text.trim(), "parameter set");
+        if *t != before {
+            self.generation.fetch_add(1, Ordering::SeqCst);
+            let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
+            tracing::info!(parameter = name, value = %text.trim(), "parameter set");
+        }
         Ok(())
     }
 

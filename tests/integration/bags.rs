@@ -8,7 +8,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serde_json::Value;
-use smoke_seg_tests::{cargo_bin, run_python, run_python_in_netns, scratch_dir, shared_dir, untrained_model};
+use smoke_seg_tests::{
+    assert_quiet_log, cargo_bin, run_python, run_python_in_netns, scratch_dir, shared_dir, untrained_model,
+};
 
 /// Ignition of the rm scene (stamp of offset 0).
 const IGNITION: f64 = 1532815326.0;
@@ -271,6 +273,47 @@ fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
     assert_eq!(report["play_exit"], 0, "{report}");
     assert!(report["play_output"].as_str().unwrap_or_default().contains("published 8 messages"), "{report}");
     assert_eq!(report["masks"].as_array().map(Vec::len), Some(8), "the node answered every played frame: {report}");
+    Ok(())
+}
+
+#[test]
+fn a_full_replay_through_dds_leaves_a_quiet_log() -> Result<()> {
+    let Some(shared) = shared_dir("play_full") else { return Ok(()) };
+    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let play = cargo_bin("smoke_seg_node", "smoke_seg")?;
+    let dir = scratch_dir("play_full")?;
+    let log = dir.join("node.log");
+    // the operator's set-up: the embedded model, the bag's compressed topic
+    let node_args = "-p image_topics:=[] -p compressed_topics:=[/camera/image_raw/compressed]";
+    let bag = shared.join("bags/figlib_rm_compressed");
+    let out = run_python_in_netns(
+        "play_peer.py",
+        &[
+            "--node",
+            node.to_str().context("p")?,
+            "--node-args",
+            node_args,
+            "--play",
+            play.to_str().context("p")?,
+            "--bag",
+            bag.to_str().context("p")?,
+            "--rate",
+            "300",
+            "--log",
+            log.to_str().context("p")?,
+        ],
+        Duration::from_secs(240),
+    )?;
+    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
+    assert_eq!(report["play_exit"], 0, "{report}");
+    let played = report["play_output"].as_str().unwrap_or_default();
+    assert!(played.contains("published 81 messages"), "{report}");
+    // quiet but for ros2-client's note that ROS_DISTRO is unset (a ROS shell sets it)
+    let noisy = |l: &&str| (l.contains(" WARN ") || l.contains(" ERROR ")) && !l.contains("ROS_DISTRO is not set");
+    assert!(!played.lines().any(|l| noisy(&l)), "smoke_seg play is quiet: {played}");
+    assert!(!report["masks"].as_array().expect("masks").is_empty(), "{report}");
+    assert_eq!(report["node_exit"], 0);
+    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(())
 }
 

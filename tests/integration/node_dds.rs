@@ -6,8 +6,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use serde_json::Value;
 use smoke_seg_tests::{
-    all_smoke_model, cargo_bin, colcon_env, run_python_in_netns, run_python_in_netns_with, scratch_dir, shared_dir,
-    untrained_model,
+    all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns, run_python_in_netns_with,
+    scratch_dir, shared_dir, untrained_model,
 };
 
 /// Runs the rclpy peer against the node and returns its JSON report.
@@ -41,16 +41,6 @@ fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
     assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(Some(report))
-}
-
-/// The node's log at the default level: no ERROR in normal operation, nothing from its
-/// dependencies below WARN, a handful of lines.
-fn assert_quiet_log(log: &str) {
-    let lines: Vec<&str> = log.lines().collect();
-    assert!(!lines.iter().any(|l| l.contains(" ERROR ")), "an ERROR in normal operation:\n{log}");
-    let foreign_info = |l: &&&str| (l.contains(" INFO ") || l.contains(" DEBUG ")) && !l.contains(" smoke_seg");
-    assert!(!lines.iter().any(|l| foreign_info(&l)), "a dependency's INFO at the default level:\n{log}");
-    assert!(lines.len() <= 30, "{} log lines:\n{log}", lines.len());
 }
 
 /// Every sent frame got exactly one mono8 0/255 mask of its size and stamp.

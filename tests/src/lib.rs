@@ -191,3 +191,13 @@ pub fn run_python_in_netns_with(
         .with_context(|| format!("starting {script} in a network namespace"))?;
     stdout_of(script, out)
 }
+
+/// The node's log at the default level: no ERROR in normal operation, nothing from its
+/// dependencies below WARN, a handful of lines.
+pub fn assert_quiet_log(log: &str) {
+    let lines: Vec<&str> = log.lines().collect();
+    assert!(!lines.iter().any(|l| l.contains(" ERROR ")), "an ERROR in normal operation:\n{log}");
+    let foreign_info = |l: &&&str| (l.contains(" INFO ") || l.contains(" DEBUG ")) && !l.contains(" smoke_seg");
+    assert!(!lines.iter().any(|l| foreign_info(&l)), "a dependency's INFO at the default level:\n{log}");
+    assert!(lines.len() <= 30, "{} log lines:\n{log}", lines.len());
+}
