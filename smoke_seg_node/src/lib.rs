@@ -3,6 +3,7 @@
 //! * [`ros_args`]: the ROS command line, raw.
 //! * [`logging`]: ROS 2 log levels (`--log-level`) as `tracing` filters.
 //! * [`live_params`]: the parameters on the ROS graph (`ros2 param`), set at run time.
+//! * [`param_services`]: the six `rcl_interfaces` parameter services, descriptions and ranges.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
 //! * [`default_model`]: the shipped model, embedded in the binary.
@@ -21,6 +22,7 @@ pub mod live_params;
 pub mod logging;
 pub mod managed;
 pub mod messages;
+pub mod param_services;
 pub mod params;
 pub mod pipeline;
 pub mod replay;

@@ -6,8 +6,8 @@
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use ros2_client::parameters::ParameterValue;
-use ros2_client::NodeOptions;
+use ros2_client::parameters::{raw, ParameterValue};
+use ros2_client::{Node, NodeOptions};
 use serde_yaml::Value;
 
 use crate::params::{NodeConfig, Tunables};
@@ -129,10 +129,30 @@ impl LiveParams {
         Ok(())
     }
 
+    /// `set_parameters_atomically`: every value checked (declared, same type, valid together)
+    /// before any is set.
+    pub fn set_all_or_none(&self, node: &Node, params: Vec<raw::Parameter>) -> Result<(), String> {
+        let mut trial = self.current();
+        let model_threshold = self.model_threshold();
+        let params: Vec<(String, ParameterValue)> = params.into_iter().map(|p| (p.name, p.value.into())).collect();
+        for (name, value) in &params {
+            let Some(old) = node.get_parameter(name) else {
+                return Err(format!("Setting undeclared parameter '{name}' is not allowed."));
+            };
+            if std::mem::discriminant(&old) != std::mem::discriminant(value) {
+                return Err(format!("Cannot change the type of parameter '{name}'."));
+            }
+            trial.set(name, &from_ros(value), model_threshold).map_err(|e| e.to_string())?;
+        }
+        params.into_iter().try_for_each(|(name, value)| node.set_parameter(&name, value))
+    }
+
     /// Node options that declare every parameter with its value in `cfg` and route sets
     /// through these checks.
     pub fn node_options(self: &Arc<Self>, cfg: &NodeConfig) -> NodeOptions {
-        let mut options = NodeOptions::new().enable_rosout(true).allow_undeclared_parameters(false);
+        // The parameter services are [`crate::param_services`]'s (descriptions and ranges).
+        let mut options =
+            NodeOptions::new().enable_rosout(true).allow_undeclared_parameters(false).start_parameter_services(false);
         for (name, value) in &cfg.values {
             options = options.declare_parameter(name, to_ros(value));
         }
@@ -165,6 +185,7 @@ mod tests {
         assert!(live.check("threads", &ParameterValue::Integer(9)).is_ok(), "start-up values pass as declared");
         live.mark_started();
         let mut seen = 0;
+        assert_eq!(live.changed_since(&mut seen).map(|t| t.threshold), Some(0.4));
         assert!(live.changed_since(&mut seen).is_none());
         assert!(live.check("threads", &ParameterValue::Integer(9)).expect_err("ro").contains("read-only"));
         assert!(live.check("threshold", &ParameterValue::Double(7.0)).is_err());

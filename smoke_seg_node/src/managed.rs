@@ -21,6 +21,7 @@ use smoke_seg_msgs::lifecycle_msgs::{
 
 use crate::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
+use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
 use crate::ros::{announce_threshold, open_model, Pipeline};
 
@@ -185,8 +186,10 @@ pub fn run(
     stop: &AtomicBool,
 ) -> Result<()> {
     let mut services = Services::open(node, cfg)?;
+    let mut params = ParamServices::open(node, cfg)?;
     let mut poll = Poll::new().context("creating a poller")?;
     services.register(&poll).context("polling the lifecycle services")?;
+    params.register(poll.registry(), 10).context("polling the parameter services")?;
     let mut events = Events::with_capacity(8);
     let mut m = Machine { cfg, context, node, live, pipeline: None, state: Primary::Unconfigured };
     while !stop.load(Ordering::Relaxed) && m.state != Primary::Finalized {
@@ -198,6 +201,7 @@ pub fn run(
             let _ = services.change_state.send_response(id, ChangeStateResponse { success });
         }
         services.answer_queries(m.state);
+        params.serve(m.node, m.live);
     }
     if let Some(p) = m.pipeline.take() {
         p.stop();

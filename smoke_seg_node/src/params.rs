@@ -286,6 +286,37 @@ const DEFS: &[Def] = &[
     },
 ];
 
+/// What `describe_parameters` says of one parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSpec {
+    /// `rcl_interfaces/msg/ParameterType`: 1 bool, 2 integer, 3 double, 4 string, 9 string array.
+    pub ros_type: u8,
+    pub description: &'static str,
+    pub integer_range: Option<(i64, i64)>,
+    pub floating_point_range: Option<(f64, f64)>,
+    /// Not one of the [`RUNTIME_PARAMETERS`].
+    pub read_only: bool,
+}
+
+/// The description, type and range of parameter `name`, from the one parameter table.
+pub fn spec(name: &str) -> Option<ParamSpec> {
+    let def = DEFS.iter().find(|d| d.name == name)?;
+    let (ros_type, integer_range, floating_point_range) = match def.kind {
+        Kind::Bool => (1, None, None),
+        Kind::Int { min, max } => (2, Some((min, max)), None),
+        Kind::Double { min, max } => (3, None, Some((min, max))),
+        Kind::Str => (4, None, None),
+        Kind::StrList => (9, None, None),
+    };
+    Some(ParamSpec {
+        ros_type,
+        description: def.doc,
+        integer_range,
+        floating_point_range,
+        read_only: !RUNTIME_PARAMETERS.contains(&name),
+    })
+}
+
 /// `(name, default YAML, documentation)` of every parameter.
 pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
     DEFS.iter().map(|d| (d.name, d.default, d.doc)).collect()

@@ -26,6 +26,7 @@ use smoke_seg_msgs::RosMessage;
 
 use crate::frame::FrameProcessor;
 use crate::live_params::LiveParams;
+use crate::param_services::ParamServices;
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, Stats};
 
@@ -560,18 +561,25 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
     let Some(model) = model else {
         tracing::info!(node = %fq, "unconfigured (managed: waiting for configure)");
+        // the managed loop serves the parameter services with the lifecycle ones
         let served = crate::managed::run(&cfg, &ros.context, &mut ros.node, &live, &stop);
         ros.close();
         return served;
     };
+    let mut params = ParamServices::open(&mut ros.node, &cfg)?;
     let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model)?;
     announce_threshold(&cfg, &ros.node, pipeline.model_threshold);
     pipeline.set_active(true);
     tracing::info!(node = %fq, "running");
+    let mut poll = Poll::new().context("creating a poller")?;
+    params.register(poll.registry(), 0).context("polling the parameter services")?;
+    let mut events = Events::with_capacity(8);
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(POLL);
+        let _ = poll.poll(&mut events, Some(POLL));
+        params.serve(&ros.node, &live);
     }
     pipeline.stop();
+    drop(params);
     ros.close();
     Ok(())
 }

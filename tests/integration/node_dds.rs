@@ -231,7 +231,13 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
     assert_eq!(r["get"]["threshold"], 0.6, "as given, not its f32 rounding: {r}");
     assert_eq!(r["get"]["confirm_k"], 3);
     assert_eq!(r["get"]["image_topics"], serde_json::json!(["/camera/image_raw"]));
-    assert_eq!(r["describe_threshold_type"], 3, "PARAMETER_DOUBLE: {r}");
+    // describe gives the table's description, type, range and whether it is read-only
+    let d = &r["describe"];
+    assert_eq!((d[0]["type"].as_u64(), d[0]["read_only"].as_bool()), (Some(3), Some(false)), "{d}");
+    assert!(d[0]["description"].as_str().is_some_and(|t| t.contains("threshold")), "{d}");
+    assert_eq!(d[0]["float_range"], serde_json::json!([[-1.0, 1.0]]), "{d}");
+    assert_eq!((d[1]["type"].as_u64(), d[1]["read_only"].as_bool()), (Some(4), Some(true)), "{d}");
+    assert_eq!(r["types"], serde_json::json!([2, 9]), "integer, string array: {r}");
     // confirm_k 3 of 5: one frame of smoke is no alert; set to 2, the next frame confirms it
     assert_eq!(r["frame0"]["alert_active"], "false", "{r}");
     assert_eq!(r["set_confirm_k"]["successful"], true, "{r}");
@@ -243,6 +249,8 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
         assert_eq!(r[set]["successful"], false, "{set}: {r}");
         assert!(r[set]["reason"].as_str().unwrap_or_default().contains(word), "{set}: {r}");
     }
+    // all or nothing: confirm_n 0 is out of range, so confirm_k stays 2
+    assert_eq!(r["set_atomically_bad"]["successful"], false, "{r}");
     assert_eq!(r["get_after"]["confirm_k"], 2);
     assert_eq!(r["get_after"]["model_path"], model.display().to_string());
     // a threshold above every probability (0.982) empties the next mask

@@ -83,8 +83,12 @@ def main():
             "model_path": got[2].string_value,
             "image_topics": list(got[3].string_array_value),
         }
-        described = call(client.describe_parameters(["threshold"])).descriptors
-        report["describe_threshold_type"] = described[0].type
+        described = call(client.describe_parameters(["threshold", "model_path"])).descriptors
+        report["describe"] = [{
+            "name": d.name, "type": d.type, "description": d.description, "read_only": d.read_only,
+            "float_range": [[r.from_value, r.to_value] for r in d.floating_point_range],
+        } for d in described]
+        report["types"] = list(call(client.get_parameter_types(["confirm_k", "image_topics"])).types)
 
         def set_one(name, value):
             r = call(client.set_parameters([Parameter(name, value=value)])).results[0]
@@ -107,6 +111,9 @@ def main():
         report["set_threshold_7"] = set_one("threshold", 7.0)
         report["set_model_path"] = set_one("model_path", "/tmp/other.onnx")
         report["set_confirm_k_above_n"] = set_one("confirm_k", 9)
+        atomic = call(client.set_parameters_atomically(
+            [Parameter("confirm_k", value=1), Parameter("confirm_n", value=0)])).result
+        report["set_atomically_bad"] = {"successful": atomic.successful, "reason": atomic.reason}
         report["set_threshold_099"] = set_one("threshold", 0.99)
         report["frame2"] = frame_result(2)
         got = call(client.get_parameters(["threshold", "confirm_k", "model_path"])).values
