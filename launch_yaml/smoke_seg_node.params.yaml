@@ -29,6 +29,10 @@
     # sensor_data (best effort, volatile) or reliable; and the keep-last depth.
     input_qos: sensor_data
     input_depth: 5
+    # Input limits: a larger image (a compressed one's header says so) is dropped as too_large
+    # before it is decoded. Default: a 4096x3072 camera; 64 MiB of pixel data.
+    max_input_pixels: 12582912
+    max_message_bytes: 67108864
     # The outputs: reliable (the default) or sensor_data (best effort); and the keep-last depth.
     # ~/label_info is always reliable and transient local (late subscribers get it).
     output_qos: reliable

@@ -1,6 +1,8 @@
 //! Camera messages to pixels: `sensor_msgs/Image` (rgb8, bgr8, mono8, rgba8, bgra8) is viewed in
 //! place after its layout is checked; `sensor_msgs/CompressedImage` (JPEG, PNG) is decoded.
-//! Every way a message can be bad has its own [`BadInput`] kind, which the node counts.
+//! Every way a message can be bad has its own [`BadInput`] kind, which the node counts. Both
+//! refuse a message over the [`InputLimits`] before any allocation of its size: a compressed
+//! image's size comes from its header, read first.
 
 use smoke_seg_msgs::sensor_msgs::{CompressedImage, Image};
 
@@ -44,6 +46,38 @@ impl PixelFormat {
     }
 }
 
+/// The largest input accepted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InputLimits {
+    /// Width x height.
+    pub max_pixels: u64,
+    /// Bytes of a message's pixel data (raw or compressed).
+    pub max_bytes: usize,
+}
+
+impl Default for InputLimits {
+    /// A 4096x3072 camera, and 64 MiB (its rgba8 frame with room to spare).
+    fn default() -> Self {
+        InputLimits { max_pixels: 4096 * 3072, max_bytes: 64 << 20 }
+    }
+}
+
+impl InputLimits {
+    fn check(&self, width: u32, height: u32, bytes: usize) -> Result<(), BadInput> {
+        let pixels = width as u64 * height as u64;
+        if pixels > self.max_pixels || bytes > self.max_bytes {
+            return Err(BadInput::TooLarge {
+                width,
+                height,
+                bytes,
+                max_pixels: self.max_pixels,
+                max_bytes: self.max_bytes,
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Why an input message was dropped. `kind()` is the counter name in diagnostics.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BadInput {
@@ -59,6 +93,8 @@ pub enum BadInput {
     Corrupt { format: String, message: String },
     #[error("malformed CDR: {0}")]
     Cdr(String),
+    #[error("image too large: {width}x{height}, {bytes} bytes (limits: {max_pixels} pixels, {max_bytes} bytes; parameters max_input_pixels, max_message_bytes)")]
+    TooLarge { width: u32, height: u32, bytes: usize, max_pixels: u64, max_bytes: usize },
 }
 
 impl BadInput {
@@ -71,16 +107,18 @@ impl BadInput {
             BadInput::CompressedFormat(_) => "unknown_compressed_format",
             BadInput::Corrupt { .. } => "corrupt_compressed",
             BadInput::Cdr(_) => "malformed_cdr",
+            BadInput::TooLarge { .. } => "too_large",
         }
     }
 
-    pub const KINDS: [&'static str; 6] = [
+    pub const KINDS: [&'static str; 7] = [
         "zero_size",
         "bad_layout",
         "unknown_encoding",
         "unknown_compressed_format",
         "corrupt_compressed",
         "malformed_cdr",
+        "too_large",
     ];
 }
 
@@ -115,11 +153,12 @@ impl Pixels<'_> {
     }
 }
 
-/// Checks an Image's layout and views its pixels without copying.
-pub fn pixels_from_image(msg: &Image) -> Result<Pixels<'_>, BadInput> {
+/// Checks an Image's size and layout and views its pixels without copying.
+pub fn pixels_from_image<'a>(msg: &'a Image, limits: &InputLimits) -> Result<Pixels<'a>, BadInput> {
     if msg.width == 0 || msg.height == 0 {
         return Err(BadInput::ZeroSize { width: msg.width, height: msg.height });
     }
+    limits.check(msg.width, msg.height, msg.data.len())?;
     let format = PixelFormat::from_encoding(&msg.encoding).ok_or_else(|| BadInput::Encoding(msg.encoding.clone()))?;
     let min_step = msg.width as usize * format.bytes_per_pixel();
     let expected = msg.step as usize * msg.height as usize;
@@ -144,9 +183,9 @@ pub fn pixels_from_image(msg: &Image) -> Result<Pixels<'_>, BadInput> {
 }
 
 /// Checks an Image's layout and takes its pixel buffer without copying.
-pub fn pixels_from_image_owned(msg: Image) -> Result<Pixels<'static>, BadInput> {
+pub fn pixels_from_image_owned(msg: Image, limits: &InputLimits) -> Result<Pixels<'static>, BadInput> {
     let (width, height, stride, format) = {
-        let px = pixels_from_image(&msg)?;
+        let px = pixels_from_image(&msg, limits)?;
         (px.width, px.height, px.stride, px.format)
     };
     Ok(Pixels { width, height, stride, format, data: std::borrow::Cow::Owned(msg.data) })
@@ -154,7 +193,7 @@ pub fn pixels_from_image_owned(msg: Image) -> Result<Pixels<'static>, BadInput> 
 
 /// Decodes a CompressedImage. `format` may be `jpeg`, `png`, or the image_transport form
 /// `bgr8; jpeg compressed bgr8`; the bytes' signature decides when the format is ambiguous.
-pub fn pixels_from_compressed(msg: &CompressedImage) -> Result<Pixels<'static>, BadInput> {
+pub fn pixels_from_compressed(msg: &CompressedImage, limits: &InputLimits) -> Result<Pixels<'static>, BadInput> {
     let f = msg.format.to_ascii_lowercase();
     let image_format = if f.contains("jpeg") || f.contains("jpg") {
         image::ImageFormat::Jpeg
@@ -166,7 +205,11 @@ pub fn pixels_from_compressed(msg: &CompressedImage) -> Result<Pixels<'static>, 
         return Err(BadInput::CompressedFormat(msg.format.clone()));
     };
     let corrupt = |message: String| BadInput::Corrupt { format: msg.format.clone(), message };
-    let decoded = image::load_from_memory_with_format(&msg.data, image_format).map_err(|e| corrupt(e.to_string()))?;
+    limits.check(0, 0, msg.data.len())?;
+    let reader = || image::ImageReader::with_format(std::io::Cursor::new(&msg.data), image_format);
+    let (w, h) = reader().into_dimensions().map_err(|e| corrupt(e.to_string()))?;
+    limits.check(w, h, msg.data.len())?;
+    let decoded = reader().decode().map_err(|e| corrupt(e.to_string()))?;
     let rgb = decoded.into_rgb8();
     let (width, height) = (rgb.width() as usize, rgb.height() as usize);
     if width == 0 || height == 0 {
@@ -193,31 +236,41 @@ mod tests {
 
     #[test]
     fn each_bad_image_has_its_kind() {
-        assert!(pixels_from_image(&image(4, 2, "bgr8", 12, 24)).is_ok());
-        assert!(pixels_from_image(&image(4, 2, "bgr8", 16, 32)).is_ok(), "padded rows are fine");
-        let kind = |img: Image| pixels_from_image(&img).err().map(|e| e.kind());
+        assert!(pixels_from_image(&image(4, 2, "bgr8", 12, 24), &InputLimits::default()).is_ok());
+        assert!(
+            pixels_from_image(&image(4, 2, "bgr8", 16, 32), &InputLimits::default()).is_ok(),
+            "padded rows are fine"
+        );
+        let kind = |img: Image| pixels_from_image(&img, &InputLimits::default()).err().map(|e| e.kind());
         assert_eq!(kind(image(0, 2, "bgr8", 0, 0)), Some("zero_size"));
         assert_eq!(kind(image(4, 2, "bgr8", 12, 23)), Some("bad_layout"));
         assert_eq!(kind(image(4, 2, "bgr8", 8, 16)), Some("bad_layout"), "step shorter than a row");
         assert_eq!(kind(image(4, 2, "yuv422", 8, 16)), Some("unknown_encoding"));
-        let msg = pixels_from_image(&image(4, 2, "rgb8", 12, 5)).err().map(|e| e.to_string()).unwrap_or_default();
+        let msg = pixels_from_image(&image(4, 2, "rgb8", 12, 5), &InputLimits::default())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(msg.contains("24 data bytes") && msg.contains("got step 12 and 5 bytes"), "{msg}");
     }
 
     #[test]
     fn compressed_png_and_jpeg_decode_and_corrupt_data_is_an_error() {
+        const L: InputLimits = InputLimits { max_pixels: 1 << 20, max_bytes: 1 << 20 };
         let mut png = Vec::new();
         let img = image::RgbImage::from_fn(5, 3, |x, y| image::Rgb([x as u8 * 50, y as u8 * 80, 9]));
         image::DynamicImage::ImageRgb8(img.clone())
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .expect("png");
-        let px =
-            pixels_from_compressed(&CompressedImage { format: "png".into(), data: png.clone(), ..Default::default() })
-                .expect("png");
+        let px = pixels_from_compressed(
+            &CompressedImage { format: "png".into(), data: png.clone(), ..Default::default() },
+            &L,
+        )
+        .expect("png");
         assert_eq!((px.width, px.height), (5, 3));
         assert_eq!(px.rgb(4, 2), [200, 160, 9]);
-        let px = pixels_from_compressed(&CompressedImage { format: String::new(), data: png, ..Default::default() })
-            .expect("sniffed");
+        let px =
+            pixels_from_compressed(&CompressedImage { format: String::new(), data: png, ..Default::default() }, &L)
+                .expect("sniffed");
         assert_eq!(px.width, 5);
 
         let mut jpeg = Vec::new();
@@ -226,11 +279,83 @@ mod tests {
             .expect("jpeg");
         let ok =
             CompressedImage { format: "bgr8; jpeg compressed bgr8".into(), data: jpeg.clone(), ..Default::default() };
-        assert!(pixels_from_compressed(&ok).is_ok());
+        assert!(pixels_from_compressed(&ok, &L).is_ok());
         let mut broken = ok.clone();
         broken.data.truncate(jpeg.len() / 3);
-        assert_eq!(pixels_from_compressed(&broken).err().map(|e| e.kind()), Some("corrupt_compressed"));
+        assert_eq!(pixels_from_compressed(&broken, &L).err().map(|e| e.kind()), Some("corrupt_compressed"));
         let tiff = CompressedImage { format: "tiff".into(), data: jpeg, ..Default::default() };
-        assert_eq!(pixels_from_compressed(&tiff).err().map(|e| e.kind()), Some("unknown_compressed_format"));
+        assert_eq!(pixels_from_compressed(&tiff, &L).err().map(|e| e.kind()), Some("unknown_compressed_format"));
+    }
+
+    /// A PNG that declares `w`x`h`: its header and the first rows (up to 64 KiB) of zeros, compressed
+    /// (a few hundred bytes), as a decompression bomb starts.
+    fn png_header(w: u32, h: u32) -> Vec<u8> {
+        use std::io::Write as _;
+        let out = Sink::default();
+        let mut enc = png::Encoder::new(out.clone(), w, h);
+        enc.set_color(png::ColorType::Rgb);
+        let mut writer = enc.write_header().expect("header");
+        let mut stream = writer.stream_writer_with_size(1 << 12).expect("stream");
+        let row = w as usize * 3;
+        let n = row * ((1usize << 16) / row).clamp(1, h as usize / 2);
+        stream.write_all(&vec![0u8; n]).expect("rows");
+        stream.flush().expect("flush");
+        // never finished: the rest of the image never comes
+        std::mem::forget(stream);
+        std::mem::forget(writer);
+        let bytes = out.0.borrow().clone();
+        bytes
+    }
+
+    #[derive(Clone, Default)]
+    struct Sink(std::rc::Rc<std::cell::RefCell<Vec<u8>>>);
+
+    impl std::io::Write for Sink {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.borrow_mut().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// A 16x16 JPEG whose frame header (SOF0) is patched to declare `w`x`h`: a small file of a
+    /// huge image.
+    fn jpeg_header(w: u16, h: u16) -> Vec<u8> {
+        let mut j = Vec::new();
+        image::DynamicImage::ImageRgb8(image::RgbImage::new(16, 16))
+            .write_to(&mut std::io::Cursor::new(&mut j), image::ImageFormat::Jpeg)
+            .expect("jpeg");
+        let sof = j.windows(2).position(|m| m == [0xFF, 0xC0]).expect("SOF0");
+        j[sof + 5..sof + 7].copy_from_slice(&h.to_be_bytes());
+        j[sof + 7..sof + 9].copy_from_slice(&w.to_be_bytes());
+        j
+    }
+
+    #[test]
+    fn image_bombs_are_refused_from_their_header_before_any_decoding() {
+        let limits = InputLimits::default();
+        let bomb = |format: &str, data: Vec<u8>| {
+            pixels_from_compressed(&CompressedImage { format: format.into(), data, ..Default::default() }, &limits)
+        };
+        // a PNG declaring 12000x12000 (432 MB of RGB) in a few hundred bytes, a JPEG declaring 60000x60000
+        let e = bomb("png", png_header(12000, 12000)).expect_err("png bomb");
+        assert_eq!(e.kind(), "too_large", "{e}");
+        assert!(e.to_string().contains("12000x12000"), "{e}");
+        assert_eq!(bomb("jpeg", jpeg_header(60000, 60000)).err().map(|e| e.kind()), Some("too_large"));
+        // under the limits the same headers are only truncated files
+        assert_eq!(bomb("png", png_header(64, 64)).err().map(|e| e.kind()), Some("corrupt_compressed"));
+        // a raw Image over the pixel limit, and a message over the byte limit
+        let raw = image(5000, 4000, "mono8", 5000, 5000 * 4000);
+        assert_eq!(pixels_from_image(&raw, &limits).err().map(|e| e.kind()), Some("too_large"));
+        let small = InputLimits { max_pixels: 1 << 30, max_bytes: 1000 };
+        assert_eq!(bomb_with(&small, vec![0u8; 1001]), Some("too_large"));
+    }
+
+    fn bomb_with(limits: &InputLimits, data: Vec<u8>) -> Option<&'static str> {
+        pixels_from_compressed(&CompressedImage { format: "jpeg".into(), data, ..Default::default() }, limits)
+            .err()
+            .map(|e| e.kind())
     }
 }

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde_yaml::Value;
+use smoke_seg_infer::decode::InputLimits;
 
 use crate::ros_args::RosArgs;
 
@@ -63,6 +64,9 @@ pub struct NodeConfig {
     pub use_camera_info: bool,
     pub input_qos: InputQos,
     pub input_depth: usize,
+    /// Inputs over these are refused before decoding.
+    #[serde(skip)]
+    pub input_limits: InputLimits,
     /// Reliability of the outputs (`~/label_info` is always reliable, transient local).
     pub output_qos: InputQos,
     pub output_depth: usize,
@@ -223,6 +227,18 @@ const DEFS: &[Def] = &[
         kind: Kind::Int { min: 1, max: 100 },
         default: "5",
         doc: "input history depth (keep last)",
+    },
+    Def {
+        name: "max_input_pixels",
+        kind: Kind::Int { min: 1, max: 1 << 34 },
+        default: "12582912",
+        doc: "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072",
+    },
+    Def {
+        name: "max_message_bytes",
+        kind: Kind::Int { min: 1024, max: 1 << 32 },
+        default: "67108864",
+        doc: "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large",
     },
     Def {
         name: "output_qos",
@@ -508,6 +524,10 @@ impl NodeConfig {
             use_camera_info: b("use_camera_info"),
             input_qos,
             input_depth: i("input_depth") as usize,
+            input_limits: InputLimits {
+                max_pixels: i("max_input_pixels") as u64,
+                max_bytes: i("max_message_bytes") as usize,
+            },
             output_qos,
             output_depth: i("output_depth") as usize,
             threshold: (threshold >= 0.0).then_some(threshold as f32),

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput, Pixels};
+use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput, InputLimits, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
@@ -131,15 +131,15 @@ pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
 
 /// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
 /// [`BadInput`] of its kind, as in the live node.
-fn pixels_from_cdr(type_name: &str, data: &[u8]) -> Result<(Header, Pixels<'static>), BadInput> {
+fn pixels_from_cdr(type_name: &str, data: &[u8], limits: &InputLimits) -> Result<(Header, Pixels<'static>), BadInput> {
     let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
     if type_name == IMAGE_TYPE {
         let img = smoke_seg_msgs::decode::<Image>(data).map_err(cdr)?;
         let header = img.header.clone();
-        Ok((header, pixels_from_image_owned(img)?))
+        Ok((header, pixels_from_image_owned(img, limits)?))
     } else {
         let img = smoke_seg_msgs::decode::<CompressedImage>(data).map_err(cdr)?;
-        Ok((img.header.clone(), pixels_from_compressed(&img)?))
+        Ok((img.header.clone(), pixels_from_compressed(&img, limits)?))
     }
 }
 
@@ -258,7 +258,7 @@ impl Replayer<'_> {
     /// One image through the pipeline and its messages into the output bag. A frame that
     /// cannot be decoded or inferred is counted by kind and dropped, as the node does.
     fn image(&mut self, m: &BagMessage, input: usize, shift: u64) -> Result<()> {
-        let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data) {
+        let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data, &self.cfg.input_limits) {
             Ok(v) => v,
             Err(bad) => {
                 self.drop_frame(m, bad.kind(), &bad);

@@ -218,9 +218,9 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
         let (header, pixels) = match raw {
             Raw::Image(m) => {
                 let header = m.header.clone();
-                (header, pixels_from_image_owned(m))
+                (header, pixels_from_image_owned(m, &shared.cfg.input_limits))
             }
-            Raw::Compressed(m) => (m.header.clone(), pixels_from_compressed(&m)),
+            Raw::Compressed(m) => (m.header.clone(), pixels_from_compressed(&m, &shared.cfg.input_limits)),
         };
         let pixels = match pixels {
             Ok(p) => p,

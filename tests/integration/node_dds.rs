@@ -90,11 +90,11 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
     };
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
-    for kind in ["bad_layout", "unknown_encoding", "zero_size", "corrupt_compressed"] {
+    for kind in ["bad_layout", "unknown_encoding", "zero_size", "corrupt_compressed", "too_large"] {
         assert_eq!(report["bad_sent"][kind], 1, "{report}");
         assert_eq!(d[format!("bad_{kind}")], "1", "diagnostics count {kind}: {d}");
     }
-    assert_eq!(d["bad_inputs"], "4");
+    assert_eq!(d["bad_inputs"], "5");
     // the node's own records also go to /rosout (rcl_interfaces/msg/Log): WARN is 30
     let rosout = report["rosout"].as_array().expect("rosout");
     assert!(

@@ -11,6 +11,19 @@ import time
 from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
 
 
+def png_bomb(w, h):
+    """A PNG declaring w x h RGB pixels whose data starts with ten zero rows (a few hundred bytes)."""
+    import struct
+    import zlib
+
+    def chunk(kind, body):
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    rows = zlib.compress(b"\0" * ((w * 3 + 1) * 10))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", rows)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--node", required=True, help="smoke_seg_node binary")
@@ -93,6 +106,7 @@ def main():
             yield "unknown_encoding", pub_img, Image(height=2, width=2, encoding="yuv422", step=4, data=bytes(8))
             yield "zero_size", pub_img, Image(height=0, width=0, encoding="bgr8", step=0, data=b"")
             yield "corrupt_compressed", pub_cmp, CompressedImage(format="jpeg", data=b"\xff\xd8\xff\xe0garbage")
+            yield "too_large", pub_cmp, CompressedImage(format="png", data=png_bomb(12000, 12000))
 
         bad = list(bad_messages()) if a.malformed else []
         for i, (topic, msgtype, raw) in enumerate(frames):
