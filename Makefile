@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test lint bench bench-node bench-soak clean-cache
+.PHONY: setup demo test lint bench bench-node bench-soak bench-bombs clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -26,6 +26,9 @@ bench: setup
 
 bench-soak: setup
 	bash scripts/bench_soak.sh
+
+bench-bombs: setup
+	bash scripts/bench_bombs.sh
 
 bench-node: setup
 	bash scripts/bench_node.sh
