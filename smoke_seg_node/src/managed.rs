@@ -13,7 +13,7 @@ use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::History;
 use ros2_client::service::Server;
-use ros2_client::{Context, Name, Node, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::{Context, Name, Node, Publisher, QosProfile};
 use smoke_seg_msgs::lifecycle_msgs::{
     ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableStatesResponse, GetAvailableTransitionsResponse,
     GetStateResponse, TransitionEvent,
@@ -23,7 +23,7 @@ use crate::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
-use crate::ros::{announce_threshold, open_model, Pipeline};
+use crate::ros::{announce_threshold, open_model, service, Pipeline};
 
 const POLL: Duration = Duration::from_millis(100);
 
@@ -35,24 +35,6 @@ struct Services {
     available_transitions: Server<EmptyRequest, GetAvailableTransitionsResponse>,
     transition_graph: Server<EmptyRequest, GetAvailableTransitionsResponse>,
     events: Publisher<TransitionEvent>,
-}
-
-fn server<Q, R>(node: &mut Node, cfg: &NodeConfig, name: &str, ty: &str) -> Result<Server<Q, R>>
-where
-    Q: ros2_client::Message + Clone + 'static,
-    R: ros2_client::Message + 'static,
-{
-    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
-    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
-    node.create_server(
-        ServiceMapping::Enhanced,
-        &service,
-        &ServiceTypeName::new("lifecycle_msgs", ty),
-        qos.clone(),
-        qos,
-    )
-    .with_context(|| format!("creating the service {fq}/{name}"))
 }
 
 impl Services {
@@ -67,11 +49,17 @@ impl Services {
             )
             .with_context(|| format!("creating topic {topic}"))?;
         Ok(Services {
-            change_state: server(node, cfg, "change_state", "ChangeState")?,
-            get_state: server(node, cfg, "get_state", "GetState")?,
-            available_states: server(node, cfg, "get_available_states", "GetAvailableStates")?,
-            available_transitions: server(node, cfg, "get_available_transitions", "GetAvailableTransitions")?,
-            transition_graph: server(node, cfg, "get_transition_graph", "GetTransitionGraph")?,
+            change_state: service(node, cfg, "change_state", "lifecycle_msgs", "ChangeState")?,
+            get_state: service(node, cfg, "get_state", "lifecycle_msgs", "GetState")?,
+            available_states: service(node, cfg, "get_available_states", "lifecycle_msgs", "GetAvailableStates")?,
+            available_transitions: service(
+                node,
+                cfg,
+                "get_available_transitions",
+                "lifecycle_msgs",
+                "GetAvailableTransitions",
+            )?,
+            transition_graph: service(node, cfg, "get_transition_graph", "lifecycle_msgs", "GetTransitionGraph")?,
             events: node.create_publisher(&t, None).with_context(|| format!("publishing {topic}"))?,
         })
     }

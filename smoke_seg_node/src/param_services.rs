@@ -6,20 +6,20 @@
 //! `set_parameter`, which checks them through [`crate::live_params`] and publishes
 //! `/parameter_events`).
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use ros2_client::dds::rustdds::mio1::{Interest, Registry, Token};
 use ros2_client::parameters::{raw, ParameterValue};
-use ros2_client::qos::History;
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
     SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
 };
 use ros2_client::service::Server;
-use ros2_client::{Name, Node, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::Node;
 
 use crate::live_params::LiveParams;
 use crate::params::{spec, NodeConfig};
+use crate::ros::service;
 
 /// The node's parameter servers.
 pub struct ParamServices {
@@ -29,24 +29,6 @@ pub struct ParamServices {
     set_atomically: Server<SetParametersRequest, SetParametersAtomicallyResponse>,
     list: Server<ListParametersRequest, ListParametersResponse>,
     describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
-}
-
-fn server<Q, R>(node: &mut Node, cfg: &NodeConfig, name: &str, ty: &str) -> Result<Server<Q, R>>
-where
-    Q: ros2_client::Message + Clone + 'static,
-    R: ros2_client::Message + 'static,
-{
-    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
-    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
-    node.create_server(
-        ServiceMapping::Enhanced,
-        &service,
-        &ServiceTypeName::new("rcl_interfaces", ty),
-        qos.clone(),
-        qos,
-    )
-    .with_context(|| format!("creating the service {fq}/{name}"))
 }
 
 /// `describe_parameters` of one name: the table's entry, `use_sim_time`, or "unknown".
@@ -108,12 +90,18 @@ fn result(r: Result<(), String>) -> raw::SetParametersResult {
 impl ParamServices {
     pub fn open(node: &mut Node, cfg: &NodeConfig) -> Result<Self> {
         Ok(ParamServices {
-            get: server(node, cfg, "get_parameters", "GetParameters")?,
-            types: server(node, cfg, "get_parameter_types", "GetParameterTypes")?,
-            set: server(node, cfg, "set_parameters", "SetParameters")?,
-            set_atomically: server(node, cfg, "set_parameters_atomically", "SetParametersAtomically")?,
-            list: server(node, cfg, "list_parameters", "ListParameters")?,
-            describe: server(node, cfg, "describe_parameters", "DescribeParameters")?,
+            get: service(node, cfg, "get_parameters", "rcl_interfaces", "GetParameters")?,
+            types: service(node, cfg, "get_parameter_types", "rcl_interfaces", "GetParameterTypes")?,
+            set: service(node, cfg, "set_parameters", "rcl_interfaces", "SetParameters")?,
+            set_atomically: service(
+                node,
+                cfg,
+                "set_parameters_atomically",
+                "rcl_interfaces",
+                "SetParametersAtomically",
+            )?,
+            list: service(node, cfg, "list_parameters", "rcl_interfaces", "ListParameters")?,
+            describe: service(node, cfg, "describe_parameters", "rcl_interfaces", "DescribeParameters")?,
         })
     }
 

@@ -10,8 +10,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::service::Server;
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping,
+    ServiceTypeName, Subscription,
 };
 use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
 use smoke_seg_infer::preprocess::preprocess;
@@ -73,6 +75,25 @@ fn subscription<M: RosMessage + 'static>(node: &mut Node, resolved: &str, qos: &
         )
         .with_context(|| format!("creating topic {resolved}"))?;
     node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
+}
+
+/// A server of the node's service `~/name` of type `package/srv/ty` (reliable, keep last 10).
+pub(crate) fn service<Q, R>(
+    node: &mut Node,
+    cfg: &NodeConfig,
+    name: &str,
+    package: &str,
+    ty: &str,
+) -> Result<Server<Q, R>>
+where
+    Q: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + 'static,
+{
+    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
+    node.create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new(package, ty), qos.clone(), qos)
+        .with_context(|| format!("creating the service {fq}/{name}"))
 }
 
 /// One camera input's raw message.

@@ -241,35 +241,40 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
     Ok(())
 }
 
-#[test]
-fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
-    let Some(shared) = shared_dir("play") else { return Ok(()) };
+/// `smoke_seg play` of `../shared/bags/<bag>` at `rate` into the live node (`node_args`), counted
+/// by an rclpy subscriber in a loopback-only namespace: the peer's report and the node's log.
+fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Option<(Value, String)>> {
+    let Some(shared) = shared_dir(name) else { return Ok(None) };
     let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
     let play = cargo_bin("smoke_seg_node", "smoke_seg")?;
-    let model = untrained_model()?;
-    let dir = scratch_dir("play_live")?;
-    let log = dir.join("node.log");
-    let node_args = format!("-p model_path:={} -p input_qos:=reliable -p input_depth:=10", model.display());
-    let bag = shared.join("bags/figlib_rm_raw_bgr8");
-    let out = run_python_in_netns(
-        "play_peer.py",
-        &[
-            "--node",
-            node.to_str().context("p")?,
-            "--node-args",
-            &node_args,
-            "--play",
-            play.to_str().context("p")?,
-            "--bag",
-            bag.to_str().context("p")?,
-            "--rate",
-            "60",
-            "--log",
-            log.to_str().context("p")?,
-        ],
-        Duration::from_secs(240),
-    )?;
+    let log = scratch_dir(name)?.join("node.log");
+    let bag = shared.join("bags").join(bag);
+    let args = [
+        "--node",
+        node.to_str().context("p")?,
+        "--node-args",
+        node_args,
+        "--play",
+        play.to_str().context("p")?,
+        "--bag",
+        bag.to_str().context("p")?,
+        "--rate",
+        rate,
+        "--log",
+        log.to_str().context("p")?,
+    ];
+    let out = run_python_in_netns("play_peer.py", &args, Duration::from_secs(240))?;
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
+    Ok(Some((report, std::fs::read_to_string(&log).context("node log")?)))
+}
+
+#[test]
+fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
+    let model = untrained_model()?;
+    let node_args = format!("-p model_path:={} -p input_qos:=reliable -p input_depth:=10", model.display());
+    let Some((report, _)) = play_session("play_live", "figlib_rm_raw_bgr8", &node_args, "60")? else {
+        return Ok(());
+    };
     assert_eq!(report["play_exit"], 0, "{report}");
     assert!(report["play_output"].as_str().unwrap_or_default().contains("published 8 messages"), "{report}");
     assert_eq!(report["masks"].as_array().map(Vec::len), Some(8), "the node answered every played frame: {report}");
@@ -278,33 +283,11 @@ fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
 
 #[test]
 fn a_full_replay_through_dds_leaves_a_quiet_log() -> Result<()> {
-    let Some(shared) = shared_dir("play_full") else { return Ok(()) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
-    let play = cargo_bin("smoke_seg_node", "smoke_seg")?;
-    let dir = scratch_dir("play_full")?;
-    let log = dir.join("node.log");
     // the operator's set-up: the embedded model, the bag's compressed topic
     let node_args = "-p image_topics:=[] -p compressed_topics:=[/camera/image_raw/compressed]";
-    let bag = shared.join("bags/figlib_rm_compressed");
-    let out = run_python_in_netns(
-        "play_peer.py",
-        &[
-            "--node",
-            node.to_str().context("p")?,
-            "--node-args",
-            node_args,
-            "--play",
-            play.to_str().context("p")?,
-            "--bag",
-            bag.to_str().context("p")?,
-            "--rate",
-            "300",
-            "--log",
-            log.to_str().context("p")?,
-        ],
-        Duration::from_secs(240),
-    )?;
-    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
+    let Some((report, log)) = play_session("play_full", "figlib_rm_compressed", node_args, "300")? else {
+        return Ok(());
+    };
     assert_eq!(report["play_exit"], 0, "{report}");
     let played = report["play_output"].as_str().unwrap_or_default();
     assert!(played.contains("published 81 messages"), "{report}");
@@ -313,7 +296,7 @@ fn a_full_replay_through_dds_leaves_a_quiet_log() -> Result<()> {
     assert!(!played.lines().any(|l| noisy(&l)), "smoke_seg play is quiet: {played}");
     assert!(!report["masks"].as_array().expect("masks").is_empty(), "{report}");
     assert_eq!(report["node_exit"], 0);
-    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
+    assert_quiet_log(&log);
     Ok(())
 }
 

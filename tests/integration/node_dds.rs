@@ -10,37 +10,50 @@ use smoke_seg_tests::{
     scratch_dir, shared_dir, untrained_model,
 };
 
-/// Runs the rclpy peer against the node and returns its JSON report.
-fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
+/// Runs `tests/py/<script>` against the node (`--node`, `--node-args`, `--bag BAG` of
+/// `../shared/bags`, `--log`, then `extra`) with `env`; its JSON report, after checking that the
+/// node's log is quiet. `None` when `../shared` is absent (SKIPPED).
+fn node_peer(
+    script: &str,
+    name: &str,
+    bag: &str,
+    node_args: &str,
+    extra: &[&str],
+    env: &[(String, String)],
+) -> Result<Option<Value>> {
     let Some(shared) = shared_dir(name) else { return Ok(None) };
     let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
-    let model = untrained_model()?;
-    let dir = scratch_dir(name)?;
-    let log = dir.join("node.log");
+    let log = scratch_dir(name)?.join("node.log");
     let bag = shared.join("bags").join(bag);
+    let mut args = vec![
+        "--node",
+        node.to_str().context("node path")?,
+        "--node-args",
+        node_args,
+        "--bag",
+        bag.to_str().context("bag path")?,
+        "--log",
+        log.to_str().context("log path")?,
+    ];
+    args.extend_from_slice(extra);
+    let out = run_python_in_netns_with(script, &args, Duration::from_secs(300), env)
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
+    Ok(Some(report))
+}
+
+/// Runs the rclpy peer against the node (an untrained model) and returns its JSON report.
+fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
+    let model = untrained_model()?;
     let node_args = format!(
         "-p model_path:={} -p image_topics:=[/camera/image_raw] -p compressed_topics:=[/camera/image_raw/compressed] {node_args}",
         model.display()
     );
     let max = max_frames.to_string();
-    let mut args = vec![
-        "--node",
-        node.to_str().context("node path")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("bag path")?,
-        "--max-frames",
-        &max,
-        "--log",
-        log.to_str().context("log path")?,
-    ];
-    args.extend_from_slice(flags);
-    let out = run_python_in_netns("rclpy_peer.py", &args, Duration::from_secs(300))
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
-    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
-    Ok(Some(report))
+    let mut extra = vec!["--max-frames", &max];
+    extra.extend_from_slice(flags);
+    node_peer("rclpy_peer.py", name, bag, &node_args, &extra, &[])
 }
 
 /// Every sent frame got exactly one mono8 0/255 mask of its size and stamp.
@@ -200,29 +213,14 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
 
 #[test]
 fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Result<()> {
-    let name = "dds_rclpy_params";
-    let Some(shared) = shared_dir(name) else { return Ok(()) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
     let model = all_smoke_model()?;
-    let log = scratch_dir(name)?.join("node.log");
-    let bag = shared.join("bags/figlib_rm_raw_bgr8");
     let node_args = format!(
         "-p model_path:={} -p threshold:=0.6 -p image_topics:=[/camera/image_raw] -p diagnostics_period:=0.2",
         model.display()
     );
-    let args = [
-        "--node",
-        node.to_str().context("node path")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("bag path")?,
-        "--log",
-        log.to_str().context("log path")?,
-    ];
-    let out = run_python_in_netns("param_peer.py", &args, Duration::from_secs(240))
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let Some(r) = node_peer("param_peer.py", "dds_rclpy_params", "figlib_rm_raw_bgr8", &node_args, &[], &[])? else {
+        return Ok(());
+    };
     // every parameter is declared, with the value the command line gave
     let listed: Vec<&str> = r["list"].as_array().expect("list").iter().filter_map(Value::as_str).collect();
     for (p, _, _) in smoke_seg_node::params::parameter_table() {
@@ -260,32 +258,17 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
     assert!(events.contains(&"confirm_k") && events.contains(&"threshold"), "/parameter_events: {events:?}");
     assert!(!events.contains(&"model_path"), "a refused set is no event: {events:?}");
     assert_eq!(r["node_exit"], 0);
-    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(())
 }
 
 #[test]
 fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_active() -> Result<()> {
-    let name = "dds_rclpy_lifecycle";
-    let Some(shared) = shared_dir(name) else { return Ok(()) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
     let model = all_smoke_model()?;
-    let log = scratch_dir(name)?.join("node.log");
-    let bag = shared.join("bags/figlib_rm_raw_bgr8");
     let node_args = format!("-p managed:=true -p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
-    let args = [
-        "--node",
-        node.to_str().context("node path")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("bag path")?,
-        "--log",
-        log.to_str().context("log path")?,
-    ];
-    let out = run_python_in_netns("lifecycle_peer.py", &args, Duration::from_secs(240))
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let Some(r) = node_peer("lifecycle_peer.py", "dds_rclpy_lifecycle", "figlib_rm_raw_bgr8", &node_args, &[], &[])?
+    else {
+        return Ok(());
+    };
     assert_eq!(r["initial"], "unconfigured", "{r}");
     let states: Vec<&str> = r["steps"].as_array().expect("steps").iter().filter_map(|s| s["state"].as_str()).collect();
     assert_eq!(states, ["inactive", "active", "inactive", "active"], "{r}");
@@ -306,33 +289,18 @@ fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_act
     assert_eq!(events[0], serde_json::json!([1, "unconfigured", "configuring"]));
     assert_eq!(events[1], serde_json::json!([10, "configuring", "inactive"]));
     assert_eq!(events[9], serde_json::json!([50, "shuttingdown", "finalized"]));
-    assert_quiet_log(&std::fs::read_to_string(&log).context("node log")?);
     Ok(())
 }
 
 #[test]
 fn colcon_generated_classes_decode_every_project_and_vision_output_of_the_live_node() -> Result<()> {
-    let name = "dds_rclpy_generated";
-    let Some(shared) = shared_dir(name) else { return Ok(()) };
-    let env = colcon_env()?;
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
     let model = all_smoke_model()?;
-    let log = scratch_dir(name)?.join("node.log");
-    let bag = shared.join("bags/figlib_rm_raw_bgr8");
     let node_args = format!("-p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
-    let args = [
-        "--node",
-        node.to_str().context("node path")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("bag path")?,
-        "--log",
-        log.to_str().context("log path")?,
-    ];
-    let out = run_python_in_netns_with("generated_peer.py", &args, Duration::from_secs(240), &env)
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let Some(r) =
+        node_peer("generated_peer.py", "dds_rclpy_generated", "figlib_rm_raw_bgr8", &node_args, &[], &colcon_env()?)?
+    else {
+        return Ok(());
+    };
     let sent = r["sent"].as_array().expect("sent");
     assert_eq!(sent.len(), 3, "{r}");
     // the all-smoke model: one region, the whole 960x540 frame, one track seen once per frame

@@ -7,20 +7,15 @@ prints a JSON report. Needs PYTHONPATH and LD_LIBRARY_PATH of the colcon install
 
 Run inside a private network namespace: `unshare -n python generated_peer.py ...`.
 """
-import argparse
 import json
 import time
 
-from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_peer_args, setup_loopback, spin_until, start_node, stop_node, use_fastdds
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--node", required=True, help="smoke_seg_node binary")
-    ap.add_argument("--node-args", default="", help="extra ROS arguments for the node")
-    ap.add_argument("--bag", required=True)
+    ap = node_peer_args(__doc__)
     ap.add_argument("--frames", type=int, default=3)
-    ap.add_argument("--log", required=True)
     a = ap.parse_args()
 
     setup_loopback()
@@ -73,13 +68,7 @@ def main():
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         peer.create_subscription(LabelInfo, "/smoke_seg_node/label_info", on_label_info, latched)
 
-        def spin_until(done, timeout):
-            end = time.time() + timeout
-            while not done() and time.time() < end:
-                rclpy.spin_once(peer, timeout_sec=0.05)
-            return done()
-
-        if not spin_until(lambda: pub.get_subscription_count() > 0 and peer.count_publishers("/smoke_seg_node/alert") > 0, 30.0):
+        if not spin_until(peer, lambda: pub.get_subscription_count() > 0 and peer.count_publishers("/smoke_seg_node/alert") > 0, 30.0):
             raise SystemExit("node not discovered within 30 s")
         time.sleep(1.0)
         for _topic, _type, raw in frames:
@@ -87,8 +76,8 @@ def main():
             k = key(msg.header)
             pub.publish(msg)
             report["sent"].append(k)
-            spin_until(lambda: all(k in report[t] for t in ("smoke", "alert", "detections")), 20.0)
-        spin_until(lambda: report["label_info"] is not None, 5.0)
+            spin_until(peer, lambda: all(k in report[t] for t in ("smoke", "alert", "detections")), 20.0)
+        spin_until(peer, lambda: report["label_info"] is not None, 5.0)
         peer.destroy_node()
         rclpy.shutdown()
     finally:

@@ -6,19 +6,14 @@ JSON report (the node should end by itself after shutdown).
 
 Run inside a private network namespace: `unshare -n python lifecycle_peer.py ...`.
 """
-import argparse
 import json
 import time
 
-from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_peer_args, setup_loopback, spin_until, start_node, stop_node, use_fastdds
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--node", required=True, help="smoke_seg_node binary")
-    ap.add_argument("--node-args", default="", help="extra ROS arguments for the node")
-    ap.add_argument("--bag", required=True)
-    ap.add_argument("--log", required=True)
+    ap = node_peer_args(__doc__)
     a = ap.parse_args()
 
     setup_loopback()
@@ -52,15 +47,9 @@ def main():
             qos,
         )
 
-        def spin_until(done, timeout):
-            end = time.time() + timeout
-            while not done() and time.time() < end:
-                rclpy.spin_once(peer, timeout_sec=0.05)
-            return done()
-
         def call(client, request):
             future = client.call_async(request)
-            spin_until(future.done, 20.0)
+            spin_until(peer, future.done, 20.0)
             return future.result()
 
         for c in (change, get_state, available):
@@ -75,7 +64,7 @@ def main():
             msg = deserialize_message(frames[i][2], Image)
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             pub.publish(msg)
-            return spin_until(lambda: key in masks, wait)
+            return spin_until(peer, lambda: key in masks, wait)
 
         def transition(tid):
             ok = call(change, ChangeState.Request(transition=Transition(id=tid))).success
@@ -86,7 +75,7 @@ def main():
 
         report["initial"] = state()
         transition(Transition.TRANSITION_CONFIGURE)
-        spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
+        spin_until(peer, lambda: pub.get_subscription_count() > 0, 20.0)
         time.sleep(1.0)
         report["inactive_answered"] = frame_answered(0, 3.0)
         transition(Transition.TRANSITION_ACTIVATE)
@@ -100,7 +89,7 @@ def main():
         ).success
         shutdown = call(change, ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVE_SHUTDOWN)))
         report["shutdown"] = shutdown.success
-        spin_until(lambda: len(report["events"]) >= 10, 3.0)
+        spin_until(peer, lambda: len(report["events"]) >= 10, 3.0)
         try:
             report["exit_after_shutdown"] = node.wait(timeout=10)
         except Exception:

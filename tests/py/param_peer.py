@@ -5,19 +5,14 @@ SIGINT and prints a JSON report.
 
 Run inside a private network namespace: `unshare -n python param_peer.py ...`.
 """
-import argparse
 import json
 import time
 
-from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_peer_args, setup_loopback, spin_until, start_node, stop_node, use_fastdds
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--node", required=True, help="smoke_seg_node binary")
-    ap.add_argument("--node-args", default="", help="extra ROS arguments for the node")
-    ap.add_argument("--bag", required=True)
-    ap.add_argument("--log", required=True)
+    ap = node_peer_args(__doc__)
     a = ap.parse_args()
 
     setup_loopback()
@@ -60,19 +55,13 @@ def main():
         peer.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos)
         peer.create_subscription(ParameterEvent, "/parameter_events", on_event, QoSProfile(depth=100))
 
-        def spin_until(done, timeout):
-            end = time.time() + timeout
-            while not done() and time.time() < end:
-                rclpy.spin_once(peer, timeout_sec=0.05)
-            return done()
-
         def call(future):
-            spin_until(future.done, 10.0)
+            spin_until(peer, future.done, 10.0)
             return future.result()
 
         if not client.wait_for_services(timeout_sec=30.0):
             raise SystemExit("the node's parameter services did not appear within 30 s")
-        spin_until(lambda: pub.get_subscription_count() > 0, 30.0)
+        spin_until(peer, lambda: pub.get_subscription_count() > 0, 30.0)
         time.sleep(1.0)
 
         report["list"] = sorted(call(client.list_parameters()).result.names)
@@ -100,9 +89,9 @@ def main():
             msg = deserialize_message(raw, Image)
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             pub.publish(msg)
-            spin_until(lambda: key in masks, 20.0)
+            spin_until(peer, lambda: key in masks, 20.0)
             n = diag.get("_received", 0)
-            spin_until(lambda: diag.get("_received", 0) >= n + 2, 5.0)
+            spin_until(peer, lambda: diag.get("_received", 0) >= n + 2, 5.0)
             return {"mask_values": masks.get(key), "alert_active": diag.get("alert_active")}
 
         report["frame0"] = frame_result(0)
@@ -122,7 +111,7 @@ def main():
             "confirm_k": got[1].integer_value,
             "model_path": got[2].string_value,
         }
-        spin_until(lambda: len(events) >= 2, 3.0)
+        spin_until(peer, lambda: len(events) >= 2, 3.0)
         report["events"] = events
         peer.destroy_node()
         rclpy.shutdown()

@@ -60,3 +60,28 @@ def bag_messages(bag, limit):
             if len(out) >= limit:
                 break
     return out
+
+
+def node_peer_args(doc):
+    """The command line every node peer takes: the node binary, its extra ROS arguments, the bag
+    of frames to send and the node's log file."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc)
+    ap.add_argument("--node", required=True, help="smoke_seg_node binary")
+    ap.add_argument("--node-args", default="", help="extra ROS arguments for the node")
+    ap.add_argument("--bag", required=True)
+    ap.add_argument("--log", required=True)
+    return ap
+
+
+def spin_until(peer, done, timeout):
+    """Spins the rclpy node `peer` until `done()` or `timeout` seconds; returns `done()`."""
+    import time
+
+    import rclpy
+
+    end = time.time() + timeout
+    while not done() and time.time() < end:
+        rclpy.spin_once(peer, timeout_sec=0.05)
+    return done()
