@@ -33,7 +33,7 @@ for set in ok bombs; do
 done
 ok=$(peak ./target/release/smoke_seg replay "$tmp/ok_bag" --out "$tmp/ok_out" --quiet)
 bombs=$(peak ./target/release/smoke_seg replay "$tmp/bombs_bag" --out "$tmp/bombs_out" --quiet)
-refused=$(./target/release/smoke_seg replay "$tmp/bombs_bag" --out "$tmp/bombs_out2" | grep -o 'too_large): [0-9]*' || true)
+refused=$(./target/release/smoke_seg replay "$tmp/bombs_bag" --out "$tmp/bombs_out2" 2>/dev/null | grep -o 'too_large): [0-9]*' | grep -o '[0-9]*$' || true)
 {
   echo "peak RSS, 3 frames:            $ok KB"
   echo "peak RSS, 3 frames + 3 bombs:  $bombs KB (bombs refused: ${refused:-none})"
