@@ -36,4 +36,7 @@ for r in json.load(open("out/bench_node.json")):
     a, n = r["ort_alone"], r["node"]
     print(f'{r["size"]}: ORT alone {a["fps"]:.2f} fps ({a["median_ms"]:.0f} ms median); node {n["fps"]:.2f} fps, '
           f'ratio {n["fps"] / a["fps"]:.2f}; latency p50 {n["latency_p50_ms"]:.0f} ms, p99 {n["latency_p99_ms"]:.0f} ms')
+    stages = n.get("stage_p50_ms", {})
+    print("  where a frame's time goes (median of the node's /diagnostics): "
+          + ", ".join(f"{k} {v:.0f} ms" for k, v in stages.items()))
 PY

@@ -95,6 +95,23 @@ pub struct Prepared {
     pub tensor: Array4<f32>,
     pub camera_info: Option<CameraInfo>,
     pub received: Instant,
+    /// Filled in as the frame passes each stage.
+    pub times: StageTimes,
+}
+
+/// The stages of a frame after it is received, in order: waiting for the prepare thread (in
+/// its input's slot), decoding, pre-processing, the model run, post-processing and publishing.
+pub const STAGES: [&str; 5] = ["wait", "decode", "preprocess", "inference", "post"];
+
+/// Milliseconds a frame spent in each of [`STAGES`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes(pub [f64; 5]);
+
+impl StageTimes {
+    /// Sets stage `i` to the time since `since`.
+    pub fn set(&mut self, i: usize, since: Instant) {
+        self.0[i] = since.elapsed().as_secs_f64() * 1e3;
+    }
 }
 
 /// A frame with its smoke probabilities (model resolution).
@@ -123,6 +140,7 @@ struct Window {
     received: u64,
     processed: u64,
     latencies_ms: Vec<f64>,
+    stages: Vec<StageTimes>,
 }
 
 impl Default for Stats {
@@ -136,7 +154,13 @@ impl Default for Stats {
             overlays: AtomicU64::new(0),
             alert_active: AtomicBool::new(false),
             bad: Mutex::new(BadInput::KINDS.iter().map(|k| (*k, 0)).collect()),
-            window: Mutex::new(Window { since: now, received: 0, processed: 0, latencies_ms: Vec::new() }),
+            window: Mutex::new(Window {
+                since: now,
+                received: 0,
+                processed: 0,
+                latencies_ms: Vec::new(),
+                stages: Vec::new(),
+            }),
             started: now,
         }
     }
@@ -174,19 +198,21 @@ impl Stats {
     }
 
     /// Records one published frame and its receive-to-publish latency.
-    pub fn count_processed(&self, latency: Duration) {
+    pub fn count_processed(&self, latency: Duration, times: StageTimes) {
         self.processed.fetch_add(1, Ordering::Relaxed);
         let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
         w.processed += 1;
         w.latencies_ms.push(latency.as_secs_f64() * 1e3);
+        w.stages.push(times);
     }
 
     /// The diagnostics of the window since the last call, and a new window.
     pub fn diagnostics(&self, header: Header, node: &str, model: &str) -> DiagnosticArray {
-        let (secs, received, processed, mut lat) = {
+        let (secs, received, processed, mut lat, stages) = {
             let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
             let secs = w.since.elapsed().as_secs_f64().max(1e-3);
-            let out = (secs, w.received, w.processed, std::mem::take(&mut w.latencies_ms));
+            let out =
+                (secs, w.received, w.processed, std::mem::take(&mut w.latencies_ms), std::mem::take(&mut w.stages));
             w.since = Instant::now();
             w.received = 0;
             w.processed = 0;
@@ -212,6 +238,12 @@ impl Stats {
             kv("latency_max_ms", format!("{:.1}", lat.last().copied().unwrap_or(0.0))),
             kv("bad_inputs", total_bad.to_string()),
         ];
+        // where a frame's time went: the median of each stage over the window
+        for (i, stage) in STAGES.iter().enumerate() {
+            let mut t: Vec<f64> = stages.iter().map(|s| s.0[i]).collect();
+            t.sort_by(f64::total_cmp);
+            values.push(kv(&format!("stage_{stage}_p50_ms"), format!("{:.1}", percentile(&t, 50.0))));
+        }
         values.extend(bad.iter().map(|(k, v)| kv(&format!("bad_{k}"), v.to_string())));
         values.push(kv("model", model.into()));
         values.push(kv("uptime_s", format!("{:.0}", self.started.elapsed().as_secs_f64())));
@@ -286,13 +318,15 @@ mod tests {
         s.count_received(3);
         s.count_bad(&BadInput::Encoding("yuv422".into()));
         s.count_bad(&BadInput::Encoding("nv12".into()));
-        s.count_processed(Duration::from_millis(40));
+        s.count_processed(Duration::from_millis(40), StageTimes([1.0, 2.0, 3.0, 30.0, 4.0]));
         let d = s.diagnostics(Header::default(), "n", "m");
         let get = |k: &str| d.status[0].values.iter().find(|v| v.key == k).map(|v| v.value.clone());
         assert_eq!(get("bad_unknown_encoding").as_deref(), Some("2"));
         assert_eq!(get("bad_zero_size").as_deref(), Some("0"));
         assert_eq!(get("frames_processed").as_deref(), Some("1"));
         assert_eq!(get("latency_p50_ms").as_deref(), Some("40.0"));
+        assert_eq!(get("stage_inference_p50_ms").as_deref(), Some("30.0"));
+        assert_eq!(get("stage_post_p50_ms").as_deref(), Some("4.0"));
         assert_eq!(d.status[0].level, DiagnosticStatus::WARN);
     }
 }

@@ -30,7 +30,7 @@ use crate::frame::FrameProcessor;
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
-use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, Stats};
+use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 
 const POLL: Duration = Duration::from_millis(100);
 
@@ -236,6 +236,9 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
             continue;
         };
         next = index + 1;
+        let mut times = StageTimes::default();
+        times.set(0, received);
+        let decode_start = Instant::now();
         let (header, pixels) = match raw {
             Raw::Image(m) => {
                 let header = m.header.clone();
@@ -250,8 +253,11 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
                 continue;
             }
         };
+        times.set(1, decode_start);
+        let pre_start = Instant::now();
         let tensor = preprocess(&pixels, shared.cfg.input_height, shared.cfg.input_width, shared.mean, shared.std);
-        let frame = Prepared { input: index, header, pixels, tensor, camera_info, received };
+        times.set(2, pre_start);
+        let frame = Prepared { input: index, header, pixels, tensor, camera_info, received, times };
         if shared.infer_slot.put(frame) {
             shared.stats.count_dropped(1);
         }
@@ -260,8 +266,11 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
 
 fn inference_loop(shared: Arc<Shared>, mut model: SmokeModel) {
     while !shared.stop.load(Ordering::Relaxed) {
-        let Some(frame) = shared.infer_slot.take(POLL) else { continue };
-        match model.run(frame.tensor.view()) {
+        let Some(mut frame) = shared.infer_slot.take(POLL) else { continue };
+        let start = Instant::now();
+        let result = model.run(frame.tensor.view());
+        frame.times.set(3, start);
+        match result {
             Ok(prob) => {
                 let (h, w) = (prob.shape()[2], prob.shape()[3]);
                 let prob = prob.into_shape_with_order((h, w));
@@ -329,10 +338,11 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             next_diag += period;
         }
         let wait = next_diag.saturating_duration_since(Instant::now()).min(POLL);
-        let Some(Inferred { frame, prob }) = shared.post_slot.take(wait) else { continue };
+        let Some(Inferred { mut frame, prob }) = shared.post_slot.take(wait) else { continue };
         if !active {
             continue;
         }
+        let post_start = Instant::now();
         if let Some(t) = shared.live.changed_since(&mut seen) {
             frames.retune(&t);
             overlay_on = t.publish_overlay;
@@ -354,7 +364,8 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         if results.iter().any(|ok| !ok) && shared.warn.allow("publish") {
             tracing::warn!("a publisher's send window was full; a message was not sent");
         }
-        shared.stats.count_processed(frame.received.elapsed());
+        frame.times.set(4, post_start);
+        shared.stats.count_processed(frame.received.elapsed(), frame.times);
     }
 }
 

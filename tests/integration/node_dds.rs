@@ -83,6 +83,9 @@ fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
     assert_eq!(d["frames_processed"], "8", "{d}");
+    for stage in smoke_seg_node::pipeline::STAGES {
+        assert!(d[format!("stage_{stage}_p50_ms")].as_str().is_some(), "stage time of {stage}: {d}");
+    }
     // a subscriber to ~/overlay gets an rgb8 picture of every frame
     let overlays = report["overlays"].as_array().expect("overlays");
     assert_eq!(overlays.len(), 8, "{report}");

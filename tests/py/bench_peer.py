@@ -52,6 +52,18 @@ def main():
                 arrivals.append((time.monotonic(), time.monotonic() - sent_at[key]))
 
         peer.create_subscription(Image, "/smoke_seg_node/mask", on_mask, QoSProfile(depth=10))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        stage_reports = []
+
+        def on_diag(d):
+            for st in d.status:
+                kv = {v.key: v.value for v in st.values}
+                if st.name.endswith(": pipeline") and float(kv.get("processed_rate_hz", "0")) > 0:
+                    stage_reports.append((time.monotonic(), {k[6:-7]: float(v) for k, v in kv.items()
+                                                             if k.startswith("stage_") and k.endswith("_p50_ms")}))
+
+        peer.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QoSProfile(depth=10))
         deadline = time.time() + 30
         while time.time() < deadline and not (pub.get_subscription_count() and peer.count_publishers("/smoke_seg_node/mask")):
             rclpy.spin_once(peer, timeout_sec=0.1)
@@ -79,8 +91,11 @@ def main():
         steady = [(t, l) for t, l in arrivals if t - t0 >= a.warmup and t - t0 <= a.seconds]
         span = a.seconds - a.warmup
         lat = [l * 1e3 for _, l in steady]
+        steady_stages = [r for t, r in stage_reports if t - t0 >= a.warmup and t - t0 <= a.seconds]
+        stages = {k: pct([r[k] for r in steady_stages], 50) for k in (steady_stages[0] if steady_stages else {})}
         out = {"sent": i, "masks": len(arrivals), "steady_masks": len(steady), "fps": len(steady) / span,
-               "latency_p50_ms": pct(lat, 50), "latency_p99_ms": pct(lat, 99), "send_rate_hz": a.rate}
+               "latency_p50_ms": pct(lat, 50), "latency_p99_ms": pct(lat, 99), "send_rate_hz": a.rate,
+               "stage_p50_ms": stages}
         peer.destroy_node()
         rclpy.shutdown()
     finally:
