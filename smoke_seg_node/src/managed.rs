@@ -23,7 +23,7 @@ use crate::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
-use crate::ros::{announce_threshold, open_model, service, Pipeline};
+use crate::ros::{open_model, service, Pipeline};
 
 const POLL: Duration = Duration::from_millis(100);
 
@@ -112,7 +112,6 @@ impl Machine<'_> {
                 .and_then(|model| Pipeline::start(self.cfg, self.context, self.node, self.live, model))
             {
                 Ok(p) => {
-                    announce_threshold(self.cfg, self.node, p.model_threshold);
                     self.pipeline = Some(p);
                     true
                 }

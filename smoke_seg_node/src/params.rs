@@ -435,6 +435,11 @@ impl NodeConfig {
             .unwrap_or_else(|| resolved.to_string())
     }
 
+    /// The node's fully qualified name, `/ns/name`.
+    pub fn fully_qualified_name(&self) -> String {
+        format!("{}/{}", self.namespace.trim_end_matches('/'), self.node_name)
+    }
+
     /// Resolved and remapped name of a topic as the node uses it.
     pub fn topic(&self, name: &str) -> String {
         self.remap(&resolve_topic(name, &self.namespace, &self.node_name))

@@ -90,7 +90,7 @@ where
     R: ros2_client::Message + 'static,
 {
     let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let fq = cfg.fully_qualified_name();
     let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
     node.create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new(package, ty), qos.clone(), qos)
         .with_context(|| format!("creating the service {fq}/{name}"))
@@ -324,7 +324,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
     let cfg = &shared.cfg;
     let period = Duration::from_secs_f64(cfg.diagnostics_period);
     let mut next_diag = Instant::now() + period;
-    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let fq = cfg.fully_qualified_name();
     let (mut seen, mut overlay_on) = (0u64, cfg.publish_overlay);
     while !shared.stop.load(Ordering::Relaxed) {
         let active = shared.active.load(Ordering::Relaxed);
@@ -486,8 +486,6 @@ pub(crate) struct Pipeline {
     shared: Arc<Shared>,
     threads: Vec<JoinHandle<()>>,
     label_info: Publisher<LabelInfo>,
-    /// The model's recommended threshold.
-    pub(crate) model_threshold: f32,
 }
 
 /// The configured model (or the embedded one), in an ONNX Runtime session.
@@ -506,8 +504,8 @@ pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
 }
 
 impl Pipeline {
-    /// Takes the model (its threshold goes to `live`), opens the outputs and inputs and starts
-    /// the threads, inactive.
+    /// Takes the model (its threshold goes to `live` and, when none was given, to the declared
+    /// `threshold` parameter), opens the outputs and inputs and starts the threads, inactive.
     pub(crate) fn start(
         cfg: &NodeConfig,
         context: &Context,
@@ -535,10 +533,10 @@ impl Pipeline {
             warn: RateLimiter::new(Duration::from_secs(5)),
             live: live.clone(),
         });
-        let model_threshold = model.info.threshold;
+        announce_threshold(cfg, node, model.info.threshold);
         let frames = FrameProcessor::with_tunables(&tunables, model_name, inputs.len());
         let threads = spawn_pipeline(&shared, inputs, model, context.clone(), outputs, frames)?;
-        Ok(Pipeline { shared, threads, label_info, model_threshold })
+        Ok(Pipeline { shared, threads, label_info })
     }
 
     /// Activates (sends the label map on the latched `~/label_info`) or deactivates.
@@ -590,7 +588,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();
     crate::logging::publish_to_rosout(ros.node.logging_handle());
-    let fq = format!("{}/{}", cfg.namespace.trim_end_matches('/'), cfg.node_name);
+    let fq = cfg.fully_qualified_name();
     let Some(model) = model else {
         tracing::info!(node = %fq, "unconfigured (managed: waiting for configure)");
         // the managed loop serves the parameter services with the lifecycle ones
@@ -600,7 +598,6 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     };
     let mut params = ParamServices::open(&mut ros.node, &cfg)?;
     let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model)?;
-    announce_threshold(&cfg, &ros.node, pipeline.model_threshold);
     pipeline.set_active(true);
     tracing::info!(node = %fq, "running");
     let mut poll = Poll::new().context("creating a poller")?;
@@ -617,7 +614,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
 }
 
 /// With no `threshold` given, the declared parameter becomes the model's (from -1.0).
-pub(crate) fn announce_threshold(cfg: &NodeConfig, node: &Node, model_threshold: f32) {
+fn announce_threshold(cfg: &NodeConfig, node: &Node, model_threshold: f32) {
     if cfg.threshold.is_none() {
         let v = ros2_client::parameters::ParameterValue::Double(crate::live_params::short_f64(model_threshold));
         if let Err(e) = node.set_parameter("threshold", v) {
