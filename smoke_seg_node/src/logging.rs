@@ -72,29 +72,33 @@ pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, L
 /// warnings (failed sends, a full queue) still show.
 struct DropDatagramSizeNotes;
 
-/// An event's `message`, and its `log.target` when it came from the `log` crate (as RustDDS's
-/// do: their metadata's own target is then `log`).
+/// An event's `message`, its `log.target` when it came from the `log` crate (as RustDDS's do:
+/// their metadata's own target is then `log`), and its other fields as `key=value`.
 #[derive(Default)]
-struct MessageText {
+struct RecordText {
     message: String,
     log_target: String,
+    fields: Vec<String>,
 }
 
-impl tracing::field::Visit for MessageText {
-    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
-        match field.name() {
-            "log.target" => self.log_target = value.to_string(),
-            "message" => self.message = value.to_string(),
-            _ => {}
+impl RecordText {
+    fn put(&mut self, name: &str, value: String) {
+        match name {
+            "message" => self.message = value,
+            "log.target" => self.log_target = value,
+            n if n.starts_with("log.") => {}
+            n => self.fields.push(format!("{n}={value}")),
         }
+    }
+}
+
+impl tracing::field::Visit for RecordText {
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        self.put(field.name(), value.to_string());
     }
 
     fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
-        match field.name() {
-            "log.target" => self.log_target = format!("{value:?}"),
-            "message" => self.message = format!("{value:?}"),
-            _ => {}
-        }
+        self.put(field.name(), format!("{value:?}"));
     }
 }
 
@@ -105,7 +109,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for DropDatagramSizeNo
         if own != "log" && !own.starts_with(SENDER) {
             return true;
         }
-        let mut text = MessageText::default();
+        let mut text = RecordText::default();
         event.record(&mut text);
         let target = if own == "log" { text.log_target.as_str() } else { own };
         !(target.starts_with(SENDER) && text.message.contains("Message size = "))
@@ -127,26 +131,6 @@ pub fn publish_to_rosout(handle: NodeLoggingHandle) {
     let _ = ROSOUT.set(handle);
 }
 
-/// An event's message and its other fields as `key=value`.
-#[derive(Default)]
-struct RecordText(String, Vec<String>);
-
-impl tracing::field::Visit for RecordText {
-    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
-        match field.name() {
-            "message" => self.0 = format!("{value:?}"),
-            name => self.1.push(format!("{name}={value:?}")),
-        }
-    }
-
-    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
-        match field.name() {
-            "message" => self.0 = value.to_string(),
-            name => self.1.push(format!("{name}={value}")),
-        }
-    }
-}
-
 struct RosoutLayer;
 
 impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
@@ -159,7 +143,11 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
         IN_ROSOUT.set(true);
         let mut text = RecordText::default();
         event.record(&mut text);
-        let msg = if text.1.is_empty() { text.0 } else { format!("{} ({})", text.0, text.1.join(", ")) };
+        let msg = if text.fields.is_empty() {
+            text.message
+        } else {
+            format!("{} ({})", text.message, text.fields.join(", "))
+        };
         let level = match *meta.level() {
             tracing::Level::ERROR => LogLevel::Error,
             tracing::Level::WARN => LogLevel::Warn,
