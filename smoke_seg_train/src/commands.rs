@@ -9,7 +9,7 @@ use tch::Device;
 
 use crate::checkpoint::{self, Checkpoint, META_VARIANT};
 use crate::net::{Arch, Net};
-use crate::onnx::{export_net, write_model, ExportOptions, Precision};
+use crate::onnx::{calibrate, export_net, quantize, write_model, ExportOptions, Precision};
 use crate::pidnet::{PidNet, Variant};
 
 /// `init`: a freshly initialised checkpoint (reference initialisation; optionally random
@@ -65,18 +65,37 @@ pub fn load_network(path: &Path, arch: Option<Arch>, allow_partial: bool) -> Res
     Ok((vs, net, ckpt))
 }
 
+/// What `export` writes: fp32, fp16 weights, or a static int8 (QDQ) model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportPrecision {
+    Fp32,
+    Fp16,
+    Int8,
+}
+
+/// Where an int8 export's activation ranges come from: `images` images of `dir` (evenly spaced
+/// over its sorted files), pre-processed as the node does at `size` (H, W).
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub dir: PathBuf,
+    pub images: usize,
+    pub size: (i64, i64),
+    pub ort_path: Option<PathBuf>,
+}
+
 /// `export`: the checkpoint's inference graph as ONNX.
 pub fn export(
     checkpoint: &Path,
     out: &Path,
-    fp16: bool,
+    precision: ExportPrecision,
+    calibration: Option<&Calibration>,
     threshold: Option<f32>,
     arch: Option<Arch>,
     allow_partial: bool,
 ) -> Result<()> {
     let (_vs, net, ckpt) = load_network(checkpoint, arch, allow_partial)?;
-    let mut opts =
-        ExportOptions { precision: if fp16 { Precision::F16 } else { Precision::F32 }, ..Default::default() };
+    let graph_precision = if precision == ExportPrecision::Fp16 { Precision::F16 } else { Precision::F32 };
+    let mut opts = ExportOptions { precision: graph_precision, ..Default::default() };
     for key in ["smoke_seg.training_data", "smoke_seg.trained", "smoke_seg.threshold"] {
         if let Some(v) = ckpt.metadata.get(key) {
             opts.metadata.insert(key.to_string(), v.clone());
@@ -89,10 +108,65 @@ pub fn export(
         opts.threshold = t;
         opts.metadata.insert("smoke_seg.threshold".into(), t.to_string());
     }
-    let model = export_net(&net, &opts).context("building the ONNX graph")?;
+    let mut model = export_net(&net, &opts).context("building the ONNX graph")?;
+    let what = match (precision, calibration) {
+        (ExportPrecision::Int8, Some(cal)) => {
+            let (quantized, summary) = quantize_int8(&model, cal)?;
+            model = quantized;
+            summary
+        }
+        (ExportPrecision::Int8, None) => bail!("--precision int8 needs --calibration DIR (images to calibrate on)"),
+        (ExportPrecision::Fp16, _) => "fp16 weights".into(),
+        (ExportPrecision::Fp32, _) => "fp32".into(),
+    };
     write_model(&model, out)?;
-    println!("wrote {} ({}, {})", out.display(), net.arch().title(), if fp16 { "fp16 weights" } else { "fp32" });
+    println!("wrote {} ({}, {what})", out.display(), net.arch().title());
     Ok(())
+}
+
+/// The int8 model of an fp32 export, and a one-line summary of what was quantized.
+pub fn quantize_int8(model: &onnx_protobuf::ModelProto, cal: &Calibration) -> Result<(onnx_protobuf::ModelProto, String)> {
+    let plan = quantize::plan(model)?;
+    let images = calibration_images(cal)?;
+    let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2)
+        .with_context(|| format!("calibrating on {}", cal.dir.display()))?;
+    let mut q = quantize::quantize(model, &plan, &ranges)?;
+    let (h, w) = cal.size;
+    let note = format!(
+        "static QDQ: per-channel symmetric int8 weights, uint8 activations (min/max over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
+        images.len(),
+        cal.dir.display(),
+        plan.kept_fp32.len()
+    );
+    quantize::set_metadata(&mut q, "smoke_seg.calibration", &note);
+    let summary = format!(
+        "int8: {} convolutions, {} activations calibrated on {} images, {} kept fp32",
+        plan.convs.len(),
+        plan.activations.len(),
+        images.len(),
+        plan.kept_fp32.len()
+    );
+    Ok((q, summary))
+}
+
+/// `cal.images` images of `cal.dir`, evenly spaced over its sorted files, as model inputs.
+fn calibration_images(cal: &Calibration) -> Result<Vec<ndarray::Array4<f32>>> {
+    let files = crate::eval::images_in(&cal.dir)?;
+    if files.is_empty() || cal.images == 0 {
+        bail!(
+            "{}: no JPEG or PNG images to calibrate on (give --calibration a folder of camera frames and --calibration-images >= 1)",
+            cal.dir.display()
+        );
+    }
+    let n = cal.images.min(files.len());
+    let (h, w) = (cal.size.0 as usize, cal.size.1 as usize);
+    (0..n)
+        .map(|i| {
+            let path = &files[i * files.len() / n];
+            let px = crate::eval::read_pixels(path)?;
+            Ok(smoke_seg_infer::preprocess::preprocess(&px, h, w, crate::onnx::MEAN, crate::onnx::STD))
+        })
+        .collect()
 }
 
 /// `params`: parameter counts of every variant, with and without the auxiliary heads.

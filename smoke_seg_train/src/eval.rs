@@ -42,6 +42,9 @@ pub struct EvalConfig {
     pub ort_path: Option<PathBuf>,
     /// Contact sheet of the first images with overlays.
     pub gallery: Option<PathBuf>,
+    /// A second model (for example the fp32 export of an int8 one) whose masks on the labelled
+    /// images this model's are compared with (at its own threshold).
+    pub compare_to: Option<PathBuf>,
 }
 
 /// The JSON `eval` writes.
@@ -60,10 +63,52 @@ pub struct EvalReport {
     pub n_smokeless: usize,
     pub fp_images: Vec<String>,
     pub skipped: Vec<String>,
+    /// How far the masks agree with those of `compare_to`; null without it.
+    pub agreement: Option<Agreement>,
+}
+
+/// The masks of two models on the same images: the mean over images of the IoU of the two
+/// masks (1 where both are empty), and the IoU of all their pixels pooled.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Agreement {
+    pub compared_to: String,
+    pub mean_iou: f64,
+    pub pooled_iou: f64,
+    pub n_images: usize,
+}
+
+/// Running sums for an [`Agreement`].
+#[derive(Default)]
+struct AgreementAcc {
+    iou_sum: f64,
+    intersection: u64,
+    union: u64,
+    n: usize,
+}
+
+impl AgreementAcc {
+    fn add(&mut self, a: &[u8], b: &[u8]) {
+        let (i, u) = a.iter().zip(b).fold((0u64, 0u64), |(i, u), (&x, &y)| {
+            (i + u64::from(x != 0 && y != 0), u + u64::from(x != 0 || y != 0))
+        });
+        self.iou_sum += if u == 0 { 1.0 } else { i as f64 / u as f64 };
+        self.intersection += i;
+        self.union += u;
+        self.n += 1;
+    }
+
+    fn finish(&self, compared_to: &Path) -> Agreement {
+        Agreement {
+            compared_to: compared_to.display().to_string(),
+            mean_iou: self.iou_sum / self.n.max(1) as f64,
+            pooled_iou: if self.union == 0 { 1.0 } else { self.intersection as f64 / self.union as f64 },
+            n_images: self.n,
+        }
+    }
 }
 
 /// Reads an image file into RGB pixels.
-fn read_pixels(path: &Path) -> Result<Pixels<'static>> {
+pub(crate) fn read_pixels(path: &Path) -> Result<Pixels<'static>> {
     let rgb = image::open(path).with_context(|| format!("cannot decode image {}", path.display()))?.to_rgb8();
     let (w, h) = (rgb.width() as usize, rgb.height() as usize);
     Ok(Pixels { width: w, height: h, stride: w * 3, format: PixelFormat::Rgb8, data: Cow::Owned(rgb.into_raw()) })
@@ -78,9 +123,14 @@ pub struct Predictor {
 
 impl Predictor {
     pub fn new(cfg: &EvalConfig) -> Result<Self> {
+        Self::of(&cfg.model, cfg.threshold, cfg)
+    }
+
+    /// `model` at `threshold` (default: its metadata's) with the rest of `cfg`'s settings.
+    fn of(model: &Path, threshold: Option<f32>, cfg: &EvalConfig) -> Result<Self> {
         let session = SessionConfig { threads: cfg.threads, ..Default::default() };
-        let model = SmokeModel::load(&cfg.model, cfg.ort_path.as_deref(), &session)?;
-        let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+        let model = SmokeModel::load(model, cfg.ort_path.as_deref(), &session)?;
+        let threshold = threshold.unwrap_or(model.info.threshold);
         Ok(Predictor {
             model,
             size: cfg.size,
@@ -105,7 +155,8 @@ fn figlib_smokeless(name: &str) -> bool {
     name.rsplit_once('_').and_then(|(_, off)| off.parse::<i64>().ok()).is_some_and(|o| o < 0)
 }
 
-fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
+/// The JPEG and PNG files of `dir`, sorted by name.
+pub(crate) fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -161,13 +212,14 @@ struct Scored {
 /// A gallery tile: an overlay and its caption.
 type Tile = (image::RgbImage, String);
 
-/// One labelled image's counts; `Ok(None)` (with the reason in `skipped`) when it cannot be scored.
+/// One labelled image's counts and its predicted mask; `Ok(None)` (with the reason in
+/// `skipped`) when it cannot be scored.
 fn score_one(
     pred: &mut Predictor,
     cfg: &EvalConfig,
     name: &str,
     skipped: &mut Vec<String>,
-) -> Result<Option<(Counts, Option<Tile>)>> {
+) -> Result<Option<(Counts, Option<Tile>, Vec<u8>, Pixels<'static>)>> {
     let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
         skipped.push(format!("{name}: no image in {:?}", cfg.images));
         return Ok(None);
@@ -200,7 +252,7 @@ fn score_one(
         }
         false => None,
     };
-    Ok(Some((c, tile)))
+    Ok(Some((c, tile, mask, px)))
 }
 
 /// The smokeless images the configuration names, and those of them with a region.
@@ -233,17 +285,22 @@ fn false_positives(pred: &mut Predictor, cfg: &EvalConfig, skipped: &mut Vec<Str
 /// Runs the evaluation a configuration describes.
 pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
     let mut pred = Predictor::new(cfg)?;
+    let mut reference = cfg.compare_to.as_deref().map(|m| Predictor::of(m, None, cfg)).transpose()?;
+    let mut agreement = AgreementAcc::default();
     let rows = labelled_rows(cfg)?;
     let mut scored = Scored::default();
     let mut skipped = Vec::new();
     let bar = indicatif::ProgressBar::new(rows.len() as u64);
     for (name, source) in &rows {
         bar.inc(1);
-        if let Some((c, tile)) = score_one(&mut pred, cfg, name, &mut skipped)? {
+        if let Some((c, tile, mask, px)) = score_one(&mut pred, cfg, name, &mut skipped)? {
             scored.overall.add(&c);
             scored.by_source.entry(source.clone()).or_default().add(&c);
             if scored.tiles.len() < 24 {
                 scored.tiles.extend(tile);
+            }
+            if let Some(r) = reference.as_mut() {
+                agreement.add(&mask, &r.predict(&px)?.0);
             }
         }
     }
@@ -263,6 +320,7 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
         n_smokeless,
         fp_images,
         skipped,
+        agreement: cfg.compare_to.as_deref().map(|m| agreement.finish(m)),
     })
 }
 

@@ -44,9 +44,25 @@ enum Command {
         checkpoint: PathBuf,
         #[arg(long)]
         out: PathBuf,
-        /// Half-precision weights (for GPU targets); input and output stay float32.
-        #[arg(long)]
+        /// fp32; fp16 weights (for GPU targets); or int8: static QDQ quantization calibrated on
+        /// --calibration (input and output stay float32 in all three).
+        #[arg(long, value_enum, default_value = "fp32")]
+        precision: commands::ExportPrecision,
+        /// The same as --precision fp16.
+        #[arg(long, conflicts_with = "precision")]
         fp16: bool,
+        /// Folder of camera frames whose activation ranges calibrate an int8 export.
+        #[arg(long, required_if_eq("precision", "int8"))]
+        calibration: Option<PathBuf>,
+        /// How many of the folder's images (evenly spaced over its sorted names).
+        #[arg(long, default_value_t = 24)]
+        calibration_images: usize,
+        /// Model input size the calibration images are resized to (the node's default).
+        #[arg(long, default_value = "576x1024")]
+        calibration_size: String,
+        /// libonnxruntime for calibration (default: as the node finds it).
+        #[arg(long)]
+        ort_path: Option<PathBuf>,
         /// Recommended threshold stored in the model's metadata.
         #[arg(long)]
         threshold: Option<f32>,
@@ -187,6 +203,10 @@ struct EvalArgs {
     /// Contact sheet of overlays (prediction red, human outline green).
     #[arg(long)]
     gallery: Option<PathBuf>,
+    /// Another model (for example the fp32 export of an int8 one): the IoU of its masks with
+    /// this model's on the labelled images goes into the report as `agreement`.
+    #[arg(long)]
+    compare_to: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -455,8 +475,29 @@ fn run(cli: Cli) -> Result<()> {
         Command::Init { variant, out, seed, random_bn, no_aux, output_bias } => {
             commands::init(variant, &out, seed, random_bn, !no_aux, output_bias)
         }
-        Command::Export { checkpoint, out, fp16, threshold, variant, allow_partial } => {
-            commands::export(&checkpoint, &out, fp16, threshold, variant, allow_partial)
+        Command::Export {
+            checkpoint,
+            out,
+            precision,
+            fp16,
+            calibration,
+            calibration_images,
+            calibration_size,
+            ort_path,
+            threshold,
+            variant,
+            allow_partial,
+        } => {
+            let precision = if fp16 { commands::ExportPrecision::Fp16 } else { precision };
+            let size = commands::parse_size(&calibration_size)
+                .with_context(|| format!("--calibration-size {calibration_size}"))?;
+            let calibration = calibration.map(|dir| commands::Calibration {
+                dir,
+                images: calibration_images,
+                size,
+                ort_path,
+            });
+            commands::export(&checkpoint, &out, precision, calibration.as_ref(), threshold, variant, allow_partial)
         }
         Command::Params => {
             println!("variant  inference      with aux heads");
@@ -594,6 +635,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         ort_path,
         json,
         gallery,
+        compare_to,
     } = args;
     let (h, w) = commands::parse_size(&size)?;
     let only = match (&split, &views) {
@@ -614,6 +656,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         threads,
         ort_path,
         gallery: gallery.clone(),
+        compare_to,
     };
     let r = smoke_seg_train::eval::evaluate(&cfg)?;
     let text = serde_json::to_string_pretty(&r)?;

@@ -409,3 +409,80 @@ fn a_foreign_checkpoint_whose_stem_is_not_4d_is_refused_not_a_panic() {
     assert!(matches!(err, CheckpointError::UnknownVariant { .. }), "{err}");
     assert!(err.to_string().contains("--variant"), "the message names the fix: {err}");
 }
+
+/// The producer of each tensor in a model's graph.
+fn producers(g: &onnx_protobuf::GraphProto) -> std::collections::HashMap<String, onnx_protobuf::NodeProto> {
+    g.node.iter().flat_map(|n| n.output.iter().map(move |o| (o.clone(), n.clone()))).collect()
+}
+
+#[test]
+fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32() {
+    use onnx_protobuf::Message;
+    use smoke_seg_train::net::{Arch, Net};
+    use smoke_seg_train::onnx::{calibrate, quantize};
+    let vs = VarStore::new(Device::Cpu);
+    let net = Net::new(&vs.root(), "lite0".parse::<Arch>().expect("arch"), true);
+    checkpoint::load_prefixed(&vs, &lite0_weights(), "encoder.", &smoke_seg_train::effnet::CLASSIFIER_KEYS)
+        .expect("encoder weights");
+    checkpoint::randomize_batchnorm_with(|x, t| net.forward(x, t), &vs, 3);
+    let fp32 = smoke_seg_train::onnx::export_net(&net, &ExportOptions::default()).expect("export");
+    let (h, w) = (224, 288);
+    let images: Vec<Array4<f32>> = generated_images(h, w).iter().map(to_array).collect();
+    let plan = quantize::plan(&fp32).expect("plan");
+    let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2).expect("calibration");
+    let int8 = quantize::quantize(&fp32, &plan, &ranges).expect("quantize");
+    let dir = scratch("int8");
+    let (f32_path, i8_path) = (dir.join("lite0_fp32.onnx"), dir.join("lite0_int8.onnx"));
+    write_model(&fp32, &f32_path).expect("write fp32");
+    write_model(&int8, &i8_path).expect("write int8");
+
+    // The graph: every convolution but the logit reads dequantized int8 weights and a
+    // dequantized activation, and its output (after its ReLU6) is quantized again.
+    let g = int8.graph.as_ref().expect("graph");
+    let by_output = producers(g);
+    let int8_inits: std::collections::HashSet<&str> = g
+        .initializer
+        .iter()
+        .filter(|t| t.data_type == onnx_protobuf::tensor_proto::DataType::INT8 as i32)
+        .map(|t| t.name.as_str())
+        .collect();
+    let convs: Vec<&onnx_protobuf::NodeProto> = g.node.iter().filter(|n| n.op_type == "Conv").collect();
+    let op_of = |t: &str| by_output.get(t).map(|n| n.op_type.as_str()).unwrap_or("initializer");
+    let mut quantized = 0;
+    for c in &convs {
+        if op_of(&c.input[1]) != "DequantizeLinear" {
+            assert_eq!(c.name, convs.last().expect("convs").name, "only the logit convolution stays fp32");
+            continue;
+        }
+        assert!(int8_inits.contains(by_output[&c.input[1]].input[0].as_str()), "{}: int8 weights", c.name);
+        assert_eq!(op_of(&c.input[0]), "DequantizeLinear", "{}: dequantized input", c.name);
+        let readers: Vec<&onnx_protobuf::NodeProto> = g.node.iter().filter(|n| n.input.contains(&c.output[0])).collect();
+        let next = match readers.as_slice() {
+            [act] if matches!(act.op_type.as_str(), "Clip" | "Relu") => {
+                g.node.iter().filter(|n| n.input.contains(&act.output[0])).collect::<Vec<_>>()
+            }
+            _ => readers,
+        };
+        assert!(next.iter().any(|n| n.op_type == "QuantizeLinear"), "{}: quantized output", c.name);
+        quantized += 1;
+    }
+    assert_eq!(quantized, convs.len() - 1, "every convolution but the logit is int8");
+    assert_eq!(quantized, plan.convs.len());
+    let bytes = std::fs::read(&i8_path).expect("read int8");
+    assert!(onnx_protobuf::ModelProto::parse_from_bytes(&bytes).is_ok());
+    assert!(bytes.len() * 3 < std::fs::metadata(&f32_path).expect("fp32").len() as usize, "int8 weights: under a third");
+    let out = smoke_seg_tests::run_python("onnx_check.py", &[i8_path.as_os_str()]).expect("onnx full check");
+    assert!(out.starts_with("ok "), "{out}");
+
+    // ONNX Runtime runs it, and on an image it was not calibrated on it stays near fp32.
+    let mut a = smoke_seg_infer::SmokeModel::load(&f32_path, None, &Default::default()).expect("fp32 loads");
+    let mut b = smoke_seg_infer::SmokeModel::load(&i8_path, None, &Default::default()).expect("int8 loads");
+    assert_eq!((a.info.precision.as_str(), b.info.precision.as_str()), ("fp32", "int8"));
+    let (pa, pb) = (a.run(images[3].view()).expect("fp32 run"), b.run(images[3].view()).expect("int8 run"));
+    let diffs: Vec<f32> = pa.iter().zip(pb.iter()).map(|(x, y)| (x - y).abs()).collect();
+    let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+    let informative = pa.iter().filter(|p| **p > 0.01 && **p < 0.99).count() as f64 / pa.len() as f64;
+    println!("int8 vs fp32: mean |dp| {mean:.4}, max {:.4}, {:.0}% informative", diffs.iter().fold(0f32, |m, d| m.max(*d)), informative * 100.0);
+    assert!(informative > 0.2, "saturated outputs ({informative})");
+    assert!(mean < 0.03, "int8 probabilities drift from fp32 by {mean} on average");
+}
