@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test lint bench bench-node bench-soak bench-bombs clean-cache
+.PHONY: setup demo test lint bench bench-node bench-int8 bench-soak bench-bombs clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -32,6 +32,9 @@ bench-bombs: setup
 
 bench-node: setup
 	bash scripts/bench_node.sh
+
+bench-int8: setup
+	bash scripts/bench_int8.sh
 
 clean-cache:
 	rm -rf .cache

@@ -9,8 +9,11 @@
     # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
     # publishing (lifecycle_msgs services ~/change_state, ~/get_state, ...; ~/transition_event).
     managed: false
-    # Exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary.
+    # Exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision).
     model_path: ''
+    # The embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx, the
+    # default: about 1.8x the speed, same accuracy) or fp32 (models/lite0_fpn_smoke.onnx).
+    precision: int8
     # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.
     onnxruntime_path: ''
     # cpu, cuda or tensorrt (cuda/tensorrt need smoke_seg_node built with --features cuda / tensorrt).

@@ -45,6 +45,14 @@ pub enum InputQos {
     Reliable,
 }
 
+/// The two builds of the shipped model embedded in the binary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EmbeddedPrecision {
+    Int8,
+    Fp32,
+}
+
 /// The validated configuration of one node.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct NodeConfig {
@@ -54,6 +62,8 @@ pub struct NodeConfig {
     pub managed: bool,
     /// `None`: the shipped model embedded in the binary.
     pub model_path: Option<PathBuf>,
+    /// Which embedded model runs when `model_path` is `None`.
+    pub precision: EmbeddedPrecision,
     pub onnxruntime_path: Option<PathBuf>,
     pub execution_provider: Provider,
     pub threads: usize,
@@ -176,7 +186,13 @@ const DEFS: &[Def] = &[
         name: "model_path",
         kind: Kind::Str,
         default: "''",
-        doc: "exported smoke_seg ONNX model; '' = the shipped models/lite0_fpn_smoke.onnx, embedded in the binary",
+        doc: "exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision)",
+    },
+    Def {
+        name: "precision",
+        kind: Kind::Str,
+        default: "int8",
+        doc: "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own",
     },
     Def {
         name: "onnxruntime_path",
@@ -508,6 +524,11 @@ impl NodeConfig {
             p if p.is_empty() => None,
             p => Some(PathBuf::from(p)),
         };
+        let precision = match s("precision").as_str() {
+            "int8" => EmbeddedPrecision::Int8,
+            "fp32" => EmbeddedPrecision::Fp32,
+            other => return Err(invalid("precision", format!("{other:?} is not one of int8, fp32"))),
+        };
         let threshold = f("threshold");
         let remaps = args
             .remaps
@@ -519,6 +540,7 @@ impl NodeConfig {
             namespace,
             managed: b("managed"),
             model_path,
+            precision,
             onnxruntime_path: Some(s("onnxruntime_path")).filter(|p| !p.is_empty()).map(PathBuf::from),
             execution_provider,
             threads: i("threads") as usize,

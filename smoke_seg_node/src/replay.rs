@@ -414,6 +414,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
     let mut source = BagSource::open(&opts.input)?;
     let model = crate::default_model::open_model(
         cfg.model_path.as_deref(),
+        cfg.precision,
         cfg.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
     )?;

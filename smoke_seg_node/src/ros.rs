@@ -497,6 +497,7 @@ pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
     };
     crate::default_model::open_model(
         cfg.model_path.as_deref(),
+        cfg.precision,
         cfg.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.threads, provider, spinning: true },
     )

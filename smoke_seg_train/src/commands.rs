@@ -125,7 +125,10 @@ pub fn export(
 }
 
 /// The int8 model of an fp32 export, and a one-line summary of what was quantized.
-pub fn quantize_int8(model: &onnx_protobuf::ModelProto, cal: &Calibration) -> Result<(onnx_protobuf::ModelProto, String)> {
+pub fn quantize_int8(
+    model: &onnx_protobuf::ModelProto,
+    cal: &Calibration,
+) -> Result<(onnx_protobuf::ModelProto, String)> {
     let plan = quantize::plan(model)?;
     let images = calibration_images(cal)?;
     let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2)

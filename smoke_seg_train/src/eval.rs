@@ -88,9 +88,10 @@ struct AgreementAcc {
 
 impl AgreementAcc {
     fn add(&mut self, a: &[u8], b: &[u8]) {
-        let (i, u) = a.iter().zip(b).fold((0u64, 0u64), |(i, u), (&x, &y)| {
-            (i + u64::from(x != 0 && y != 0), u + u64::from(x != 0 || y != 0))
-        });
+        let (i, u) = a
+            .iter()
+            .zip(b)
+            .fold((0u64, 0u64), |(i, u), (&x, &y)| (i + u64::from(x != 0 && y != 0), u + u64::from(x != 0 || y != 0)));
         self.iou_sum += if u == 0 { 1.0 } else { i as f64 / u as f64 };
         self.intersection += i;
         self.union += u;

@@ -491,12 +491,8 @@ fn run(cli: Cli) -> Result<()> {
             let precision = if fp16 { commands::ExportPrecision::Fp16 } else { precision };
             let size = commands::parse_size(&calibration_size)
                 .with_context(|| format!("--calibration-size {calibration_size}"))?;
-            let calibration = calibration.map(|dir| commands::Calibration {
-                dir,
-                images: calibration_images,
-                size,
-                ort_path,
-            });
+            let calibration =
+                calibration.map(|dir| commands::Calibration { dir, images: calibration_images, size, ort_path });
             commands::export(&checkpoint, &out, precision, calibration.as_ref(), threshold, variant, allow_partial)
         }
         Command::Params => {

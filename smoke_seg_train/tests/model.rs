@@ -456,7 +456,8 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
         }
         assert!(int8_inits.contains(by_output[&c.input[1]].input[0].as_str()), "{}: int8 weights", c.name);
         assert_eq!(op_of(&c.input[0]), "DequantizeLinear", "{}: dequantized input", c.name);
-        let readers: Vec<&onnx_protobuf::NodeProto> = g.node.iter().filter(|n| n.input.contains(&c.output[0])).collect();
+        let readers: Vec<&onnx_protobuf::NodeProto> =
+            g.node.iter().filter(|n| n.input.contains(&c.output[0])).collect();
         let next = match readers.as_slice() {
             [act] if matches!(act.op_type.as_str(), "Clip" | "Relu") => {
                 g.node.iter().filter(|n| n.input.contains(&act.output[0])).collect::<Vec<_>>()
@@ -470,7 +471,10 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     assert_eq!(quantized, plan.convs.len());
     let bytes = std::fs::read(&i8_path).expect("read int8");
     assert!(onnx_protobuf::ModelProto::parse_from_bytes(&bytes).is_ok());
-    assert!(bytes.len() * 3 < std::fs::metadata(&f32_path).expect("fp32").len() as usize, "int8 weights: under a third");
+    assert!(
+        bytes.len() * 3 < std::fs::metadata(&f32_path).expect("fp32").len() as usize,
+        "int8 weights: under a third"
+    );
     let out = smoke_seg_tests::run_python("onnx_check.py", &[i8_path.as_os_str()]).expect("onnx full check");
     assert!(out.starts_with("ok "), "{out}");
 
@@ -482,7 +486,11 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let diffs: Vec<f32> = pa.iter().zip(pb.iter()).map(|(x, y)| (x - y).abs()).collect();
     let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
     let informative = pa.iter().filter(|p| **p > 0.01 && **p < 0.99).count() as f64 / pa.len() as f64;
-    println!("int8 vs fp32: mean |dp| {mean:.4}, max {:.4}, {:.0}% informative", diffs.iter().fold(0f32, |m, d| m.max(*d)), informative * 100.0);
+    println!(
+        "int8 vs fp32: mean |dp| {mean:.4}, max {:.4}, {:.0}% informative",
+        diffs.iter().fold(0f32, |m, d| m.max(*d)),
+        informative * 100.0
+    );
     assert!(informative > 0.2, "saturated outputs ({informative})");
     assert!(mean < 0.03, "int8 probabilities drift from fp32 by {mean} on average");
 }

@@ -112,25 +112,34 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     Ok(())
 }
 
-/// The temporal test with the model the node runs by default (embedded in the binary):
-/// on the rm scene, no alert before ignition and an alert within 10 minutes after it.
+/// The temporal test with the models the node embeds, the int8 one it runs by default
+/// and the fp32 one: on the rm scene, no alert before ignition and an alert within 10 minutes
+/// after it.
 #[test]
-fn the_embedded_model_alerts_within_ten_minutes_of_ignition_and_not_before() -> Result<()> {
+fn the_embedded_models_alert_within_ten_minutes_of_ignition_and_not_before() -> Result<()> {
     let Some(shared) = shared_dir("replay with the embedded model") else { return Ok(()) };
-    let dir = scratch_dir("replay_embedded")?;
+    for (args, file) in [(&[][..], "lite0_fpn_smoke.int8.onnx"), (&["--precision", "fp32"][..], "lite0_fpn_smoke.onnx")]
+    {
+        embedded_model_alerts_after_ignition(&shared, args, file)?;
+    }
+    Ok(())
+}
+
+fn embedded_model_alerts_after_ignition(shared: &Path, args: &[&str], file: &str) -> Result<()> {
+    let dir = scratch_dir(&format!("replay_embedded_{file}"))?;
     let (out_bag, timeline) = (dir.join("out"), dir.join("timeline.json"));
     let input = shared.join("bags/figlib_rm_compressed");
-    let out = replay(&input, &out_bag, &timeline, &[])?;
+    let out = replay(&input, &out_bag, &timeline, args)?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(
-        stdout.contains("model: lite0_fpn_smoke.onnx (EfficientNet-Lite0+FPN)"),
-        "the embedded model runs by default: {stdout}"
+        stdout.contains(&format!("model: {file} (EfficientNet-Lite0+FPN)")),
+        "{args:?} runs the embedded {file}: {stdout}"
     );
     let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
     let stamp = |r: &Value| r["stamp"].as_f64().unwrap_or(f64::NAN);
     let alerts: Vec<f64> = tl.iter().filter(|r| r["alert"] == true).map(|r| stamp(r) - IGNITION).collect();
-    eprintln!("embedded model: alert at offsets (s) {alerts:?}");
+    eprintln!("embedded {file}: alert at offsets (s) {alerts:?}");
     assert!(tl.iter().filter(|r| stamp(r) < IGNITION).count() >= 30, "the smokeless frames before ignition are there");
     assert!(
         alerts.iter().all(|&t| t >= 0.0),

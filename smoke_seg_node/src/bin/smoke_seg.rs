@@ -33,6 +33,10 @@ enum Command {
         /// Exported model (default: the node's model_path parameter).
         #[arg(long)]
         model: Option<PathBuf>,
+        /// Which embedded model runs without --model: int8 (the default) or fp32 (the node's
+        /// precision parameter).
+        #[arg(long)]
+        precision: Option<String>,
         /// Image topics to run (default: every Image and CompressedImage topic).
         #[arg(long, value_delimiter = ',')]
         topics: Vec<String>,
@@ -110,6 +114,7 @@ fn run(cli: Cli) -> Result<()> {
             input,
             out,
             model,
+            precision,
             topics,
             params_file,
             overlay,
@@ -125,6 +130,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(m) = &model {
                 args.params.push(("model_path".into(), m.display().to_string()));
             }
+            args.params.extend(precision.map(|p| ("precision".to_string(), p)));
             let cfg = NodeConfig::from_args(&args)?;
             let opts = smoke_seg_node::replay::ReplayOptions {
                 input,

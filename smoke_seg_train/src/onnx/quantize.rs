@@ -215,11 +215,8 @@ impl Rewrite {
     /// `name -> name.q (uint8) -> name.dq` (the second only where something reads the floats).
     fn activation_pair(&mut self, name: &str, range: &Range, as_float: bool) -> Vec<NodeProto> {
         let (scale, zp) = range.uint8_params();
-        let p = ActParams {
-            scale_name: format!("{name}.q_scale"),
-            zero_point_name: format!("{name}.q_zero_point"),
-            scale,
-        };
+        let p =
+            ActParams { scale_name: format!("{name}.q_scale"), zero_point_name: format!("{name}.q_zero_point"), scale };
         self.initializers.push(tensor(p.scale_name.clone(), vec![], DataType::FLOAT, scale.to_le_bytes().to_vec()));
         self.initializers.push(tensor(p.zero_point_name.clone(), vec![], DataType::UINT8, vec![zp]));
         let q = format!("{name}.q");
@@ -258,15 +255,21 @@ impl Rewrite {
         let (q, scales) = quantize_weight(&floats(w_t)?, c);
         let w = conv.input[1].clone();
         let names = [format!("{w}.int8"), format!("{w}.scale"), format!("{w}.zero_point"), format!("{w}.dq")];
-        self.initializers.push(tensor(names[0].clone(), w_t.dims.clone(), DataType::INT8, q.iter().map(|v| *v as u8).collect()));
+        self.initializers.push(tensor(
+            names[0].clone(),
+            w_t.dims.clone(),
+            DataType::INT8,
+            q.iter().map(|v| *v as u8).collect(),
+        ));
         self.initializers.push(tensor(names[1].clone(), vec![c as i64], DataType::FLOAT, le_bytes(&scales)));
         self.initializers.push(tensor(names[2].clone(), vec![c as i64], DataType::INT8, vec![0; c]));
         let mut nodes = vec![node("DequantizeLinear", [&names[0], &names[1], &names[2]], &names[3], Some(0))];
         conv.input[1] = names[3].clone();
         if let Some(b) = conv.input.get(2).filter(|b| !b.is_empty()).cloned() {
-            let x_scale = self.acts.get(x).map(|p| p.scale).ok_or_else(|| {
-                OnnxError::Invalid(format!("convolution {} reads an unquantized input", conv.name))
-            })?;
+            let x_scale =
+                self.acts.get(x).map(|p| p.scale).ok_or_else(|| {
+                    OnnxError::Invalid(format!("convolution {} reads an unquantized input", conv.name))
+                })?;
             let bias = floats(initializer(g, &b).ok_or_else(|| OnnxError::Invalid(format!("bias {b} is missing")))?)?;
             let b_scales: Vec<f32> = scales.iter().map(|s| s * x_scale).collect();
             let b_q: Vec<i32> = bias
@@ -301,7 +304,8 @@ pub fn quantize(model: &ModelProto, plan: &QuantPlan, ranges: &HashMap<String, R
         ranges.get(source).ok_or_else(|| OnnxError::Invalid(format!("no calibration range for tensor {source}")))
     };
     // Tensors some node reads as floats (all but a Shape and a uint8 Resize) need a dequantized copy.
-    let reads_uint8 = |n: &NodeProto| n.op_type == "Shape" || n.output.first().is_some_and(|o| plan.aliases.contains_key(o));
+    let reads_uint8 =
+        |n: &NodeProto| n.op_type == "Shape" || n.output.first().is_some_and(|o| plan.aliases.contains_key(o));
     let as_float: HashSet<&str> =
         g.node.iter().filter(|n| !reads_uint8(n)).flat_map(|n| n.input.iter()).map(String::as_str).collect();
     let as_float = |name: &str| as_float.contains(name);
