@@ -2,19 +2,19 @@
 # Node benchmark: end-to-end throughput over DDS (rclpy/Fast DDS peer streaming the 1920x1080
 # JPEG frames of ../shared/bags/figlib_rm_compressed at 1.25x the model's own rate) against ONNX
 # Runtime inference alone, at the same model input sizes, in one run. Release builds; 2 ONNX
-# Runtime threads. The peer runs on the same machine (its CPU counts against the node).
+# Runtime threads; the default model (MODEL= to choose another). The peer runs on the same
+# machine (its CPU counts against the node).
 # Runs in a private loopback-only network namespace. Writes out/bench_node.json.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "bench_node: $bag is absent (see README, Data)"; exit 1; }
-cargo build --release -p smoke_seg_node -p smoke_seg_train
+cargo build --release -p smoke_seg_node
 cargo build --release -p smoke_seg_infer --example infer_bench
 mkdir -p out/bench
-model=out/bench/pidnet_s_untrained.onnx
-./target/release/smoke_seg_train init --variant s --random-bn --seed 1 --out out/bench/pidnet_s_untrained.safetensors >/dev/null
-./target/release/smoke_seg_train export --checkpoint out/bench/pidnet_s_untrained.safetensors --out "$model" >/dev/null
+# the node's default model (the embedded int8 one; MODEL=models/lite0_fpn_smoke.onnx for fp32)
+model=${MODEL:-models/lite0_fpn_smoke.int8.onnx}
 py=.cache/venv/bin/python
 results=()
 for size in 576x1024 1080x1920; do

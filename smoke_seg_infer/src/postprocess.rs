@@ -117,6 +117,21 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
     if width == 0 || height == 0 || !mask.iter().any(|&m| m != 0) {
         return Vec::new();
     }
+    if width * height == 1 {
+        // imageproc's labelling panics on a one-pixel image
+        let one = Region {
+            x0: 0,
+            y0: 0,
+            x1: 1,
+            y1: 1,
+            area_pixels: 1,
+            area_fraction: 1.0,
+            centroid: (0.0, 0.0),
+            base: (0.0, 0.0),
+            score: f32::from(q.first().copied().unwrap_or_default()) / 255.0,
+        };
+        return if min_area_fraction <= 1.0 { vec![one] } else { Vec::new() };
+    }
     let Some(img) = image::GrayImage::from_raw(width as u32, height as u32, mask.to_vec()) else {
         return Vec::new();
     };
@@ -188,11 +203,69 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
     regions
 }
 
-/// Mask and regions of one frame.
+/// Mask and regions of one frame. The mask is the probabilities sampled at the input's size and
+/// thresholded ([`mask_from_probabilities`]); the regions are found where the probabilities are,
+/// at the model's resolution ([`regions_at_model_resolution`]): labelling the input-size mask
+/// cost ten times as much (25 against 2 ms a 1920x1080 frame here).
 pub fn segment(prob: ArrayView2<'_, f32>, width: usize, height: usize, cfg: &PostConfig) -> Segmentation {
-    let (mask, q) = mask_from_probabilities(prob, width, height, cfg.threshold);
-    let regions = regions_from_mask(&mask, &q, width, height, cfg.min_area_fraction);
+    let (mask, _) = mask_from_probabilities(prob, width, height, cfg.threshold);
+    let regions = regions_at_model_resolution(prob, width, height, cfg);
     Segmentation { width, height, mask, regions }
+}
+
+/// The connected regions of the probabilities over the threshold, labelled at the model's
+/// resolution within the box that holds them all, then given in input pixels (`width` x
+/// `height`): boxes cover every input pixel a region's model pixels cover, centroids and plume
+/// bases are those of the model pixels' centres (the base on the bottom input row of the lowest
+/// model row), areas are scaled; `min_area_fraction` and scores are as at the input's size.
+pub fn regions_at_model_resolution(
+    prob: ArrayView2<'_, f32>,
+    width: usize,
+    height: usize,
+    cfg: &PostConfig,
+) -> Vec<Region> {
+    let (ph, pw) = prob.dim();
+    let above = |p: f32| p > cfg.threshold;
+    let rows: Vec<usize> = (0..ph).filter(|&y| prob.row(y).iter().any(|&p| above(p))).collect();
+    let (Some(&r0), Some(&r1)) = (rows.first(), rows.last()) else { return Vec::new() };
+    let cols = |y: usize| prob.row(y).iter().position(|&p| above(p)).zip(prob.row(y).iter().rposition(|&p| above(p)));
+    let (c0, c1) = rows.iter().filter_map(|&y| cols(y)).fold((pw, 0), |(a, b), (l, r)| (a.min(l), b.max(r)));
+    let (cw, ch) = (c1 + 1 - c0, r1 + 1 - r0);
+    let mut mask = vec![0u8; cw * ch];
+    let mut q = vec![0u8; cw * ch];
+    for y in 0..ch {
+        for x in 0..cw {
+            let p = prob[[r0 + y, c0 + x]];
+            if above(p) {
+                mask[y * cw + x] = 255;
+                q[y * cw + x] = (p.clamp(0.0, 1.0) * 255.0).round() as u8;
+            }
+        }
+    }
+    let (sx, sy) = (width as f32 / pw as f32, height as f32 / ph as f32);
+    let total = (pw * ph) as f32;
+    regions_from_mask(&mask, &q, cw, ch, 0.0)
+        .into_iter()
+        .filter(|r| r.area_pixels as f32 >= cfg.min_area_fraction * total)
+        .map(|r| {
+            let (ox, oy) = (c0 as f32, r0 as f32);
+            let edge = |v: u32, o: f32, s: f32, max: usize, up: bool| {
+                let e = (v as f32 + o) * s;
+                (if up { e.ceil() } else { e.floor() }).clamp(0.0, max as f32) as u32
+            };
+            Region {
+                x0: edge(r.x0, ox, sx, width, false),
+                y0: edge(r.y0, oy, sy, height, false),
+                x1: edge(r.x1, ox, sx, width, true),
+                y1: edge(r.y1, oy, sy, height, true),
+                area_pixels: (r.area_pixels as f32 * sx * sy).round() as u32,
+                area_fraction: r.area_pixels as f32 / total,
+                centroid: ((r.centroid.0 + ox + 0.5) * sx - 0.5, (r.centroid.1 + oy + 0.5) * sy - 0.5),
+                base: ((r.base.0 + ox + 0.5) * sx - 0.5, (r.base.1 + oy + 1.0) * sy - 1.0),
+                score: r.score,
+            }
+        })
+        .collect()
 }
 
 /// Pinhole intrinsics in the image's pixel units.
@@ -298,6 +371,47 @@ mod tests {
             }
         }
         assert!(mask.contains(&255));
+    }
+
+    #[test]
+    fn regions_at_model_resolution_match_those_of_the_input_size_mask() {
+        // 1920x1080 from 576x1024: a plume, a speck below the minimum area, a second blob
+        let (ph, pw, w, h) = (576usize, 1024usize, 1920usize, 1080usize);
+        let mut prob = Array2::<f32>::from_elem((ph, pw), 0.1);
+        for y in 200..260 {
+            for x in 400..520 {
+                prob[[y, x]] = 0.9;
+            }
+        }
+        prob[[100, 50]] = 0.8;
+        for y in 400..420 {
+            for x in 900..930 {
+                prob[[y, x]] = 0.7;
+            }
+        }
+        let cfg = PostConfig { threshold: 0.5, min_area_fraction: 1e-4 };
+        let ours = segment(prob.view(), w, h, &cfg);
+        let (mask, q) = mask_from_probabilities(prob.view(), w, h, cfg.threshold);
+        assert_eq!(ours.mask, mask, "the mask is the input-size one");
+        let full = regions_from_mask(&mask, &q, w, h, cfg.min_area_fraction);
+        assert_eq!((ours.regions.len(), full.len()), (2, 2), "{:?}", ours.regions);
+        for (a, b) in ours.regions.iter().zip(&full) {
+            for (u, v) in [(a.x0, b.x0), (a.y0, b.y0), (a.x1, b.x1), (a.y1, b.y1)] {
+                assert!(u.abs_diff(v) <= 2, "boxes within 2 px: {a:?} {b:?}");
+            }
+            assert!((a.area_pixels as f32 / b.area_pixels as f32 - 1.0).abs() < 0.05, "{a:?} {b:?}");
+            assert!((a.area_fraction - b.area_fraction).abs() < 0.05 * b.area_fraction);
+            assert!((a.centroid.0 - b.centroid.0).abs() < 1.5 && (a.centroid.1 - b.centroid.1).abs() < 1.5);
+            assert!((a.base.0 - b.base.0).abs() < 1.5 && (a.base.1 - b.base.1).abs() < 1.5, "{a:?} {b:?}");
+            assert!((a.score - b.score).abs() < 0.02);
+        }
+        assert!(segment(Array2::<f32>::zeros((ph, pw)).view(), w, h, &cfg).regions.is_empty());
+        // one model pixel over the threshold: a one-pixel crop (imageproc panics on those)
+        let mut speck = Array2::<f32>::zeros((ph, pw));
+        speck[[10, 20]] = 0.9;
+        let r = regions_at_model_resolution(speck.view(), w, h, &PostConfig { threshold: 0.5, min_area_fraction: 0.0 });
+        assert_eq!(r.len(), 1);
+        assert_eq!((r[0].x0, r[0].y0, r[0].x1, r[0].y1, r[0].area_pixels), (37, 18, 40, 21, 4), "{r:?}");
     }
 
     #[test]

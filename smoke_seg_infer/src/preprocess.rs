@@ -29,21 +29,33 @@ pub(crate) fn axis_taps(src_len: usize, dst_len: usize) -> Vec<(usize, usize, f3
 /// Returns a 1 x 3 x height x width RGB tensor.
 pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], std: [f32; 3]) -> Array4<f32> {
     let mut out = Array4::<f32>::zeros((1, 3, height, width));
-    let xs = axis_taps(px.width, width);
+    let bpp = px.format.bytes_per_pixel();
+    let offsets = px.format.rgb_offsets();
+    // byte offsets of each output column's two source pixels, and its weight
+    let xs: Vec<(usize, usize, f32)> =
+        axis_taps(px.width, width).into_iter().map(|(x0, x1, wx)| (x0 * bpp, x1 * bpp, wx)).collect();
     let ys = axis_taps(px.height, height);
     let scale: [f32; 3] = [1.0 / (255.0 * std[0]), 1.0 / (255.0 * std[1]), 1.0 / (255.0 * std[2])];
     let shift: [f32; 3] = [-mean[0] / std[0], -mean[1] / std[1], -mean[2] / std[2]];
     let plane = height * width;
     let buf = out.as_slice_mut().unwrap_or_default();
+    let row_len = px.width * bpp;
     for (oy, &(y0, y1, wy)) in ys.iter().enumerate() {
-        for (ox, &(x0, x1, wx)) in xs.iter().enumerate() {
-            let (a, b, c, d) = (px.rgb(x0, y0), px.rgb(x1, y0), px.rgb(x0, y1), px.rgb(x1, y1));
-            let o = oy * width + ox;
-            for ch in 0..3 {
-                let top = a[ch] as f32 + (b[ch] as f32 - a[ch] as f32) * wx;
-                let bottom = c[ch] as f32 + (d[ch] as f32 - c[ch] as f32) * wx;
+        let (Some(r0), Some(r1)) = (
+            px.data.get(y0 * px.stride..y0 * px.stride + row_len),
+            px.data.get(y1 * px.stride..y1 * px.stride + row_len),
+        ) else {
+            continue; // a short buffer: decode checks the layout, so this does not happen
+        };
+        for (ch, &off) in offsets.iter().enumerate() {
+            let dst = &mut buf[ch * plane + oy * width..ch * plane + (oy + 1) * width];
+            for (d, &(x0, x1, wx)) in dst.iter_mut().zip(&xs) {
+                let (a, b) = (r0[x0 + off] as f32, r0[x1 + off] as f32);
+                let (c, e) = (r1[x0 + off] as f32, r1[x1 + off] as f32);
+                let top = a + (b - a) * wx;
+                let bottom = c + (e - c) * wx;
                 let v = top + (bottom - top) * wy;
-                buf[ch * plane + o] = v * scale[ch] + shift[ch];
+                *d = v * scale[ch] + shift[ch];
             }
         }
     }

@@ -213,6 +213,10 @@ struct Scored {
 /// A gallery tile: an overlay and its caption.
 type Tile = (image::RgbImage, String);
 
+/// What scoring one labelled image gives: its counts, its gallery tile, the predicted mask
+/// and the pixels it was predicted from.
+type ScoredImage = (Counts, Option<Tile>, Vec<u8>, Pixels<'static>);
+
 /// One labelled image's counts and its predicted mask; `Ok(None)` (with the reason in
 /// `skipped`) when it cannot be scored.
 fn score_one(
@@ -220,7 +224,7 @@ fn score_one(
     cfg: &EvalConfig,
     name: &str,
     skipped: &mut Vec<String>,
-) -> Result<Option<(Counts, Option<Tile>, Vec<u8>, Pixels<'static>)>> {
+) -> Result<Option<ScoredImage>> {
     let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
         skipped.push(format!("{name}: no image in {:?}", cfg.images));
         return Ok(None);

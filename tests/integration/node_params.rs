@@ -75,6 +75,7 @@ fn bad_values_stop_start_up_naming_the_parameter() -> Result<()> {
         (vec!["--ros-args", "-p", "threshold:=high"], "'threshold'"),
         (vec!["--ros-args", "-p", "no_such_param:=1"], "unknown parameter 'no_such_param'"),
         (vec!["--ros-args", "-p", "input_height:=577"], "'input_height'"),
+        (vec!["--ros-args", "-p", "precision:=int4"], "'precision'"),
         (vec!["--ros-args", "--params-file", "/nonexistent/p.yaml"], "/nonexistent/p.yaml"),
         (vec!["--threads", "2"], "--threads"),
     ] {

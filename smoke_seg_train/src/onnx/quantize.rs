@@ -51,7 +51,7 @@ impl Range {
     /// `real = scale * (q - zero_point)`. An empty or single-point range gets scale 1.
     pub fn uint8_params(&self) -> (f32, u8) {
         let (lo, hi) = (self.min.min(0.0), self.max.max(0.0));
-        if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+        if hi <= lo || !lo.is_finite() || !hi.is_finite() {
             return (1.0, 0);
         }
         let scale = (hi - lo) / 255.0;
@@ -151,7 +151,7 @@ fn floats(t: &TensorProto) -> OnnxResult<Vec<f32>> {
         return Err(OnnxError::Invalid(format!("initializer {} is not float32", t.name)));
     }
     if !t.raw_data.is_empty() {
-        if t.raw_data.len() % 4 != 0 {
+        if !t.raw_data.len().is_multiple_of(4) {
             return Err(OnnxError::Invalid(format!("initializer {} has a truncated raw_data", t.name)));
         }
         return Ok(t.raw_data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect());
@@ -428,7 +428,7 @@ mod tests {
             graph: protobuf::MessageField::some(GraphProto { node: vec![conv], ..Default::default() }),
             ..Default::default()
         };
-        let e = plan(&model).err().expect("refused").to_string();
+        let e = plan(&model).expect_err("refused").to_string();
         assert!(e.contains("convolution c") && e.contains("fp32 exports"), "{e}");
     }
 }
