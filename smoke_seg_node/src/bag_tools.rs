@@ -30,6 +30,9 @@ pub struct PlayOptions {
     pub wait_for_subscribers: Duration,
 }
 
+/// How long a secured `play` waits after its readers match before it publishes.
+const SECURED_SETTLE: Duration = Duration::from_secs(2);
+
 /// Publishes the bag's image and camera_info messages; returns how many were published.
 pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<u64> {
     if opts.rate.is_nan() || opts.rate <= 0.0 {
@@ -88,6 +91,11 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
+    }
+    if ros.secured {
+        // Secured endpoints exchange their keys just after they match: a sample written before
+        // the keys arrive cannot be encrypted for that reader.
+        std::thread::sleep(SECURED_SETTLE);
     }
     let mut published = 0u64;
     loop {

@@ -28,3 +28,4 @@ pub mod pipeline;
 pub mod replay;
 pub mod ros;
 pub mod ros_args;
+pub mod security;

@@ -67,10 +67,31 @@ pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, L
     Ok(d.join(","))
 }
 
-/// RustDDS warns of every UDP datagram over 1500 bytes, which is each fragment of every image
-/// it sends or relays: a note, not a problem. This drops exactly those notes; the sender's other
-/// warnings (failed sends, a full queue) still show.
-struct DropDatagramSizeNotes;
+/// Two kinds of RustDDS record come once per packet, so they would flood the log:
+/// - the WARN on every UDP datagram over 1500 bytes, which is each fragment of every image it
+///   sends or relays: a note, not a problem; dropped (the sender's other warnings still show);
+/// - with DDS-Security, the ERROR on every unprotected packet from a participant without
+///   credentials ("Received an unprotected message ..."): a refusal an operator should see, but
+///   an intruder could fill the disk with it; shown at most once per [`REFUSAL_EVERY`].
+struct PerPacketNoise;
+
+/// How often a secured participant's refusals of unprotected packets are logged at most.
+const REFUSAL_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// When a refusal was last let through.
+static LAST_REFUSAL: std::sync::Mutex<Option<std::time::Instant>> = std::sync::Mutex::new(None);
+
+/// Whether a refusal of an unprotected packet may be logged now (and if so, from now on not for
+/// [`REFUSAL_EVERY`]).
+fn refusal_due() -> bool {
+    let mut last = LAST_REFUSAL.lock().unwrap_or_else(|e| e.into_inner());
+    let now = std::time::Instant::now();
+    let due = last.is_none_or(|t| now.duration_since(t) >= REFUSAL_EVERY);
+    if due {
+        *last = Some(now);
+    }
+    due
+}
 
 /// An event's `message`, its `log.target` when it came from the `log` crate (as RustDDS's do:
 /// their metadata's own target is then `log`), and its other fields as `key=value`.
@@ -102,16 +123,20 @@ impl tracing::field::Visit for RecordText {
     }
 }
 
-impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for DropDatagramSizeNotes {
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for PerPacketNoise {
     fn event_enabled(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) -> bool {
         const SENDER: &str = "rustdds::network::udp_sender";
+        const RECEIVER: &str = "rustdds::rtps::message_receiver";
         let own = event.metadata().target();
-        if own != "log" && !own.starts_with(SENDER) {
+        if own != "log" && !own.starts_with(SENDER) && !own.starts_with(RECEIVER) {
             return true;
         }
         let mut text = RecordText::default();
         event.record(&mut text);
         let target = if own == "log" { text.log_target.as_str() } else { own };
+        if target.starts_with(RECEIVER) && text.message.starts_with("Received an unprotected message") {
+            return refusal_due();
+        }
         !(target.starts_with(SENDER) && text.message.contains("Message size = "))
     }
 }
@@ -178,7 +203,7 @@ pub fn init(directives: &str) {
     let fmt = tracing_subscriber::fmt::layer().with_ansi(std::io::stderr().is_terminal()).with_writer(std::io::stderr);
     tracing_subscriber::registry()
         .with(tracing_subscriber::EnvFilter::new(filter))
-        .with(DropDatagramSizeNotes)
+        .with(PerPacketNoise)
         .with(fmt)
         .with(RosoutLayer)
         .init();
@@ -212,23 +237,29 @@ mod tests {
     }
 
     #[test]
-    fn only_the_datagram_size_notes_are_dropped() {
+    fn datagram_size_notes_are_dropped_and_refusals_of_unprotected_packets_rate_limited() {
         use std::sync::{Arc, Mutex};
         use tracing_subscriber::layer::SubscriberExt as _;
         let buf = Arc::new(Mutex::new(Vec::<u8>::new()));
         let sink = buf.clone();
         let writer = move || Sink(sink.clone());
         let sub = tracing_subscriber::registry()
-            .with(DropDatagramSizeNotes)
+            .with(PerPacketNoise)
             .with(tracing_subscriber::fmt::layer().with_ansi(false).with_writer(writer));
         tracing::subscriber::with_default(sub, || {
             tracing::warn!(target: "rustdds::network::udp_sender", "send_to_locator: Message size = {}", 65348);
             tracing::warn!(target: "rustdds::network::udp_sender", "raw_send: to 127.0.0.1 : refused");
             tracing::warn!(target: "smoke_seg_node::ros", "Message size = 1 of ours");
+            for i in 0..50 {
+                tracing::error!(target: "rustdds::rtps::message_receiver", "Received an unprotected message number {i}");
+            }
+            tracing::error!(target: "rustdds::rtps::message_receiver", "Submessage decoding failed");
         });
         let text = String::from_utf8(buf.lock().map(|b| b.clone()).unwrap_or_default()).unwrap_or_default();
         assert!(!text.contains("65348"), "{text}");
         assert!(text.contains("raw_send") && text.contains("of ours"), "{text}");
+        assert_eq!(text.matches("Received an unprotected message").count(), 1, "refusals once per 10 s: {text}");
+        assert!(text.contains("number 0") && text.contains("Submessage decoding failed"), "{text}");
     }
 
     struct Sink(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);

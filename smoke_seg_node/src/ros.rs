@@ -31,6 +31,7 @@ use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
+use crate::security::Security;
 
 const POLL: Duration = Duration::from_millis(100);
 
@@ -374,6 +375,8 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
 pub struct RosNode {
     pub context: Context,
     pub node: Node,
+    /// Whether DDS-Security is on for this participant.
+    pub secured: bool,
     spin: JoinHandle<()>,
 }
 
@@ -388,10 +391,19 @@ impl RosNode {
     }
 }
 
-/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner.
+/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner, secured
+/// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
 pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).context("starting DDS")?;
+    let fully_qualified = format!("{}/{name}", namespace.trim_end_matches('/'));
+    let security = crate::security::from_env(&fully_qualified)?;
+    match &security {
+        Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
+        Security::Enclave { enclave, dir } => tracing::info!("DDS-Security: enclave {enclave} ({})", dir.display()),
+        Security::Off { warning: None } => {}
+    }
+    let options_dds = crate::security::apply(ContextOptions::new().domain_id(domain), &security);
+    let context = Context::with_options(options_dds).context("starting DDS")?;
     let mut node = context
         .new_node(
             NodeName::new(namespace, name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?,
@@ -402,7 +414,8 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<R
     let spin = std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
         let _ = futures::executor::block_on(spinner.spin());
     })?;
-    Ok(RosNode { context, node, spin })
+    let secured = matches!(security, Security::Enclave { .. });
+    Ok(RosNode { context, node, secured, spin })
 }
 
 /// The node's publishers, and the latched `~/label_info` one.

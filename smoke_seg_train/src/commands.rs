@@ -201,3 +201,40 @@ pub fn parse_size(s: &str) -> Result<(i64, i64)> {
 pub fn scratch_dir() -> PathBuf {
     std::env::temp_dir().join(format!("smoke_seg_bench_{}", std::process::id()))
 }
+
+/// One column of a training run's CSV file (`metrics.csv`, `timing.csv`) by header name.
+fn csv_column(path: &Path, column: &str) -> Result<Vec<f64>> {
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let headers = r.headers().with_context(|| format!("reading {}", path.display()))?.clone();
+    let i = headers
+        .iter()
+        .position(|h| h == column)
+        .with_context(|| format!("{} has no column {column:?} (is it a training run's file?)", path.display()))?;
+    r.records()
+        .map(|rec| {
+            let rec = rec.with_context(|| format!("reading {}", path.display()))?;
+            rec.get(i).unwrap_or_default().parse::<f64>().with_context(|| format!("{}: {column}", path.display()))
+        })
+        .collect()
+}
+
+/// `hours-curve`: the validation mIoU (`column` of metrics.csv) of each run against its
+/// cumulative training hours (timing.csv), one line per run, as a PNG; returns the points.
+pub fn hours_curve(runs: &[(String, PathBuf)], column: &str, out: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+    let mut lines = Vec::new();
+    for (label, dir) in runs {
+        let miou = csv_column(&dir.join("metrics.csv"), column)?;
+        let seconds = csv_column(&dir.join("timing.csv"), "seconds")?;
+        let hours = seconds.iter().scan(0.0, |t, s| {
+            *t += s / 3600.0;
+            Some(*t)
+        });
+        lines.push((label.clone(), hours.zip(miou).collect::<Vec<_>>()));
+    }
+    let series: Vec<crate::pictures::Series<'_>> =
+        lines.iter().map(|(name, points)| crate::pictures::Series { name, points: points.clone() }).collect();
+    let chart =
+        crate::pictures::line_chart(&format!("validation {column} against training hours"), "hours", &series, 900, 500);
+    crate::pictures::save_png(&chart, out)?;
+    Ok(lines)
+}

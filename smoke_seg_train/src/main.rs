@@ -91,6 +91,18 @@ enum Command {
     BenchTrain(BenchTrainArgs),
     /// Time tch against ONNX Runtime on the exported graph, same input, one run.
     Bench(BenchArgs),
+    /// Validation mIoU against cumulative training hours for one or more runs (their
+    /// metrics.csv and timing.csv), as a PNG chart, one line per run.
+    HoursCurve {
+        /// LABEL=RUN_DIR (repeat the flag).
+        #[arg(long = "run", required = true)]
+        runs: Vec<String>,
+        /// The metrics.csv column to plot.
+        #[arg(long, default_value = "val_miou_detector")]
+        column: String,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -520,6 +532,21 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => eval(args),
         Command::BenchTrain(args) => bench_train(args),
         Command::Bench(args) => bench(args),
+        Command::HoursCurve { runs, column, out } => {
+            let runs = runs
+                .iter()
+                .map(|r| match r.split_once('=') {
+                    Some((label, dir)) => Ok((label.to_string(), PathBuf::from(dir))),
+                    None => anyhow::bail!("--run {r}: expected LABEL=RUN_DIR"),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            for (label, points) in commands::hours_curve(&runs, &column, &out)? {
+                let text: Vec<String> = points.iter().map(|(h, m)| format!("{h:.2} h {m:.3}")).collect();
+                println!("{label}: {}", text.join(", "));
+            }
+            println!("wrote {}", out.display());
+            Ok(())
+        }
     }
 }
 

@@ -6,3 +6,4 @@ mod golden_cdr;
 mod launch;
 mod node_dds;
 mod node_params;
+mod security;

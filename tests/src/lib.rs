@@ -86,20 +86,36 @@ pub fn scratch_dir(name: &str) -> Result<PathBuf> {
 /// process and returns its path. Cargo's lock is free while tests run, so this nested build is
 /// a no-op when `cargo test --workspace` already built it.
 pub fn cargo_bin(package: &str, bin: &str) -> Result<PathBuf> {
-    static BUILT: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    build_once(package, bin, &[], &repo_root().join("target"))
+}
+
+/// Builds `bin` of `smoke_seg_node` with the `security` feature (DDS-Security) into its own
+/// target directory, `target/security`, so the default-feature binaries the other tests run stay
+/// as they are; once per test process. Returns its path.
+pub fn secured_bin(bin: &str) -> Result<PathBuf> {
+    build_once("smoke_seg_node", bin, &["--features", "security"], &repo_root().join("target/security"))
+}
+
+/// `cargo build -p package --bin bin extra --target-dir target`, once per test process for each
+/// (bin, target) pair; the binary's path.
+fn build_once(package: &str, bin: &str, extra: &[&str], target: &Path) -> Result<PathBuf> {
+    static BUILT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
-    let path = repo_root().join("target/debug").join(bin);
-    if !built.iter().any(|b| b == bin) {
+    let path = target.join("debug").join(bin);
+    if !built.contains(&path) {
         let cargo = option_env!("CARGO").unwrap_or("cargo");
         let status = Command::new(cargo)
             .args(["build", "--quiet", "-p", package, "--bin", bin])
+            .args(extra)
+            .arg("--target-dir")
+            .arg(target)
             .current_dir(repo_root())
             .status()
             .with_context(|| format!("building {bin}"))?;
         if !status.success() {
-            bail!("cargo build -p {package} --bin {bin} failed");
+            bail!("cargo build -p {package} --bin {bin} {} failed", extra.join(" "));
         }
-        built.push(bin.to_string());
+        built.push(path.clone());
     }
     Ok(path)
 }
