@@ -218,12 +218,17 @@ fn csv_column(path: &Path, column: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// `hours-curve`: the validation mIoU (`column` of metrics.csv) of each run against its
-/// cumulative training hours (timing.csv), one line per run, as a PNG; returns the points.
-pub fn hours_curve(runs: &[(String, PathBuf)], column: &str, out: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+/// `hours-curve`: the validation mIoU (a column of metrics.csv: the run's own, else `column`) of
+/// each run against its cumulative training hours (timing.csv), one line per run, as a PNG;
+/// returns the points.
+pub fn hours_curve(
+    runs: &[(String, PathBuf, Option<String>)],
+    column: &str,
+    out: &Path,
+) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
     let mut lines = Vec::new();
-    for (label, dir) in runs {
-        let miou = csv_column(&dir.join("metrics.csv"), column)?;
+    for (label, dir, own) in runs {
+        let miou = csv_column(&dir.join("metrics.csv"), own.as_deref().unwrap_or(column))?;
         let seconds = csv_column(&dir.join("timing.csv"), "seconds")?;
         let hours = seconds.iter().scan(0.0, |t, s| {
             *t += s / 3600.0;
@@ -233,8 +238,7 @@ pub fn hours_curve(runs: &[(String, PathBuf)], column: &str, out: &Path) -> Resu
     }
     let series: Vec<crate::pictures::Series<'_>> =
         lines.iter().map(|(name, points)| crate::pictures::Series { name, points: points.clone() }).collect();
-    let chart =
-        crate::pictures::line_chart(&format!("validation {column} against training hours"), "hours", &series, 900, 500);
+    let chart = crate::pictures::line_chart(&format!("{column} against training hours"), "hours", &series, 900, 500);
     crate::pictures::save_png(&chart, out)?;
     Ok(lines)
 }

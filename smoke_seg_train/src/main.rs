@@ -94,7 +94,8 @@ enum Command {
     /// Validation mIoU against cumulative training hours for one or more runs (their
     /// metrics.csv and timing.csv), as a PNG chart, one line per run.
     HoursCurve {
-        /// LABEL=RUN_DIR (repeat the flag).
+        /// LABEL=RUN_DIR, or LABEL=RUN_DIR@COLUMN for a run whose metrics.csv names the
+        /// whole prediction's mIoU otherwise (repeat the flag).
         #[arg(long = "run", required = true)]
         runs: Vec<String>,
         /// The metrics.csv column to plot.
@@ -536,8 +537,14 @@ fn run(cli: Cli) -> Result<()> {
             let runs = runs
                 .iter()
                 .map(|r| match r.split_once('=') {
-                    Some((label, dir)) => Ok((label.to_string(), PathBuf::from(dir))),
-                    None => anyhow::bail!("--run {r}: expected LABEL=RUN_DIR"),
+                    Some((label, rest)) => {
+                        let (dir, col) = match rest.rsplit_once('@') {
+                            Some((d, c)) => (d, Some(c.to_string())),
+                            None => (rest, None),
+                        };
+                        Ok((label.to_string(), PathBuf::from(dir), col))
+                    }
+                    None => anyhow::bail!("--run {r}: expected LABEL=RUN_DIR[@COLUMN]"),
                 })
                 .collect::<Result<Vec<_>>>()?;
             for (label, points) in commands::hours_curve(&runs, &column, &out)? {
