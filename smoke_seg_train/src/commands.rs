@@ -242,3 +242,24 @@ pub fn hours_curve(
     crate::pictures::save_png(&chart, out)?;
     Ok(lines)
 }
+
+#[cfg(test)]
+mod hours_curve_tests {
+    #[test]
+    fn points_are_cumulative_hours_against_the_named_column() {
+        let dir = std::env::temp_dir().join(format!("smoke_seg_hours_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        std::fs::write(dir.join("metrics.csv"), "epoch,val_miou_detector,val_miou_human\n1,0.2,0.3\n2,0.25,0.35\n")
+            .expect("metrics");
+        std::fs::write(dir.join("timing.csv"), "epoch,seconds\n1,1800\n2,3600\n").expect("timing");
+        let out = dir.join("curve.png");
+        let runs =
+            [("a".to_string(), dir.clone(), None), ("b".to_string(), dir.clone(), Some("val_miou_human".into()))];
+        let lines = super::hours_curve(&runs, "val_miou_detector", &out).expect("curve");
+        assert_eq!(lines[0].1, vec![(0.5, 0.2), (1.5, 0.25)]);
+        assert_eq!(lines[1].1, vec![(0.5, 0.3), (1.5, 0.35)]);
+        assert!(image::open(&out).is_ok(), "a PNG");
+        let e = super::hours_curve(&runs[..1], "nope", &out).expect_err("no such column").to_string();
+        assert!(e.contains("no column \"nope\""), "{e}");
+    }
+}
