@@ -224,11 +224,7 @@ pub type HoursLine = (String, Vec<(f64, f64)>);
 /// `hours-curve`: the validation mIoU (a column of metrics.csv: the run's own, else `column`) of
 /// each run against its cumulative training hours (timing.csv), one line per run, as a PNG;
 /// returns the points.
-pub fn hours_curve(
-    runs: &[(String, PathBuf, Option<String>)],
-    column: &str,
-    out: &Path,
-) -> Result<Vec<HoursLine>> {
+pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out: &Path) -> Result<Vec<HoursLine>> {
     let mut lines = Vec::new();
     for (label, dir, own) in runs {
         let miou = csv_column(&dir.join("metrics.csv"), own.as_deref().unwrap_or(column))?;
