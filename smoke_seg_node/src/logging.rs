@@ -67,13 +67,34 @@ pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, L
     Ok(d.join(","))
 }
 
-/// Two kinds of RustDDS record come once per packet, so they would flood the log:
+/// RustDDS records that are not news for an operator. Two kinds come once per packet, so they
+/// would flood the log:
 /// - the WARN on every UDP datagram over 1500 bytes, which is each fragment of every image it
 ///   sends or relays: a note, not a problem; dropped (the sender's other warnings still show);
 /// - with DDS-Security, the ERROR on every unprotected packet from a participant without
 ///   credentials ("Received an unprotected message ..."): a refusal an operator should see, but
 ///   an intruder could fill the disk with it; shown at most once per [`REFUSAL_EVERY`].
+///
+/// And one kind comes at start-up with DDS-Security on: notes about the participant's own
+/// endpoints matching each other ([`about_itself`]); dropped.
 struct PerPacketNoise;
+
+/// Whether a record is about a participant's endpoints matching each other (every GUID it
+/// names has the same prefix): with DDS-Security on, RustDDS warns that its own built-in
+/// endpoints "have incompatible security" and errs that it has no crypto handle for its own
+/// reader-writer pairs, once per pair at start-up. Nothing is wrong with the remote peers then.
+fn about_itself(message: &str) -> bool {
+    let mut prefixes = message.match_indices("GUID {").filter_map(|(i, m)| message.get(i + m.len()..i + m.len() + 24));
+    let Some(first) = prefixes.next() else { return false };
+    let mut n = 1;
+    for p in prefixes {
+        if p != first {
+            return false;
+        }
+        n += 1;
+    }
+    n >= 2 && first.bytes().all(|b| b.is_ascii_hexdigit())
+}
 
 /// How often a secured participant's refusals of unprotected packets are logged at most.
 const REFUSAL_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
@@ -128,7 +149,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for PerPacketNoise {
         const SENDER: &str = "rustdds::network::udp_sender";
         const RECEIVER: &str = "rustdds::rtps::message_receiver";
         let own = event.metadata().target();
-        if own != "log" && !own.starts_with(SENDER) && !own.starts_with(RECEIVER) {
+        if own != "log" && !own.starts_with("rustdds") {
             return true;
         }
         let mut text = RecordText::default();
@@ -136,6 +157,9 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for PerPacketNoise {
         let target = if own == "log" { text.log_target.as_str() } else { own };
         if target.starts_with(RECEIVER) && text.message.starts_with("Received an unprotected message") {
             return refusal_due();
+        }
+        if target.starts_with("rustdds") && about_itself(&text.message) {
+            return false;
         }
         !(target.starts_with(SENDER) && text.message.contains("Message size = "))
     }
@@ -254,12 +278,19 @@ mod tests {
                 tracing::error!(target: "rustdds::rtps::message_receiver", "Received an unprotected message number {i}");
             }
             tracing::error!(target: "rustdds::rtps::message_receiver", "Submessage decoding failed");
+            let own = "GUID {86db3f3ac9e1e894b21abc96 EntityId {[0, 0, 4] EntityKind::READER_NO_KEY_USER_DEFINED}}";
+            let same = "GUID {86db3f3ac9e1e894b21abc96 EntityId {[0, 0, 0] EntityKind::WRITER_NO_KEY_USER_DEFINED}}";
+            let other = "GUID {cfea337b99ed9e4c1a53ba8f EntityId {[0, 0, 0] EntityKind::WRITER_NO_KEY_USER_DEFINED}}";
+            tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {same} have incompatible security, ignoring the remote.");
+            tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {other} are a real pair");
         });
         let text = String::from_utf8(buf.lock().map(|b| b.clone()).unwrap_or_default()).unwrap_or_default();
         assert!(!text.contains("65348"), "{text}");
         assert!(text.contains("raw_send") && text.contains("of ours"), "{text}");
         assert_eq!(text.matches("Received an unprotected message").count(), 1, "refusals once per 10 s: {text}");
         assert!(text.contains("number 0") && text.contains("Submessage decoding failed"), "{text}");
+        assert!(!text.contains("incompatible security"), "its own endpoints' notes are dropped: {text}");
+        assert!(text.contains("a real pair"), "two participants' endpoints still show: {text}");
     }
 
     struct Sink(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);

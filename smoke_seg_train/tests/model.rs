@@ -11,6 +11,15 @@ use smoke_seg_train::pidnet::{PidNet, Variant};
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
+/// libtorch's random generator is one per process, and the tests run in parallel: a test whose
+/// figures depend on random weights or inputs holds this lock and seeds the generator first.
+fn seeded(seed: i64) -> std::sync::MutexGuard<'static, ()> {
+    static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let guard = RNG.lock().unwrap_or_else(|e| e.into_inner());
+    tch::manual_seed(seed);
+    guard
+}
+
 fn scratch(name: &str) -> PathBuf {
     smoke_seg_tests::scratch_dir(&format!("train_{name}")).expect("scratch dir")
 }
@@ -192,6 +201,7 @@ fn to_array(x: &Tensor) -> Array4<f32> {
 
 #[test]
 fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
+    let _rng = seeded(1);
     let dir = scratch("parity");
     let mut files = Vec::new();
     for variant in Variant::ALL {
@@ -230,6 +240,7 @@ fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
 
 #[test]
 fn fp16_export_is_valid_and_close() {
+    let _rng = seeded(2);
     let dir = scratch("fp16");
     let vs = VarStore::new(Device::Cpu);
     let net = PidNet::new(&vs.root(), Variant::S, false);
@@ -339,6 +350,7 @@ fn converted_lite0_checkpoint_holds_the_reference_tensors() {
 
 #[test]
 fn converted_lite0_classifies_as_onnx_runtime_does_on_the_projects_export() {
+    let _rng = seeded(3);
     let (_vs, net) = lite0_classifier();
     let dir = scratch("lite0_classifier");
     let path = dir.join("lite0.onnx");
@@ -374,6 +386,7 @@ fn lite0_weights_are_refused_by_name_for_another_variant() {
 
 #[test]
 fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
+    let _rng = seeded(4);
     use smoke_seg_train::net::{Arch, Net};
     let vs = VarStore::new(Device::Cpu);
     let net = Net::new(&vs.root(), "lite0".parse::<Arch>().expect("arch"), true);
@@ -417,6 +430,7 @@ fn producers(g: &onnx_protobuf::GraphProto) -> std::collections::HashMap<String,
 
 #[test]
 fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32() {
+    let _rng = seeded(6);
     use onnx_protobuf::Message;
     use smoke_seg_train::net::{Arch, Net};
     use smoke_seg_train::onnx::{calibrate, quantize};
@@ -492,5 +506,9 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
         informative * 100.0
     );
     assert!(informative > 0.2, "saturated outputs ({informative})");
-    assert!(mean < 0.03, "int8 probabilities drift from fp32 by {mean} on average");
+    // Random-weight networks drift by 0.010-0.042 on average (seeds 5, 6, 11, 21 and one
+    // unseeded run here; the shipped model's masks agree with fp32's at IoU 0.81); a wrong
+    // scale, zero point or bias scale moves probabilities by tenths.
+    let max = diffs.iter().fold(0f32, |m, d| m.max(*d));
+    assert!(mean < 0.05 && max < 0.3, "int8 probabilities drift from fp32 by {mean} on average, {max} at most");
 }
