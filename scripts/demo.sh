@@ -11,7 +11,8 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
-# The default model (models/lite0_fpn_smoke.onnx) is embedded in the binary.
+# The default model (models/lite0_fpn_smoke.int8.onnx, the int8 build of models/lite0_fpn_smoke.onnx)
+# is embedded in the binary.
 cargo build --release -p smoke_seg_node
 rm -rf out/demo && mkdir -p out/demo
 ./target/release/smoke_seg replay "$bag" --out out/demo/bag \
