@@ -53,6 +53,11 @@ pub enum EmbeddedPrecision {
     Fp32,
 }
 
+/// A node's fully qualified name: its namespace and name (`/ns/name`, `/name` in the root).
+pub fn fully_qualified(namespace: &str, name: &str) -> String {
+    format!("{}/{name}", namespace.trim_end_matches('/'))
+}
+
 /// The validated configuration of one node.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct NodeConfig {
@@ -453,7 +458,7 @@ impl NodeConfig {
 
     /// The node's fully qualified name, `/ns/name`.
     pub fn fully_qualified_name(&self) -> String {
-        format!("{}/{}", self.namespace.trim_end_matches('/'), self.node_name)
+        fully_qualified(&self.namespace, &self.node_name)
     }
 
     /// Resolved and remapped name of a topic as the node uses it.

@@ -395,8 +395,7 @@ impl RosNode {
 /// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
 pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
-    let fully_qualified = format!("{}/{name}", namespace.trim_end_matches('/'));
-    let security = crate::security::from_env(&fully_qualified)?;
+    let security = crate::security::from_env(&crate::params::fully_qualified(namespace, name))?;
     match &security {
         Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
         Security::Enclave { enclave, dir } => tracing::info!("DDS-Security: enclave {enclave} ({})", dir.display()),

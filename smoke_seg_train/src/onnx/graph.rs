@@ -51,7 +51,7 @@ pub struct Graph {
     one: Option<String>,
 }
 
-fn attr_int(name: &str, v: i64) -> AttributeProto {
+pub(crate) fn attr_int(name: &str, v: i64) -> AttributeProto {
     AttributeProto { name: name.into(), i: v, type_: AttributeType::INT.into(), ..Default::default() }
 }
 

@@ -21,9 +21,9 @@
 use std::collections::{HashMap, HashSet};
 
 use onnx_protobuf::tensor_proto::DataType;
-use onnx_protobuf::{AttributeProto, GraphProto, ModelProto, NodeProto, StringStringEntryProto, TensorProto};
+use onnx_protobuf::{GraphProto, ModelProto, NodeProto, StringStringEntryProto, TensorProto};
 
-use super::graph::{OnnxError, OnnxResult};
+use super::graph::{attr_int, OnnxError, OnnxResult};
 
 /// The smallest and largest value a tensor took over the calibration images.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,15 +169,7 @@ fn node(op: &str, inputs: [&str; 3], output: &str, axis: Option<i64>) -> NodePro
         name: format!("{output}_node"),
         input: inputs.iter().map(|s| s.to_string()).collect(),
         output: vec![output.to_string()],
-        attribute: axis
-            .map(|a| AttributeProto {
-                name: "axis".into(),
-                i: a,
-                type_: onnx_protobuf::attribute_proto::AttributeType::INT.into(),
-                ..Default::default()
-            })
-            .into_iter()
-            .collect(),
+        attribute: axis.map(|a| attr_int("axis", a)).into_iter().collect(),
         ..Default::default()
     }
 }
