@@ -273,13 +273,15 @@ pub fn randomize_batchnorm(net: &PidNet, vs: &VarStore, seed: i64) {
 pub fn randomize_batchnorm_with(forward: impl Fn(&Tensor, bool) -> PidNetOutput, vs: &VarStore, seed: i64) {
     tch::manual_seed(seed);
     let vars = vs.variables();
+    // By name: the map's own order differs from process to process, and so would the draws.
+    let names: std::collections::BTreeSet<&String> = vars.keys().collect();
     let bn_member = |name: &str| -> Option<(String, String)> {
         let (prefix, leaf) = name.rsplit_once('.')?;
         vars.contains_key(&format!("{prefix}.running_var")).then(|| (prefix.to_string(), leaf.to_string()))
     };
     tch::no_grad(|| {
-        for (name, var) in &vars {
-            let mut v = var.shallow_clone();
+        for name in &names {
+            let mut v = vars[*name].shallow_clone();
             match bn_member(name).as_ref().map(|(_, leaf)| leaf.as_str()) {
                 Some("weight") => {
                     let _ = v.uniform_(0.5, 1.5);

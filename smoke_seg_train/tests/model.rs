@@ -11,8 +11,9 @@ use smoke_seg_train::pidnet::{PidNet, Variant};
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
-/// libtorch's random generator is one per process, and the tests run in parallel: a test whose
-/// figures depend on random weights or inputs holds this lock and seeds the generator first.
+/// libtorch's random generator is one per process, and the tests run in parallel: every test
+/// here (each makes networks or random tensors, which draw from it) holds this lock and seeds the
+/// generator first, so each sees the same numbers in every run.
 fn seeded(seed: i64) -> std::sync::MutexGuard<'static, ()> {
     static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let guard = RNG.lock().unwrap_or_else(|e| e.into_inner());
@@ -32,6 +33,7 @@ fn count(variant: Variant, aux: bool) -> i64 {
 
 #[test]
 fn parameter_counts_match_the_reference_table() {
+    let _rng = seeded(0);
     // ../shared/docs/pidnet.md: 7.623 M / 28.536 M / 36.935 M, 7.716 M / 28.758 M / 37.305 M.
     let expected = [
         (Variant::S, 7_623_393, 7_716_291),
@@ -91,6 +93,7 @@ fn write_safetensors(path: &Path, tensors: &[(String, Vec<i64>)], metadata: Opti
 
 #[test]
 fn reference_state_dict_names_and_shapes_load_by_name() {
+    let _rng = seeded(0);
     let reference = reference_state_dict();
     let vs = VarStore::new(Device::Cpu);
     let _net = PidNet::new(&vs.root(), Variant::S, true);
@@ -123,6 +126,7 @@ fn reference_state_dict_names_and_shapes_load_by_name() {
 
 #[test]
 fn partial_and_mismatched_checkpoints_are_refused_by_name() {
+    let _rng = seeded(0);
     let dir = scratch("partial");
     let mut reference = reference_state_dict();
     // backbone only: drop the heads; add a foreign tensor; change one shape
@@ -163,6 +167,7 @@ fn partial_and_mismatched_checkpoints_are_refused_by_name() {
 
 #[test]
 fn bad_checkpoint_files_name_the_file() {
+    let _rng = seeded(0);
     let dir = scratch("bad_ckpt");
     let missing = dir.join("nope.safetensors");
     let msg = Checkpoint::read(&missing).err().expect("missing").to_string();
@@ -175,6 +180,7 @@ fn bad_checkpoint_files_name_the_file() {
 
 #[test]
 fn checkpoints_round_trip_with_metadata() {
+    let _rng = seeded(0);
     let dir = scratch("roundtrip");
     let vs = VarStore::new(Device::Cpu);
     let net = PidNet::new(&vs.root(), Variant::S, true);
@@ -266,6 +272,7 @@ fn fp16_export_is_valid_and_close() {
 
 #[test]
 fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
+    let _rng = seeded(0);
     let dir = scratch("not_pidnet");
     let missing = dir.join("absent.onnx");
     let msg =
@@ -334,6 +341,7 @@ fn generated_images(h: i64, w: i64) -> Vec<Tensor> {
 
 #[test]
 fn converted_lite0_checkpoint_holds_the_reference_tensors() {
+    let _rng = seeded(0);
     let ck = Checkpoint::read(&lite0_weights()).expect("read");
     assert_eq!(ck.tensors.len(), 296);
     let values: i64 = ck.tensors.values().map(|t| t.numel() as i64).sum();
@@ -375,6 +383,7 @@ fn converted_lite0_classifies_as_onnx_runtime_does_on_the_projects_export() {
 
 #[test]
 fn lite0_weights_are_refused_by_name_for_another_variant() {
+    let _rng = seeded(0);
     use smoke_seg_train::effnet::{EfficientNet, LiteVariant};
     let vs = VarStore::new(Device::Cpu);
     let _net = EfficientNet::new(&vs.root(), LiteVariant::Lite1, true);
@@ -414,6 +423,7 @@ fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
 
 #[test]
 fn a_foreign_checkpoint_whose_stem_is_not_4d_is_refused_not_a_panic() {
+    let _rng = seeded(0);
     let path = scratch("foreign_stem").join("foreign.safetensors");
     let t = vec![("conv1.0.weight".to_string(), Tensor::zeros([32], (Kind::Float, Device::Cpu)))];
     checkpoint::save_tensors(t.into_iter(), &BTreeMap::new(), &path).expect("write");
