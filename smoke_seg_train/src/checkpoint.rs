@@ -296,7 +296,8 @@ pub fn randomize_batchnorm_with(forward: impl Fn(&Tensor, bool) -> PidNetOutput,
             let x = Tensor::randn([2, 3, 128, 160], (Kind::Float, vs.device()));
             drop(forward(&x, true));
         }
-        for (name, var) in &vars {
+        for name in &names {
+            let var = &vars[*name];
             if let Some((prefix, leaf)) = bn_member(name) {
                 if leaf == "running_var" {
                     let factor = Tensor::empty(var.size(), (Kind::Float, vs.device())).uniform_(0.8, 1.25);

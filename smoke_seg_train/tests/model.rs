@@ -516,8 +516,8 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
         informative * 100.0
     );
     assert!(informative > 0.2, "saturated outputs ({informative})");
-    // Random-weight networks drift by 0.010-0.042 on average (seeds 5, 6, 11, 21 and one
-    // unseeded run here; the shipped model's masks agree with fp32's at IoU 0.81); a wrong
+    // This seeded network drifts by 0.0031 on average (0.041 at most); other random-weight
+    // networks measured 0.007-0.050 (the shipped model's masks agree with fp32's at IoU 0.81); a wrong
     // scale, zero point or bias scale moves probabilities by tenths.
     let max = diffs.iter().fold(0f32, |m, d| m.max(*d));
     assert!(mean < 0.05 && max < 0.3, "int8 probabilities drift from fp32 by {mean} on average, {max} at most");
