@@ -1,5 +1,11 @@
 //! Camera messages to pixels: `sensor_msgs/Image` (rgb8, bgr8, mono8, rgba8, bgra8) is viewed in
 //! place after its layout is checked; `sensor_msgs/CompressedImage` (JPEG, PNG) is decoded.
+//! JPEGs decode with libjpeg-turbo, scaled down in the DCT domain (by 1/2, 1/4 or 1/8) as far
+//! as the model input allows, so that a frame much larger than the model input is never
+//! decoded whole: a 3840x2160 frame for the default 1024x576 input decodes at 1/2, 1920x1080;
+//! a 1920x1080 frame for a 960x540 input at 1/2. The other eighths (5/8, 3/4, ...) are not
+//! used: measured here (`decode_bench`, 1920x1080), they cost as much as the whole frame or
+//! more (7.6 ms at 5/8 against 6.9 ms whole), where 1/2 saves (5.0 ms).
 //! Every way a message can be bad has its own [`BadInput`] kind, which the node counts. Both
 //! refuse a message over the [`InputLimits`] before any allocation of its size: a compressed
 //! image's size comes from its header, read first.
@@ -130,6 +136,9 @@ pub struct Pixels<'a> {
     pub stride: usize,
     pub format: PixelFormat,
     pub data: std::borrow::Cow<'a, [u8]>,
+    /// The camera frame's own (width, height): the masks and boxes published are of this size.
+    /// It is (`width`, `height`) unless a JPEG was decoded at a reduced DCT scale.
+    pub frame_size: (usize, usize),
 }
 
 impl Pixels<'_> {
@@ -141,15 +150,31 @@ impl Pixels<'_> {
         [self.data[i + r], self.data[i + g], self.data[i + b]]
     }
 
-    /// A packed RGB8 copy (for overlays).
+    /// A packed RGB8 copy at the frame's size (for overlays); pixels decoded at a reduced
+    /// scale are enlarged to it by their nearest pixel.
     pub fn to_rgb8(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.width * self.height * 3);
-        for y in 0..self.height {
-            for x in 0..self.width {
-                out.extend_from_slice(&self.rgb(x, y));
+        let (fw, fh) = self.frame_size;
+        let xs: Vec<usize> = (0..fw).map(|x| (x * self.width / fw.max(1)).min(self.width - 1)).collect();
+        let mut out = Vec::with_capacity(fw * fh * 3);
+        for y in 0..fh {
+            let sy = (y * self.height / fh.max(1)).min(self.height - 1);
+            for &sx in &xs {
+                out.extend_from_slice(&self.rgb(sx, sy));
             }
         }
         out
+    }
+
+    /// Packed RGB8 pixels at their own size, as one buffer (copied only when not already so).
+    pub fn rgb8(width: usize, height: usize, data: Vec<u8>) -> Pixels<'static> {
+        Pixels {
+            width,
+            height,
+            stride: width * 3,
+            format: PixelFormat::Rgb8,
+            data: std::borrow::Cow::Owned(data),
+            frame_size: (width, height),
+        }
     }
 }
 
@@ -173,12 +198,14 @@ pub fn pixels_from_image<'a>(msg: &'a Image, limits: &InputLimits) -> Result<Pix
             actual: msg.data.len(),
         });
     }
+    let (width, height) = (msg.width as usize, msg.height as usize);
     Ok(Pixels {
-        width: msg.width as usize,
-        height: msg.height as usize,
+        width,
+        height,
         stride: msg.step as usize,
         format,
         data: std::borrow::Cow::Borrowed(&msg.data),
+        frame_size: (width, height),
     })
 }
 
@@ -188,40 +215,121 @@ pub fn pixels_from_image_owned(msg: Image, limits: &InputLimits) -> Result<Pixel
         let px = pixels_from_image(&msg, limits)?;
         (px.width, px.height, px.stride, px.format)
     };
-    Ok(Pixels { width, height, stride, format, data: std::borrow::Cow::Owned(msg.data) })
+    Ok(Pixels { width, height, stride, format, data: std::borrow::Cow::Owned(msg.data), frame_size: (width, height) })
 }
 
 /// Decodes a CompressedImage. `format` may be `jpeg`, `png`, or the image_transport form
 /// `bgr8; jpeg compressed bgr8`; the bytes' signature decides when the format is ambiguous.
-pub fn pixels_from_compressed(msg: &CompressedImage, limits: &InputLimits) -> Result<Pixels<'static>, BadInput> {
-    let f = msg.format.to_ascii_lowercase();
+/// `at_least` (width, height), the model input, lets a JPEG decode at the smallest DCT scale
+/// that still covers it (`None`: the whole frame); PNGs always decode whole.
+pub fn pixels_from_compressed(
+    msg: &CompressedImage,
+    limits: &InputLimits,
+    at_least: Option<(usize, usize)>,
+) -> Result<Pixels<'static>, BadInput> {
+    pixels_from_bytes(&msg.data, &msg.format, limits, at_least)
+}
+
+/// [`pixels_from_compressed`] of encoded bytes and their format name (empty: sniffed), for
+/// image files (evaluation and calibration decode as the node does).
+pub fn pixels_from_bytes(
+    data: &[u8],
+    format: &str,
+    limits: &InputLimits,
+    at_least: Option<(usize, usize)>,
+) -> Result<Pixels<'static>, BadInput> {
+    let f = format.to_ascii_lowercase();
     let image_format = if f.contains("jpeg") || f.contains("jpg") {
         image::ImageFormat::Jpeg
     } else if f.contains("png") {
         image::ImageFormat::Png
     } else if f.trim().is_empty() {
-        image::guess_format(&msg.data).map_err(|_| BadInput::CompressedFormat(msg.format.clone()))?
+        image::guess_format(data).map_err(|_| BadInput::CompressedFormat(format.to_string()))?
     } else {
-        return Err(BadInput::CompressedFormat(msg.format.clone()));
+        return Err(BadInput::CompressedFormat(format.to_string()));
     };
-    let corrupt = |message: String| BadInput::Corrupt { format: msg.format.clone(), message };
-    limits.check(0, 0, msg.data.len())?;
-    let reader = || image::ImageReader::with_format(std::io::Cursor::new(&msg.data), image_format);
+    let corrupt = |message: String| BadInput::Corrupt { format: format.to_string(), message };
+    limits.check(0, 0, data.len())?;
+    if image_format == image::ImageFormat::Jpeg {
+        return decode_jpeg(data, limits, at_least).map_err(|e| match e {
+            JpegError::Refused(bad) => bad,
+            JpegError::Decoder(message) => corrupt(message),
+        });
+    }
+    let reader = || image::ImageReader::with_format(std::io::Cursor::new(data), image_format);
     let (w, h) = reader().into_dimensions().map_err(|e| corrupt(e.to_string()))?;
-    limits.check(w, h, msg.data.len())?;
+    limits.check(w, h, data.len())?;
     let decoded = reader().decode().map_err(|e| corrupt(e.to_string()))?;
     let rgb = decoded.into_rgb8();
     let (width, height) = (rgb.width() as usize, rgb.height() as usize);
     if width == 0 || height == 0 {
         return Err(BadInput::ZeroSize { width: width as u32, height: height as u32 });
     }
-    Ok(Pixels {
-        width,
-        height,
-        stride: width * 3,
-        format: PixelFormat::Rgb8,
-        data: std::borrow::Cow::Owned(rgb.into_raw()),
-    })
+    Ok(Pixels::rgb8(width, height, rgb.into_raw()))
+}
+
+enum JpegError {
+    Refused(BadInput),
+    Decoder(String),
+}
+
+impl From<turbojpeg::Error> for JpegError {
+    fn from(e: turbojpeg::Error) -> Self {
+        JpegError::Decoder(e.to_string())
+    }
+}
+
+/// A JPEG through libjpeg-turbo: header first (size limits before any allocation), then the
+/// pixels at [`jpeg_scale`]. libjpeg-turbo's warnings (a truncated or damaged stream) count as
+/// corrupt: the frame is dropped rather than run half-grey.
+fn decode_jpeg(
+    data: &[u8],
+    limits: &InputLimits,
+    at_least: Option<(usize, usize)>,
+) -> Result<Pixels<'static>, JpegError> {
+    let mut d = turbojpeg::Decompressor::new()?;
+    let header = d.read_header(data)?;
+    if header.width == 0 || header.height == 0 {
+        return Err(JpegError::Refused(BadInput::ZeroSize {
+            width: header.width as u32,
+            height: header.height as u32,
+        }));
+    }
+    let (w, h) = (u32::try_from(header.width).unwrap_or(u32::MAX), u32::try_from(header.height).unwrap_or(u32::MAX));
+    limits.check(w, h, data.len()).map_err(JpegError::Refused)?;
+    let factor = jpeg_scale((header.width, header.height), at_least);
+    d.set_scaling_factor(factor)?;
+    let scaled = header.scaled(factor);
+    let mut out = turbojpeg::Image {
+        pixels: vec![0u8; scaled.width * scaled.height * 3],
+        width: scaled.width,
+        pitch: scaled.width * 3,
+        height: scaled.height,
+        format: turbojpeg::PixelFormat::RGB,
+    };
+    d.decompress(data, out.as_deref_mut())?;
+    let mut px = Pixels::rgb8(scaled.width, scaled.height, out.pixels);
+    px.frame_size = (header.width, header.height);
+    Ok(px)
+}
+
+/// The scaling factors decoding may use: those libjpeg-turbo computes with its fast reduced
+/// transforms (see the module notes).
+const JPEG_SCALES: [turbojpeg::ScalingFactor; 4] = [
+    turbojpeg::ScalingFactor::ONE_EIGHTH,
+    turbojpeg::ScalingFactor::ONE_QUARTER,
+    turbojpeg::ScalingFactor::ONE_HALF,
+    turbojpeg::ScalingFactor::ONE,
+];
+
+/// The smallest of [`JPEG_SCALES`] that keeps a `(width, height)` frame at least `at_least` on
+/// both axes (1 when the frame is already smaller, or without a target).
+pub fn jpeg_scale((width, height): (usize, usize), at_least: Option<(usize, usize)>) -> turbojpeg::ScalingFactor {
+    let Some((min_w, min_h)) = at_least else { return turbojpeg::ScalingFactor::ONE };
+    JPEG_SCALES
+        .into_iter()
+        .find(|f| f.scale(width) >= min_w && f.scale(height) >= min_h)
+        .unwrap_or(turbojpeg::ScalingFactor::ONE)
 }
 
 #[cfg(test)]
@@ -264,13 +372,17 @@ mod tests {
         let px = pixels_from_compressed(
             &CompressedImage { format: "png".into(), data: png.clone(), ..Default::default() },
             &L,
+            None,
         )
         .expect("png");
         assert_eq!((px.width, px.height), (5, 3));
         assert_eq!(px.rgb(4, 2), [200, 160, 9]);
-        let px =
-            pixels_from_compressed(&CompressedImage { format: String::new(), data: png, ..Default::default() }, &L)
-                .expect("sniffed");
+        let px = pixels_from_compressed(
+            &CompressedImage { format: String::new(), data: png, ..Default::default() },
+            &L,
+            None,
+        )
+        .expect("sniffed");
         assert_eq!(px.width, 5);
 
         let mut jpeg = Vec::new();
@@ -279,12 +391,12 @@ mod tests {
             .expect("jpeg");
         let ok =
             CompressedImage { format: "bgr8; jpeg compressed bgr8".into(), data: jpeg.clone(), ..Default::default() };
-        assert!(pixels_from_compressed(&ok, &L).is_ok());
+        assert!(pixels_from_compressed(&ok, &L, None).is_ok());
         let mut broken = ok.clone();
         broken.data.truncate(jpeg.len() / 3);
-        assert_eq!(pixels_from_compressed(&broken, &L).err().map(|e| e.kind()), Some("corrupt_compressed"));
+        assert_eq!(pixels_from_compressed(&broken, &L, None).err().map(|e| e.kind()), Some("corrupt_compressed"));
         let tiff = CompressedImage { format: "tiff".into(), data: jpeg, ..Default::default() };
-        assert_eq!(pixels_from_compressed(&tiff, &L).err().map(|e| e.kind()), Some("unknown_compressed_format"));
+        assert_eq!(pixels_from_compressed(&tiff, &L, None).err().map(|e| e.kind()), Some("unknown_compressed_format"));
     }
 
     /// A PNG that declares `w`x`h`: its header and the first rows (up to 64 KiB) of zeros, compressed
@@ -337,7 +449,11 @@ mod tests {
     fn image_bombs_are_refused_from_their_header_before_any_decoding() {
         let limits = InputLimits::default();
         let bomb = |format: &str, data: Vec<u8>| {
-            pixels_from_compressed(&CompressedImage { format: format.into(), data, ..Default::default() }, &limits)
+            pixels_from_compressed(
+                &CompressedImage { format: format.into(), data, ..Default::default() },
+                &limits,
+                None,
+            )
         };
         // a PNG declaring 12000x12000 (432 MB of RGB) in a few hundred bytes, a JPEG declaring 60000x60000
         let e = bomb("png", png_header(12000, 12000)).expect_err("png bomb");
@@ -354,8 +470,56 @@ mod tests {
     }
 
     fn bomb_with(limits: &InputLimits, data: Vec<u8>) -> Option<&'static str> {
-        pixels_from_compressed(&CompressedImage { format: "jpeg".into(), data, ..Default::default() }, limits)
+        pixels_from_compressed(&CompressedImage { format: "jpeg".into(), data, ..Default::default() }, limits, None)
             .err()
             .map(|e| e.kind())
+    }
+
+    #[test]
+    fn jpeg_scale_is_the_smallest_power_of_two_that_still_covers_the_model_input() {
+        let f = |frame, at| {
+            let s = jpeg_scale(frame, at);
+            (s.num() * 8 / s.denom(), s.scale(frame.0), s.scale(frame.1))
+        };
+        assert_eq!(f((3840, 2160), Some((1024, 576))), (4, 1920, 1080), "a 4K camera, the default input");
+        assert_eq!(f((1920, 1080), Some((1024, 576))), (8, 1920, 1080), "5/8 would do, but is slower");
+        assert_eq!(f((1920, 1080), Some((960, 540))), (4, 960, 540));
+        assert_eq!(f((1920, 1080), Some((480, 270))), (2, 480, 270));
+        assert_eq!(f((1920, 1080), Some((200, 100))), (1, 240, 135));
+        assert_eq!(f((1920, 1080), Some((1920, 1080))), (8, 1920, 1080));
+        assert_eq!(f((640, 480), Some((1024, 576))), (8, 640, 480), "never above 1");
+        assert_eq!(f((1920, 1080), None), (8, 1920, 1080));
+    }
+
+    fn jpeg_of(img: image::DynamicImage) -> Vec<u8> {
+        let mut j = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut j), image::ImageFormat::Jpeg).expect("jpeg");
+        j
+    }
+
+    #[test]
+    fn a_scaled_jpeg_decode_keeps_the_frame_size_and_the_picture() {
+        let img =
+            image::RgbImage::from_fn(320, 192, |x, y| image::Rgb([(x * 255 / 319) as u8, (y * 255 / 191) as u8, 128]));
+        let msg = CompressedImage { format: "jpeg".into(), data: jpeg_of(img.clone().into()), ..Default::default() };
+        let whole = pixels_from_compressed(&msg, &InputLimits::default(), None).expect("whole");
+        assert_eq!((whole.width, whole.height, whole.frame_size), (320, 192, (320, 192)));
+        let scaled = pixels_from_compressed(&msg, &InputLimits::default(), Some((100, 60))).expect("scaled");
+        assert_eq!((scaled.width, scaled.height, scaled.frame_size), (160, 96, (320, 192)), "1/2");
+        // Each scaled pixel is the frame's colour at the same place (smooth ramps: a few levels).
+        let mut worst = 0i32;
+        for (x, y) in [(0, 0), (80, 48), (159, 95), (30, 70)] {
+            let (fx, fy) = (2 * x, 2 * y);
+            let (a, b) = (scaled.rgb(x, y), whole.rgb(fx.min(319), fy.min(191)));
+            worst = worst.max((0..3).map(|c| (a[c] as i32 - b[c] as i32).abs()).max().unwrap_or(0));
+        }
+        assert!(worst <= 8, "scaled decode differs by {worst} levels");
+        assert_eq!(scaled.to_rgb8().len(), 320 * 192 * 3, "overlays are drawn at the frame's size");
+        // A greyscale JPEG decodes to RGB too.
+        let grey = image::GrayImage::from_fn(64, 48, |x, _| image::Luma([(x * 4) as u8]));
+        let msg = CompressedImage { format: "jpeg".into(), data: jpeg_of(grey.into()), ..Default::default() };
+        let px = pixels_from_compressed(&msg, &InputLimits::default(), None).expect("grey");
+        let p = px.rgb(40, 10);
+        assert!(p[0] == p[1] && p[1] == p[2] && (p[0] as i32 - 160).abs() <= 4, "{p:?}");
     }
 }

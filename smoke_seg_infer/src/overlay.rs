@@ -4,10 +4,10 @@
 use crate::decode::Pixels;
 use crate::postprocess::Segmentation;
 
-/// Packed RGB8 overlay of `px` with the mask and boxes of `seg`. `confirmed[i]` says whether
-/// region i is confirmed by the temporal filter.
+/// Packed RGB8 overlay of `px` with the mask and boxes of `seg`, at the frame's size.
+/// `confirmed[i]` says whether region i is confirmed by the temporal filter.
 pub fn draw_overlay(px: &Pixels<'_>, seg: &Segmentation, confirmed: &[bool]) -> Vec<u8> {
-    let (w, h) = (px.width, px.height);
+    let (w, h) = px.frame_size;
     let mut rgb = px.to_rgb8();
     if seg.width == w && seg.height == h {
         for (i, &m) in seg.mask.iter().enumerate() {

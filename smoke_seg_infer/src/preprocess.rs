@@ -65,7 +65,14 @@ pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], 
 /// An RGB image (row-major `width` x `height` x 3 bytes) normalised with the ImageNet mean and
 /// std, at its own size, as CHW floats appended to `out` (training batches and teachers).
 pub fn normalise_rgb_into(rgb: &[u8], width: usize, height: usize, out: &mut Vec<f32>) {
-    let px = Pixels { width, height, stride: width * 3, format: PixelFormat::Rgb8, data: rgb.into() };
+    let px = Pixels {
+        width,
+        height,
+        stride: width * 3,
+        format: PixelFormat::Rgb8,
+        data: rgb.into(),
+        frame_size: (width, height),
+    };
     let t = preprocess(&px, height, width, IMAGENET_MEAN, IMAGENET_STD);
     out.extend_from_slice(t.as_slice().unwrap_or_default());
 }
@@ -86,6 +93,7 @@ mod tests {
             stride: 6,
             format: PixelFormat::Bgr8,
             data: Cow::Owned(vec![0, 128, 255, 255, 0, 0]),
+            frame_size: (2, 1),
         };
         let t = preprocess(&px, 1, 2, [0.5, 0.5, 0.5], [0.5, 0.5, 0.5]);
         // red of pixel 0 is 255 -> (1 - 0.5) / 0.5 = 1; blue of pixel 0 is 0 -> -1
@@ -104,6 +112,7 @@ mod tests {
             stride: 4,
             format: PixelFormat::Mono8,
             data: Cow::Owned(vec![0, 100, 200, 250, 0, 100, 200, 250]),
+            frame_size: (4, 2),
         };
         let t = preprocess(&px, 1, 2, [0.0; 3], [1.0 / 255.0; 3]);
         assert!((t[[0, 0, 0, 0]] - 50.0).abs() < 1e-3, "{}", t[[0, 0, 0, 0]]);

@@ -24,13 +24,14 @@ impl ProcessedFrame {
     pub fn overlay(&self, header: &Header, pixels: &Pixels<'_>) -> Image {
         let confirmed: Vec<bool> = self.tracks.iter().map(|t| t.confirmed).collect();
         let data = smoke_seg_infer::overlay::draw_overlay(pixels, &self.segmentation, &confirmed);
+        let (w, h) = pixels.frame_size;
         Image {
             header: header.clone(),
-            height: pixels.height as u32,
-            width: pixels.width as u32,
+            height: h as u32,
+            width: w as u32,
             encoding: "rgb8".into(),
             is_bigendian: 0,
-            step: (pixels.width * 3) as u32,
+            step: (w * 3) as u32,
             data,
         }
     }
@@ -75,7 +76,8 @@ impl FrameProcessor {
         &self.model_name
     }
 
-    /// Processes one frame of input `input` (its probabilities at model resolution).
+    /// Processes one frame of input `input` (its probabilities at model resolution); the mask
+    /// and boxes are at the camera frame's size.
     pub fn process(
         &mut self,
         input: usize,
@@ -84,7 +86,7 @@ impl FrameProcessor {
         prob: ArrayView2<'_, f32>,
         camera_info: Option<&CameraInfo>,
     ) -> ProcessedFrame {
-        let (w, h) = (pixels.width, pixels.height);
+        let (w, h) = pixels.frame_size;
         let segmentation = segment(prob, w, h, &self.post);
         let last = self.filters.len() - 1;
         let filter = &mut self.filters[input.min(last)];

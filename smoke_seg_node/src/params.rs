@@ -456,6 +456,11 @@ impl NodeConfig {
             .unwrap_or_else(|| resolved.to_string())
     }
 
+    /// The model input as (width, height): what a JPEG may be decoded down to.
+    pub fn input_size(&self) -> (usize, usize) {
+        (self.input_width, self.input_height)
+    }
+
     /// The node's fully qualified name, `/ns/name`.
     pub fn fully_qualified_name(&self) -> String {
         fully_qualified(&self.namespace, &self.node_name)

@@ -131,7 +131,13 @@ pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
 
 /// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
 /// [`BadInput`] of its kind, as in the live node.
-fn pixels_from_cdr(type_name: &str, data: &[u8], limits: &InputLimits) -> Result<(Header, Pixels<'static>), BadInput> {
+/// A JPEG decodes at the smallest DCT scale that covers `at_least`, the model input.
+fn pixels_from_cdr(
+    type_name: &str,
+    data: &[u8],
+    limits: &InputLimits,
+    at_least: (usize, usize),
+) -> Result<(Header, Pixels<'static>), BadInput> {
     let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
     if type_name == IMAGE_TYPE {
         let img = smoke_seg_msgs::decode::<Image>(data).map_err(cdr)?;
@@ -139,7 +145,7 @@ fn pixels_from_cdr(type_name: &str, data: &[u8], limits: &InputLimits) -> Result
         Ok((header, pixels_from_image_owned(img, limits)?))
     } else {
         let img = smoke_seg_msgs::decode::<CompressedImage>(data).map_err(cdr)?;
-        Ok((img.header.clone(), pixels_from_compressed(&img, limits)?))
+        Ok((img.header.clone(), pixels_from_compressed(&img, limits, Some(at_least))?))
     }
 }
 
@@ -258,13 +264,14 @@ impl Replayer<'_> {
     /// One image through the pipeline and its messages into the output bag. A frame that
     /// cannot be decoded or inferred is counted by kind and dropped, as the node does.
     fn image(&mut self, m: &BagMessage, input: usize, shift: u64) -> Result<()> {
-        let (mut header, pixels) = match pixels_from_cdr(&m.type_name, &m.data, &self.cfg.input_limits) {
-            Ok(v) => v,
-            Err(bad) => {
-                self.drop_frame(m, bad.kind(), &bad);
-                return Ok(());
-            }
-        };
+        let (mut header, pixels) =
+            match pixels_from_cdr(&m.type_name, &m.data, &self.cfg.input_limits, self.cfg.input_size()) {
+                Ok(v) => v,
+                Err(bad) => {
+                    self.drop_frame(m, bad.kind(), &bad);
+                    return Ok(());
+                }
+            };
         if shift > 0 {
             header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
         }

@@ -245,7 +245,9 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
                 let header = m.header.clone();
                 (header, pixels_from_image_owned(m, &shared.cfg.input_limits))
             }
-            Raw::Compressed(m) => (m.header.clone(), pixels_from_compressed(&m, &shared.cfg.input_limits)),
+            Raw::Compressed(m) => {
+                (m.header.clone(), pixels_from_compressed(&m, &shared.cfg.input_limits, Some(shared.cfg.input_size())))
+            }
         };
         let pixels = match pixels {
             Ok(p) => p,

@@ -166,7 +166,7 @@ fn calibration_images(cal: &Calibration) -> Result<Vec<ndarray::Array4<f32>>> {
     (0..n)
         .map(|i| {
             let path = &files[i * files.len() / n];
-            let px = crate::eval::read_pixels(path)?;
+            let px = crate::eval::read_pixels(path, Some((w, h)))?;
             Ok(smoke_seg_infer::preprocess::preprocess(&px, h, w, crate::onnx::MEAN, crate::onnx::STD))
         })
         .collect()

@@ -4,12 +4,11 @@
 //! rate on smokeless images (the share with any smoke region of at least the node's minimum
 //! area).
 
-use std::borrow::Cow;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use smoke_seg_infer::decode::{PixelFormat, Pixels};
+use smoke_seg_infer::decode::{pixels_from_bytes, InputLimits, Pixels};
 use smoke_seg_infer::model::SmokeModel;
 use smoke_seg_infer::postprocess::{segment, PostConfig};
 use smoke_seg_infer::preprocess::preprocess;
@@ -108,11 +107,13 @@ impl AgreementAcc {
     }
 }
 
-/// Reads an image file into RGB pixels.
-pub(crate) fn read_pixels(path: &Path) -> Result<Pixels<'static>> {
-    let rgb = image::open(path).with_context(|| format!("cannot decode image {}", path.display()))?.to_rgb8();
-    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-    Ok(Pixels { width: w, height: h, stride: w * 3, format: PixelFormat::Rgb8, data: Cow::Owned(rgb.into_raw()) })
+/// Reads an image file into pixels as the node decodes a CompressedImage: a JPEG at the
+/// smallest DCT scale that covers `at_least` (width, height; the model input), `frame_size`
+/// the file's own size.
+pub(crate) fn read_pixels(path: &Path, at_least: Option<(usize, usize)>) -> Result<Pixels<'static>> {
+    let data = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let limits = InputLimits { max_pixels: u64::from(u32::MAX), max_bytes: usize::MAX };
+    pixels_from_bytes(&data, "", &limits, at_least).with_context(|| format!("cannot decode image {}", path.display()))
 }
 
 /// The model's mask and region count for one image, through the node's code.
@@ -139,6 +140,11 @@ impl Predictor {
         })
     }
 
+    /// The model input, (width, height).
+    pub fn input_size(&self) -> (usize, usize) {
+        (self.size.1, self.size.0)
+    }
+
     /// `(mask 0/1 at the image's size, number of regions)`.
     pub fn predict(&mut self, px: &Pixels<'_>) -> Result<(Vec<u8>, usize)> {
         let (h, w) = self.size;
@@ -146,7 +152,8 @@ impl Predictor {
         let prob = self.model.run(input.view())?;
         let plane = prob.index_axis(ndarray::Axis(0), 0);
         let plane = plane.index_axis(ndarray::Axis(0), 0);
-        let seg = segment(plane, px.width, px.height, &self.post);
+        let (fw, fh) = px.frame_size;
+        let seg = segment(plane, fw, fh, &self.post);
         Ok((seg.mask.iter().map(|&v| u8::from(v != 0)).collect(), seg.regions.len()))
     }
 }
@@ -236,23 +243,23 @@ fn score_one(
             return Ok(None);
         }
     };
-    let px = match read_pixels(&img_path) {
+    let px = match read_pixels(&img_path, Some(pred.input_size())) {
         Ok(p) => p,
         Err(e) => {
             skipped.push(format!("{e:#}"));
             return Ok(None);
         }
     };
-    if (px.width, px.height) != (label.width as usize, label.height as usize) {
-        skipped.push(format!("{name}: image {}x{} but mask {}x{}", px.width, px.height, label.width, label.height));
+    let (fw, fh) = px.frame_size;
+    if (fw, fh) != (label.width as usize, label.height as usize) {
+        skipped.push(format!("{name}: image {fw}x{fh} but mask {}x{}", label.width, label.height));
         return Ok(None);
     }
     let (mask, _) = pred.predict(&px)?;
     let c = Counts::of(&mask, &label.data);
     let tile = match cfg.gallery.is_some() {
         true => {
-            let rgb =
-                image::RgbImage::from_raw(px.width as u32, px.height as u32, px.to_rgb8()).context("image buffer")?;
+            let rgb = image::RgbImage::from_raw(fw as u32, fh as u32, px.to_rgb8()).context("image buffer")?;
             Some((crate::pictures::overlay(&rgb, Some(&mask), Some(&label.data)), format!("IoU {:.2} {name}", c.iou())))
         }
         false => None,
@@ -274,7 +281,7 @@ fn false_positives(pred: &mut Predictor, cfg: &EvalConfig, skipped: &mut Vec<Str
     let mut fp_images = Vec::new();
     let mut n_smokeless = 0;
     for p in &smokeless {
-        match read_pixels(p) {
+        match read_pixels(p, Some(pred.input_size())) {
             Ok(px) => {
                 n_smokeless += 1;
                 if pred.predict(&px)?.1 > 0 {

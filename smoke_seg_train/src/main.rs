@@ -400,6 +400,21 @@ struct TrainArgs {
     /// here; off for Lite, whose depthwise backward is slower so).
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     channels_last: Option<bool>,
+    /// The resolution schedule: FROM:SIZE entries (SIZE HxW or "full"); from epoch FROM on, the
+    /// draws are SIZE instead of --crop. "9:full" trains the last epochs of a 10-epoch run on
+    /// whole frames.
+    #[arg(long, value_delimiter = ',')]
+    crop_schedule: Vec<String>,
+    /// Batches prepared ahead on a second thread, overlapping the training step (0: in turn;
+    /// the numbers are the same either way). Off by default: with libtorch's threads on every
+    /// core the extra thread stalls them (2 cores: 4.9 images/s in turn, 1.9 with 2 ahead);
+    /// it pays where --threads leaves a core free.
+    #[arg(long, default_value_t = 0)]
+    prefetch: usize,
+    /// Validation images per forward pass (1 was measured fastest on 2 cores: 17.8 s for 96
+    /// images one by one, 22.8 s in batches of 8).
+    #[arg(long, default_value_t = 1)]
+    val_batch: usize,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -408,12 +423,12 @@ struct TrainArgs {
 impl TrainArgs {
     fn into_config(self) -> Result<(smoke_seg_train::train::TrainConfig, bool, Option<usize>)> {
         use smoke_seg_train::train::{loss, Target, TrainConfig};
-        let crop = if self.crop == "full" {
-            None
-        } else {
-            let (h, w) = commands::parse_size(&self.crop).with_context(|| format!("--crop {}", self.crop))?;
-            Some((h as u32, w as u32))
-        };
+        let crop = parse_crop(&self.crop).with_context(|| format!("--crop {}", self.crop))?;
+        let crop_schedule = self
+            .crop_schedule
+            .iter()
+            .map(|e| parse_crop_stage(e).with_context(|| format!("--crop-schedule {e}")))
+            .collect::<Result<Vec<_>>>()?;
         if !(0.0..1.0).contains(&self.val_fraction) {
             anyhow::bail!("--val-fraction {} must be in [0, 1)", self.val_fraction);
         }
@@ -478,9 +493,31 @@ impl TrainArgs {
                 .unwrap_or_else(|| smoke_seg_train::train::default_channels_last(self.variant, precision)),
             best_by: self.best_by,
             negatives: self.negatives,
+            crop_schedule,
+            prefetch: self.prefetch,
+            val_batch: self.val_batch,
         };
         Ok((cfg, self.resume, self.show_augment))
     }
+}
+
+/// A crop size "HxW", or "full" (whole images: `None`).
+fn parse_crop(s: &str) -> Result<Option<(u32, u32)>> {
+    if s == "full" {
+        return Ok(None);
+    }
+    let (h, w) = commands::parse_size(s)?;
+    Ok(Some((h as u32, w as u32)))
+}
+
+/// One `--crop-schedule` entry, "FROM:SIZE".
+fn parse_crop_stage(s: &str) -> Result<smoke_seg_train::train::CropStage> {
+    let (from, size) = s.split_once(':').context("expected FROM:SIZE, for example 9:full or 7:480x640")?;
+    let from_epoch: usize = from.trim().parse().with_context(|| format!("{from:?} is not an epoch number"))?;
+    if from_epoch == 0 {
+        anyhow::bail!("epochs count from 1");
+    }
+    Ok(smoke_seg_train::train::CropStage { from_epoch, crop: parse_crop(size.trim())? })
 }
 
 fn run(cli: Cli) -> Result<()> {

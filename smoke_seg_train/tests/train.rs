@@ -215,7 +215,8 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     // also when it is started with --resume on an empty folder (a fresh start all the same).
     let first = dir.join("first_epoch");
     let mut a1 = args(&first);
-    a1.extend(["--stop-after".into(), "1".into(), "--resume".into()]);
+    // Prepared by a prefetch thread here, in turn in the unbroken run: the same numbers.
+    a1.extend(["--stop-after".into(), "1".into(), "--resume".into(), "--prefetch".into(), "2".into()]);
     ok(bin().args(&a1).output().expect("train"));
     let f = metrics(&first);
     assert_eq!(f.len(), 1, "--stop-after 1 trains one epoch");
@@ -227,6 +228,20 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
             a[0]
         );
     }
+
+    // The resolution schedule: whole frames from epoch 2 on; epoch 1 is the unbroken run's,
+    // epoch 2 is not.
+    let scheduled = dir.join("scheduled");
+    let mut a3 = args(&scheduled);
+    // Validated in batches of 3 here, one by one there: the same figures (the loss to rounding).
+    a3.extend(["--stop-after".into(), "2".into(), "--crop-schedule".into(), "2:full".into()]);
+    a3.extend(["--val-batch".into(), "3".into()]);
+    let log = ok(bin().args(&a3).output().expect("train"));
+    let m = metrics(&scheduled);
+    assert_eq!(m.len(), 2, "{log}");
+    let close = |x: f64, y: f64, tol: f64| (x.is_nan() && y.is_nan()) || (x - y).abs() <= tol;
+    assert!(m[0].iter().zip(&a[0]).all(|(&x, &y)| close(x, y, 1e-4)), "scheduled {:?}\nunbroken  {:?}", m[0], a[0]);
+    assert!((m[1][1] - a[1][1]).abs() > 1e-6, "whole frames in epoch 2, the crops' loss");
 
     // The same flags with another seed give other numbers (the comparison above can fail).
     let other = dir.join("other_seed");

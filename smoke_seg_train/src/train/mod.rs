@@ -124,6 +124,30 @@ pub struct TrainConfig {
     /// (`teacher`, what `teach --teacher boxsup` uses) or the whole prediction (`detector`).
     #[serde(default)]
     pub best_by: BestBy,
+    /// The resolution schedule: from each stage's first epoch on, its crop replaces `crop`
+    /// (for example crops for most epochs, whole frames for the last ones).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub crop_schedule: Vec<CropStage>,
+    /// Batches prepared ahead of the training step on a second thread (0: prepared in turn).
+    /// The draws are the same either way: it changes the speed, never the numbers.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub prefetch: usize,
+    /// Validation images a forward pass takes (consecutive images of one size; 0 counts as 1).
+    /// The metrics are per image either way.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub val_batch: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// One step of the resolution schedule: from epoch `from_epoch` on, draws are `crop`
+/// (height, width) crops, or whole images when `None`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct CropStage {
+    pub from_epoch: usize,
+    pub crop: Option<(u32, u32)>,
 }
 
 /// Which validation figure picks a box-supervised run's best epoch.
@@ -193,6 +217,15 @@ impl TrainConfig {
         matches!(self.target, Target::Boxes(_))
     }
 
+    /// The crop of `epoch` (1-based): the last schedule stage begun by then, else `crop`.
+    pub fn crop_at(&self, epoch: usize) -> Option<(u32, u32)> {
+        self.crop_schedule
+            .iter()
+            .filter(|s| s.from_epoch <= epoch)
+            .max_by_key(|s| s.from_epoch)
+            .map_or(self.crop, |s| s.crop)
+    }
+
     /// The settings that decide the numbers (a resumed run must match them).
     fn fingerprint(&self) -> String {
         let mut c = self.clone();
@@ -200,6 +233,8 @@ impl TrainConfig {
         c.threads = None;
         c.export = false;
         c.stop_after = None;
+        c.prefetch = 0;
+        c.val_batch = 0;
         // The head initialisation only acts on a fresh start: a resumed run loads its state.
         c.head_init = HeadInit::Prior;
         serde_json::to_string(&c).unwrap_or_default()
@@ -291,8 +326,26 @@ pub struct RunData {
 impl RunData {
     /// Training draw `i`: a training image, or past them a negative.
     fn item(&self, i: usize) -> &Item {
-        self.train.get(i).unwrap_or_else(|| &self.negatives[(i - self.train.len()) % self.negatives.len().max(1)])
+        draw_item(&self.train, &self.negatives, i)
     }
+}
+
+/// Index ranges of `items` of at most `max` consecutive images of one size (validation batches).
+fn same_size_runs(items: &[Item], max: usize) -> Vec<std::ops::Range<usize>> {
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, it) in items.iter().enumerate() {
+        let size = it.sample.image.dimensions();
+        match runs.last_mut() {
+            Some(r) if r.len() < max && items[r.start].sample.image.dimensions() == size => r.end = i + 1,
+            _ => runs.push(i..i + 1),
+        }
+    }
+    runs
+}
+
+/// Training draw `i` of `train` followed by `negatives` (repeating).
+fn draw_item<'a>(train: &'a [Item], negatives: &'a [Item], i: usize) -> &'a Item {
+    train.get(i).unwrap_or_else(|| &negatives[(i - train.len()) % negatives.len().max(1)])
 }
 
 /// Reads and splits the data a config names.
@@ -439,6 +492,84 @@ pub struct Validation {
     pub detector: Option<crate::metrics::Metrics>,
 }
 
+/// What turns a chunk of draws into batches: crop, augmentation and stacking (one batch per
+/// image size in the chunk). Shared read-only with the prefetch thread.
+#[derive(Clone, Copy)]
+struct BatchPrep<'a> {
+    train: &'a [Item],
+    negatives: &'a [Item],
+    crop: CropConfig,
+    ops: &'static [Op],
+    augment: bool,
+    with_lab: bool,
+}
+
+impl BatchPrep<'_> {
+    fn prepare(&self, chunk: &[usize], rng: &mut rand::rngs::StdRng) -> Vec<samples::Batch> {
+        // Whole images of different sizes cannot share a batch: one batch per size.
+        let mut by_size: BTreeMap<(u32, u32), Vec<augment::Sample>> = BTreeMap::new();
+        for &i in chunk {
+            let s = draw_sample(draw_item(self.train, self.negatives, i), &self.crop, self.ops, self.augment, rng);
+            by_size.entry(s.image.dimensions()).or_default().push(s);
+        }
+        by_size.values().map(|group| batch(group, self.with_lab)).collect()
+    }
+}
+
+/// An epoch's running loss and its progress display (a bar, or without a terminal a line
+/// every tenth of the epoch).
+struct EpochProgress {
+    bar: indicatif::ProgressBar,
+    epoch: usize,
+    epochs: usize,
+    batches: usize,
+    sum: f64,
+    n: usize,
+    terms: Vec<(String, f64)>,
+}
+
+impl EpochProgress {
+    fn new(epoch: usize, epochs: usize, batches: usize) -> Self {
+        let bar = indicatif::ProgressBar::new(batches as u64).with_style(
+            indicatif::ProgressStyle::with_template("epoch {prefix} [{bar:30}] {pos}/{len} batches, {msg}, eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(format!("{epoch}/{epochs}"));
+        EpochProgress { bar, epoch, epochs, batches, sum: 0.0, n: 0, terms: Vec::new() }
+    }
+
+    fn add(&mut self, loss: f64, terms: &[(&str, f64)], images: usize) {
+        self.sum += loss * images as f64;
+        self.n += images;
+        for (i, (name, x)) in terms.iter().enumerate() {
+            if self.terms.len() <= i {
+                self.terms.push((name.to_string(), 0.0));
+            }
+            self.terms[i].1 += x * images as f64;
+        }
+    }
+
+    fn mean(&self) -> f64 {
+        self.sum / self.n.max(1) as f64
+    }
+
+    fn batch_done(&mut self) {
+        self.bar.set_message(format!("loss {:.4}", self.mean()));
+        self.bar.inc(1);
+        let done = self.bar.position() as usize;
+        if self.bar.is_hidden() && (done.is_multiple_of(self.batches.div_ceil(10).max(1)) || done == self.batches) {
+            eprintln!("epoch {}/{}: batch {done}/{}, loss {:.4}", self.epoch, self.epochs, self.batches, self.mean());
+        }
+    }
+
+    /// The epoch's mean loss and mean terms.
+    fn finish(self) -> (f64, Vec<(String, f64)>) {
+        self.bar.finish_and_clear();
+        let n = self.n.max(1) as f64;
+        (self.sum / n, self.terms.into_iter().map(|(k, v)| (k, v / n)).collect())
+    }
+}
+
 /// A run in progress: the network, its optimiser and where it stands.
 pub struct Trainer {
     pub cfg: TrainConfig,
@@ -525,11 +656,11 @@ impl Trainer {
                 (Some(_), Arch::Pid(_)) => {
                     bail!("--pretrained is for the EfficientNet-Lite variants; a PIDNet starts from --init")
                 }
-                (None, Arch::Lite(v)) => eprintln!(
+                (None, Arch::Lite(v)) if cfg.init.is_none() => eprintln!(
                     "warning: EfficientNet-{v} from scratch; --pretrained takes its ImageNet weights \
                      (scripts/setup.sh converts them to .cache/pretrained/efficientnet-{v}.safetensors)"
                 ),
-                (None, Arch::Pid(_)) => {}
+                (None, _) => {}
             }
         }
         Ok(Trainer { cfg, vs, net, opt, rows, best })
@@ -567,10 +698,11 @@ impl Trainer {
         }
     }
 
-    /// The size a draw of `item` has: the crop size (within the image), or the whole image.
-    fn draw_size(&self, item: &Item) -> (u32, u32) {
+    /// The size a draw of `item` has in `epoch`: the crop size (within the image), or the
+    /// whole image.
+    fn draw_size(&self, item: &Item, epoch: usize) -> (u32, u32) {
         let (w, h) = item.sample.image.dimensions();
-        self.cfg.crop.map_or((w, h), |(ch, cw)| (cw.min(w), ch.min(h)))
+        self.cfg.crop_at(epoch).map_or((w, h), |(ch, cw)| (cw.min(w), ch.min(h)))
     }
 
     /// The optimiser steps of `epoch`: a batch of draws of several sizes takes a step per size.
@@ -578,7 +710,9 @@ impl Trainer {
         let (order, _) = self.epoch_order(data, epoch);
         order
             .chunks(self.cfg.batch_size.max(1))
-            .map(|c| c.iter().map(|&i| self.draw_size(data.item(i))).collect::<std::collections::BTreeSet<_>>().len())
+            .map(|c| {
+                c.iter().map(|&i| self.draw_size(data.item(i), epoch)).collect::<std::collections::BTreeSet<_>>().len()
+            })
             .sum()
     }
 
@@ -609,69 +743,69 @@ impl Trainer {
         }
     }
 
-    /// One epoch of training; returns the mean loss and mean terms.
+    /// One epoch of training; returns the mean loss and mean terms. With `prefetch`, a second
+    /// thread draws, augments and stacks the next batches while this one trains on the current
+    /// batch; it takes the same random stream in the same order, so the numbers do not change.
     pub fn train_epoch(
         &mut self,
         data: &RunData,
         epoch: usize,
         total_steps: usize,
     ) -> Result<(f64, Vec<(String, f64)>)> {
-        let (order, mut rng) = self.epoch_order(data, epoch);
-        let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
+        let (order, rng) = self.epoch_order(data, epoch);
+        let prep = BatchPrep {
+            train: &data.train,
+            negatives: &data.negatives,
+            crop: CropConfig { size: self.cfg.crop_at(epoch), anchored: self.cfg.anchored },
+            ops: self.ops(),
+            augment: self.cfg.augment,
+            with_lab: self.cfg.is_boxsup(),
+        };
         let bs = self.cfg.batch_size.max(1);
-        let batches = order.len().div_ceil(bs);
-        let bar = indicatif::ProgressBar::new(batches as u64).with_style(
-            indicatif::ProgressStyle::with_template("epoch {prefix} [{bar:30}] {pos}/{len} batches, {msg}, eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar.set_prefix(format!("{}/{}", epoch, self.cfg.epochs));
-        let (mut sum, mut n) = (0.0, 0usize);
-        let mut term_sums: Vec<(String, f64)> = Vec::new();
-        let ops = self.ops();
-        for chunk in order.chunks(bs) {
-            let drawn: Vec<_> =
-                chunk.iter().map(|&i| draw_sample(data.item(i), &crop, ops, self.cfg.augment, &mut rng)).collect();
-            // Whole images of different sizes cannot share a batch: train them one size at a time.
-            let mut by_size: BTreeMap<(u32, u32), Vec<augment::Sample>> = BTreeMap::new();
-            for s in drawn {
-                by_size.entry(s.image.dimensions()).or_default().push(s);
-            }
-            for group in by_size.values() {
-                let b = batch(group, self.cfg.is_boxsup());
-                let out = self.net.forward(&b.images, true);
-                let terms = self.loss(&out, &b);
-                self.opt.zero_grad();
-                terms.total.backward();
-                self.opt.lr = self.lr_at(self.opt.step, total_steps);
-                self.opt.step();
-                let v = terms.total.double_value(&[]);
-                if !v.is_finite() {
-                    bail!("the training loss became {v} at epoch {epoch}; lower --lr");
-                }
-                sum += v * group.len() as f64;
-                n += group.len();
-                for (i, (name, x)) in terms.values().into_iter().enumerate() {
-                    if term_sums.len() <= i {
-                        term_sums.push((name.to_string(), 0.0));
+        let depth = self.cfg.prefetch;
+        let chunks: Vec<Vec<usize>> = order.chunks(bs).map(<[usize]>::to_vec).collect();
+        let mut progress = EpochProgress::new(epoch, self.cfg.epochs, chunks.len());
+        std::thread::scope(|scope| -> Result<()> {
+            let prepared: Box<dyn Iterator<Item = Vec<samples::Batch>>> = if depth == 0 {
+                let mut rng = rng;
+                Box::new(chunks.into_iter().map(move |c| prep.prepare(&c, &mut rng)))
+            } else {
+                let (tx, rx) = std::sync::mpsc::sync_channel(depth);
+                scope.spawn(move || {
+                    let mut rng = rng;
+                    for c in chunks {
+                        // The receiver is gone only when the epoch failed: stop drawing.
+                        if tx.send(prep.prepare(&c, &mut rng)).is_err() {
+                            break;
+                        }
                     }
-                    term_sums[i].1 += x * group.len() as f64;
+                });
+                Box::new(rx.into_iter())
+            };
+            for groups in prepared {
+                for b in &groups {
+                    let (v, terms) = self.train_step(b, total_steps)?;
+                    if !v.is_finite() {
+                        bail!("the training loss became {v} at epoch {epoch}; lower --lr");
+                    }
+                    progress.add(v, &terms, b.images.size()[0] as usize);
                 }
+                progress.batch_done();
             }
-            bar.set_message(format!("loss {:.4}", sum / n.max(1) as f64));
-            bar.inc(1);
-            // Without a terminal the bar is hidden: a line every tenth of the epoch instead.
-            let done = bar.position() as usize;
-            if bar.is_hidden() && (done.is_multiple_of(batches.div_ceil(10).max(1)) || done == batches) {
-                eprintln!(
-                    "epoch {epoch}/{}: batch {done}/{batches}, loss {:.4}",
-                    self.cfg.epochs,
-                    sum / n.max(1) as f64
-                );
-            }
-        }
-        bar.finish_and_clear();
-        let n = n.max(1) as f64;
-        Ok((sum / n, term_sums.into_iter().map(|(k, v)| (k, v / n)).collect()))
+            Ok(())
+        })?;
+        Ok(progress.finish())
+    }
+
+    /// One optimiser step on one batch: its loss and terms.
+    fn train_step(&mut self, b: &samples::Batch, total_steps: usize) -> Result<(f64, Vec<(&'static str, f64)>)> {
+        let out = self.net.forward(&b.images, true);
+        let terms = self.loss(&out, b);
+        self.opt.zero_grad();
+        terms.total.backward();
+        self.opt.lr = self.lr_at(self.opt.step, total_steps);
+        self.opt.step();
+        Ok((terms.total.double_value(&[]), terms.values()))
     }
 
     /// Re-estimates every BatchNorm's running statistics as the plain average over `batches`
@@ -690,7 +824,7 @@ impl Trainer {
             .collect();
         let mut avg: Vec<Tensor> = stats.iter().map(|(_, t)| t.zeros_like()).collect();
         let mut rng = rand::rngs::StdRng::seed_from_u64(mix(self.cfg.seed ^ 0x005E_EDB4, epoch as u64));
-        let crop = CropConfig { size: self.cfg.crop, anchored: self.cfg.anchored };
+        let crop = CropConfig { size: self.cfg.crop_at(epoch), anchored: self.cfg.anchored };
         let bs = self.cfg.batch_size.max(1);
         tch::no_grad(|| {
             for i in 0..batches {
@@ -700,9 +834,9 @@ impl Trainer {
                         draw_sample(item, &crop, &[], false, &mut rng)
                     })
                     .filter(|s| {
-                        data.train.first().is_none_or(|f| {
-                            self.cfg.crop.is_some() || s.image.dimensions() == f.sample.image.dimensions()
-                        })
+                        data.train
+                            .first()
+                            .is_none_or(|f| crop.size.is_some() || s.image.dimensions() == f.sample.image.dimensions())
                     })
                     .collect();
                 if group.is_empty() {
@@ -722,36 +856,39 @@ impl Trainer {
         });
     }
 
-    /// Validation loss and metrics at full image size (threshold 0.5).
+    /// Validation loss and metrics at full image size (threshold 0.5), in batches of
+    /// `val_batch` consecutive images of one size; the metrics are still per image.
     pub fn validate(&self, data: &RunData) -> Validation {
         let mut teacher = MetricsAcc::default();
         let mut human = MetricsAcc::default();
         let mut detector = MetricsAcc::default();
         let mut any_human = false;
         let (mut loss_sum, mut n) = (0.0, 0usize);
-        let crop = CropConfig { size: None, anchored: 0.0 };
-        let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+        let boxsup = self.cfg.is_boxsup();
         tch::no_grad(|| {
-            for (i, item) in data.val.iter().enumerate() {
-                let s = draw_sample(item, &crop, &[], false, &mut rng);
-                let b = batch(std::slice::from_ref(&s), self.cfg.is_boxsup());
+            for range in same_size_runs(&data.val, self.cfg.val_batch.max(1)) {
+                let group: Vec<_> = data.val[range.clone()].iter().map(|it| it.sample.clone()).collect();
+                let b = batch(&group, boxsup);
                 let out = self.net.forward(&b.images, false);
-                loss_sum += self.loss(&out, &b).total.double_value(&[]);
-                n += 1;
+                loss_sum += self.loss(&out, &b).total.double_value(&[]) * group.len() as f64;
+                n += group.len();
                 let size = b.images.size();
                 let pred =
                     out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
-                teacher.add(&counts(&pred, &b.masks));
-                // A box-supervised network is a teacher: what counts is its mask inside the boxes
-                // (and, as a detector, its whole prediction).
-                if let Some(h) = &data.val_human[i] {
-                    if self.cfg.is_boxsup() {
-                        detector.add(&counts(&pred, h));
-                        human.add(&counts(&(pred * &b.masks), h));
-                    } else {
-                        human.add(&counts(&pred, h));
+                for (k, i) in range.enumerate() {
+                    let p = pred.narrow(0, k as i64, 1);
+                    teacher.add(&counts(&p, &b.masks.narrow(0, k as i64, 1)));
+                    // A box-supervised network is a teacher: what counts is its mask inside the
+                    // boxes (and, as a detector, its whole prediction).
+                    if let Some(h) = &data.val_human[i] {
+                        if boxsup {
+                            detector.add(&counts(&p, h));
+                            human.add(&counts(&(&p * b.masks.narrow(0, k as i64, 1)), h));
+                        } else {
+                            human.add(&counts(&p, h));
+                        }
+                        any_human = true;
                     }
-                    any_human = true;
                 }
             }
         });
@@ -759,7 +896,7 @@ impl Trainer {
             loss: loss_sum / n.max(1) as f64,
             teacher: teacher.metrics(),
             human: any_human.then(|| human.metrics()),
-            detector: (any_human && self.cfg.is_boxsup()).then(|| detector.metrics()),
+            detector: (any_human && boxsup).then(|| detector.metrics()),
         }
     }
 
@@ -961,4 +1098,25 @@ pub fn show_augment(cfg: &TrainConfig, n: usize, out: &Path) -> Result<()> {
 /// A tensor of `[B, 3, H, W]` standard-normal inputs (benchmarks).
 pub fn random_batch(b: i64, h: i64, w: i64) -> Tensor {
     Tensor::randn([b, 3, h, w], (Kind::Float, Device::Cpu))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, RgbImage};
+
+    fn item(w: u32, h: u32) -> Item {
+        let sample =
+            augment::Sample { image: RgbImage::new(w, h), mask: GrayImage::new(w, h), boundary: GrayImage::new(w, h) };
+        Item { name: String::new(), sample, anchors: Vec::new() }
+    }
+
+    #[test]
+    fn validation_batches_hold_consecutive_images_of_one_size() {
+        let items: Vec<Item> =
+            [(4, 4), (4, 4), (4, 4), (8, 4), (4, 4), (4, 4)].iter().map(|&(w, h)| item(w, h)).collect();
+        assert_eq!(same_size_runs(&items, 2), vec![0..2, 2..3, 3..4, 4..6]);
+        assert_eq!(same_size_runs(&items, 8), vec![0..3, 3..4, 4..6]);
+        assert!(same_size_runs(&[], 8).is_empty());
+    }
 }
