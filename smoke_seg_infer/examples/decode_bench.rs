@@ -1,7 +1,7 @@
 //! A camera frame's CPU work before inference, three ways, side by side in one run: the `image`
-//! crate's whole-frame JPEG decode, libjpeg-turbo's whole-frame decode, and libjpeg-turbo's
-//! DCT-scaled decode (what the node does) — each followed by the pre-processing to the model
-//! input. `cargo run --release -p smoke_seg_infer --example decode_bench -- JPEG H W ROUNDS`
+//! crate's whole-frame JPEG decode, libjpeg-turbo's whole-frame decode, and what the node does
+//! (libjpeg-turbo's DCT-scaled decode where the frame is at least twice the model input, else
+//! the first) — each followed by the pre-processing to the model input. `cargo run --release -p smoke_seg_infer --example decode_bench -- JPEG H W ROUNDS`
 //! prints one JSON line per way: median milliseconds of decode and of pre-processing.
 
 use std::time::Instant;
@@ -17,10 +17,11 @@ fn image_crate(data: &[u8], _: (usize, usize)) -> Result<Pixels<'static>, Box<dy
 }
 
 fn turbo_whole(data: &[u8], _: (usize, usize)) -> Result<Pixels<'static>, Box<dyn std::error::Error>> {
-    Ok(pixels_from_bytes(data, "jpeg", &InputLimits::default(), None)?)
+    let img = turbojpeg::decompress(data, turbojpeg::PixelFormat::RGB)?;
+    Ok(Pixels::rgb8(img.width, img.height, img.pixels))
 }
 
-fn turbo_scaled(data: &[u8], at_least: (usize, usize)) -> Result<Pixels<'static>, Box<dyn std::error::Error>> {
+fn node(data: &[u8], at_least: (usize, usize)) -> Result<Pixels<'static>, Box<dyn std::error::Error>> {
     Ok(pixels_from_bytes(data, "jpeg", &InputLimits::default(), Some(at_least))?)
 }
 
@@ -37,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let data = std::fs::read(&a[0])?;
     let (h, w, rounds): (usize, usize, usize) = (a[1].parse()?, a[2].parse()?, a[3].parse()?);
     let ways: [(&str, Decoder); 3] =
-        [("image_crate_whole", image_crate), ("turbojpeg_whole", turbo_whole), ("turbojpeg_scaled", turbo_scaled)];
+        [("image_crate_whole", image_crate), ("turbojpeg_whole", turbo_whole), ("node", node)];
     let mut times: Vec<(Vec<f64>, Vec<f64>)> = ways.iter().map(|_| (Vec::new(), Vec::new())).collect();
     let mut decoded = Vec::new();
     // Alternate the ways within each round so that they share the machine's state alike.

@@ -1,11 +1,14 @@
 //! Camera messages to pixels: `sensor_msgs/Image` (rgb8, bgr8, mono8, rgba8, bgra8) is viewed in
 //! place after its layout is checked; `sensor_msgs/CompressedImage` (JPEG, PNG) is decoded.
-//! JPEGs decode with libjpeg-turbo, scaled down in the DCT domain (by 1/2, 1/4 or 1/8) as far
-//! as the model input allows, so that a frame much larger than the model input is never
-//! decoded whole: a 3840x2160 frame for the default 1024x576 input decodes at 1/2, 1920x1080;
-//! a 1920x1080 frame for a 960x540 input at 1/2. The other eighths (5/8, 3/4, ...) are not
-//! used: measured here (`decode_bench`, 1920x1080), they cost as much as the whole frame or
-//! more (7.6 ms at 5/8 against 6.9 ms whole), where 1/2 saves (5.0 ms).
+//! A JPEG at least twice the model input on both axes decodes with libjpeg-turbo, scaled down
+//! in the DCT domain by 1/2, 1/4 or 1/8 as far as the model input allows, so that a frame much
+//! larger than the model input is never decoded whole: a 3840x2160 frame for the default
+//! 1024x576 input decodes at 1/2, 1920x1080; a 1920x1080 frame for a 960x540 input at 1/2.
+//! The other eighths (5/8, 3/4, ...) are not used: measured here (`decode_bench`, 1920x1080),
+//! they cost as much as the whole frame or more (7.6 ms at 5/8 against 6.9 ms whole), where
+//! 1/2 saves (5.0 ms). Whole frames decode with the `image` crate, as every figure of the
+//! shipped models was measured with (libjpeg-turbo's whole-frame decode is no faster here,
+//! 6.9 against 7.5 ms, and differs in the last bit of some pixels).
 //! Every way a message can be bad has its own [`BadInput`] kind, which the node counts. Both
 //! refuse a message over the [`InputLimits`] before any allocation of its size: a compressed
 //! image's size comes from its header, read first.
@@ -250,15 +253,13 @@ pub fn pixels_from_bytes(
     };
     let corrupt = |message: String| BadInput::Corrupt { format: format.to_string(), message };
     limits.check(0, 0, data.len())?;
-    if image_format == image::ImageFormat::Jpeg {
-        return decode_jpeg(data, limits, at_least).map_err(|e| match e {
-            JpegError::Refused(bad) => bad,
-            JpegError::Decoder(message) => corrupt(message),
-        });
-    }
     let reader = || image::ImageReader::with_format(std::io::Cursor::new(data), image_format);
     let (w, h) = reader().into_dimensions().map_err(|e| corrupt(e.to_string()))?;
     limits.check(w, h, data.len())?;
+    let factor = jpeg_scale((w as usize, h as usize), at_least);
+    if image_format == image::ImageFormat::Jpeg && factor != turbojpeg::ScalingFactor::ONE {
+        return decode_jpeg_scaled(data, factor).map_err(|e| corrupt(e.to_string()));
+    }
     let decoded = reader().decode().map_err(|e| corrupt(e.to_string()))?;
     let rgb = decoded.into_rgb8();
     let (width, height) = (rgb.width() as usize, rgb.height() as usize);
@@ -268,36 +269,12 @@ pub fn pixels_from_bytes(
     Ok(Pixels::rgb8(width, height, rgb.into_raw()))
 }
 
-enum JpegError {
-    Refused(BadInput),
-    Decoder(String),
-}
-
-impl From<turbojpeg::Error> for JpegError {
-    fn from(e: turbojpeg::Error) -> Self {
-        JpegError::Decoder(e.to_string())
-    }
-}
-
-/// A JPEG through libjpeg-turbo: header first (size limits before any allocation), then the
-/// pixels at [`jpeg_scale`]. libjpeg-turbo's warnings (a truncated or damaged stream) count as
-/// corrupt: the frame is dropped rather than run half-grey.
-fn decode_jpeg(
-    data: &[u8],
-    limits: &InputLimits,
-    at_least: Option<(usize, usize)>,
-) -> Result<Pixels<'static>, JpegError> {
+/// A JPEG decoded by libjpeg-turbo at a reduced DCT scale (the caller has checked its size).
+/// libjpeg-turbo's warnings (a truncated or damaged stream) count as errors: the frame is
+/// dropped rather than run half-grey.
+fn decode_jpeg_scaled(data: &[u8], factor: turbojpeg::ScalingFactor) -> Result<Pixels<'static>, turbojpeg::Error> {
     let mut d = turbojpeg::Decompressor::new()?;
     let header = d.read_header(data)?;
-    if header.width == 0 || header.height == 0 {
-        return Err(JpegError::Refused(BadInput::ZeroSize {
-            width: header.width as u32,
-            height: header.height as u32,
-        }));
-    }
-    let (w, h) = (u32::try_from(header.width).unwrap_or(u32::MAX), u32::try_from(header.height).unwrap_or(u32::MAX));
-    limits.check(w, h, data.len()).map_err(JpegError::Refused)?;
-    let factor = jpeg_scale((header.width, header.height), at_least);
     d.set_scaling_factor(factor)?;
     let scaled = header.scaled(factor);
     let mut out = turbojpeg::Image {
@@ -515,6 +492,10 @@ mod tests {
         }
         assert!(worst <= 8, "scaled decode differs by {worst} levels");
         assert_eq!(scaled.to_rgb8().len(), 320 * 192 * 3, "overlays are drawn at the frame's size");
+        let mut cut = msg.clone();
+        cut.data.truncate(msg.data.len() / 2);
+        let e = pixels_from_compressed(&cut, &InputLimits::default(), Some((100, 60))).err();
+        assert_eq!(e.map(|e| e.kind()), Some("corrupt_compressed"), "a truncated JPEG, scaled");
         // A greyscale JPEG decodes to RGB too.
         let grey = image::GrayImage::from_fn(64, 48, |x, _| image::Luma([(x * 4) as u8]));
         let msg = CompressedImage { format: "jpeg".into(), data: jpeg_of(grey.into()), ..Default::default() };

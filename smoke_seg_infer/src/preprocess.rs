@@ -1,6 +1,11 @@
-//! Pixels to the model's input: a bilinear resize (half-pixel centres, as PyTorch's
-//! `align_corners=False`) to the model input size fused with the normalisation the model's
-//! metadata names, straight into an NCHW float tensor. One pass, no intermediate image.
+//! Pixels to the model's input: one resampling to the model input size fused with the
+//! normalisation the model's metadata names, straight into an NCHW float tensor. Enlarging is
+//! bilinear (half-pixel centres, as PyTorch's `align_corners=False`), in one pass. Reducing is
+//! antialiased: a triangle filter as wide as the reduction (PyTorch's `antialias=True`, PIL's
+//! bilinear), by `fast_image_resize` (SIMD) to 8-bit pixels, then the normalisation. A plain
+//! two-tap bilinear reduction skips source pixels
+//! and aliases fine texture into speckle, which the shipped model took for smoke: on the rm
+//! scene's smokeless frames (1920x1280 to 576x864) its false-positive rate was 0.40 with it.
 
 use ndarray::Array4;
 
@@ -28,6 +33,38 @@ pub(crate) fn axis_taps(src_len: usize, dst_len: usize) -> Vec<(usize, usize, f3
 /// Resizes `px` to `height` x `width` and normalises each channel: `(v / 255 - mean) / std`.
 /// Returns a 1 x 3 x height x width RGB tensor.
 pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], std: [f32; 3]) -> Array4<f32> {
+    let scale: [f32; 3] = [1.0 / (255.0 * std[0]), 1.0 / (255.0 * std[1]), 1.0 / (255.0 * std[2])];
+    let shift: [f32; 3] = [-mean[0] / std[0], -mean[1] / std[1], -mean[2] / std[2]];
+    if (px.width, px.height) == (width, height) {
+        normalise(px, scale, shift)
+    } else if px.width > width || px.height > height {
+        reduce(px, height, width, scale, shift)
+    } else {
+        enlarge(px, height, width, scale, shift)
+    }
+}
+
+/// The normalisation alone, for pixels already at the model input's size.
+fn normalise(px: &Pixels<'_>, scale: [f32; 3], shift: [f32; 3]) -> Array4<f32> {
+    let (w, h) = (px.width, px.height);
+    let mut out = Array4::<f32>::zeros((1, 3, h, w));
+    let bpp = px.format.bytes_per_pixel();
+    let offsets = px.format.rgb_offsets();
+    let buf = out.as_slice_mut().unwrap_or_default();
+    for y in 0..h {
+        let Some(src) = px.data.get(y * px.stride..y * px.stride + w * bpp) else { continue };
+        for (c, &off) in offsets.iter().enumerate() {
+            let dst = &mut buf[(c * h + y) * w..(c * h + y + 1) * w];
+            for (d, p) in dst.iter_mut().zip(src.chunks_exact(bpp)) {
+                *d = p[off] as f32 * scale[c] + shift[c];
+            }
+        }
+    }
+    out
+}
+
+/// Bilinear resampling to a size at least as large on both axes, in one pass.
+fn enlarge(px: &Pixels<'_>, height: usize, width: usize, scale: [f32; 3], shift: [f32; 3]) -> Array4<f32> {
     let mut out = Array4::<f32>::zeros((1, 3, height, width));
     let bpp = px.format.bytes_per_pixel();
     let offsets = px.format.rgb_offsets();
@@ -35,8 +72,6 @@ pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], 
     let xs: Vec<(usize, usize, f32)> =
         axis_taps(px.width, width).into_iter().map(|(x0, x1, wx)| (x0 * bpp, x1 * bpp, wx)).collect();
     let ys = axis_taps(px.height, height);
-    let scale: [f32; 3] = [1.0 / (255.0 * std[0]), 1.0 / (255.0 * std[1]), 1.0 / (255.0 * std[2])];
-    let shift: [f32; 3] = [-mean[0] / std[0], -mean[1] / std[1], -mean[2] / std[2]];
     let plane = height * width;
     let buf = out.as_slice_mut().unwrap_or_default();
     let row_len = px.width * bpp;
@@ -60,6 +95,48 @@ pub fn preprocess(px: &Pixels<'_>, height: usize, width: usize, mean: [f32; 3], 
         }
     }
     out
+}
+
+/// Antialiased resampling to a size smaller on at least one axis (fast_image_resize's
+/// convolution with its bilinear filter, which widens with the reduction), then the
+/// normalisation. Padded rows are packed first.
+fn reduce(px: &Pixels<'_>, height: usize, width: usize, scale: [f32; 3], shift: [f32; 3]) -> Array4<f32> {
+    use fast_image_resize::{images::Image, images::ImageRef, FilterType, PixelType, ResizeAlg, ResizeOptions};
+    let bpp = px.format.bytes_per_pixel();
+    let pixel_type = match bpp {
+        1 => PixelType::U8,
+        3 => PixelType::U8x3,
+        _ => PixelType::U8x4,
+    };
+    let row = px.width * bpp;
+    let packed;
+    let data: &[u8] = if px.stride == row {
+        &px.data
+    } else {
+        packed = (0..px.height)
+            .flat_map(|y| px.data.get(y * px.stride..y * px.stride + row).unwrap_or_default().iter().copied())
+            .collect::<Vec<u8>>();
+        &packed
+    };
+    let mut dst = Image::new(width as u32, height as u32, pixel_type);
+    let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear)).use_alpha(false);
+    let resized = ImageRef::new(px.width as u32, px.height as u32, data, pixel_type)
+        .map_err(|e| e.to_string())
+        .and_then(|src| fast_image_resize::Resizer::new().resize(&src, &mut dst, &options).map_err(|e| e.to_string()));
+    if resized.is_err() {
+        // Decoding guarantees a non-empty buffer of the stated layout, so this does not
+        // happen; if it did, the bilinear path still gives the model an input.
+        return enlarge(px, height, width, scale, shift);
+    }
+    let small = Pixels {
+        width,
+        height,
+        stride: width * bpp,
+        format: px.format,
+        data: std::borrow::Cow::Owned(dst.into_vec()),
+        frame_size: (width, height),
+    };
+    normalise(&small, scale, shift)
 }
 
 /// An RGB image (row-major `width` x `height` x 3 bytes) normalised with the ImageNet mean and
@@ -104,8 +181,10 @@ mod tests {
     }
 
     #[test]
-    fn downscale_by_two_averages_pairs() {
-        // mono 4x2 -> 2x1: half-pixel centres fall between source pixels
+    fn reduction_by_two_is_a_triangle_over_four_pixels() {
+        // mono 4x2 -> 2x1: output 0 is centred at source 1.0, weights 1/8, 3/8, 3/8, 1/8 over
+        // sources -1..3 (the one off the edge left out, the rest renormalised: 1/7, 3/7, 3/7),
+        // rounded to 8 bits
         let px = Pixels {
             width: 4,
             height: 2,
@@ -115,7 +194,32 @@ mod tests {
             frame_size: (4, 2),
         };
         let t = preprocess(&px, 1, 2, [0.0; 3], [1.0 / 255.0; 3]);
-        assert!((t[[0, 0, 0, 0]] - 50.0).abs() < 1e-3, "{}", t[[0, 0, 0, 0]]);
-        assert!((t[[0, 1, 0, 1]] - 225.0).abs() < 1e-3, "{}", t[[0, 1, 0, 1]]);
+        let want0 = (0.0 * 3.0 + 100.0 * 3.0 + 200.0) / 7.0;
+        let want1 = (100.0 + 200.0 * 3.0 + 250.0 * 3.0) / 7.0;
+        assert!((t[[0, 0, 0, 0]] - want0).abs() <= 1.0, "{} vs {want0}", t[[0, 0, 0, 0]]);
+        assert!((t[[0, 1, 0, 1]] - want1).abs() <= 1.0, "{} vs {want1}", t[[0, 1, 0, 1]]);
+    }
+
+    #[test]
+    fn a_reduction_does_not_alias_a_fine_pattern_into_stripes() {
+        // One-pixel vertical stripes (0, 255, ...) reduced by 15/8: a two-tap bilinear would
+        // sample them into a coarse pattern; the triangle filter gives near-uniform grey.
+        let (w, h) = (120usize, 8usize);
+        let data: Vec<u8> = (0..h).flat_map(|_| (0..w).map(|x| if x % 2 == 0 { 0 } else { 255 })).collect();
+        let px = Pixels {
+            width: w,
+            height: h,
+            stride: w,
+            format: PixelFormat::Mono8,
+            data: Cow::Owned(data),
+            frame_size: (w, h),
+        };
+        let t = preprocess(&px, 4, 64, [0.0; 3], [1.0 / 255.0; 3]);
+        let row: Vec<f32> = (1..63).map(|x| t[[0, 0, 2, x]]).collect();
+        let (lo, hi) = row.iter().fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        assert!(hi - lo < 40.0 && (lo + hi) / 2.0 > 100.0 && (lo + hi) / 2.0 < 155.0, "{lo}..{hi}");
+        // the same size is untouched, larger is bilinear: unchanged paths
+        let same = preprocess(&px, h, w, [0.0; 3], [1.0 / 255.0; 3]);
+        assert_eq!(same[[0, 0, 3, 5]], 255.0);
     }
 }

@@ -415,6 +415,14 @@ struct TrainArgs {
     /// images one by one, 22.8 s in batches of 8).
     #[arg(long, default_value_t = 1)]
     val_batch: usize,
+    /// A PIDNet's first --mimic-epochs train its backbone to reproduce this ImageNet encoder's
+    /// feature maps at strides 8 and 16 (lite0, lite1, lite2; --pretrained gives its weights),
+    /// then the run goes on with its own loss.
+    #[arg(long)]
+    mimic: Option<Arch>,
+    /// Epochs of --mimic at the start of the run.
+    #[arg(long, default_value_t = 1)]
+    mimic_epochs: usize,
     /// Write a PNG grid of N augmented samples to --out/augment.png and stop.
     #[arg(long)]
     show_augment: Option<usize>,
@@ -442,6 +450,23 @@ impl TrainArgs {
             anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
         }
         let precision = self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available);
+        let (pretrained, mimic) = match self.mimic {
+            None => (self.pretrained, None),
+            Some(teacher) => {
+                let weights = self.pretrained.context(
+                    "--mimic needs the encoder's ImageNet weights: --pretrained .cache/pretrained/efficientnet-lite0.safetensors",
+                )?;
+                if self.mimic_epochs >= self.epochs {
+                    anyhow::bail!(
+                        "--mimic-epochs {} leaves none of --epochs {} to train",
+                        self.mimic_epochs,
+                        self.epochs
+                    );
+                }
+                let m = smoke_seg_train::train::mimic::MimicConfig { teacher, weights, epochs: self.mimic_epochs };
+                (None, Some(m))
+            }
+        };
         let target = match (self.masks, self.boxes) {
             (Some(m), None) => Target::Masks(m),
             (None, Some(b)) => Target::Boxes(b),
@@ -485,7 +510,7 @@ impl TrainArgs {
             stop_after: self.stop_after,
             head_init: self.head_init,
             precision,
-            pretrained: self.pretrained,
+            pretrained,
             negative_share: if self.negatives.is_empty() { 0.0 } else { self.negative_share },
             freeze_stride: self.freeze_to_stride,
             channels_last: self
@@ -496,6 +521,7 @@ impl TrainArgs {
             crop_schedule,
             prefetch: self.prefetch,
             val_batch: self.val_batch,
+            mimic,
         };
         Ok((cfg, self.resume, self.show_augment))
     }

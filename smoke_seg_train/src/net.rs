@@ -139,6 +139,28 @@ impl Net {
         }
     }
 
+    /// A PIDNet's backbone feature maps at output strides 8 and 16 (training mode, as
+    /// `--mimic` trains them); `None` for the FPN.
+    pub fn mimic_features(&self, x: &Tensor) -> Option<[Tensor; 2]> {
+        let Net::Pid(n) = self else { return None };
+        let cl;
+        let x = if crate::pidnet::layers::channels_last_enabled() {
+            cl = crate::pidnet::layers::channels_last(x);
+            &cl
+        } else {
+            x
+        };
+        Some(n.backbone_features(x, true))
+    }
+
+    /// Channels of [`Self::mimic_features`].
+    pub fn mimic_channels(&self) -> Option<[i64; 2]> {
+        match self {
+            Net::Pid(n) => Some(n.backbone_channels()),
+            Net::Lite(_) => None,
+        }
+    }
+
     /// Smoke probability at the input's size (inference mode, no gradient).
     pub fn smoke_prob(&self, x: &Tensor) -> Tensor {
         tch::no_grad(|| {

@@ -326,6 +326,23 @@ impl PidNet {
         }
     }
 
+    /// The I-branch's feature maps at output strides 8 (`layer2`, after its ReLU) and 16
+    /// (`layer3`, after its ReLU), as `forward` computes them, and nothing after: what
+    /// `--mimic` trains.
+    pub fn backbone_features(&self, x: &Tensor, train: bool) -> [Tensor; 2] {
+        let x = self.conv1.second.forward(&self.conv1.first.forward(x, train).relu(), train).relu();
+        let x = self.layer1.forward(&x, train);
+        let s8 = self.layer2.forward(&x.relu(), train).relu();
+        let s16 = self.layer3.forward(&s8, train).relu();
+        [s8, s16]
+    }
+
+    /// Channels of [`Self::backbone_features`].
+    pub fn backbone_channels(&self) -> [i64; 2] {
+        let planes = self.variant.config().planes;
+        [planes * 2, planes * 4]
+    }
+
     /// Smoke probability at the input's resolution: `sigmoid(upsample(main logit))`, as the
     /// exported ONNX graph computes it. Inference mode, no gradient.
     pub fn smoke_prob(&self, x: &Tensor) -> Tensor {

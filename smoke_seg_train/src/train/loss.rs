@@ -134,7 +134,20 @@ pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor
         _ => zero(),
     };
     let total = &l0 * w.lambda[0] + &l1 * w.lambda[1] + &l2 * w.lambda[2] + &l3 * w.lambda[3];
-    LossTerms { total, terms: vec![("l0_p", l0), ("l1_boundary", l1), ("l2_main", l2), ("l3_bas", l3)] }
+    let [n0, n1, n2, n3] = DISTILL_TERMS;
+    LossTerms { total, terms: vec![(n0, l0), (n1, l1), (n2, l2), (n3, l3)] }
+}
+
+/// The terms [`distillation_loss`] reports, in order.
+pub const DISTILL_TERMS: [&str; 4] = ["l0_p", "l1_boundary", "l2_main", "l3_bas"];
+
+/// The terms [`boxsup_loss`] reports with these weights, in order.
+pub fn boxsup_terms(w: &BoxSupWeights) -> Vec<&'static str> {
+    let mut names = vec!["projection", "projection_p", "pairwise"];
+    if w.outside > 0.0 {
+        names.push("outside");
+    }
+    names
 }
 
 /// Dice loss between max-projections of `prob` and `boxes` on one axis (`dim` 2 or 3), per image.
@@ -217,7 +230,7 @@ pub fn boxsup_loss(
     };
     let pair = pairwise_loss(&main, lab, boxes, w);
     let mut total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);
-    let mut terms = vec![("projection", proj), ("projection_p", proj_p), ("pairwise", pair)];
+    let mut terms: Vec<(&'static str, Tensor)> = boxsup_terms(w).into_iter().zip([proj, proj_p, pair]).collect();
     if w.outside > 0.0 {
         let outside: Tensor = 1.0 - boxes;
         let bg =

@@ -6,6 +6,7 @@
 //! * [`augment`]: the method's TrivialAugment-style augmentation.
 //! * [`loss`]: the losses.
 //! * [`optim`]: AdamW with a checkpointable state.
+//! * [`mimic`]: a PIDNet backbone's start from an ImageNet encoder's feature maps (`--mimic`).
 //!
 //! A run directory holds `state.safetensors` (model + optimiser, written atomically after every
 //! epoch; `--resume` continues from it and gives the same numbers as an unbroken run),
@@ -14,6 +15,7 @@
 
 pub mod augment;
 pub mod loss;
+pub mod mimic;
 pub mod optim;
 pub mod samples;
 
@@ -136,6 +138,9 @@ pub struct TrainConfig {
     /// The metrics are per image either way.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub val_batch: usize,
+    /// The first epochs mimic an ImageNet encoder's feature maps ([`mimic`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mimic: Option<mimic::MimicConfig>,
 }
 
 fn is_zero(n: &usize) -> bool {
@@ -578,6 +583,8 @@ pub struct Trainer {
     pub opt: optim::AdamW,
     pub rows: Vec<EpochRow>,
     pub best: Option<(usize, f64)>,
+    /// `--mimic`: the teacher encoder and the adapters.
+    pub mimic: Option<mimic::Mimic>,
 }
 
 impl Trainer {
@@ -588,6 +595,7 @@ impl Trainer {
         let vs = VarStore::new(Device::Cpu);
         let mut net = Net::new(&vs.root(), cfg.variant, true);
         net.freeze_to_stride(cfg.freeze_stride);
+        let mimic = cfg.mimic.as_ref().map(|m| mimic::Mimic::new(m, &vs, &net)).transpose()?;
         let mut opt = optim::AdamW::new(&vs, cfg.lr, cfg.weight_decay);
         let mut rows = Vec::new();
         let mut best = None;
@@ -654,7 +662,9 @@ impl Trainer {
                     eprintln!("ImageNet encoder weights from {}: {report}", p.display());
                 }
                 (Some(_), Arch::Pid(_)) => {
-                    bail!("--pretrained is for the EfficientNet-Lite variants; a PIDNet starts from --init")
+                    bail!(
+                        "--pretrained is for the EfficientNet-Lite variants; a PIDNet starts from --init (or --mimic)"
+                    )
                 }
                 (None, Arch::Lite(v)) if cfg.init.is_none() => eprintln!(
                     "warning: EfficientNet-{v} from scratch; --pretrained takes its ImageNet weights \
@@ -663,7 +673,7 @@ impl Trainer {
                 (None, _) => {}
             }
         }
-        Ok(Trainer { cfg, vs, net, opt, rows, best })
+        Ok(Trainer { cfg, vs, net, opt, rows, best, mimic })
     }
 
     /// The learning rate of optimiser step `step` (0-based) of a run of `total` steps.
@@ -719,6 +729,22 @@ impl Trainer {
     /// The run's optimiser steps over all its epochs (the poly schedule's length).
     pub fn total_steps(&self, data: &RunData) -> usize {
         (1..=self.cfg.epochs).map(|e| self.steps_in_epoch(data, e)).sum()
+    }
+
+    /// With `--mimic`, every row of `metrics.csv` has the run's loss terms and the mimic terms
+    /// (NaN where an epoch had none), so that mimic and later epochs share the columns.
+    fn all_terms(&self, terms: Vec<(String, f64)>) -> Vec<(String, f64)> {
+        if self.mimic.is_none() {
+            return terms;
+        }
+        let own = match self.cfg.is_boxsup() {
+            true => loss::boxsup_terms(&self.cfg.boxsup),
+            false => loss::DISTILL_TERMS.to_vec(),
+        };
+        own.into_iter()
+            .chain(["mimic8", "mimic16"])
+            .map(|n| (n.to_string(), terms.iter().find(|(k, _)| k == n).map_or(f64::NAN, |(_, v)| *v)))
+            .collect()
     }
 
     fn ops(&self) -> &'static [Op] {
@@ -784,7 +810,7 @@ impl Trainer {
             };
             for groups in prepared {
                 for b in &groups {
-                    let (v, terms) = self.train_step(b, total_steps)?;
+                    let (v, terms) = self.train_step(b, epoch, total_steps)?;
                     if !v.is_finite() {
                         bail!("the training loss became {v} at epoch {epoch}; lower --lr");
                     }
@@ -797,10 +823,17 @@ impl Trainer {
         Ok(progress.finish())
     }
 
-    /// One optimiser step on one batch: its loss and terms.
-    fn train_step(&mut self, b: &samples::Batch, total_steps: usize) -> Result<(f64, Vec<(&'static str, f64)>)> {
-        let out = self.net.forward(&b.images, true);
-        let terms = self.loss(&out, b);
+    /// One optimiser step on one batch: its loss and terms (the mimic loss in mimic epochs).
+    fn train_step(
+        &mut self,
+        b: &samples::Batch,
+        epoch: usize,
+        total_steps: usize,
+    ) -> Result<(f64, Vec<(&'static str, f64)>)> {
+        let terms = match self.mimic.as_ref().filter(|m| m.active(epoch)) {
+            Some(m) => m.loss(&self.net, &b.images),
+            None => self.loss(&self.net.forward(&b.images, true), b),
+        };
         self.opt.zero_grad();
         terms.total.backward();
         self.opt.lr = self.lr_at(self.opt.step, total_steps);
@@ -923,7 +956,9 @@ impl Trainer {
     fn save(&self, epoch: usize, improved: bool) -> Result<()> {
         let mut meta = self.metadata(epoch);
         if improved {
-            checkpoint::save(&self.vs, &meta, &self.cfg.out.join("best.safetensors"))?;
+            // The network alone: the mimic adapters are training scaffolding.
+            let net = self.vs.variables().into_iter().filter(|(n, _)| !n.starts_with(mimic::PREFIX));
+            checkpoint::save_tensors(net, &meta, &self.cfg.out.join("best.safetensors"))?;
         }
         meta.insert("smoke_seg.run_config".into(), self.cfg.fingerprint());
         meta.insert("smoke_seg.step".into(), self.opt.step.to_string());
@@ -990,6 +1025,7 @@ impl Trainer {
         for epoch in start..=last {
             let t0 = Instant::now();
             let (train_loss, train_terms) = self.train_epoch(data, epoch, total_steps)?;
+            let train_terms = self.all_terms(train_terms);
             let train_secs = t0.elapsed().as_secs_f64();
             self.precise_bn(data, epoch, self.cfg.precise_bn);
             let v = self.validate(data);
