@@ -334,3 +334,78 @@ fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
         assert!(l.boxes.is_empty() || m.positives() > 0, "{}: empty mask", l.name);
     }
 }
+
+/// `--mimic`: the first epochs train PIDNet's backbone towards the ImageNet Lite0 encoder's
+/// feature maps (the mimic loss falls), the rest distil; the adapters stay out of the best
+/// checkpoint, which loads into a plain PIDNet-S; the flag's misuses are refused with the fix.
+#[test]
+fn a_mimic_start_learns_the_encoders_features_then_distils() {
+    let Some(shared) = shared_dir("mimic test") else { return };
+    let dir = scratch_dir("train_mimic").expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let afm = shared.join("data/afm");
+    let weights = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
+    assert!(weights.is_file(), "{} is missing: run `make setup`", weights.display());
+    let run = dir.join("mimic");
+    let base = |run: &Path| -> Vec<String> {
+        [
+            "train",
+            "--variant",
+            "s",
+            "--images",
+            s(&afm.join("images")),
+            "--masks",
+            s(&masks),
+            "--views",
+            s(&afm.join("views.csv")),
+            "--out",
+            s(run),
+            "--max-train",
+            "16",
+            "--max-val",
+            "2",
+            "--batch-size",
+            "8",
+            "--lr",
+            "1e-3",
+            "--crop",
+            "128x128",
+            "--threads",
+            "2",
+            "--no-export",
+            "--epochs",
+            "4",
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect()
+    };
+    let mut a = base(&run);
+    a.extend(["--mimic", "lite0", "--mimic-epochs", "3", "--pretrained", s(&weights)].map(String::from));
+    let log = ok(bin().args(&a).output().expect("train"));
+    assert!(log.contains("mimic teacher EfficientNet-lite0") && log.contains("288 loaded"), "{log}");
+    let (m8, m16, main) = (column(&run, "train_mimic8"), column(&run, "train_mimic16"), column(&run, "train_l2_main"));
+    assert_eq!(m8.len(), 4);
+    assert!(m8[..3].iter().chain(&m16[..3]).all(|x| x.is_finite() && *x > 0.0 && *x < 2.0), "{m8:?} {m16:?}");
+    assert!(m8[2] < m8[0] && m16[2] < m16[0], "the mimic loss falls: {m8:?} {m16:?}");
+    assert!(m8[3].is_nan() && main[3].is_finite() && main[..3].iter().all(|x| x.is_nan()), "{main:?}");
+    let best = smoke_seg_train::checkpoint::Checkpoint::read(&run.join("best.safetensors")).expect("best");
+    assert!(best.tensors.keys().all(|k| !k.starts_with("mimic.")), "the adapters stay out of best.safetensors");
+    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let _net = smoke_seg_train::net::Net::new(&vs.root(), "s".parse().expect("arch"), true);
+    best.load_into(&vs, false).expect("best.safetensors is a plain PIDNet-S checkpoint");
+
+    let refused = |variant: &str, extra: &[&str], why: &str| {
+        let mut a = base(&dir.join("refused"));
+        let v = a.iter().position(|x| x == "--variant").expect("variant flag") + 1;
+        a[v] = variant.to_string();
+        a.extend(extra.iter().map(|x| x.to_string()));
+        let o = bin().args(&a).output().expect("train");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(why), "{extra:?}: {err}");
+    };
+    refused("s", &["--mimic", "lite0"], "--mimic needs the encoder's ImageNet weights");
+    let w = s(&weights);
+    refused("s", &["--mimic", "lite0", "--mimic-epochs", "4", "--pretrained", w], "leaves none of --epochs 4");
+    refused("lite0", &["--mimic", "lite0", "--pretrained", w], "has ImageNet weights of its own");
+}
