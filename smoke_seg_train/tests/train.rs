@@ -382,8 +382,13 @@ fn a_mimic_start_learns_the_encoders_features_then_distils() {
     };
     let mut a = base(&run);
     a.extend(["--mimic", "lite0", "--mimic-epochs", "3", "--pretrained", s(&weights)].map(String::from));
-    let log = ok(bin().args(&a).output().expect("train"));
+    // Two epochs, then resumed to the end: the stored rows hold the terms an epoch had not.
+    let mut first = a.clone();
+    first.extend(["--stop-after", "2"].map(String::from));
+    let log = ok(bin().args(&first).output().expect("train"));
     assert!(log.contains("mimic teacher EfficientNet-lite0") && log.contains("288 loaded"), "{log}");
+    a.push("--resume".into());
+    ok(bin().args(&a).output().expect("resume"));
     let (m8, m16, main) = (column(&run, "train_mimic8"), column(&run, "train_mimic16"), column(&run, "train_l2_main"));
     assert_eq!(m8.len(), 4);
     assert!(m8[..3].iter().chain(&m16[..3]).all(|x| x.is_finite() && *x > 0.0 && *x < 2.0), "{m8:?} {m16:?}");

@@ -251,6 +251,8 @@ impl TrainConfig {
 pub struct EpochRow {
     pub epoch: usize,
     pub train_loss: f64,
+    /// NaN where the epoch had no such term (`--mimic`), which JSON stores as null.
+    #[serde(deserialize_with = "terms_with_nan")]
     pub train_terms: Vec<(String, f64)>,
     pub val_loss: f64,
     pub val_teacher: crate::metrics::Metrics,
@@ -258,6 +260,12 @@ pub struct EpochRow {
     /// Box supervision: the whole prediction (not only inside the boxes) against the human masks.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val_detector: Option<crate::metrics::Metrics>,
+}
+
+/// Loss terms as stored in a run's state: a null value (JSON has no NaN) reads back as NaN.
+fn terms_with_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<(String, f64)>, D::Error> {
+    let terms: Vec<(String, Option<f64>)> = serde::Deserialize::deserialize(d)?;
+    Ok(terms.into_iter().map(|(k, v)| (k, v.unwrap_or(f64::NAN))).collect())
 }
 
 impl EpochRow {
