@@ -237,7 +237,11 @@ pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out
     }
     let series: Vec<crate::pictures::Series<'_>> =
         lines.iter().map(|(name, points)| crate::pictures::Series { name, points: points.clone() }).collect();
-    let chart = crate::pictures::line_chart(&format!("{column} against training hours"), "hours", &series, 900, 500);
+    // The title names the column the lines show: one for all, else "validation mIoU".
+    let mut columns: Vec<&str> = runs.iter().map(|(_, _, own)| own.as_deref().unwrap_or(column)).collect();
+    columns.dedup();
+    let shown = if columns.len() == 1 { columns[0] } else { "validation mIoU" };
+    let chart = crate::pictures::line_chart(&format!("{shown} against training hours"), "hours", &series, 900, 500);
     crate::pictures::save_png(&chart, out)?;
     Ok(lines)
 }
