@@ -168,7 +168,7 @@ impl Pixels<'_> {
         out
     }
 
-    /// Packed RGB8 pixels at their own size, as one buffer (copied only when not already so).
+    /// Packed RGB8 pixels (`width * 3` bytes a row, no padding) of a frame of their own size.
     pub fn rgb8(width: usize, height: usize, data: Vec<u8>) -> Pixels<'static> {
         Pixels {
             width,
@@ -258,7 +258,7 @@ pub fn pixels_from_bytes(
     limits.check(w, h, data.len())?;
     let factor = jpeg_scale((w as usize, h as usize), at_least);
     if image_format == image::ImageFormat::Jpeg && factor != turbojpeg::ScalingFactor::ONE {
-        return decode_jpeg_scaled(data, factor).map_err(|e| corrupt(e.to_string()));
+        return decode_jpeg_scaled(data, (w as usize, h as usize), factor).map_err(|e| corrupt(e.to_string()));
     }
     let decoded = reader().decode().map_err(|e| corrupt(e.to_string()))?;
     let rgb = decoded.into_rgb8();
@@ -269,24 +269,28 @@ pub fn pixels_from_bytes(
     Ok(Pixels::rgb8(width, height, rgb.into_raw()))
 }
 
-/// A JPEG decoded by libjpeg-turbo at a reduced DCT scale (the caller has checked its size).
-/// libjpeg-turbo's warnings (a truncated or damaged stream) count as errors: the frame is
-/// dropped rather than run half-grey.
-fn decode_jpeg_scaled(data: &[u8], factor: turbojpeg::ScalingFactor) -> Result<Pixels<'static>, turbojpeg::Error> {
+/// A `frame` (width, height) JPEG, its size read and checked by the caller, decoded by
+/// libjpeg-turbo at a reduced DCT scale. libjpeg-turbo's warnings (a truncated or damaged
+/// stream) count as errors: the frame is dropped rather than run half-grey.
+fn decode_jpeg_scaled(
+    data: &[u8],
+    frame: (usize, usize),
+    factor: turbojpeg::ScalingFactor,
+) -> Result<Pixels<'static>, turbojpeg::Error> {
     let mut d = turbojpeg::Decompressor::new()?;
-    let header = d.read_header(data)?;
     d.set_scaling_factor(factor)?;
-    let scaled = header.scaled(factor);
+    let (width, height) = (factor.scale(frame.0), factor.scale(frame.1));
     let mut out = turbojpeg::Image {
-        pixels: vec![0u8; scaled.width * scaled.height * 3],
-        width: scaled.width,
-        pitch: scaled.width * 3,
-        height: scaled.height,
+        pixels: vec![0u8; width * height * 3],
+        width,
+        pitch: width * 3,
+        height,
         format: turbojpeg::PixelFormat::RGB,
     };
+    // (`decompress` checks the stream's own header against this output size.)
     d.decompress(data, out.as_deref_mut())?;
-    let mut px = Pixels::rgb8(scaled.width, scaled.height, out.pixels);
-    px.frame_size = (header.width, header.height);
+    let mut px = Pixels::rgb8(width, height, out.pixels);
+    px.frame_size = frame;
     Ok(px)
 }
 

@@ -123,13 +123,7 @@ impl Net {
     /// The logits (float32 whatever the convolutions ran in), at the network's output stride.
     pub fn forward(&self, x: &Tensor, train: bool) -> PidNetOutput {
         let f = |t: Tensor| t.to_kind(Kind::Float);
-        let cl;
-        let x = if crate::pidnet::layers::channels_last_enabled() {
-            cl = crate::pidnet::layers::channels_last(x);
-            &cl
-        } else {
-            x
-        };
+        let x = &input_layout(x);
         match self {
             Net::Pid(n) => {
                 let o = n.forward(x, train);
@@ -143,14 +137,7 @@ impl Net {
     /// `--mimic` trains them); `None` for the FPN.
     pub fn mimic_features(&self, x: &Tensor) -> Option<[Tensor; 2]> {
         let Net::Pid(n) = self else { return None };
-        let cl;
-        let x = if crate::pidnet::layers::channels_last_enabled() {
-            cl = crate::pidnet::layers::channels_last(x);
-            &cl
-        } else {
-            x
-        };
-        Some(n.backbone_features(x, true))
+        Some(n.backbone_features(&input_layout(x), true))
     }
 
     /// Channels of [`Self::mimic_features`].
@@ -191,5 +178,15 @@ impl Net {
             Net::Pid(n) => n.onnx(g, x, hw8),
             Net::Lite(n) => n.onnx(g, x),
         }
+    }
+}
+
+/// The network input in the memory order the convolutions run in: channels-last when switched
+/// on, else as given (a shallow copy).
+fn input_layout(x: &Tensor) -> Tensor {
+    if crate::pidnet::layers::channels_last_enabled() {
+        crate::pidnet::layers::channels_last(x)
+    } else {
+        x.shallow_clone()
     }
 }

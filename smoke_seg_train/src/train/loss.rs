@@ -230,15 +230,15 @@ pub fn boxsup_loss(
     };
     let pair = pairwise_loss(&main, lab, boxes, w);
     let mut total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);
-    let mut terms: Vec<(&'static str, Tensor)> = boxsup_terms(w).into_iter().zip([proj, proj_p, pair]).collect();
+    let mut values = vec![proj, proj_p, pair];
     if w.outside > 0.0 {
         let outside: Tensor = 1.0 - boxes;
         let bg =
             main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean);
         total += &bg * w.outside;
-        terms.push(("outside", bg));
+        values.push(bg);
     }
-    LossTerms { total, terms }
+    LossTerms { total, terms: boxsup_terms(w).into_iter().zip(values).collect() }
 }
 
 #[cfg(test)]

@@ -21,6 +21,9 @@ use crate::train::loss::LossTerms;
 /// The output strides whose feature maps are mimicked.
 pub const STRIDES: [i64; 2] = [8, 16];
 
+/// The terms the mimic loss reports, one per stride of [`STRIDES`].
+pub const TERMS: [&str; 2] = ["mimic8", "mimic16"];
+
 /// Variable-name prefix of the adapters in the run's var store.
 pub const PREFIX: &str = "mimic.";
 
@@ -84,7 +87,7 @@ impl Mimic {
         let features = student.mimic_features(images).unwrap_or_default();
         let mut total = Tensor::zeros([], (Kind::Float, Device::Cpu));
         let mut terms = Vec::new();
-        for ((f, t), (a, name)) in features.iter().zip(&targets).zip(self.adapters.iter().zip(["mimic8", "mimic16"])) {
+        for ((f, t), (a, name)) in features.iter().zip(&targets).zip(self.adapters.iter().zip(TERMS)) {
             let t = t.to_kind(Kind::Float);
             let s = a.forward(f).to_kind(Kind::Float);
             // TensorFlow-"same" padding can leave the teacher a row or column larger.

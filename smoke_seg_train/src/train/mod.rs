@@ -750,7 +750,7 @@ impl Trainer {
             false => loss::DISTILL_TERMS.to_vec(),
         };
         own.into_iter()
-            .chain(["mimic8", "mimic16"])
+            .chain(mimic::TERMS)
             .map(|n| (n.to_string(), terms.iter().find(|(k, _)| k == n).map_or(f64::NAN, |(_, v)| *v)))
             .collect()
     }
@@ -818,7 +818,7 @@ impl Trainer {
             };
             for groups in prepared {
                 for b in &groups {
-                    let (v, terms) = self.train_step(b, epoch, total_steps)?;
+                    let (v, terms) = self.train_step(b, epoch, total_steps);
                     if !v.is_finite() {
                         bail!("the training loss became {v} at epoch {epoch}; lower --lr");
                     }
@@ -832,12 +832,7 @@ impl Trainer {
     }
 
     /// One optimiser step on one batch: its loss and terms (the mimic loss in mimic epochs).
-    fn train_step(
-        &mut self,
-        b: &samples::Batch,
-        epoch: usize,
-        total_steps: usize,
-    ) -> Result<(f64, Vec<(&'static str, f64)>)> {
+    fn train_step(&mut self, b: &samples::Batch, epoch: usize, total_steps: usize) -> (f64, Vec<(&'static str, f64)>) {
         let terms = match self.mimic.as_ref().filter(|m| m.active(epoch)) {
             Some(m) => m.loss(&self.net, &b.images),
             None => self.loss(&self.net.forward(&b.images, true), b),
@@ -846,7 +841,7 @@ impl Trainer {
         terms.total.backward();
         self.opt.lr = self.lr_at(self.opt.step, total_steps);
         self.opt.step();
-        Ok((terms.total.double_value(&[]), terms.values()))
+        (terms.total.double_value(&[]), terms.values())
     }
 
     /// Re-estimates every BatchNorm's running statistics as the plain average over `batches`
