@@ -150,6 +150,10 @@ struct TeachArgs {
     /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
     #[arg(long)]
     ort_path: Option<PathBuf>,
+    /// boxsup: also write the network's probabilities inside the boxes to --out/soft/ (for
+    /// `train --soft-targets`).
+    #[arg(long)]
+    soft: bool,
 }
 
 #[derive(clap::Args)]
@@ -328,6 +332,10 @@ struct TrainArgs {
     /// `selected` ones (PIDNet's reference; the shipped student's choice).
     #[arg(long, value_enum, default_value = "all")]
     bas_norm: smoke_seg_train::train::loss::BasNorm,
+    /// Distillation: weight W in (0, 1] of the teacher's probabilities (`<masks>/soft/`, written
+    /// by `teach --soft`) in the segmentation targets, (1 - W) mask + W probability.
+    #[arg(long, default_value_t = 0.0)]
+    soft_targets: f64,
     /// Box supervision: weight of the pairwise colour-affinity term, and the steps it ramps in over.
     #[arg(long, default_value_t = 1.0)]
     pairwise_weight: f64,
@@ -449,6 +457,12 @@ impl TrainArgs {
         if self.stop_after == Some(0) {
             anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
         }
+        if !(0.0..=1.0).contains(&self.soft_targets) {
+            anyhow::bail!("--soft-targets {} must be in [0, 1]", self.soft_targets);
+        }
+        if self.soft_targets > 0.0 && self.masks.is_none() {
+            anyhow::bail!("--soft-targets distils a teacher's probabilities: it takes --masks, not --boxes");
+        }
         let precision = self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available);
         let (pretrained, mimic) = match self.mimic {
             None => (self.pretrained, None),
@@ -491,6 +505,7 @@ impl TrainArgs {
                 t: self.bas_threshold,
                 pos_weight: self.pos_weight,
                 bas_norm: self.bas_norm,
+                soft: self.soft_targets,
             },
             boxsup: loss::BoxSupWeights {
                 pairwise: self.pairwise_weight,
@@ -646,14 +661,18 @@ fn teach(args: TeachArgs) -> Result<()> {
         prompts,
         jitter,
         ort_path,
+        soft,
     } = args;
+    if soft && teacher != "boxsup" {
+        anyhow::bail!("--soft writes a network's probabilities: it takes --teacher boxsup, not {teacher}");
+    }
     use smoke_seg_train::teach;
     let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
     for s in &skipped {
         eprintln!("warning: {s}");
     }
     let s = match teacher.as_str() {
-        "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l)), true)?,
+        "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l).into()), false, true)?,
         "boxsup" => {
             let ck = checkpoint.context(
                 "--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)",
@@ -662,7 +681,7 @@ fn teach(args: TeachArgs) -> Result<()> {
                 &ck,
                 teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
             )?;
-            teach::teach(&labelled, &out, |l| t.mask(l), true)?
+            teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?
         }
         "sam" => {
             let (Some(enc), Some(dec)) = (sam_encoder, sam_decoder) else {
@@ -670,7 +689,7 @@ fn teach(args: TeachArgs) -> Result<()> {
             };
             let cfg = teach::sam::SamConfig { margin, prompts, jitter, seed: 0 };
             let mut t = teach::sam::SamTeacher::load(&enc, &dec, ort_path.as_deref(), cfg)?;
-            teach::teach(&labelled, &out, |l| t.mask(l), true)?
+            teach::teach(&labelled, &out, |l| t.mask(l).map(Into::into), false, true)?
         }
         other => anyhow::bail!("unknown teacher {other:?} (available: box, boxsup, sam)"),
     };

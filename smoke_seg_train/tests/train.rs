@@ -1,6 +1,7 @@
 //! `train` on tiny real subsets of the AI For Mankind set: it learns (overfits 16 images),
 //! a killed run resumes to the same numbers as an unbroken one, box supervision trains a
-//! boxsup teacher that writes a mask for every image.
+//! boxsup teacher that writes a mask (and a probability map) for every image, soft targets
+//! train from those maps.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -278,7 +279,7 @@ fn metrics_rows(run: &Path) -> usize {
 }
 
 #[test]
-fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
+fn a_box_supervised_teacher_writes_a_mask_and_probabilities_for_every_image() {
     let Some(shared) = shared_dir("boxsup teacher test") else { return };
     let dir = scratch_dir("boxsup_teacher").expect("scratch");
     let afm = shared.join("data/afm");
@@ -319,20 +320,62 @@ fn a_box_supervised_teacher_writes_a_mask_for_every_image() {
     assert!(pairwise.iter().all(|p| p.is_finite() && *p >= 0.0), "{pairwise:?}");
     let out = dir.join("masks");
     let log = ok(bin()
-        .args(["teach", "--teacher", "boxsup", "--checkpoint", s(&run.join("best.safetensors"))])
+        .args(["teach", "--teacher", "boxsup", "--soft", "--checkpoint", s(&run.join("best.safetensors"))])
         .args(["--boxes", s(&afm.join("boxes")), "--images", s(&afm.join("images")), "--out", s(&out)])
         .output()
         .expect("teach"));
     assert!(log.contains("1876 masks written"), "{log}");
     let boxes =
         smoke_seg_train::data::boxes::read_voc_dir(&afm.join("boxes"), &afm.join("images"), "smoke").expect("boxes").0;
-    // Every mask lies inside its image's boxes and is not empty where there are boxes.
+    // Every mask lies inside its image's boxes and is not empty where there are boxes; its
+    // probability map is 0 outside the boxes and above the teacher's threshold (0.5) where the
+    // mask is smoke, at most at it where the mask is not.
+    use smoke_seg_train::data::masks::{read_mask, read_soft, soft_path};
     for l in boxes.iter().step_by(97) {
-        let m = smoke_seg_train::data::masks::read_mask(&out.join(format!("{}.png", l.name))).expect("mask");
+        let m = read_mask(&out.join(format!("{}.png", l.name))).expect("mask");
         let inside = smoke_seg_train::teach::box_mask(l);
         assert!(m.data.iter().zip(&inside.data).all(|(p, b)| *p == 0 || *b == 1), "{}: mask outside its boxes", l.name);
         assert!(l.boxes.is_empty() || m.positives() > 0, "{}: empty mask", l.name);
+        let soft = read_soft(&soft_path(&out, &l.name)).expect("probability map");
+        for ((p, m), b) in soft.as_raw().iter().zip(&m.data).zip(&inside.data) {
+            assert!(*b == 1 || *p == 0, "{}: probability outside its boxes", l.name);
+            assert!(if *m == 1 { *p >= 128 } else { *p <= 128 }, "{}: probability {p} against mask {m}", l.name);
+        }
     }
+    soft_targets_distil_and_need_their_maps(&afm, &dir, &out);
+}
+
+/// `train --soft-targets` on the probability maps of `masks`: it trains; without the maps, or
+/// from a teacher without probabilities, it is refused with the fix.
+fn soft_targets_distil_and_need_their_maps(afm: &Path, dir: &Path, masks: &Path) {
+    let train = |masks: &Path, run: &str| {
+        let mut c = bin();
+        c.args(["train", "--variant", "s", "--images", s(&afm.join("images")), "--masks", s(masks)])
+            .args(["--views", s(&afm.join("views.csv")), "--out", s(&dir.join(run)), "--soft-targets", "0.5"])
+            .args(["--max-train", "8", "--max-val", "2", "--epochs", "1", "--batch-size", "8", "--crop", "128x128"])
+            .args(["--no-export"]);
+        c.output().expect("train")
+    };
+    ok(train(masks, "soft"));
+    let main = column(&dir.join("soft"), "train_l2_main");
+    assert!(main.len() == 1 && main[0].is_finite() && main[0] > 0.0, "{main:?}");
+    let config = std::fs::read_to_string(dir.join("soft/config.json")).expect("config.json");
+    assert!(config.contains("\"soft\": 0.5"), "{config}");
+    let hard_only = dir.join("hard_only");
+    std::fs::create_dir_all(&hard_only).expect("dir");
+    let name = std::fs::read_dir(masks).expect("masks").filter_map(|e| e.ok()).find(|e| e.path().is_file());
+    let name = name.expect("a mask").file_name();
+    std::fs::copy(masks.join(&name), hard_only.join(&name)).expect("copy a mask");
+    let o = train(&hard_only, "refused");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("teach --teacher boxsup --soft"), "{err}");
+    let o = bin()
+        .args(["teach", "--teacher", "box", "--soft", "--boxes", s(&afm.join("boxes")), "--images"])
+        .args([s(&afm.join("images")), "--out", s(&dir.join("box_soft"))])
+        .output()
+        .expect("teach");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("it takes --teacher boxsup"), "{err}");
 }
 
 /// `--mimic`: the first epochs train PIDNet's backbone towards the ImageNet Lite0 encoder's

@@ -1,5 +1,7 @@
 //! Mask folders: one PNG per image, named after it. Values 0/255, 0/1, or a palette where any
-//! non-zero index is smoke, all read as a 0/1 mask.
+//! non-zero index is smoke, all read as a 0/1 mask. A teacher that has probabilities
+//! (`teach --soft`) also writes them beside its masks, in [`SOFT_DIR`]: 8-bit grey PNGs of
+//! probability x 255.
 
 use std::path::{Path, PathBuf};
 
@@ -58,6 +60,31 @@ pub fn write_mask(path: &Path, mask: &Mask) -> Result<(), MaskError> {
     std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
 }
 
+/// Sub-folder of a mask folder with the teacher's probability maps (`teach --soft`).
+pub const SOFT_DIR: &str = "soft";
+
+/// Where the probability map of image `name` lies in mask folder `dir`.
+pub fn soft_path(dir: &Path, name: &str) -> PathBuf {
+    dir.join(SOFT_DIR).join(format!("{name}.png"))
+}
+
+/// Reads a probability map (8-bit grey PNG, probability x 255); other pixel formats are refused.
+pub fn read_soft(path: &Path) -> Result<image::GrayImage, MaskError> {
+    let err = |message: String| MaskError::Read { path: path.into(), message };
+    match image::open(path).map_err(|e| err(e.to_string()))? {
+        image::DynamicImage::ImageLuma8(g) => Ok(g),
+        other => Err(err(format!("a probability map is 8-bit grey, this is {:?}", other.color()))),
+    }
+}
+
+/// Writes a probability map atomically.
+pub fn write_soft(path: &Path, soft: &image::GrayImage) -> Result<(), MaskError> {
+    let err = |message: String| MaskError::Read { path: path.into(), message };
+    let tmp = path.with_extension("png.tmp");
+    soft.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
+    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -73,5 +100,17 @@ mod tests {
         assert_eq!(read_mask(&dir.join("b.png")).expect("read 0/1"), m);
         std::fs::write(dir.join("c.png"), b"not a png").expect("write");
         assert!(read_mask(&dir.join("c.png")).expect_err("corrupt").to_string().contains("c.png"));
+    }
+
+    #[test]
+    fn probability_maps_round_trip_and_refuse_colour() {
+        let dir = std::env::temp_dir().join(format!("soft_{}", std::process::id()));
+        std::fs::create_dir_all(dir.join(SOFT_DIR)).expect("dir");
+        let p = image::GrayImage::from_raw(3, 1, vec![0, 128, 255]).expect("img");
+        write_soft(&soft_path(&dir, "a"), &p).expect("write");
+        assert_eq!(read_soft(&soft_path(&dir, "a")).expect("read"), p);
+        image::RgbImage::new(2, 2).save(soft_path(&dir, "rgb")).expect("save");
+        let e = read_soft(&soft_path(&dir, "rgb")).expect_err("colour").to_string();
+        assert!(e.contains("rgb.png") && e.contains("8-bit grey"), "{e}");
     }
 }

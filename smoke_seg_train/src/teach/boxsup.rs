@@ -13,6 +13,7 @@ use crate::checkpoint::Checkpoint;
 use crate::data::masks::Mask;
 use crate::data::{BBox, Labelled};
 use crate::net::Net;
+use crate::teach::Taught;
 
 /// Settings of the boxsup teacher.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,24 +75,29 @@ impl BoxSupTeacher {
         Vec::<f32>::try_from(&prob).unwrap_or_default()
     }
 
-    /// The teacher's mask for one labelled image.
-    pub fn mask(&self, l: &Labelled) -> Result<Mask> {
+    /// The teacher's mask and its probability map (x 255): the network's probability inside the
+    /// boxes where it is used, 255 inside the boxes it left to the filled box, 0 outside the boxes
+    /// (the mask's own support).
+    pub fn mask_and_probs(&self, l: &Labelled) -> Result<Taught> {
         let rgb =
             image::open(&l.image).with_context(|| format!("cannot decode image {}", l.image.display()))?.to_rgb8();
         let (w, h) = rgb.dimensions();
         let mut data = vec![0u8; (w * h) as usize];
+        let mut soft = image::GrayImage::new(w, h);
         for b in &l.boxes {
             let win = window_around(b, w, h, self.cfg.min_window);
             let prob = self.window_prob(&rgb, win);
             let (bx0, by0) = (b.x0.floor().max(0.0) as u32, b.y0.floor().max(0.0) as u32);
             let (bx1, by1) = ((b.x1.ceil() as u32).min(w), (b.y1.ceil() as u32).min(h));
-            let inside = |x: u32, y: u32| {
-                x >= win.0
-                    && y >= win.1
-                    && x < win.0 + win.2
-                    && y < win.1 + win.3
-                    && prob[((y - win.1) * win.2 + (x - win.0)) as usize] > self.cfg.threshold
+            let prob_at = |x: u32, y: u32| -> f32 {
+                let in_window = x >= win.0 && y >= win.1 && x < win.0 + win.2 && y < win.1 + win.3;
+                if in_window {
+                    prob[((y - win.1) * win.2 + (x - win.0)) as usize]
+                } else {
+                    0.0
+                }
             };
+            let inside = |x: u32, y: u32| prob_at(x, y) > self.cfg.threshold;
             let area = ((bx1 - bx0) * (by1 - by0)).max(1);
             let hits =
                 (by0..by1).flat_map(|y| (bx0..bx1).map(move |x| (x, y))).filter(|&(x, y)| inside(x, y)).count() as u32;
@@ -101,10 +107,13 @@ impl BoxSupTeacher {
                     if use_box || inside(x, y) {
                         data[(y * w + x) as usize] = 1;
                     }
+                    let p = if use_box { 255 } else { (prob_at(x, y) * 255.0).round().clamp(0.0, 255.0) as u8 };
+                    let v = &mut soft.get_pixel_mut(x, y).0[0];
+                    *v = (*v).max(p);
                 }
             }
         }
-        Ok(Mask { width: w, height: h, data })
+        Ok(Taught { mask: Mask { width: w, height: h, data }, soft: Some(soft) })
     }
 }
 

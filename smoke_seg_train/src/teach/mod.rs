@@ -1,5 +1,6 @@
 //! Teachers turn an image's boxes into a pseudo-mask, and `teach` runs one over a whole dataset:
-//! one mask PNG per image, resumable (masks already written are kept), with progress.
+//! one mask PNG per image (with `--soft`, the teacher's probability map beside it, in `soft/`),
+//! resumable (files already written are kept), with progress.
 //! The `box` teacher (filled boxes) is the method's direct box-supervision baseline; [`boxsup`]
 //! runs a box-supervised PIDNet-M/L, [`sam`] a box-prompted Segment Anything model.
 
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 pub use crate::data::box_mask;
-use crate::data::masks::{write_mask, Mask};
+use crate::data::masks::{soft_path, write_mask, write_soft, Mask, SOFT_DIR};
 use crate::data::{Labelled, Skipped};
 
 /// What a `teach` run did.
@@ -22,14 +23,30 @@ pub struct TeachSummary {
     pub skipped: Vec<Skipped>,
 }
 
-/// Writes `<out>/<name>.png` for every labelled image with `teacher`, keeping masks already there.
+/// What a teacher makes of one image: its mask and, for a teacher with probabilities, the
+/// probability map (x 255, the mask's size).
+pub struct Taught {
+    pub mask: Mask,
+    pub soft: Option<image::GrayImage>,
+}
+
+impl From<Mask> for Taught {
+    fn from(mask: Mask) -> Self {
+        Taught { mask, soft: None }
+    }
+}
+
+/// Writes `<out>/<name>.png` for every labelled image with `teacher` and, with `soft`, its
+/// probability map `<out>/soft/<name>.png`; images whose files are all there are kept.
 pub fn teach(
     labelled: &[Labelled],
     out: &Path,
-    mut teacher: impl FnMut(&Labelled) -> Result<Mask>,
+    mut teacher: impl FnMut(&Labelled) -> Result<Taught>,
+    soft: bool,
     progress: bool,
 ) -> Result<TeachSummary> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let dir = if soft { out.join(SOFT_DIR) } else { out.to_path_buf() };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let bar =
         if progress { indicatif::ProgressBar::new(labelled.len() as u64) } else { indicatif::ProgressBar::hidden() };
     bar.set_style(
@@ -39,12 +56,16 @@ pub fn teach(
     let mut s = TeachSummary::default();
     for l in labelled {
         let path: PathBuf = out.join(format!("{}.png", l.name));
-        if path.is_file() {
+        let soft_file = soft.then(|| soft_path(out, &l.name));
+        if path.is_file() && soft_file.as_ref().is_none_or(|p| p.is_file()) {
             s.kept += 1;
         } else {
             match teacher(l) {
-                Ok(m) => {
-                    write_mask(&path, &m)?;
+                Ok(t) => {
+                    if let Some(p) = &soft_file {
+                        write_soft(p, t.soft.as_ref().context("this teacher has no probabilities (--soft)")?)?;
+                    }
+                    write_mask(&path, &t.mask)?;
                     s.written += 1;
                 }
                 Err(e) => s.skipped.push(Skipped { path: l.image.clone(), reason: format!("{e:#}") }),

@@ -1,7 +1,7 @@
 //! Training augmentation, as the method: a horizontal flip half the time, plus one operation
 //! drawn uniformly per sample with a uniformly random strength (TrivialAugment style). Geometric
-//! operations move the image, the mask and the boundary labels with one transform (bilinear for
-//! the image, nearest for the labels), so the three stay aligned.
+//! operations move the image and its label planes (mask, boundary, soft targets) with one
+//! transform (bilinear for the image, nearest for the labels), so they stay aligned.
 
 use image::{GrayImage, Rgb, RgbImage};
 use imageproc::geometric_transformations::{warp, Border, Interpolation, Projection};
@@ -13,6 +13,26 @@ pub struct Sample {
     pub image: RgbImage,
     pub mask: GrayImage,
     pub boundary: GrayImage,
+    /// The teacher's smoke probability x 255 (`--soft-targets`); `None`: the mask stands in.
+    pub soft: Option<GrayImage>,
+}
+
+impl Sample {
+    /// An image with empty labels (a smokeless frame).
+    pub fn smokeless(image: RgbImage) -> Self {
+        let (w, h) = image.dimensions();
+        Sample { image, mask: GrayImage::new(w, h), boundary: GrayImage::new(w, h), soft: None }
+    }
+
+    /// The same geometric change applied to the image (`image`) and every label plane (`label`).
+    pub fn transformed(&self, image: impl Fn(&RgbImage) -> RgbImage, label: impl Fn(&GrayImage) -> GrayImage) -> Self {
+        Sample {
+            image: image(&self.image),
+            mask: label(&self.mask),
+            boundary: label(&self.boundary),
+            soft: self.soft.as_ref().map(&label),
+        }
+    }
 }
 
 /// The operations TrivialAugment draws from.
@@ -55,11 +75,10 @@ impl Op {
 
 /// Applies the same projective map to image (bilinear) and labels (nearest).
 fn warp_all(s: &Sample, p: &Projection) -> Sample {
-    Sample {
-        image: warp(&s.image, *p, Interpolation::Bilinear, Border::Constant(Rgb([0, 0, 0]))),
-        mask: warp(&s.mask, *p, Interpolation::Nearest, Border::Constant(image::Luma([0]))),
-        boundary: warp(&s.boundary, *p, Interpolation::Nearest, Border::Constant(image::Luma([0]))),
-    }
+    s.transformed(
+        |i| warp(i, *p, Interpolation::Bilinear, Border::Constant(Rgb([0, 0, 0]))),
+        |l| warp(l, *p, Interpolation::Nearest, Border::Constant(image::Luma([0]))),
+    )
 }
 
 fn corners(w: f32, h: f32) -> [(f32, f32); 4] {
@@ -82,11 +101,7 @@ pub fn apply(op: Op, strength: f32, s: &Sample, rng: &mut impl Rng) -> Sample {
                 None => s.clone(),
             }
         }
-        Op::VFlip => Sample {
-            image: image::imageops::flip_vertical(&s.image),
-            mask: image::imageops::flip_vertical(&s.mask),
-            boundary: image::imageops::flip_vertical(&s.boundary),
-        },
+        Op::VFlip => s.transformed(image::imageops::flip_vertical, image::imageops::flip_vertical),
         Op::Rotate => {
             let a = sign * strength * 30f32.to_radians();
             let (cx, cy) = (w / 2.0, h / 2.0);
@@ -200,11 +215,7 @@ fn map_image(s: &Sample, f: impl Fn([u8; 3]) -> [u8; 3]) -> Sample {
 /// uniform strength. Returns the sample and the operation drawn.
 pub fn augment(s: Sample, ops: &[Op], rng: &mut impl Rng) -> (Sample, Option<Op>) {
     let s = if rng.random_bool(0.5) {
-        Sample {
-            image: image::imageops::flip_horizontal(&s.image),
-            mask: image::imageops::flip_horizontal(&s.mask),
-            boundary: image::imageops::flip_horizontal(&s.boundary),
-        }
+        s.transformed(image::imageops::flip_horizontal, image::imageops::flip_horizontal)
     } else {
         s
     };
@@ -229,11 +240,12 @@ mod tests {
             image: RgbImage::from_fn(w, h, |x, y| if inside(x, y) { Rgb([255, 255, 255]) } else { Rgb([0, 0, 0]) }),
             mask: GrayImage::from_fn(w, h, |x, y| image::Luma([u8::from(inside(x, y))])),
             boundary: GrayImage::from_fn(w, h, |x, y| image::Luma([u8::from(inside(x, y))])),
+            soft: Some(GrayImage::from_fn(w, h, |x, y| image::Luma([u8::from(inside(x, y))]))),
         }
     }
 
     #[test]
-    fn geometric_operations_keep_image_mask_and_boundary_aligned() {
+    fn geometric_operations_keep_image_and_label_planes_aligned() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         for op in Op::ALL.into_iter().filter(|o| o.is_geometric()) {
             for _ in 0..4 {
@@ -242,6 +254,7 @@ mod tests {
                 for (i, (p, (m, b))) in s.image.pixels().zip(s.mask.pixels().zip(s.boundary.pixels())).enumerate() {
                     let lit = p.0[0] > 127;
                     assert_eq!(m.0[0], b.0[0], "{op:?}: mask and boundary differ at pixel {i}");
+                    assert_eq!(s.soft.as_ref().map(|t| t.as_raw()[i]), Some(m.0[0]), "{op:?}: soft plane moved apart");
                     if lit && m.0[0] == 1 {
                         both += 1;
                     }
@@ -264,6 +277,7 @@ mod tests {
             assert_eq!(a, b, "{op:?} is not reproducible");
             assert_eq!(a.mask, square().mask, "{op:?} changed the mask");
             assert_eq!(a.boundary, square().boundary, "{op:?} changed the boundary");
+            assert_eq!(a.soft, square().soft, "{op:?} changed the soft targets");
         }
         let inv = apply(Op::Invert, 0.5, &square(), &mut rand::rngs::StdRng::seed_from_u64(0));
         assert_eq!(inv.image.get_pixel(0, 0).0, [255, 255, 255]);

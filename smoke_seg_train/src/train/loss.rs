@@ -40,11 +40,15 @@ pub struct DistillWeights {
     pub pos_weight: f64,
     #[serde(default = "BasNorm::selected")]
     pub bas_norm: BasNorm,
+    /// Weight of the teacher's probabilities in the segmentation terms' targets
+    /// (`--soft-targets`, [`segmentation_targets`]); 0: the thresholded masks alone.
+    #[serde(default)]
+    pub soft: f64,
 }
 
 impl Default for DistillWeights {
     fn default() -> Self {
-        DistillWeights { lambda: [0.4, 20.0, 1.0, 1.0], t: 0.8, pos_weight: 2.5, bas_norm: BasNorm::All }
+        DistillWeights { lambda: [0.4, 20.0, 1.0, 1.0], t: 0.8, pos_weight: 2.5, bas_norm: BasNorm::All, soft: 0.0 }
     }
 }
 
@@ -103,8 +107,19 @@ fn boundary_bce(logit: &Tensor, target: &Tensor) -> Tensor {
     logit.binary_cross_entropy_with_logits(target, Some(weight.detach()), None::<Tensor>, Reduction::Mean)
 }
 
-/// The four-term distillation loss on a forward pass with auxiliary heads. `masks` and
-/// `boundaries` are `[B, 1, H, W]` 0/1 at the input's size.
+/// The targets of the segmentation terms (l0, l2, l3): the teacher's thresholded `masks`, or
+/// with `soft` probabilities and weight `w` > 0, `(1 - w) masks + w soft`. BCE is linear in its
+/// target, so this is the weighted sum of the BCE towards each (Hinton's soft and hard targets).
+pub fn segmentation_targets(masks: &Tensor, soft: Option<&Tensor>, w: f64) -> Tensor {
+    match soft {
+        Some(p) if w > 0.0 => masks * (1.0 - w) + p * w,
+        _ => masks.shallow_clone(),
+    }
+}
+
+/// The four-term distillation loss on a forward pass with auxiliary heads. `masks` (the
+/// segmentation targets, in [0, 1]: [`segmentation_targets`]) and `boundaries` (0/1) are
+/// `[B, 1, H, W]` at the input's size.
 pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor, w: &DistillWeights) -> LossTerms {
     let main = up(&out.logit, masks);
     let zero = || Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
@@ -318,5 +333,15 @@ mod tests {
         let v: std::collections::HashMap<_, _> =
             distillation_loss(&out, &masks, &bounds, &sel).values().into_iter().collect();
         assert!((v["l3_bas"] - 2.0 * l3).abs() < 1e-6, "{}", v["l3_bas"]);
+        // Soft targets: the segmentation terms are the weighted sum of those towards each target.
+        let soft = t(&[0.9, 0.2, 0.6, 0.1]);
+        let l2_of = |targets: &Tensor| -> f64 {
+            let v: std::collections::HashMap<_, _> =
+                distillation_loss(&out, targets, &bounds, &w).values().into_iter().collect();
+            v["l2_main"]
+        };
+        assert!(segmentation_targets(&masks, Some(&soft), 0.0).equal(&masks));
+        let mixed = l2_of(&segmentation_targets(&masks, Some(&soft), 0.3));
+        assert!((mixed - (0.7 * l2 + 0.3 * l2_of(&soft))).abs() < 1e-6, "{mixed}");
     }
 }

@@ -393,14 +393,23 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
             if names.is_empty() {
                 bail!("no mask PNGs in {}: run `smoke_seg_train teach` first", dir.display());
             }
+            let soft = cfg.distill.soft > 0.0;
+            if soft && !dir.join(crate::data::masks::SOFT_DIR).is_dir() {
+                bail!(
+                    "--soft-targets reads the teacher's probabilities from {}, which is missing: \
+                     write them with `smoke_seg_train teach --teacher boxsup --soft --out {}`",
+                    dir.join(crate::data::masks::SOFT_DIR).display(),
+                    dir.display()
+                );
+            }
             let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
             val_views = split.val_views.clone();
             (names_train, names_val) = (
                 limit(split.train, cfg.max_train),
                 limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val),
             );
-            let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir);
-            let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir);
+            let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir, soft);
+            let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir, false);
             (train_items, val_items) = (t, v);
             skipped = s1.into_iter().chain(s2).collect();
         }
@@ -773,7 +782,8 @@ impl Trainer {
             };
             loss::boxsup_loss(out, &b.masks, &b.lab, &self.cfg.boxsup, ramp)
         } else {
-            loss::distillation_loss(out, &b.masks, &b.boundaries, &self.cfg.distill)
+            let targets = loss::segmentation_targets(&b.masks, b.soft.as_ref(), self.cfg.distill.soft);
+            loss::distillation_loss(out, &targets, &b.boundaries, &self.cfg.distill)
         }
     }
 
@@ -1142,12 +1152,10 @@ pub fn random_batch(b: i64, h: i64, w: i64) -> Tensor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::{GrayImage, RgbImage};
+    use image::RgbImage;
 
     fn item(w: u32, h: u32) -> Item {
-        let sample =
-            augment::Sample { image: RgbImage::new(w, h), mask: GrayImage::new(w, h), boundary: GrayImage::new(w, h) };
-        Item { name: String::new(), sample, anchors: Vec::new() }
+        Item { name: String::new(), sample: augment::Sample::smokeless(RgbImage::new(w, h)), anchors: Vec::new() }
     }
 
     #[test]

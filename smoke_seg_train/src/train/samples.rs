@@ -11,7 +11,7 @@ use rand::Rng;
 use tch::Tensor;
 
 use super::augment::{augment, Op, Sample};
-use crate::data::masks::read_mask;
+use crate::data::masks::{read_mask, read_soft, soft_path};
 use crate::data::{find_image, BBox, Labelled, Skipped};
 
 /// One image ready for training.
@@ -77,9 +77,10 @@ fn read_rgb(path: &Path) -> Result<RgbImage> {
     Ok(image::open(path).with_context(|| format!("cannot decode image {}", path.display()))?.to_rgb8())
 }
 
-/// Loads images with their teacher masks (`<masks>/<name>.png`). Images without a mask, or
-/// whose image or mask cannot be read or differ in size, are skipped by name.
-pub fn load_distillation(names: &[String], images: &Path, masks: &Path) -> (Vec<Item>, Vec<Skipped>) {
+/// Loads images with their teacher masks (`<masks>/<name>.png`) and, with `soft`, the teacher's
+/// probability maps (`<masks>/soft/<name>.png`). Images without a mask (or map), or whose files
+/// cannot be read or differ in size, are skipped by name.
+pub fn load_distillation(names: &[String], images: &Path, masks: &Path, soft: bool) -> (Vec<Item>, Vec<Skipped>) {
     let mut items = Vec::new();
     let mut skipped = Vec::new();
     let bar = indicatif::ProgressBar::new(names.len() as u64).with_message("loading images and teacher masks");
@@ -101,10 +102,11 @@ pub fn load_distillation(names: &[String], images: &Path, masks: &Path) -> (Vec<
                     image.height()
                 );
             }
+            let soft = if soft { Some(read_soft_beside(masks, name, image.dimensions())?) } else { None };
             let mask = GrayImage::from_raw(m.width, m.height, m.data).context("mask buffer")?;
             let boundary = boundary_from_mask(&mask);
             let anchors = region_boxes(&mask);
-            Ok(Item { name: name.clone(), sample: Sample { image, mask, boundary }, anchors })
+            Ok(Item { name: name.clone(), sample: Sample { image, mask, boundary, soft }, anchors })
         })();
         match res {
             Ok(i) => items.push(i),
@@ -113,6 +115,16 @@ pub fn load_distillation(names: &[String], images: &Path, masks: &Path) -> (Vec<
     }
     bar.finish_and_clear();
     (items, skipped)
+}
+
+/// The probability map of `name` in mask folder `masks`, which must be `size` (the image's).
+fn read_soft_beside(masks: &Path, name: &str, size: (u32, u32)) -> Result<GrayImage> {
+    let path = soft_path(masks, name);
+    let soft = read_soft(&path)?;
+    if soft.dimensions() != size {
+        anyhow::bail!("probability map {} is {:?}, its image {size:?}", path.display(), soft.dimensions());
+    }
+    Ok(soft)
 }
 
 /// Loads labelled images for box supervision: the target is the filled boxes, the boundary is
@@ -132,7 +144,7 @@ pub fn load_boxes(labelled: &[&Labelled]) -> (Vec<Item>, Vec<Skipped>) {
                 let boundary = GrayImage::new(image.width(), image.height());
                 items.push(Item {
                     name: l.name.clone(),
-                    sample: Sample { image, mask, boundary },
+                    sample: Sample { image, mask, boundary, soft: None },
                     anchors: l.boxes.clone(),
                 });
             }
@@ -184,11 +196,8 @@ pub fn load_negatives(dirs: &[std::path::PathBuf], size: (u32, u32)) -> (Vec<Ite
         for path in paths {
             match read_rgb(&path) {
                 Ok(img) => {
-                    let image = fit_to(&img, size);
-                    let (w, h) = image.dimensions();
                     let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
-                    let sample = Sample { image, mask: GrayImage::new(w, h), boundary: GrayImage::new(w, h) };
-                    items.push(Item { name, sample, anchors: Vec::new() });
+                    items.push(Item { name, sample: Sample::smokeless(fit_to(&img, size)), anchors: Vec::new() });
                 }
                 Err(e) => skipped.push(Skipped { path, reason: format!("{e:#}") }),
             }
@@ -223,11 +232,10 @@ pub struct CropConfig {
 }
 
 fn crop(s: &Sample, x0: u32, y0: u32, w: u32, h: u32) -> Sample {
-    Sample {
-        image: image::imageops::crop_imm(&s.image, x0, y0, w, h).to_image(),
-        mask: image::imageops::crop_imm(&s.mask, x0, y0, w, h).to_image(),
-        boundary: image::imageops::crop_imm(&s.boundary, x0, y0, w, h).to_image(),
-    }
+    s.transformed(
+        |i| image::imageops::crop_imm(i, x0, y0, w, h).to_image(),
+        |l| image::imageops::crop_imm(l, x0, y0, w, h).to_image(),
+    )
 }
 
 /// One training sample from `item`: a crop (anchored or uniform), then augmentation.
@@ -265,6 +273,9 @@ pub struct Batch {
     pub masks: Tensor,
     pub boundaries: Tensor,
     pub lab: Tensor,
+    /// The teacher's probabilities `[B, 1, H, W]` in [0, 1] when a sample has them (the mask
+    /// stands in for a sample without: a smokeless frame).
+    pub soft: Option<Tensor>,
 }
 
 /// Stacks samples of one size into a [`Batch`].
@@ -294,10 +305,20 @@ pub fn batch(samples: &[Sample], with_lab: bool) -> Batch {
             bnd[i * plane + j] = f32::from(*b != 0);
         }
     }
+    let soft = samples.iter().any(|s| s.soft.is_some()).then(|| {
+        let mut soft = masks.clone();
+        for (i, p) in samples.iter().enumerate().filter_map(|(i, s)| s.soft.as_ref().map(|p| (i, p))) {
+            for (j, v) in p.as_raw().iter().enumerate() {
+                soft[i * plane + j] = f32::from(*v) / 255.0;
+            }
+        }
+        soft
+    });
     let (h, w) = (h as i64, w as i64);
     Batch {
         images: Tensor::from_slice(&img).view([n, 3, h, w]),
         masks: Tensor::from_slice(&masks).view([n, 1, h, w]),
+        soft: soft.map(|p| Tensor::from_slice(&p).view([n, 1, h, w])),
         boundaries: Tensor::from_slice(&bnd).view([n, 1, h, w]),
         lab: if with_lab {
             Tensor::from_slice(&lab).view([n, 3, h, w])
@@ -341,5 +362,18 @@ mod tests {
         assert_eq!(region_boxes(&mask), vec![BBox { x0: 10.0, y0: 8.0, x1: 30.0, y1: 22.0 }]);
         let white = rgb_to_lab([255, 255, 255]);
         assert!((white[0] - 100.0).abs() < 0.1 && white[1].abs() < 0.1 && white[2].abs() < 0.1, "{white:?}");
+    }
+
+    #[test]
+    fn a_batch_has_soft_targets_when_a_sample_has_them_and_the_mask_stands_in_for_the_rest() {
+        let mut with = Sample::smokeless(RgbImage::new(2, 1));
+        with.mask = GrayImage::from_raw(2, 1, vec![0, 1]).expect("mask");
+        with.soft = Some(GrayImage::from_raw(2, 1, vec![51, 255]).expect("soft"));
+        let mut without = Sample::smokeless(RgbImage::new(2, 1));
+        without.mask = GrayImage::from_raw(2, 1, vec![1, 0]).expect("mask");
+        assert!(batch(&[without.clone()], false).soft.is_none());
+        let b = batch(&[with, without], false);
+        let soft = Vec::<f32>::try_from(b.soft.expect("soft").flatten(0, -1)).expect("values");
+        assert_eq!(soft, vec![0.2, 1.0, 1.0, 0.0]);
     }
 }
