@@ -20,7 +20,7 @@ lint:
 	@$(CARGO) clippy --version >/dev/null 2>&1 || { echo "clippy is missing: rustup component add clippy"; exit 1; }
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
-	$(CARGO) clippy -p smoke_seg_node --features security --all-targets --target-dir target/security -- -D warnings
+	$(CARGO) clippy -p smoke_seg_node --features security --all-targets -- -D warnings
 
 bench: setup
 	$(CARGO) bench -p smoke_seg_msgs --bench cdr

@@ -27,7 +27,7 @@ the node's name). RUST_LOG, when set, replaces both.
 
 PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
 
-fn main() -> ExitCode {
+pub fn main() -> ExitCode {
     let args = match smoke_seg_node::ros_args::parse(std::env::args().skip(1)) {
         Ok(a) => a,
         Err(e) => {

@@ -89,11 +89,12 @@ pub fn cargo_bin(package: &str, bin: &str) -> Result<PathBuf> {
     build_once(package, bin, &[], &repo_root().join("target"))
 }
 
-/// Builds `bin` of `smoke_seg_node` with the `security` feature (DDS-Security) into its own
-/// target directory, `target/security`, so the default-feature binaries the other tests run stay
-/// as they are; once per test process. Returns its path.
+/// Builds `bin` of `smoke_seg_node` with the `security` feature (DDS-Security): its secured twin
+/// `<bin>_secured`, in the workspace's target directory (the dependencies the feature leaves
+/// alone are shared; the default-feature binaries the other tests run stay as they are); once
+/// per test process. Returns its path.
 pub fn secured_bin(bin: &str) -> Result<PathBuf> {
-    build_once("smoke_seg_node", bin, &["--features", "security"], &repo_root().join("target/security"))
+    build_once("smoke_seg_node", &format!("{bin}_secured"), &["--features", "security"], &repo_root().join("target"))
 }
 
 /// `cargo build -p package --bin bin extra --target-dir target`, once per test process for each

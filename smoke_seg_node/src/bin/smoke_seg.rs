@@ -183,7 +183,7 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn main() -> ExitCode {
+pub fn main() -> ExitCode {
     smoke_seg_node::logging::init("warn");
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
