@@ -141,6 +141,7 @@ fn model_once(cell: &std::sync::Mutex<Option<PathBuf>>, stem: &str, extra: &[&st
         return Ok(p.clone());
     }
     let train = cargo_bin("smoke_seg_train", "smoke_seg_train")?;
+    remove_models_of_ended_processes(stem);
     let dir = scratch_dir(&format!("models-{stem}-{}", std::process::id()))?;
     let ckpt = dir.join(format!("{stem}.safetensors"));
     let onnx = dir.join(format!("{stem}.onnx"));
@@ -154,6 +155,20 @@ fn model_once(cell: &std::sync::Mutex<Option<PathBuf>>, stem: &str, extra: &[&st
     }
     *m = Some(onnx.clone());
     Ok(onnx)
+}
+
+/// Removes the `models-<stem>-<pid>` scratch folders of test processes that have ended (each
+/// process makes its own, so that concurrent test binaries do not share one).
+fn remove_models_of_ended_processes(stem: &str) {
+    let Ok(entries) = std::fs::read_dir(repo_root().join("target/test-scratch")) else { return };
+    let prefix = format!("models-{stem}-");
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = e.file_name();
+        let pid = name.to_str().and_then(|n| n.strip_prefix(&prefix)).and_then(|p| p.parse::<u32>().ok());
+        if pid.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists()) {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 fn path_str(p: &Path) -> Result<&str> {
