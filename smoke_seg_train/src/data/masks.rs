@@ -55,6 +55,13 @@ pub fn write_mask(path: &Path, mask: &Mask) -> Result<(), MaskError> {
         mask.data.iter().map(|&v| if v != 0 { 255 } else { 0 }).collect(),
     )
     .ok_or_else(|| err("mask size does not match its data".into()))?;
+    save_grey_atomically(path, &img)
+}
+
+/// Saves a grey image as PNG beside `path` and renames it there, so that a reader (or a resumed
+/// `teach`) never sees half a file.
+fn save_grey_atomically(path: &Path, img: &image::GrayImage) -> Result<(), MaskError> {
+    let err = |message: String| MaskError::Read { path: path.into(), message };
     let tmp = path.with_extension("png.tmp");
     img.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
     std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
@@ -79,10 +86,7 @@ pub fn read_soft(path: &Path) -> Result<image::GrayImage, MaskError> {
 
 /// Writes a probability map atomically.
 pub fn write_soft(path: &Path, soft: &image::GrayImage) -> Result<(), MaskError> {
-    let err = |message: String| MaskError::Read { path: path.into(), message };
-    let tmp = path.with_extension("png.tmp");
-    soft.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+    save_grey_atomically(path, soft)
 }
 
 #[cfg(test)]
