@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test lint bench bench-node bench-int8 bench-soak bench-bombs clean-cache
+.PHONY: setup demo test test-build lint bench bench-node bench-int8 bench-soak bench-bombs clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -11,9 +11,17 @@ setup:
 demo: setup
 	@bash scripts/demo.sh
 
-# House style first (rustfmt.toml; clippy with warnings as errors), then every test.
-test: setup lint
-	$(CARGO) test --workspace --no-fail-fast 2>&1
+# House style first (rustfmt.toml; clippy with warnings as errors), then every test and a table
+# of the slowest (scripts/test.sh).
+test: setup lint test-build
+	@bash scripts/test.sh
+
+# Every binary the tests run, built once, before `cargo test`, with the feature set it uses
+# (`--tests`: the dev-dependencies' features too), so nothing is compiled twice; then the
+# DDS-Security twins (another feature set). The tests only find them (tests/src/lib.rs).
+test-build: setup
+	$(CARGO) build --workspace --bins --tests --examples
+	$(CARGO) build --workspace --features smoke_seg_node/security --bin smoke_seg_node_secured --bin smoke_seg_secured
 
 lint:
 	@$(CARGO) fmt --version >/dev/null 2>&1 || { echo "rustfmt is missing: rustup component add rustfmt"; exit 1; }

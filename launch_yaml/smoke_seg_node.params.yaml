@@ -2,8 +2,9 @@
 # Use with: smoke_seg_node --ros-args --params-file launch_yaml/smoke_seg_node.params.yaml
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
 # applies after it and wins. While the node runs, `ros2 param set` changes threshold,
-# min_area_fraction, confirm_k, confirm_n, track_min_overlap, nominal_hfov_deg and publish_overlay
-# (from the next frame); the others are read-only then.
+# min_area_fraction, confirm_k, confirm_n, track_min_overlap, alert_clear_after, alert_min_score,
+# alert_require_change, nominal_hfov_deg and publish_overlay (from the next frame); the others are
+# read-only then.
 /**:
   ros__parameters:
     # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
@@ -45,10 +46,20 @@
     # Smallest region reported, as a fraction of the image.
     min_area_fraction: 0.0001
     # Temporal filter: a region is confirmed when seen in confirm_k of the last confirm_n frames,
-    # following it by box overlap (intersection over the smaller box) of at least track_min_overlap.
+    # following it by box overlap of at least track_min_overlap (the boxes each dilated by a quarter
+    # of their larger side; intersection over the smaller box). A plume that grows or splits keeps
+    # its track; a region that touches two tracks merges them.
     confirm_k: 3
     confirm_n: 5
     track_min_overlap: 0.1
+    # The alert: a confirmed track raises it when its score (the mean of its peak probabilities
+    # over its last confirm_n sightings) reaches alert_min_score; once raised it holds until
+    # alert_clear_after seconds (message time) pass without a detection continuing the track.
+    # alert_require_change (fixed cameras): a track there from the first confirm_n frames raises
+    # it only once it has doubled in area or moved by its own size. Defaults: docs/alerts.md.
+    alert_clear_after: 300.0
+    alert_min_score: 0.85
+    alert_require_change: false
     # Horizontal field of view (degrees) for bearings when no camera_info is known.
     nominal_hfov_deg: 60.0
     # Publish ~/overlay (computed only while someone subscribes).

@@ -18,4 +18,6 @@ rm -rf out/demo && mkdir -p out/demo
 ./target/release/smoke_seg replay "$bag" --out out/demo/bag \
   --timeline out/demo/timeline.json --frames out/demo/frames --overlay \
   --contact-sheet out/demo/contact_sheet.png --ignition-stamp 1532815326
+# What an operator would have seen: the alert's figures from the timeline (no second model run)
+./target/release/smoke_seg alert-eval out/demo/timeline.json --ignition 1532815326
 echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/); open $PWD/out/demo/contact_sheet.png"

@@ -35,6 +35,8 @@ pub struct Region {
     pub base: (f32, f32),
     /// Mean smoke probability over the region.
     pub score: f32,
+    /// Highest smoke probability in the region.
+    pub peak: f32,
 }
 
 impl Region {
@@ -102,6 +104,7 @@ struct Acc {
     sx: u64,
     sy: u64,
     sq: u64,
+    peak: u8,
     x0: u32,
     y0: u32,
     x1: u32,
@@ -129,6 +132,7 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             centroid: (0.0, 0.0),
             base: (0.0, 0.0),
             score: f32::from(q.first().copied().unwrap_or_default()) / 255.0,
+            peak: f32::from(q.first().copied().unwrap_or_default()) / 255.0,
         };
         return if min_area_fraction <= 1.0 { vec![one] } else { Vec::new() };
     }
@@ -155,6 +159,7 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             sx: 0,
             sy: 0,
             sq: 0,
+            peak: 0,
             x0: x,
             y0: y,
             x1: x,
@@ -167,6 +172,7 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
         a.sx += u64::from(x);
         a.sy += u64::from(y);
         a.sq += u64::from(q[i]);
+        a.peak = a.peak.max(q[i]);
         a.x0 = a.x0.min(x);
         a.x1 = a.x1.max(x);
         a.y0 = a.y0.min(y);
@@ -197,6 +203,7 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             centroid: (a.sx as f32 / a.n as f32, a.sy as f32 / a.n as f32),
             base: (a.base_sx as f32 / a.base_n.max(1) as f32, a.base_y as f32),
             score: a.sq as f32 / (255.0 * a.n as f32),
+            peak: f32::from(a.peak) / 255.0,
         })
         .collect();
     regions.sort_by_key(|r| std::cmp::Reverse(r.area_pixels));
@@ -263,6 +270,7 @@ pub fn regions_at_model_resolution(
                 centroid: ((r.centroid.0 + ox + 0.5) * sx - 0.5, (r.centroid.1 + oy + 0.5) * sy - 0.5),
                 base: ((r.base.0 + ox + 0.5) * sx - 0.5, (r.base.1 + oy + 1.0) * sy - 1.0),
                 score: r.score,
+                peak: r.peak,
             }
         })
         .collect()
@@ -327,6 +335,7 @@ mod tests {
             mask[y * w + x] = 255;
             q[y * w + x] = 204;
         }
+        q[3 * w + 4] = 230;
         let regions = regions_from_mask(&mask, &q, w, h, 0.0);
         assert_eq!(regions.len(), 2);
         let r = &regions[0];
@@ -335,7 +344,8 @@ mod tests {
         assert!((r.area_fraction - 6.0 / 80.0).abs() < 1e-6);
         assert!((r.centroid.0 - 16.0 / 6.0).abs() < 1e-5 && (r.centroid.1 - 13.0 / 6.0).abs() < 1e-5);
         assert_eq!(r.base, (3.0, 3.0), "lowest row is y=3 with x = 2, 3, 4");
-        assert!((r.score - 0.8).abs() < 1e-6);
+        assert!((r.score - (5.0 * 204.0 + 230.0) / (6.0 * 255.0)).abs() < 1e-6, "mean");
+        assert!((r.peak - 230.0 / 255.0).abs() < 1e-6, "peak");
         // min area drops the stray pixel
         assert_eq!(regions_from_mask(&mask, &q, w, h, 2.0 / 80.0).len(), 1);
     }

@@ -1,10 +1,22 @@
 # Temporally filtered smoke alert, one per processed image. header is the input image's header.
 std_msgs/Header header
-# true while at least one confirmed detection is present.
+# true from the frame a confirmed track raised the alert until alert_clear_after seconds pass
+# without a detection continuing it.
 bool active
-# Number of confirmed detections in this image.
+# Number of detections in this image whose tracks are confirmed.
 uint32 confirmed_count
-# Largest area fraction among confirmed detections (0 when none).
+# Largest area fraction among those detections (0 when none).
 float32 max_area_fraction
-# Seconds (by image stamps) since the current alert was first confirmed; 0 when not active.
+# Seconds (by image stamps) since the current alert was raised; 0 when not active.
 float64 seconds_since_first_confirmed
+# When the current alert was raised (the image stamp); zero when not active.
+builtin_interfaces/Time since
+# The alerting track's score: the mean of its regions' peak smoke probabilities over its last
+# confirm_n sightings (0 when not active).
+float32 confidence
+# The alerting track (the detections' track_id); 0 when not active.
+uint32 track_id
+# The alerting track's area (fraction of the image, all its regions) when last seen, and when
+# first seen.
+float32 area_fraction
+float32 start_area_fraction

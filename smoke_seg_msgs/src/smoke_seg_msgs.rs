@@ -50,5 +50,10 @@ pub struct SmokeAlert {
     pub confirmed_count: u32,
     pub max_area_fraction: f32,
     pub seconds_since_first_confirmed: f64,
+    pub since: Time,
+    pub confidence: f32,
+    pub track_id: u32,
+    pub area_fraction: f32,
+    pub start_area_fraction: f32,
 }
 ros_message!(SmokeAlert, "smoke_seg_msgs", "SmokeAlert");

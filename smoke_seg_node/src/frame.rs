@@ -37,8 +37,16 @@ impl ProcessedFrame {
     }
 }
 
-fn temporal_config(t: &Tunables) -> TemporalConfig {
-    TemporalConfig { k: t.confirm_k, n: t.confirm_n, min_overlap: t.track_min_overlap }
+/// The temporal filter's settings among the run-time ones.
+pub fn temporal_config(t: &Tunables) -> TemporalConfig {
+    TemporalConfig {
+        k: t.confirm_k,
+        n: t.confirm_n,
+        min_overlap: t.track_min_overlap,
+        clear_after_s: t.alert_clear_after,
+        min_score: t.alert_min_score,
+        require_change: t.alert_require_change,
+    }
 }
 
 /// Post-processing state: thresholds, one temporal filter per input, the model's name.

@@ -13,6 +13,7 @@
 //! * [`ros`]: DDS entities and the threads that move frames; [`managed`]: the lifecycle services
 //!   ([`lifecycle`]: the state machine without DDS). The only files that know DDS.
 
+pub mod alert_eval;
 pub mod bag;
 pub mod bag_tools;
 pub mod default_model;

@@ -104,6 +104,11 @@ pub fn frame_messages(
             confirmed_count: alert.confirmed_count,
             max_area_fraction: alert.max_area_fraction,
             seconds_since_first_confirmed: alert.seconds_since_first_confirmed,
+            since: Time::from_nanos(alert.since_ns),
+            confidence: alert.confidence,
+            track_id: alert.track_id,
+            area_fraction: alert.area_fraction,
+            start_area_fraction: alert.start_area_fraction,
         },
     }
 }

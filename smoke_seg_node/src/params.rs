@@ -91,6 +91,9 @@ pub struct NodeConfig {
     pub confirm_k: u32,
     pub confirm_n: u32,
     pub track_min_overlap: f32,
+    pub alert_clear_after: f64,
+    pub alert_min_score: f32,
+    pub alert_require_change: bool,
     pub nominal_hfov_deg: f64,
     pub publish_overlay: bool,
     pub diagnostics_period: f64,
@@ -109,6 +112,9 @@ pub const RUNTIME_PARAMETERS: &[&str] = &[
     "confirm_k",
     "confirm_n",
     "track_min_overlap",
+    "alert_clear_after",
+    "alert_min_score",
+    "alert_require_change",
     "nominal_hfov_deg",
     "publish_overlay",
 ];
@@ -121,6 +127,9 @@ pub struct Tunables {
     pub confirm_k: u32,
     pub confirm_n: u32,
     pub track_min_overlap: f32,
+    pub alert_clear_after: f64,
+    pub alert_min_score: f32,
+    pub alert_require_change: bool,
     pub nominal_hfov_deg: f64,
     pub publish_overlay: bool,
 }
@@ -148,6 +157,9 @@ impl Tunables {
             "confirm_k" => next.confirm_k = v.as_i64().unwrap_or_default() as u32,
             "confirm_n" => next.confirm_n = v.as_i64().unwrap_or_default() as u32,
             "track_min_overlap" => next.track_min_overlap = f as f32,
+            "alert_clear_after" => next.alert_clear_after = f,
+            "alert_min_score" => next.alert_min_score = f as f32,
+            "alert_require_change" => next.alert_require_change = v.as_bool().unwrap_or_default(),
             "nominal_hfov_deg" => next.nominal_hfov_deg = f,
             _ => next.publish_overlay = v.as_bool().unwrap_or_default(),
         }
@@ -301,7 +313,25 @@ const DEFS: &[Def] = &[
         name: "track_min_overlap",
         kind: Kind::Double { min: 0.0, max: 1.0 },
         default: "0.1",
-        doc: "box overlap (intersection / smaller box) that continues a track",
+        doc: "overlap of the boxes, each dilated by a quarter of its larger side (intersection / smaller box), that continues a track",
+    },
+    Def {
+        name: "alert_clear_after",
+        kind: Kind::Double { min: 0.0, max: 86400.0 },
+        default: "300.0",
+        doc: "seconds of message time without a detection continuing the alerting track after which a raised alert clears",
+    },
+    Def {
+        name: "alert_min_score",
+        kind: Kind::Double { min: 0.0, max: 1.0 },
+        default: "0.85",
+        doc: "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this",
+    },
+    Def {
+        name: "alert_require_change",
+        kind: Kind::Bool,
+        default: "false",
+        doc: "fixed cameras: a track present from the first confirm_n frames raises the alert only once it has doubled in area or moved by its own size",
     },
     Def {
         name: "nominal_hfov_deg",
@@ -479,6 +509,9 @@ impl NodeConfig {
             confirm_k: self.confirm_k,
             confirm_n: self.confirm_n,
             track_min_overlap: self.track_min_overlap,
+            alert_clear_after: self.alert_clear_after,
+            alert_min_score: self.alert_min_score,
+            alert_require_change: self.alert_require_change,
             nominal_hfov_deg: self.nominal_hfov_deg,
             publish_overlay: self.publish_overlay,
         }
@@ -572,6 +605,9 @@ impl NodeConfig {
             confirm_k: k,
             confirm_n: n,
             track_min_overlap: f("track_min_overlap") as f32,
+            alert_clear_after: f("alert_clear_after"),
+            alert_min_score: f("alert_min_score") as f32,
+            alert_require_change: b("alert_require_change"),
             nominal_hfov_deg: f("nominal_hfov_deg"),
             publish_overlay: b("publish_overlay"),
             diagnostics_period: f("diagnostics_period"),
@@ -689,6 +725,13 @@ mod tests {
         assert_eq!(t.threshold, 0.5);
         assert_eq!(c.values.get("threshold").and_then(Value::as_f64), Some(0.6));
         assert_eq!(c.values.len(), parameter_table().len(), "every parameter has its value");
+    }
+
+    #[test]
+    fn the_temporal_defaults_are_the_filters() {
+        let c = config("").expect("defaults");
+        let t = crate::frame::temporal_config(&c.tunables(0.5));
+        assert_eq!(t, smoke_seg_infer::temporal::TemporalConfig::default());
     }
 
     #[test]

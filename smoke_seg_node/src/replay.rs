@@ -81,16 +81,22 @@ impl SheetTiles {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TimelineDetection {
     pub track_id: u32,
     pub area_fraction: f32,
+    /// Mean and peak smoke probability of the region.
     pub score: f32,
+    #[serde(default)]
+    pub peak: f32,
     pub confirmed: bool,
+    /// The region's box in frame pixels: x0, y0, x1, y1 (exclusive).
+    #[serde(default)]
+    pub bbox: [u32; 4],
 }
 
 /// One record per processed frame.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TimelineRecord {
     pub topic: String,
     pub stamp: f64,
@@ -354,7 +360,7 @@ impl Replayer<'_> {
         } else if let Some(iv) = self.alert_open.take() {
             s.alert_intervals.push(iv);
         }
-        if self.opts.timeline.is_some() {
+        {
             let detections = done
                 .segmentation
                 .regions
@@ -364,7 +370,9 @@ impl Replayer<'_> {
                     track_id: t.track_id,
                     area_fraction: r.area_fraction,
                     score: r.score,
+                    peak: r.peak,
                     confirmed: t.confirmed,
+                    bbox: [r.x0, r.y0, r.x1, r.y1],
                 })
                 .collect();
             self.timeline.push(TimelineRecord {
@@ -383,7 +391,7 @@ impl Replayer<'_> {
     }
 
     /// Closes the output bag and writes the contact sheet and the timeline.
-    fn finish(mut self, source: &BagSource, started: Instant) -> Result<ReplaySummary> {
+    fn finish(mut self, source: &BagSource, started: Instant) -> Result<(ReplaySummary, Vec<TimelineRecord>)> {
         self.bar.finish_and_clear();
         if let Some(iv) = self.alert_open.take() {
             self.summary.alert_intervals.push(iv);
@@ -401,7 +409,7 @@ impl Replayer<'_> {
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         self.summary.seconds = started.elapsed().as_secs_f64();
-        Ok(self.summary)
+        Ok((self.summary, self.timeline))
     }
 }
 
@@ -417,6 +425,11 @@ fn progress_bar(show: bool, total_frames: u64) -> indicatif::ProgressBar {
 /// Replays `opts.input` through the node's pipeline into `opts.out`: opens the model and the
 /// bags, chooses the topics (a first pass counts them), then runs every lap.
 pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
+    replay_with_timeline(cfg, opts).map(|(summary, _)| summary)
+}
+
+/// [`replay`], also returning the per-frame records (whether or not `opts.timeline` writes them).
+pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(ReplaySummary, Vec<TimelineRecord>)> {
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
     let model = crate::default_model::open_model(

@@ -16,7 +16,7 @@ use smoke_seg_tests::{
 const IGNITION: f64 = 1532815326.0;
 
 fn smoke_seg(args: &[&str]) -> Result<std::process::Output> {
-    let bin = cargo_bin("smoke_seg_node", "smoke_seg")?;
+    let bin = cargo_bin("smoke_seg")?;
     Command::new(bin).args(args).output().context("running smoke_seg")
 }
 
@@ -93,17 +93,35 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
 
     // Temporal behaviour on the real sequence, from the timeline. The untrained model's output
     // sits near 0.5, so whether it finds anything is chance; what must hold is the filter's rule
-    // (3 of 5, the default): an alert only on a frame with a region, and only after at least 3
-    // of the last 5 frames had one. (The shipped model's own temporal test is below.)
+    // (3 of 5, the default): an alert is raised only on a frame with a region, after at least 3
+    // of the last 5 frames had one, and it holds on a frame without one only within
+    // alert_clear_after (300 s, the default) of the last region. (The shipped model's own
+    // temporal test is below.)
     let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
     assert_eq!(tl.len(), 81);
     let before = tl.iter().filter(|r| r["stamp"].as_f64().unwrap_or(0.0) < IGNITION).count();
     assert!(before >= 30, "the bag holds the smokeless frames before ignition: {before}");
     let seen: Vec<bool> = tl.iter().map(|r| !r["detections"].as_array().map(Vec::is_empty).unwrap_or(true)).collect();
+    let stamp = |r: &Value| r["stamp"].as_f64().unwrap_or(f64::NAN);
+    let mut last_seen = f64::NEG_INFINITY;
     for (i, r) in tl.iter().enumerate() {
-        if r["alert"] == true {
+        if seen[i] {
+            last_seen = stamp(r);
+        }
+        let raised = r["alert"] == true && (i == 0 || tl[i - 1]["alert"] != true);
+        if raised {
             let recent = seen[i.saturating_sub(4)..=i].iter().filter(|&&x| x).count();
-            assert!(seen[i] && recent >= 3, "alert at frame {i} with {recent} of the last 5 frames holding a region");
+            assert!(
+                seen[i] && recent >= 3,
+                "alert raised at frame {i} with {recent} of the last 5 frames holding a region"
+            );
+        }
+        if r["alert"] == true {
+            assert!(
+                stamp(r) - last_seen <= 300.0,
+                "alert at frame {i}, {} s after the last region",
+                stamp(r) - last_seen
+            );
         }
     }
     let with_detections = seen.iter().filter(|&&x| x).count();
@@ -112,12 +130,12 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     Ok(())
 }
 
-/// The temporal test with the models the node embeds, the int8 one it runs by default
-/// and the fp32 one: on the rm scene, no alert before ignition and an alert within 10 minutes
-/// after it.
+/// The alert issue's acceptance with the models the node embeds, the int8 one it runs by default
+/// and the fp32 one, through `smoke_seg alert-eval`: on the rm scene, no alert before ignition,
+/// the first alert at most 10 minutes after it, and one alert interval from there to the end.
 #[test]
-fn the_embedded_models_alert_within_ten_minutes_of_ignition_and_not_before() -> Result<()> {
-    let Some(shared) = shared_dir("replay with the embedded model") else { return Ok(()) };
+fn the_embedded_models_alert_within_ten_minutes_of_ignition_once_and_not_before() -> Result<()> {
+    let Some(shared) = shared_dir("alert-eval with the embedded model") else { return Ok(()) };
     for (args, file) in [(&[][..], "lite0_fpn_smoke.int8.onnx"), (&["--precision", "fp32"][..], "lite0_fpn_smoke.onnx")]
     {
         embedded_model_alerts_after_ignition(&shared, args, file)?;
@@ -126,29 +144,27 @@ fn the_embedded_models_alert_within_ten_minutes_of_ignition_and_not_before() -> 
 }
 
 fn embedded_model_alerts_after_ignition(shared: &Path, args: &[&str], file: &str) -> Result<()> {
-    let dir = scratch_dir(&format!("replay_embedded_{file}"))?;
-    let (out_bag, timeline) = (dir.join("out"), dir.join("timeline.json"));
-    let input = shared.join("bags/figlib_rm_compressed");
-    let out = replay(&input, &out_bag, &timeline, args)?;
+    let dir = scratch_dir(&format!("alert_eval_embedded_{file}"))?;
+    let json = dir.join("alerts.json");
+    let bag = shared.join("bags/figlib_rm_compressed");
+    let mut all = vec!["alert-eval", bag.to_str().context("path")?, "--ignition", "1532815326"];
+    all.extend(["--json", json.to_str().context("path")?]);
+    all.extend_from_slice(args);
+    let out = smoke_seg(&all)?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    eprintln!("embedded {file}: {stdout}");
+    let scenes: Vec<Value> = serde_json::from_slice(&std::fs::read(&json)?)?;
+    let (scene, r) = (&scenes[0], &scenes[0]["report"]);
+    assert_eq!(scene["model"].as_str(), Some(format!("{file} (EfficientNet-Lite0+FPN)").as_str()), "{args:?}");
+    assert!(r["frames_before_ignition"].as_u64() >= Some(30), "the smokeless frames before ignition are there: {r}");
+    assert_eq!(r["false_alerts"].as_u64(), Some(0), "no alert before ignition: {stdout}");
+    let first = r["minutes_to_first_alert"].as_f64();
     assert!(
-        stdout.contains(&format!("model: {file} (EfficientNet-Lite0+FPN)")),
-        "{args:?} runs the embedded {file}: {stdout}"
+        first.is_some_and(|m| (0.0..=10.0).contains(&m)),
+        "the first alert within 10 minutes of ignition: {stdout}"
     );
-    let tl: Vec<Value> = serde_json::from_slice(&std::fs::read(&timeline)?)?;
-    let stamp = |r: &Value| r["stamp"].as_f64().unwrap_or(f64::NAN);
-    let alerts: Vec<f64> = tl.iter().filter(|r| r["alert"] == true).map(|r| stamp(r) - IGNITION).collect();
-    eprintln!("embedded {file}: alert at offsets (s) {alerts:?}");
-    assert!(tl.iter().filter(|r| stamp(r) < IGNITION).count() >= 30, "the smokeless frames before ignition are there");
-    assert!(
-        alerts.iter().all(|&t| t >= 0.0),
-        "no alert before ignition: alerts at {alerts:?} s from ignition\n{stdout}"
-    );
-    assert!(
-        alerts.iter().any(|&t| t <= 600.0),
-        "an alert within 10 minutes of ignition: alerts at {alerts:?} s\n{stdout}"
-    );
+    assert_eq!(r["one_alert_to_the_end"].as_bool(), Some(true), "one alert interval to the end of the bag: {stdout}");
     Ok(())
 }
 
@@ -254,8 +270,8 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
 /// by an rclpy subscriber in a loopback-only namespace: the peer's report and the node's log.
 fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Option<(Value, String)>> {
     let Some(shared) = shared_dir(name) else { return Ok(None) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
-    let play = cargo_bin("smoke_seg_node", "smoke_seg")?;
+    let node = cargo_bin("smoke_seg_node")?;
+    let play = cargo_bin("smoke_seg")?;
     let log = scratch_dir(name)?.join("node.log");
     let bag = shared.join("bags").join(bag);
     let args = [

@@ -9,7 +9,7 @@ use smoke_seg_tests::{cargo_bin, repo_root, run_python_in_netns, scratch_dir, un
 
 /// Expands `launch_yaml/smoke_seg_node.launch.yaml` with `args` and runs it; the peer's report.
 fn launch(name: &str, args: &[String]) -> Result<Value> {
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let node = cargo_bin("smoke_seg_node")?;
     let bin_dir = node.parent().context("node folder")?.to_str().context("path")?.to_string();
     let launch = repo_root().join("launch_yaml/smoke_seg_node.launch.yaml");
     let log = scratch_dir(name)?.join("node.log");

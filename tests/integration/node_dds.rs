@@ -22,7 +22,7 @@ fn node_peer(
     env: &[(String, String)],
 ) -> Result<Option<Value>> {
     let Some(shared) = shared_dir(name) else { return Ok(None) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let node = cargo_bin("smoke_seg_node")?;
     let log = scratch_dir(name)?.join("node.log");
     let bag = shared.join("bags").join(bag);
     let mut args = vec![
@@ -134,7 +134,7 @@ fn rclpy_fastdds_compressed_1080p_frames_each_get_a_mask() -> Result<()> {
 #[test]
 fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     let Some(shared) = shared_dir("dds_cyclone") else { return Ok(()) };
-    let node = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let node = cargo_bin("smoke_seg_node")?;
     let model = all_smoke_model()?;
     let dir = scratch_dir("dds_cyclone")?;
     let log = dir.join("node.log");

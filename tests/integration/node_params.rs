@@ -8,7 +8,7 @@ use serde_json::Value;
 use smoke_seg_tests::{cargo_bin, repo_root, scratch_dir};
 
 fn node(args: &[&str]) -> Result<std::process::Output> {
-    let bin = cargo_bin("smoke_seg_node", "smoke_seg_node")?;
+    let bin = cargo_bin("smoke_seg_node")?;
     Command::new(bin).args(args).output().context("running smoke_seg_node")
 }
 

@@ -45,8 +45,8 @@ fn a_secured_node_takes_frames_only_from_permitted_participants_and_hides_its_ou
     let bins = [
         secured_bin("smoke_seg_node")?,
         secured_bin("smoke_seg")?,
-        cargo_bin("smoke_seg_node", "smoke_seg_node")?,
-        cargo_bin("smoke_seg_node", "smoke_seg")?,
+        cargo_bin("smoke_seg_node")?,
+        cargo_bin("smoke_seg")?,
     ];
     let bag = shared.join("bags/figlib_rm_compressed");
     let s = |p: &std::path::Path| p.to_str().map(String::from).context("path");

@@ -158,6 +158,11 @@ def main():
         confirmed_count: uint32
         max_area_fraction: float32
         seconds_since_first_confirmed: float64
+        since: Time
+        confidence: float32
+        track_id: uint32
+        area_fraction: float32
+        start_area_fraction: float32
 
     jazzy = get_typestore(Stores.ROS2_JAZZY)
     frames = [jazzy.deserialize_cdr(raw, msgtype) for _topic, msgtype, raw in bag_messages(a.bag, a.max_frames)]

@@ -82,43 +82,50 @@ pub fn scratch_dir(name: &str) -> Result<PathBuf> {
     Ok(dir)
 }
 
-/// Builds `bin` of `package` (debug profile, the workspace's target directory) once per test
-/// process and returns its path. Cargo's lock is free while tests run, so this nested build is
-/// a no-op when `cargo test --workspace` already built it.
-pub fn cargo_bin(package: &str, bin: &str) -> Result<PathBuf> {
-    build_once(package, bin, &[], &repo_root().join("target"))
+/// The command that builds every binary the integration tests run, with the feature set
+/// `cargo test --workspace` uses (`--tests`: the dev-dependencies' features too), so that the
+/// dependencies are compiled once for both. `make test` runs it before `cargo test`.
+pub const BUILD_BINS: &str = "cargo build --workspace --bins --tests --examples";
+
+/// The command that builds the DDS-Security twins (`make test` runs it too).
+pub const BUILD_SECURED: &str =
+    "cargo build --workspace --features smoke_seg_node/security --bin smoke_seg_node_secured --bin smoke_seg_secured";
+
+/// `target/debug/<bin>`, built beforehand by [`BUILD_BINS`] (the tests build
+/// nothing themselves: a nested `cargo build -p package` unifies features differently from the
+/// workspace build and recompiled dependencies down to libtorch's). Fails with the command when
+/// the binary is missing or older than a source it is built from.
+pub fn cargo_bin(bin: &str) -> Result<PathBuf> {
+    built_bin(bin, BUILD_BINS)
 }
 
-/// Builds `bin` of `smoke_seg_node` with the `security` feature (DDS-Security): its secured twin
-/// `<bin>_secured`, in the workspace's target directory (the dependencies the feature leaves
-/// alone are shared; the default-feature binaries the other tests run stay as they are); once
-/// per test process. Returns its path.
+/// The DDS-Security twin `<bin>_secured` of `smoke_seg_node` (`--features security`), built
+/// beforehand by [`BUILD_SECURED`] into the workspace's target directory.
 pub fn secured_bin(bin: &str) -> Result<PathBuf> {
-    build_once("smoke_seg_node", &format!("{bin}_secured"), &["--features", "security"], &repo_root().join("target"))
+    built_bin(&format!("{bin}_secured"), BUILD_SECURED)
 }
 
-/// `cargo build -p package --bin bin extra --target-dir target`, once per test process for each
-/// (bin, target) pair; the binary's path.
-fn build_once(package: &str, bin: &str, extra: &[&str], target: &Path) -> Result<PathBuf> {
-    static BUILT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
-    let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
-    let path = target.join("debug").join(bin);
-    if !built.contains(&path) {
-        let cargo = option_env!("CARGO").unwrap_or("cargo");
-        let status = Command::new(cargo)
-            .args(["build", "--quiet", "-p", package, "--bin", bin])
-            .args(extra)
-            .arg("--target-dir")
-            .arg(target)
-            .current_dir(repo_root())
-            .status()
-            .with_context(|| format!("building {bin}"))?;
-        if !status.success() {
-            bail!("cargo build -p {package} --bin {bin} {} failed", extra.join(" "));
-        }
-        built.push(path.clone());
+fn built_bin(bin: &str, build: &str) -> Result<PathBuf> {
+    let path = repo_root().join("target/debug").join(bin);
+    let built = std::fs::metadata(&path).and_then(|m| m.modified()).map_err(|_| {
+        anyhow::anyhow!("{} is missing: build the test binaries first with `{build}` (make test does)", path.display())
+    })?;
+    if let Some(newer) = newer_source(&path, built) {
+        bail!("{} is older than {}: rebuild it with `{build}` (make test does)", path.display(), newer.display());
     }
     Ok(path)
+}
+
+/// A source the binary at `path` is built from (cargo's dep-info file beside it,
+/// `target/debug/<bin>.d`, lists them all) that changed after `built`.
+fn newer_source(path: &Path, built: std::time::SystemTime) -> Option<PathBuf> {
+    let dep_info = std::fs::read_to_string(path.with_extension("d")).ok()?;
+    let (_, deps) = dep_info.split_once(": ")?;
+    // paths are separated by spaces; a space inside a path is written `\ `
+    let deps = deps.replace("\\ ", "\u{0}");
+    deps.split_whitespace()
+        .map(|d| PathBuf::from(d.replace('\u{0}', " ")))
+        .find(|d| std::fs::metadata(d).and_then(|m| m.modified()).is_ok_and(|m| m > built))
 }
 
 /// An exported, untrained PIDNet-S (random initialisation, calibrated BatchNorm statistics),
@@ -140,7 +147,7 @@ fn model_once(cell: &std::sync::Mutex<Option<PathBuf>>, stem: &str, extra: &[&st
     if let Some(p) = m.as_ref() {
         return Ok(p.clone());
     }
-    let train = cargo_bin("smoke_seg_train", "smoke_seg_train")?;
+    let train = cargo_bin("smoke_seg_train")?;
     remove_models_of_ended_processes(stem);
     let dir = scratch_dir(&format!("models-{stem}-{}", std::process::id()))?;
     let ckpt = dir.join(format!("{stem}.safetensors"));

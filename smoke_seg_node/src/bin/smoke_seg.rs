@@ -1,4 +1,4 @@
-//! `smoke_seg`: bag tools over the node's own pipeline: replay, play, bag from-images.
+//! `smoke_seg`: bag tools over the node's own pipeline: replay, alert-eval, play, bag from-images.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -65,6 +65,41 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// The alert on recorded fires: minutes from ignition to the first alert, the alert
+    /// intervals, false alerts per hour and frames with a detection before ignition.
+    AlertEval {
+        /// Bags (replayed through the node's pipeline) or replay timelines (`--timeline` JSON:
+        /// the recorded regions run through the temporal filter again, no model).
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Ignition stamp (seconds) of each input, in the same order (one for all when given once).
+        #[arg(long, required = true, value_delimiter = ',')]
+        ignition: Vec<f64>,
+        /// Exported model for bag inputs (default: the embedded one, see --precision).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Which embedded model runs without --model: int8 (the default) or fp32.
+        #[arg(long)]
+        precision: Option<String>,
+        /// The node's parameters (same file as the node's --params-file).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+        /// A node parameter, NAME:=VALUE (as `--ros-args -p`), after the file; repeatable.
+        #[arg(short = 'p', long = "param")]
+        params: Vec<String>,
+        /// Also evaluate these alert_min_score values (with alert_require_change off and on).
+        #[arg(long, value_delimiter = ',')]
+        sweep_min_score: Vec<f32>,
+        /// Write the report (and the sweep) as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Write the sweep's chart (false alerts per hour against minutes to the first alert) here.
+        #[arg(long)]
+        curve: Option<PathBuf>,
+        /// Write each bag input's timeline here (a folder; `<bag name>.json`), for later sweeps.
+        #[arg(long)]
+        timelines: Option<PathBuf>,
     },
     /// Publish a bag's Image, CompressedImage and CameraInfo messages on DDS at their recorded spacing / rate.
     Play {
@@ -147,6 +182,33 @@ fn run(cli: Cli) -> Result<()> {
             let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
             smoke_seg_node::replay::print_summary(&summary, &out);
             Ok(())
+        }
+        Command::AlertEval {
+            inputs,
+            ignition,
+            model,
+            precision,
+            params_file,
+            params,
+            sweep_min_score,
+            json,
+            curve,
+            timelines,
+        } => {
+            let mut args = smoke_seg_node::ros_args::RosArgs::default();
+            args.params_files.extend(params_file);
+            if let Some(m) = &model {
+                args.params.push(("model_path".into(), m.display().to_string()));
+            }
+            args.params.extend(precision.map(|p| ("precision".to_string(), p)));
+            for p in &params {
+                let (k, v) = p.split_once(":=").with_context(|| format!("-p {p}: write NAME:=VALUE"))?;
+                args.params.push((k.to_string(), v.to_string()));
+            }
+            let cfg = NodeConfig::from_args(&args)?;
+            let opts =
+                smoke_seg_node::alert_eval::EvalOptions { inputs, ignition, sweep_min_score, json, curve, timelines };
+            smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
         Command::Play { input, rate, loop_forever, topics, wait } => {
             let stop = Arc::new(AtomicBool::new(false));

@@ -1,0 +1,408 @@
+//! `smoke_seg alert-eval`: what an operator would have seen on a recorded fire. The per-frame
+//! records of a replay (the node's own pipeline) against the ignition time: minutes from ignition
+//! to the first alert, the alert intervals, false alerts per hour before ignition and frames with
+//! a detection before it; and a sweep of the alert rule's settings over the same records (the
+//! temporal filter run again on the recorded regions, without the model).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use smoke_seg_infer::postprocess::Region;
+use smoke_seg_infer::temporal::{TemporalConfig, TemporalFilter};
+
+use crate::params::NodeConfig;
+use crate::replay::{replay_with_timeline, ReplayOptions, TimelineRecord};
+
+/// The alert figures of one recorded scene.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlertReport {
+    /// Ignition, stamp in seconds.
+    pub ignition: f64,
+    pub frames: u64,
+    pub frames_before_ignition: u64,
+    pub frames_with_detection_before_ignition: u64,
+    /// From the first frame to ignition.
+    pub hours_before_ignition: f64,
+    /// Alerts raised before ignition.
+    pub false_alerts: u64,
+    pub false_alerts_per_hour: f64,
+    /// From ignition to the first frame at or after it with the alert active; `None`: no alert.
+    pub minutes_to_first_alert: Option<f64>,
+    /// Alert intervals, minutes from ignition (first and last active frame).
+    pub intervals: Vec<(f64, f64)>,
+    /// Intervals that overlap the time after ignition.
+    pub intervals_after_ignition: usize,
+    /// Exactly one interval after ignition, and it lasts to the last frame.
+    pub one_alert_to_the_end: bool,
+}
+
+impl AlertReport {
+    /// One line for people.
+    pub fn summary_line(&self) -> String {
+        let first = match self.minutes_to_first_alert {
+            Some(m) => format!("first alert {m:+.1} min after ignition"),
+            None => "no alert after ignition".into(),
+        };
+        let intervals: Vec<String> = self.intervals.iter().map(|(a, b)| format!("{a:+.0}..{b:+.0}")).collect();
+        format!(
+            "{first}; {} alert interval(s) after ignition{} [{} min]; {} false alert(s) before ignition ({:.2}/h over {:.2} h); {} of {} frames before ignition had a detection",
+            self.intervals_after_ignition,
+            if self.one_alert_to_the_end { ", one to the end" } else { "" },
+            intervals.join(", "),
+            self.false_alerts,
+            self.false_alerts_per_hour,
+            self.hours_before_ignition,
+            self.frames_with_detection_before_ignition,
+            self.frames_before_ignition,
+        )
+    }
+}
+
+/// The figures of `records` (one camera, in stamp order) against `ignition` (stamp, seconds).
+pub fn evaluate(records: &[TimelineRecord], ignition: f64) -> AlertReport {
+    let before: Vec<&TimelineRecord> = records.iter().filter(|r| r.stamp < ignition).collect();
+    let mut intervals: Vec<(f64, f64)> = Vec::new();
+    let mut open: Option<(f64, f64)> = None;
+    for r in records {
+        if r.alert {
+            open = Some(open.map_or((r.stamp, r.stamp), |(a, _)| (a, r.stamp)));
+        } else if let Some(iv) = open.take() {
+            intervals.push(iv);
+        }
+    }
+    intervals.extend(open);
+    let last = records.last().map_or(f64::NAN, |r| r.stamp);
+    let after: Vec<&(f64, f64)> = intervals.iter().filter(|(_, b)| *b >= ignition).collect();
+    let hours = before.first().map_or(0.0, |r| (ignition - r.stamp) / 3600.0);
+    let false_alerts = intervals.iter().filter(|(a, _)| *a < ignition).count() as u64;
+    AlertReport {
+        ignition,
+        frames: records.len() as u64,
+        frames_before_ignition: before.len() as u64,
+        frames_with_detection_before_ignition: before.iter().filter(|r| !r.detections.is_empty()).count() as u64,
+        hours_before_ignition: hours,
+        false_alerts,
+        false_alerts_per_hour: if hours > 0.0 { false_alerts as f64 / hours } else { 0.0 },
+        minutes_to_first_alert: records
+            .iter()
+            .find(|r| r.stamp >= ignition && r.alert)
+            .map(|r| (r.stamp - ignition) / 60.0),
+        intervals_after_ignition: after.len(),
+        one_alert_to_the_end: after.len() == 1 && after[0].1 == last,
+        intervals: intervals.iter().map(|(a, b)| ((a - ignition) / 60.0, (b - ignition) / 60.0)).collect(),
+    }
+}
+
+/// The records' regions run through a fresh temporal filter with `cfg`: the alert (and each
+/// detection's track and confirmation) as that setting would have given them.
+pub fn refilter(records: &[TimelineRecord], cfg: TemporalConfig) -> Vec<TimelineRecord> {
+    let mut filter = TemporalFilter::new(cfg);
+    records
+        .iter()
+        .map(|rec| {
+            let regions: Vec<Region> = rec
+                .detections
+                .iter()
+                .map(|d| Region {
+                    x0: d.bbox[0],
+                    y0: d.bbox[1],
+                    x1: d.bbox[2],
+                    y1: d.bbox[3],
+                    area_pixels: 0,
+                    area_fraction: d.area_fraction,
+                    centroid: (0.0, 0.0),
+                    base: (0.0, 0.0),
+                    score: d.score,
+                    peak: d.peak,
+                })
+                .collect();
+            let (states, alert) = filter.update(rec.stamp_ns, &regions);
+            let mut out = rec.clone();
+            for (d, s) in out.detections.iter_mut().zip(&states) {
+                d.track_id = s.track_id;
+                d.confirmed = s.confirmed;
+            }
+            out.alert = alert.active;
+            out
+        })
+        .collect()
+}
+
+/// One setting of a sweep and what it gives.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRow {
+    pub min_score: f32,
+    pub require_change: bool,
+    pub report: AlertReport,
+}
+
+/// `alert_min_score` over `scores`, with `alert_require_change` off and on, the rest as `base`.
+pub fn sweep(records: &[TimelineRecord], ignition: f64, base: TemporalConfig, scores: &[f32]) -> Vec<SweepRow> {
+    let mut rows = Vec::new();
+    for require_change in [false, true] {
+        for &min_score in scores {
+            let cfg = TemporalConfig { min_score, require_change, ..base };
+            rows.push(SweepRow { min_score, require_change, report: evaluate(&refilter(records, cfg), ignition) });
+        }
+    }
+    rows
+}
+
+/// Reads a replay's `--timeline` JSON.
+pub fn read_timeline(path: &Path) -> Result<Vec<TimelineRecord>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let records: Vec<TimelineRecord> = serde_json::from_str(&text).with_context(|| {
+        format!("{} is not a timeline (write one with `smoke_seg replay BAG --timeline FILE`)", path.display())
+    })?;
+    one_camera(records, path)
+}
+
+/// The records of one camera topic; several topics are refused with the fix.
+pub fn one_camera(records: Vec<TimelineRecord>, source: &Path) -> Result<Vec<TimelineRecord>> {
+    let mut topics: Vec<&str> = records.iter().map(|r| r.topic.as_str()).collect();
+    topics.sort_unstable();
+    topics.dedup();
+    if topics.len() > 1 {
+        bail!(
+            "{} holds {} image topics ({}); evaluate one: replay it with --topics T",
+            source.display(),
+            topics.len(),
+            topics.join(", ")
+        );
+    }
+    Ok(records)
+}
+
+/// The sweep's chart, per scene (`alert_require_change` off and on): above, false alerts per
+/// hour before ignition, below, minutes from ignition to the first alert (no point where none
+/// came), both against `alert_min_score`.
+pub fn sweep_chart(scenes: &[(String, Vec<SweepRow>)]) -> image::RgbImage {
+    let (w, h) = (900, 400);
+    let panel = |title: &str, figure: &dyn Fn(&AlertReport) -> Option<f64>| {
+        let mut names = Vec::new();
+        let mut points = Vec::new();
+        for (name, rows) in scenes {
+            for require_change in [false, true] {
+                names.push(format!("{name}{}", if require_change { " + require_change" } else { "" }));
+                points.push(
+                    rows.iter()
+                        .filter(|r| r.require_change == require_change)
+                        .filter_map(|r| figure(&r.report).map(|y| (f64::from(r.min_score), y)))
+                        .collect::<Vec<_>>(),
+                );
+            }
+        }
+        let series: Vec<smoke_seg_infer::sheet::Series<'_>> =
+            names.iter().zip(points).map(|(name, points)| smoke_seg_infer::sheet::Series { name, points }).collect();
+        smoke_seg_infer::sheet::line_chart(title, "alert_min_score", &series, w, h)
+    };
+    let top = panel("false alerts per hour before ignition", &|r| Some(r.false_alerts_per_hour));
+    let bottom = panel("minutes from ignition to the first alert", &|r| r.minutes_to_first_alert);
+    let mut out = image::RgbImage::new(w, 2 * h);
+    image::imageops::replace(&mut out, &top, 0, 0);
+    image::imageops::replace(&mut out, &bottom, 0, i64::from(h));
+    out
+}
+
+/// What `smoke_seg alert-eval` was asked.
+pub struct EvalOptions {
+    pub inputs: Vec<PathBuf>,
+    /// One ignition stamp per input, or one for all.
+    pub ignition: Vec<f64>,
+    pub sweep_min_score: Vec<f32>,
+    pub json: Option<PathBuf>,
+    pub curve: Option<PathBuf>,
+    /// Folder for each bag input's timeline.
+    pub timelines: Option<PathBuf>,
+}
+
+/// One input's report and sweep, as the JSON holds them.
+#[derive(Debug, Serialize)]
+pub struct SceneReport {
+    pub input: PathBuf,
+    /// The model that ran (bag inputs).
+    pub model: Option<String>,
+    pub temporal: TemporalSettings,
+    pub report: AlertReport,
+    pub sweep: Vec<SweepRow>,
+}
+
+/// The temporal filter's settings that gave `report`.
+#[derive(Debug, Serialize)]
+pub struct TemporalSettings {
+    pub confirm_k: u32,
+    pub confirm_n: u32,
+    pub track_min_overlap: f32,
+    pub alert_clear_after: f64,
+    pub alert_min_score: f32,
+    pub alert_require_change: bool,
+}
+
+impl From<TemporalConfig> for TemporalSettings {
+    fn from(c: TemporalConfig) -> Self {
+        TemporalSettings {
+            confirm_k: c.k,
+            confirm_n: c.n,
+            track_min_overlap: c.min_overlap,
+            alert_clear_after: c.clear_after_s,
+            alert_min_score: c.min_score,
+            alert_require_change: c.require_change,
+        }
+    }
+}
+
+/// A bag through the node's pipeline (its output bag in a scratch folder, removed after): the
+/// per-frame records and the model's name.
+fn replay_records(cfg: &NodeConfig, bag: &Path) -> Result<(Vec<TimelineRecord>, String)> {
+    let scratch = std::env::temp_dir().join(format!("smoke_seg_alert_eval_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let opts = ReplayOptions {
+        input: bag.to_path_buf(),
+        out: scratch.clone(),
+        topics: Vec::new(),
+        overlay: false,
+        timeline: None,
+        frames_dir: None,
+        loops: 1,
+        progress: false,
+        contact_sheet: None,
+        ignition: None,
+    };
+    let result = replay_with_timeline(cfg, &opts);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let (summary, records) = result?;
+    Ok((one_camera(records, bag)?, summary.model))
+}
+
+fn is_timeline(p: &Path) -> bool {
+    p.is_file() && p.extension().is_some_and(|e| e == "json")
+}
+
+/// `smoke_seg alert-eval`: each input's report (one line printed), its sweep, the JSON and chart.
+pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
+    if opts.ignition.len() != 1 && opts.ignition.len() != opts.inputs.len() {
+        bail!(
+            "--ignition: give one stamp for all inputs or one per input ({} inputs, {} stamps)",
+            opts.inputs.len(),
+            opts.ignition.len()
+        );
+    }
+    if let Some(dir) = &opts.timelines {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let base = crate::frame::temporal_config(&cfg.tunables(0.5));
+    let mut scenes = Vec::new();
+    for (i, input) in opts.inputs.iter().enumerate() {
+        let ignition = opts.ignition[i.min(opts.ignition.len() - 1)];
+        let (records, model) = if is_timeline(input) {
+            (refilter(&read_timeline(input)?, base), None)
+        } else {
+            let (records, model) = replay_records(cfg, input)?;
+            if let Some(dir) = &opts.timelines {
+                let name = input.file_stem().map_or("bag".into(), |s| s.to_string_lossy().into_owned());
+                let path = dir.join(format!("{name}.json"));
+                std::fs::write(&path, serde_json::to_vec(&records)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            (records, Some(model))
+        };
+        let report = evaluate(&records, ignition);
+        println!("{}: {}", input.display(), report.summary_line());
+        let sweep = if opts.sweep_min_score.is_empty() {
+            Vec::new()
+        } else {
+            sweep(&records, ignition, base, &opts.sweep_min_score)
+        };
+        for row in &sweep {
+            println!(
+                "  alert_min_score {:.2} require_change {:5}: {}",
+                row.min_score,
+                row.require_change,
+                row.report.summary_line()
+            );
+        }
+        scenes.push(SceneReport { input: input.clone(), model, temporal: base.into(), report, sweep });
+    }
+    if let Some(path) = &opts.json {
+        std::fs::write(path, serde_json::to_vec_pretty(&scenes)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &opts.curve {
+        let named: Vec<(String, Vec<SweepRow>)> = scenes
+            .iter()
+            .map(|s| (s.input.file_stem().map_or(String::new(), |n| n.to_string_lossy().into_owned()), s.sweep.clone()))
+            .collect();
+        sweep_chart(&named).save(path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::replay::TimelineDetection;
+
+    fn rec(minute: i64, det: Option<(u32, f32)>, alert: bool) -> TimelineRecord {
+        let stamp_ns = 1_000_000_000_000 + minute * 60_000_000_000;
+        TimelineRecord {
+            topic: "/cam".into(),
+            stamp: 1000.0 + minute as f64 * 60.0,
+            stamp_ns,
+            detections: det
+                .map(|(x, peak)| TimelineDetection {
+                    track_id: 0,
+                    area_fraction: 1e-3,
+                    score: peak,
+                    peak,
+                    confirmed: false,
+                    bbox: [x, 100, x + 20, 120],
+                })
+                .into_iter()
+                .collect(),
+            alert,
+        }
+    }
+
+    #[test]
+    fn figures_of_a_timeline() {
+        let ignition = 1600.0;
+        // 20 frames a minute apart; a false alert at minutes 3-4, the fire alert from 14 to the end
+        let records: Vec<TimelineRecord> = (0..20)
+            .map(|m| rec(m, (m == 3 || m == 4 || m == 7 || m >= 12).then_some((100, 0.9)), m == 3 || m == 4 || m >= 14))
+            .collect();
+        let r = evaluate(&records, ignition);
+        assert_eq!((r.frames, r.frames_before_ignition, r.frames_with_detection_before_ignition), (20, 10, 3));
+        assert_eq!(r.false_alerts, 1);
+        assert!((r.hours_before_ignition - 10.0 / 60.0).abs() < 1e-9 && (r.false_alerts_per_hour - 6.0).abs() < 1e-9);
+        assert_eq!(r.minutes_to_first_alert, Some(4.0));
+        assert_eq!(r.intervals, vec![(-7.0, -6.0), (4.0, 9.0)]);
+        assert!(r.one_alert_to_the_end && r.intervals_after_ignition == 1);
+        assert!(r.summary_line().contains("first alert +4.0 min"), "{}", r.summary_line());
+    }
+
+    #[test]
+    fn refiltering_reproduces_the_filter_and_the_sweep_trades_false_alerts_for_time() {
+        // a low-score speck before ignition (minutes 0-9), then a high-score plume from minute 10
+        let mut records: Vec<TimelineRecord> =
+            (0..30).map(|m| rec(m, Some(if m < 10 { (500, 0.65) } else { (100, 0.95) }), false)).collect();
+        let base = TemporalConfig::default();
+        records = refilter(&records, base);
+        let again = refilter(&records, base);
+        assert_eq!(
+            records.iter().map(|r| r.alert).collect::<Vec<_>>(),
+            again.iter().map(|r| r.alert).collect::<Vec<_>>()
+        );
+        let ignition = records[10].stamp;
+        let rows = sweep(&records, ignition, base, &[0.0, 0.8]);
+        let by =
+            |s: f32, c: bool| &rows.iter().find(|r| r.min_score == s && r.require_change == c).expect("row").report;
+        assert_eq!(by(0.0, false).false_alerts, 1);
+        assert_eq!(by(0.8, false).false_alerts, 0);
+        assert_eq!(by(0.8, false).minutes_to_first_alert, Some(2.0));
+        // the speck was there from the first frame and never changed
+        assert_eq!(by(0.0, true).false_alerts, 0);
+        let chart = sweep_chart(&[("scene".into(), rows)]);
+        assert_eq!(chart.dimensions(), (900, 800));
+    }
+}
