@@ -143,6 +143,27 @@ enum BagCommand {
     },
 }
 
+/// The node's configuration for a bag tool: its parameter file, then `--model`, `--precision` and
+/// `NAME:=VALUE` overrides, checked as the node checks them.
+fn node_config(
+    params_file: Option<PathBuf>,
+    model: Option<PathBuf>,
+    precision: Option<String>,
+    params: &[String],
+) -> Result<NodeConfig> {
+    let mut args = smoke_seg_node::ros_args::RosArgs::default();
+    args.params_files.extend(params_file);
+    if let Some(m) = &model {
+        args.params.push(("model_path".into(), m.display().to_string()));
+    }
+    args.params.extend(precision.map(|p| ("precision".to_string(), p)));
+    for p in params {
+        let (k, v) = p.split_once(":=").with_context(|| format!("-p {p}: write NAME:=VALUE"))?;
+        args.params.push((k.to_string(), v.to_string()));
+    }
+    Ok(NodeConfig::from_args(&args)?)
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Replay {
@@ -160,13 +181,7 @@ fn run(cli: Cli) -> Result<()> {
             loops,
             quiet,
         } => {
-            let mut args = smoke_seg_node::ros_args::RosArgs::default();
-            args.params_files.extend(params_file);
-            if let Some(m) = &model {
-                args.params.push(("model_path".into(), m.display().to_string()));
-            }
-            args.params.extend(precision.map(|p| ("precision".to_string(), p)));
-            let cfg = NodeConfig::from_args(&args)?;
+            let cfg = node_config(params_file, model, precision, &[])?;
             let opts = smoke_seg_node::replay::ReplayOptions {
                 input,
                 out: out.clone(),
@@ -195,17 +210,7 @@ fn run(cli: Cli) -> Result<()> {
             curve,
             timelines,
         } => {
-            let mut args = smoke_seg_node::ros_args::RosArgs::default();
-            args.params_files.extend(params_file);
-            if let Some(m) = &model {
-                args.params.push(("model_path".into(), m.display().to_string()));
-            }
-            args.params.extend(precision.map(|p| ("precision".to_string(), p)));
-            for p in &params {
-                let (k, v) = p.split_once(":=").with_context(|| format!("-p {p}: write NAME:=VALUE"))?;
-                args.params.push((k.to_string(), v.to_string()));
-            }
-            let cfg = NodeConfig::from_args(&args)?;
+            let cfg = node_config(params_file, model, precision, &params)?;
             let opts =
                 smoke_seg_node::alert_eval::EvalOptions { inputs, ignition, sweep_min_score, json, curve, timelines };
             smoke_seg_node::alert_eval::run(&cfg, &opts)
