@@ -8,7 +8,8 @@ CARGO ?= cargo
 setup:
 	@bash scripts/setup.sh
 
-demo: setup
+# The demo installs only what it needs (scripts/demo.sh: cmake/nasm, ONNX Runtime beside the build).
+demo:
 	@bash scripts/demo.sh
 
 # House style first (rustfmt.toml; clippy with warnings as errors), then every test and a table

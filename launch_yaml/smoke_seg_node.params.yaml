@@ -21,7 +21,9 @@
     execution_provider: cpu
     # ONNX Runtime intra-op threads.
     threads: 2
-    # Model input size (multiples of 8). Frames are resized to it; outputs are at the input's size.
+    # Model input size: multiples of 8 and of the model's smoke_seg.size_multiple (32 for the shipped
+    # Lite0 model; another size is refused at start with the nearest valid ones). Frames are resized
+    # to it; outputs are at the input's size.
     input_height: 576
     input_width: 1024
     # sensor_msgs/Image inputs (rgb8, bgr8, mono8, rgba8, bgra8).

@@ -13,11 +13,22 @@ bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
 # The default model (models/lite0_fpn_smoke.int8.onnx, the int8 build of models/lite0_fpn_smoke.onnx)
 # is embedded in the binary.
+# Only what the demo needs (not libtorch, the peers' Python or colcon: those are make test's):
+# the build's tools first, then ONNX Runtime downloads while cargo compiles.
+bash scripts/setup.sh tools
+mkdir -p .cache
+bash scripts/setup.sh ort > .cache/setup-ort.log 2>&1 &
+ort_pid=$!
+t0=$(date +%s)
 cargo build --release -p smoke_seg_node
+t1=$(date +%s)
+wait "$ort_pid" || { cat .cache/setup-ort.log; echo "demo: installing ONNX Runtime failed (log above)"; exit 1; }
 rm -rf out/demo && mkdir -p out/demo
 ./target/release/smoke_seg replay "$bag" --out out/demo/bag \
   --timeline out/demo/timeline.json --frames out/demo/frames --overlay \
   --contact-sheet out/demo/contact_sheet.png --ignition-stamp 1532815326
+t2=$(date +%s)
 # What an operator would have seen: the alert's figures from the timeline (no second model run)
 ./target/release/smoke_seg alert-eval out/demo/timeline.json --ignition 1532815326
 echo "demo: results in $PWD/out/demo (bag/, timeline.json, frames/); open $PWD/out/demo/contact_sheet.png"
+echo "demo: release build $((t1 - t0)) s (ONNX Runtime fetched beside it), replay $((t2 - t1)) s"

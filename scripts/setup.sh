@@ -15,7 +15,14 @@
 #
 # Nothing outside the repository is touched, except Debian packages (iproute2 for the
 # network-namespace DDS tests) when they are missing.
+#
+#   scripts/setup.sh        everything (make test, training)
+#   scripts/setup.sh demo   only what `make demo` needs: cmake and nasm (the node's build) and
+#                           ONNX Runtime; `tools` is the first half, `ort` the second (the demo
+#                           downloads ONNX Runtime while cargo compiles)
 set -euo pipefail
+MODE="${1:-all}"
+case "$MODE" in all|demo|tools|ort) ;; *) echo "setup.sh: unknown mode '$MODE' (all, demo, tools or ort)" >&2; exit 2 ;; esac
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cache="$root/.cache"
 dl="$cache/dl"
@@ -42,25 +49,31 @@ fetch_wheel() {
 
 # --- Debian packages -------------------------------------------------------------------------
 need_apt=()
-command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
-command -v unshare >/dev/null 2>&1 || need_apt+=(util-linux)
-# DDS-Security (cargo feature `security`, built by the tests): OpenSSL's headers, and openssl
-# for scripts/make_keystore.sh
-command -v openssl >/dev/null 2>&1 || need_apt+=(openssl)
-command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
-pkg-config --exists openssl 2>/dev/null || need_apt+=(libssl-dev)
+if [ "$MODE" = all ]; then
+  command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
+  command -v unshare >/dev/null 2>&1 || need_apt+=(util-linux)
+  # DDS-Security (cargo feature `security`, built by the tests): OpenSSL's headers, and openssl
+  # for scripts/make_keystore.sh
+  command -v openssl >/dev/null 2>&1 || need_apt+=(openssl)
+  command -v pkg-config >/dev/null 2>&1 || need_apt+=(pkg-config)
+  pkg-config --exists openssl 2>/dev/null || need_apt+=(libssl-dev)
+fi
 # libjpeg-turbo (scaled JPEG decoding in smoke_seg_infer) is built from the turbojpeg-sys crate's
 # bundled source: cmake, and nasm for its SIMD code
-command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
-command -v nasm >/dev/null 2>&1 || need_apt+=(nasm)
+if [ "$MODE" != ort ]; then
+  command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
+  command -v nasm >/dev/null 2>&1 || need_apt+=(nasm)
+fi
 if [ "${#need_apt[@]}" -gt 0 ]; then
   log "installing Debian packages: ${need_apt[*]}"
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
 fi
 
+[ "$MODE" = tools ] && exit 0
+
 # --- libtorch ----------------------------------------------------------------------------------
 lt="$cache/libtorch"
-if [ ! -f "$lt/.complete-$TORCH_VERSION" ]; then
+if [ "$MODE" = all ] && [ ! -f "$lt/.complete-$TORCH_VERSION" ]; then
   whl="$(fetch_wheel torch "$TORCH_VERSION")"
   rt="$(fetch_wheel nvidia-cuda-runtime "$CUDA_RUNTIME_VERSION")"
   cupti="$(fetch_wheel nvidia-cuda-cupti "$CUDA_CUPTI_VERSION")"
@@ -108,6 +121,11 @@ with zipfile.ZipFile(whl) as z:
         shutil.copyfileobj(src, f)
 os.replace(os.path.join(out, ".tmp.so"), os.path.join(out, f"libonnxruntime.so.{v}"))
 PYEOF
+fi
+
+if [ "$MODE" != all ]; then
+  log "ready for the demo: ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION"
+  exit 0
 fi
 
 # --- Python peers ----------------------------------------------------------------------------------

@@ -20,11 +20,26 @@ pub enum ModelError {
     #[error("cannot load model {path}: {message}")]
     Load { path: PathBuf, message: String },
     #[error(
-        "{path} is not a smoke_seg PIDNet export: {message}. Export one with `smoke_seg_train export --checkpoint C --out M.onnx`"
+        "{path} is not a smoke_seg model export: {message}. Export one with `smoke_seg_train export --checkpoint C --out M.onnx`"
     )]
     NotPidNet { path: PathBuf, message: String },
     #[error("inference failed on {path}: {message}")]
     Run { path: PathBuf, message: String },
+    #[error(
+        "{path} takes inputs whose height and width are multiples of {multiple} (its smoke_seg.size_multiple), not {height}x{width}: set input_height:={} input_width:={} (the nearest valid sizes; or {} x {})",
+        nearest(*height, *multiple), nearest(*width, *multiple), below(*height, *multiple), below(*width, *multiple)
+    )]
+    InputSize { path: PathBuf, height: usize, width: usize, multiple: usize },
+}
+
+/// The multiple of `m` nearest to `v` (ties upwards), at least `m`.
+fn nearest(v: usize, m: usize) -> usize {
+    (((v + m / 2) / m) * m).max(m)
+}
+
+/// The largest multiple of `m` at most `v`, at least `m`.
+fn below(v: usize, m: usize) -> usize {
+    ((v / m) * m).max(m)
 }
 
 /// What the model file says about itself (its `smoke_seg.*` metadata).
@@ -38,9 +53,21 @@ pub struct ModelInfo {
     pub precision: String,
     pub training_data: String,
     pub trained: String,
+    /// Input heights and widths must be multiples of this (`smoke_seg.size_multiple`; 8 when
+    /// the file does not say: PIDNet's stride).
+    pub size_multiple: usize,
 }
 
 impl ModelInfo {
+    /// Refuses an input size the model was not made for, naming the nearest valid sizes.
+    pub fn check_input_size(&self, height: usize, width: usize) -> Result<(), ModelError> {
+        let m = self.size_multiple.max(1);
+        if height.is_multiple_of(m) && width.is_multiple_of(m) {
+            return Ok(());
+        }
+        Err(ModelError::InputSize { path: self.path.clone(), height, width, multiple: m })
+    }
+
     /// A short name for messages: file name and variant.
     pub fn display_name(&self) -> String {
         let file = self.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
@@ -86,7 +113,7 @@ fn parse_triplet(s: &str) -> Option<[f32; 3]> {
 
 impl SmokeModel {
     /// Opens `path` (loading ONNX Runtime from `ort_path` or the defaults first) and checks
-    /// that it is a PIDNet export: input `image`, output `smoke_prob`, smoke_seg metadata.
+    /// that it is a smoke_seg export (PIDNet or EfficientNet-Lite + FPN): input `image`, output `smoke_prob`, smoke_seg metadata.
     pub fn load(path: &Path, ort_path: Option<&Path>, config: &SessionConfig) -> Result<Self, ModelError> {
         let runtime = init_runtime(ort_path)?;
         if !path.is_file() {
@@ -148,6 +175,7 @@ impl SmokeModel {
             precision: get("precision").unwrap_or_else(|| "fp32".into()),
             training_data: get("training_data").unwrap_or_default(),
             trained: get("trained").unwrap_or_default(),
+            size_multiple: get("size_multiple").and_then(|m| m.parse().ok()).filter(|&m| m > 0).unwrap_or(8),
         };
         drop(meta);
         Ok(SmokeModel { session, info })
@@ -160,5 +188,31 @@ impl SmokeModel {
         let outputs = self.session.run(ort::inputs![INPUT_NAME => input]).map_err(|e| run(e.to_string()))?;
         let prob = outputs[OUTPUT_NAME].try_extract_array::<f32>().map_err(|e| run(e.to_string()))?;
         prob.to_owned().into_dimensionality().map_err(|e| run(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_input_size_off_the_models_multiple_is_refused_with_the_nearest_valid_ones() {
+        let info = super::ModelInfo {
+            path: "m.onnx".into(),
+            variant: "lite0".into(),
+            mean: [0.0; 3],
+            std: [1.0; 3],
+            threshold: 0.5,
+            precision: "fp32".into(),
+            training_data: String::new(),
+            trained: String::new(),
+            size_multiple: 32,
+        };
+        assert!(info.check_input_size(576, 1024).is_ok());
+        let e = info.check_input_size(584, 1024).expect_err("584 is not a multiple of 32").to_string();
+        assert!(
+            e.contains("multiples of 32") && e.contains("input_height:=576") && e.contains("input_width:=1024"),
+            "{e}"
+        );
+        let e = info.check_input_size(600, 1000).expect_err("neither").to_string();
+        assert!(e.contains("input_height:=608") && e.contains("input_width:=992") && e.contains("576 x 992"), "{e}");
     }
 }

@@ -242,9 +242,22 @@ impl TemporalFilter {
             t.from_start &= other.from_start;
             t.last_seen_ns = t.last_seen_ns.max(other.last_seen_ns);
             if was_seen {
-                // merged within this frame: their regions so far count as the kept track's
-                t.bbox = if seen_now[keep] { union(t.bbox, other.bbox) } else { other.bbox };
-                t.area = if seen_now[keep] { t.area + other.area } else { other.area };
+                // merged within this frame: its regions so far count as the kept track's
+                let peak = other.peaks.back().copied().unwrap_or_default();
+                if seen_now[keep] {
+                    t.bbox = union(t.bbox, other.bbox);
+                    t.area += other.area;
+                    if let Some(p) = t.peaks.back_mut() {
+                        *p = p.max(peak);
+                    }
+                } else {
+                    (t.bbox, t.area, t.last_seen_ns) = (other.bbox, other.area, stamp_ns);
+                    t.frames_seen += 1;
+                    t.peaks.push_back(peak);
+                    while t.peaks.len() > self.cfg.n as usize {
+                        t.peaks.pop_front();
+                    }
+                }
                 seen_now[keep] = true;
             }
         }
@@ -486,6 +499,15 @@ mod tests {
         let (s, a) = f.update(2 * SEC, &[region_box(100, 100, 110, 10, 0.9)]);
         assert_eq!((s[0].track_id, s[0].frames_seen, s[0].confirmed), (1, 3, true));
         assert!(a.active && f.tracks().len() == 1);
+        // within one frame: a region continues track 2, then a wider one touches tracks 1 and 2
+        let mut g = TemporalFilter::new(TemporalConfig::default());
+        g.update(0, &[region(100, 100), region(200, 100)]);
+        let (s, _) = g.update(SEC, &[region(200, 100), region_box(100, 100, 110, 10, 0.95)]);
+        let seen: Vec<(u32, u32)> = s.iter().map(|s| (s.track_id, s.frames_seen)).collect();
+        assert_eq!(seen, [(1, 2), (1, 2)], "both regions are track 1, seen in two frames");
+        let t = &g.tracks()[0];
+        assert_eq!((g.tracks().len(), t.peaks.len(), t.bbox), (1, 2, (100, 100, 210, 110)));
+        assert!((t.peaks[1] - 0.95).abs() < 1e-6, "{:?}", t.peaks);
     }
 
     #[test]

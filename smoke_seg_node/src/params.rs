@@ -228,13 +228,13 @@ const DEFS: &[Def] = &[
         name: "input_height",
         kind: Kind::Int { min: 64, max: 4096 },
         default: "576",
-        doc: "model input height, a multiple of 8",
+        doc: "model input height, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)",
     },
     Def {
         name: "input_width",
         kind: Kind::Int { min: 64, max: 4096 },
         default: "1024",
-        doc: "model input width, a multiple of 8",
+        doc: "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)",
     },
     Def {
         name: "image_topics",

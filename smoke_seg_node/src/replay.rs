@@ -438,6 +438,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         cfg.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
     )?;
+    model.info.check_input_size(cfg.input_height, cfg.input_width)?;
     let threshold = cfg.threshold.unwrap_or(model.info.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {

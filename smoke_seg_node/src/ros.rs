@@ -509,13 +509,14 @@ pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
-    crate::default_model::open_model(
+    let model = crate::default_model::open_model(
         cfg.model_path.as_deref(),
         cfg.precision,
         cfg.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.threads, provider, spinning: true },
-    )
-    .map_err(Into::into)
+    )?;
+    model.info.check_input_size(cfg.input_height, cfg.input_width)?;
+    Ok(model)
 }
 
 impl Pipeline {

@@ -64,6 +64,26 @@ pub struct EvalReport {
     pub skipped: Vec<String>,
     /// How far the masks agree with those of `compare_to`; null without it.
     pub agreement: Option<Agreement>,
+    /// Peak smoke probability of each region found: on the labelled images, of the regions whose
+    /// box holds no human-mask pixel (`outside_masks`) and of the others (`on_masks`); of every
+    /// region on the smokeless images (`smokeless`). The single-frame side of the alert's
+    /// `alert_min_score` (docs/alerts.md).
+    pub region_peaks: RegionPeaks,
+}
+
+/// Peaks of the regions an evaluation found, by where they were.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RegionPeaks {
+    pub outside_masks: Vec<f32>,
+    pub on_masks: Vec<f32>,
+    pub smokeless: Vec<f32>,
+}
+
+/// Whether any pixel of `label` (row-major, `width` wide, non-zero = smoke) lies in `r`'s box.
+fn box_holds_label(r: &smoke_seg_infer::postprocess::Region, label: &[u8], width: usize) -> bool {
+    (r.y0 as usize..r.y1 as usize).any(|y| {
+        label.get(y * width + r.x0 as usize..y * width + r.x1 as usize).is_some_and(|row| row.iter().any(|&v| v != 0))
+    })
 }
 
 /// The masks of two models on the same images: the mean over images of the IoU of the two
@@ -132,6 +152,7 @@ impl Predictor {
     fn of(model: &Path, threshold: Option<f32>, cfg: &EvalConfig) -> Result<Self> {
         let session = SessionConfig { threads: cfg.threads, ..Default::default() };
         let model = SmokeModel::load(model, cfg.ort_path.as_deref(), &session)?;
+        model.info.check_input_size(cfg.size.0, cfg.size.1)?;
         let threshold = threshold.unwrap_or(model.info.threshold);
         Ok(Predictor {
             model,
@@ -147,6 +168,12 @@ impl Predictor {
 
     /// `(mask 0/1 at the image's size, number of regions)`.
     pub fn predict(&mut self, px: &Pixels<'_>) -> Result<(Vec<u8>, usize)> {
+        let (mask, regions) = self.predict_regions(px)?;
+        Ok((mask, regions.len()))
+    }
+
+    /// `(mask 0/1 at the image's size, its regions)`.
+    pub fn predict_regions(&mut self, px: &Pixels<'_>) -> Result<(Vec<u8>, Vec<smoke_seg_infer::postprocess::Region>)> {
         let (h, w) = self.size;
         let input = preprocess(px, h, w, self.model.info.mean, self.model.info.std);
         let prob = self.model.run(input.view())?;
@@ -154,7 +181,7 @@ impl Predictor {
         let plane = plane.index_axis(ndarray::Axis(0), 0);
         let (fw, fh) = px.frame_size;
         let seg = segment(plane, fw, fh, &self.post);
-        Ok((seg.mask.iter().map(|&v| u8::from(v != 0)).collect(), seg.regions.len()))
+        Ok((seg.mask.iter().map(|&v| u8::from(v != 0)).collect(), seg.regions))
     }
 }
 
@@ -224,6 +251,9 @@ type Tile = (image::RgbImage, String);
 /// and the pixels it was predicted from.
 type ScoredImage = (Counts, Option<Tile>, Vec<u8>, Pixels<'static>);
 
+/// Where one scored image's regions were: (peaks outside the human mask, peaks on it).
+type Peaks = (Vec<f32>, Vec<f32>);
+
 /// One labelled image's counts and its predicted mask; `Ok(None)` (with the reason in
 /// `skipped`) when it cannot be scored.
 fn score_one(
@@ -231,6 +261,7 @@ fn score_one(
     cfg: &EvalConfig,
     name: &str,
     skipped: &mut Vec<String>,
+    peaks: &mut Peaks,
 ) -> Result<Option<ScoredImage>> {
     let Some(img_path) = cfg.images.iter().find_map(|d| crate::data::find_image(d, name)) else {
         skipped.push(format!("{name}: no image in {:?}", cfg.images));
@@ -255,7 +286,11 @@ fn score_one(
         skipped.push(format!("{name}: image {fw}x{fh} but mask {}x{}", label.width, label.height));
         return Ok(None);
     }
-    let (mask, _) = pred.predict(&px)?;
+    let (mask, regions) = pred.predict_regions(&px)?;
+    for r in &regions {
+        let side = if box_holds_label(r, &label.data, fw) { &mut peaks.1 } else { &mut peaks.0 };
+        side.push(r.peak);
+    }
     let c = Counts::of(&mask, &label.data);
     let tile = match cfg.gallery.is_some() {
         true => {
@@ -268,7 +303,12 @@ fn score_one(
 }
 
 /// The smokeless images the configuration names, and those of them with a region.
-fn false_positives(pred: &mut Predictor, cfg: &EvalConfig, skipped: &mut Vec<String>) -> Result<(usize, Vec<String>)> {
+fn false_positives(
+    pred: &mut Predictor,
+    cfg: &EvalConfig,
+    skipped: &mut Vec<String>,
+    peaks: &mut Vec<f32>,
+) -> Result<(usize, Vec<String>)> {
     let mut smokeless: Vec<PathBuf> = Vec::new();
     for d in &cfg.smokeless {
         smokeless.extend(images_in(d)?);
@@ -284,7 +324,9 @@ fn false_positives(pred: &mut Predictor, cfg: &EvalConfig, skipped: &mut Vec<Str
         match read_pixels(p, Some(pred.input_size())) {
             Ok(px) => {
                 n_smokeless += 1;
-                if pred.predict(&px)?.1 > 0 {
+                let (_, regions) = pred.predict_regions(&px)?;
+                peaks.extend(regions.iter().map(|r| r.peak));
+                if !regions.is_empty() {
                     fp_images.push(p.display().to_string());
                 }
             }
@@ -302,10 +344,11 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
     let rows = labelled_rows(cfg)?;
     let mut scored = Scored::default();
     let mut skipped = Vec::new();
+    let mut peaks = Peaks::default();
     let bar = indicatif::ProgressBar::new(rows.len() as u64);
     for (name, source) in &rows {
         bar.inc(1);
-        if let Some((c, tile, mask, px)) = score_one(&mut pred, cfg, name, &mut skipped)? {
+        if let Some((c, tile, mask, px)) = score_one(&mut pred, cfg, name, &mut skipped, &mut peaks)? {
             scored.overall.add(&c);
             scored.by_source.entry(source.clone()).or_default().add(&c);
             if scored.tiles.len() < 24 {
@@ -317,7 +360,8 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
         }
     }
     bar.finish_and_clear();
-    let (n_smokeless, fp_images) = false_positives(&mut pred, cfg, &mut skipped)?;
+    let mut smokeless_peaks = Vec::new();
+    let (n_smokeless, fp_images) = false_positives(&mut pred, cfg, &mut skipped, &mut smokeless_peaks)?;
     if let Some(g) = &cfg.gallery {
         crate::pictures::save_png(&crate::pictures::gallery(&scored.tiles, 6, 320, 240), g)?;
     }
@@ -333,11 +377,36 @@ pub fn evaluate(cfg: &EvalConfig) -> Result<EvalReport> {
         fp_images,
         skipped,
         agreement: cfg.compare_to.as_deref().map(|m| agreement.finish(m)),
+        region_peaks: RegionPeaks { outside_masks: peaks.0, on_masks: peaks.1, smokeless: smokeless_peaks },
     })
 }
 
 #[cfg(test)]
 mod tests {
+    use super::box_holds_label;
+
+    #[test]
+    fn a_region_box_holds_the_label_only_where_a_mask_pixel_falls_in_it() {
+        let w = 8;
+        let mut label = vec![0u8; w * 6];
+        label[3 * w + 5] = 255;
+        let r = |x0, y0, x1, y1| smoke_seg_infer::postprocess::Region {
+            x0,
+            y0,
+            x1,
+            y1,
+            area_pixels: 0,
+            area_fraction: 0.0,
+            centroid: (0.0, 0.0),
+            base: (0.0, 0.0),
+            score: 0.0,
+            peak: 0.0,
+        };
+        assert!(box_holds_label(&r(4, 2, 6, 4), &label, w));
+        assert!(!box_holds_label(&r(0, 0, 5, 6), &label, w), "x1 is exclusive");
+        assert!(!box_holds_label(&r(5, 4, 8, 6), &label, w), "rows 4 and 5 only");
+    }
+
     #[test]
     fn figlib_names_with_negative_offsets_are_smokeless() {
         assert!(super::figlib_smokeless("1532813226_-02400"));

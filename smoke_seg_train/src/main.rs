@@ -344,8 +344,13 @@ struct TrainArgs {
     /// Share of images (whole camera views) held out for validation; 0 validates on the training images.
     #[arg(long, default_value_t = 0.2)]
     val_fraction: f64,
+    /// Initialisation, sampling and augmentation seed; also the split's unless --split-seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Seed of the train/validation split by view (default: --seed), so that runs of several
+    /// seeds can be scored on the same validation views.
+    #[arg(long)]
+    split_seed: Option<u64>,
     /// Human masks for validation (a folder with masks/ or of PNGs); picks the best epoch.
     #[arg(long)]
     human_masks: Option<PathBuf>,
@@ -515,6 +520,7 @@ impl TrainArgs {
             pairwise_warmup: self.pairwise_warmup,
             val_fraction: self.val_fraction,
             seed: self.seed,
+            split_seed: self.split_seed,
             human_masks: self.human_masks,
             init: self.init,
             max_train: self.max_train,

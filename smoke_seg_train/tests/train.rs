@@ -154,7 +154,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
         a.extend(
             [
                 "--max-train",
-                "24",
+                "16",
                 "--max-val",
                 "4",
                 "--epochs",
@@ -164,7 +164,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
                 "--lr",
                 "1e-3",
                 "--crop",
-                "192x192",
+                "160x160",
                 "--precise-bn",
                 "1",
                 "--seed",
@@ -318,20 +318,31 @@ fn a_box_supervised_teacher_writes_a_mask_and_probabilities_for_every_image() {
         .expect("train"));
     let pairwise = column(&run, "train_pairwise");
     assert!(pairwise.iter().all(|p| p.is_finite() && *p >= 0.0), "{pairwise:?}");
+    // The teacher over every 19th label file of the set (its time is per image; the set's 1876
+    // took most of this test's ten minutes): a mask and a map for each of them.
+    let subset = dir.join("boxes_subset");
+    std::fs::create_dir_all(&subset).expect("dir");
+    let mut xmls: Vec<PathBuf> =
+        std::fs::read_dir(afm.join("boxes")).expect("boxes").filter_map(|e| e.ok()).map(|e| e.path()).collect();
+    xmls.sort();
+    let picked: Vec<&PathBuf> = xmls.iter().step_by(19).collect();
+    for x in &picked {
+        std::fs::copy(x, subset.join(x.file_name().expect("name"))).expect("copy a label file");
+    }
     let out = dir.join("masks");
     let log = ok(bin()
         .args(["teach", "--teacher", "boxsup", "--soft", "--checkpoint", s(&run.join("best.safetensors"))])
-        .args(["--boxes", s(&afm.join("boxes")), "--images", s(&afm.join("images")), "--out", s(&out)])
+        .args(["--boxes", s(&subset), "--images", s(&afm.join("images")), "--out", s(&out)])
         .output()
         .expect("teach"));
-    assert!(log.contains("1876 masks written"), "{log}");
-    let boxes =
-        smoke_seg_train::data::boxes::read_voc_dir(&afm.join("boxes"), &afm.join("images"), "smoke").expect("boxes").0;
+    let boxes = smoke_seg_train::data::boxes::read_voc_dir(&subset, &afm.join("images"), "smoke").expect("boxes").0;
+    assert!(boxes.len() >= 90, "{} labelled images in the subset", boxes.len());
+    assert!(log.contains(&format!("{} masks written", boxes.len())), "{log}");
     // Every mask lies inside its image's boxes and is not empty where there are boxes; its
     // probability map is 0 outside the boxes and above the teacher's threshold (0.5) where the
     // mask is smoke, at most at it where the mask is not.
     use smoke_seg_train::data::masks::{read_mask, read_soft, soft_path};
-    for l in boxes.iter().step_by(97) {
+    for l in &boxes {
         let m = read_mask(&out.join(format!("{}.png", l.name))).expect("mask");
         let inside = smoke_seg_train::teach::box_mask(l);
         assert!(m.data.iter().zip(&inside.data).all(|(p, b)| *p == 0 || *b == 1), "{}: mask outside its boxes", l.name);

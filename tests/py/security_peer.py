@@ -52,7 +52,7 @@ def stop(proc, log_path):
 
 
 def play(binary, bag, env):
-    p = subprocess.run([binary, "play", bag, "--rate", "100", "--wait", "6"], env=env, capture_output=True, text=True, timeout=120)
+    p = subprocess.run([binary, "play", bag, "--rate", "250", "--wait", "6"], env=env, capture_output=True, text=True, timeout=120)
     return {"exit": p.returncode, "output": (p.stdout + p.stderr).strip().splitlines()[-1:]}
 
 

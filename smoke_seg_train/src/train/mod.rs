@@ -83,6 +83,8 @@ pub struct TrainConfig {
     /// Share of images (by view) held out for validation; 0: validate on the training images.
     pub val_fraction: f64,
     pub seed: u64,
+    /// The train/validation split's seed; `None`: `seed`.
+    pub split_seed: Option<u64>,
     /// Human masks for validation (a folder with `masks/`, or of PNGs).
     pub human_masks: Option<PathBuf>,
     /// Initial weights (safetensors, reference names; partial loads are reported).
@@ -369,7 +371,8 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
         Target::Boxes(dir) => {
             let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
             let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
-            let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
+            let split =
+                crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
             val_views = split.val_views.clone();
             (names_train, names_val) = (
                 limit(split.train, cfg.max_train),
@@ -402,7 +405,8 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
                     dir.display()
                 );
             }
-            let split = crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.seed);
+            let split =
+                crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
             val_views = split.val_views.clone();
             (names_train, names_val) = (
                 limit(split.train, cfg.max_train),
@@ -416,6 +420,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
     }
     let split_file = serde_json::json!({
         "seed": cfg.seed,
+        "split_seed": cfg.split_seed.unwrap_or(cfg.seed),
         "val_fraction": cfg.val_fraction,
         "train_images": names_train,
         "val_images": names_val,
