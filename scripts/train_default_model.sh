@@ -10,6 +10,7 @@
 #
 #   scripts/train_default_model.sh                  # lite0, then ship_lite0
 #   STAGE=ship_lite0 scripts/train_default_model.sh
+#   STAGE=int8_study scripts/train_default_model.sh # only: int8 calibrations compared (issue 28)
 #
 # The method's PIDNet path (MODEL=pidnet; the model shipped before, models/pidnet_s_smoke.onnx):
 # the boxsup teacher (PIDNet-M, boxes only), its pseudo-masks for every image, then PIDNet-S
@@ -36,7 +37,7 @@ mkdir -p "$RUNS"
 AFM="$DATA/afm"
 if [[ $MODEL == lite0 ]]; then
   STAGE=${STAGE:-lite0}
-  stages=(lite0 ship_lite0)
+  stages=(lite0 ship_lite0 int8_study)
 else
   STAGE=${STAGE:-teacher}
   stages=(teacher teach distil ship reproduce)
@@ -104,6 +105,52 @@ if run_stage ship_lite0; then
   cp "$L/model_calibrated.onnx" models/lite0_fpn_smoke.onnx
   cp "$L/model_int8.onnx" models/lite0_fpn_smoke.int8.onnx
   cp "$L/metrics.csv" models/lite0_fpn_smoke.metrics.csv
+fi
+
+# L4. Which calibration keeps the int8 build's quality off the calibration scene: the shipped
+#     fp32 model (models/lite0_fpn_smoke.onnx) quantized on (a) 24 smokeless frames of the wc
+#     scene (the shipped int8 build's recipe), (b) 48 frames across the training views (40 AFM
+#     smoke images, round-robin over the views of split.json's training images, and 8 smokeless
+#     wc frames), min/max, (c) the same frames, each image's central 99.99 %; each scored on the
+#     validation views beside the fp32 model (per source: AFM and FIgLib) and its masks compared
+#     with the fp32 model's. Only with MODEL=lite0 STAGE=int8_study (not part of a plain run).
+if [[ $STAGE == int8_study ]]; then
+  S="$RUNS/int8_study"; C="$S/calibration_training_views"
+  SPLIT=${SPLIT:-$RUNS/lite0_boxsup/split.json}
+  rm -rf "$C"; mkdir -p "$C"
+  python3 - "$SPLIT" "$AFM/views.csv" "$AFM/images" "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" "$C" <<'PY'
+import csv, json, os, sys
+split, views_csv, images, wc, out = sys.argv[1:]
+train = set(json.load(open(split))["train_images"])
+by_view = {}
+for row in csv.DictReader(open(views_csv)):
+    if row["image"] in train:
+        by_view.setdefault(row["view"], []).append(row["image"])
+queues = [sorted(v) for _, v in sorted(by_view.items())]
+picked = []
+while len(picked) < 40 and any(queues):
+    for q in queues:
+        if q and len(picked) < 40:
+            picked.append(q.pop(len(q) // 2))
+for name in picked:
+    os.symlink(os.path.abspath(os.path.join(images, name + ".jpg")), os.path.join(out, "afm_" + name + ".jpg"))
+smokeless = sorted(f for f in os.listdir(wc) if "_-" in f)
+for f in smokeless[:: max(1, len(smokeless) // 8)][:8]:
+    os.symlink(os.path.abspath(os.path.join(wc, f)), os.path.join(out, "wc_" + f))
+print(f"calibration set: {len(picked)} AFM training-view images from {len(queues)} views, {min(8, len(smokeless))} smokeless wc frames")
+PY
+  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_wc24.onnx" \
+    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24
+  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_views48.onnx" --calibration "$C" --calibration-images 48
+  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_views48_p9999.onnx" --calibration "$C" \
+    --calibration-images 48 --calibration-percentile 99.99
+  for m in fp32:models/lite0_fpn_smoke.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx; do
+    compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
+    $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" --images "$DATA/masks/images" \
+      --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" --views "$AFM/views.csv" \
+      --size 480x640 --json "$S/eval_${m%%:*}.json" > /dev/null
+    python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'mIoU', round(r['miou'],4), {k: round(v['miou'],4) for k,v in r['per_source'].items()}, 'agreement', a.get('mean_iou'))" "$S/eval_${m%%:*}.json" "${m%%:*}"
+  done
 fi
 
 # 1. The boxsup teacher: PIDNet-M trained on boxes alone (projection + pairwise losses), 192x192

@@ -4,6 +4,10 @@
 //! the first) — each followed by the pre-processing to the model input. `cargo run --release -p smoke_seg_infer --example decode_bench -- JPEG H W ROUNDS`
 //! prints one JSON line per way: median milliseconds of decode and of pre-processing.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::time::Instant;
 
 use smoke_seg_infer::decode::{pixels_from_bytes, InputLimits, Pixels};

@@ -2,6 +2,10 @@
 //! `cargo run --release -p smoke_seg_infer --example infer_bench -- MODEL H W ITERATIONS THREADS`
 //! prints one JSON line: the median and mean milliseconds per frame and frames per second.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::time::Instant;
 
 use ndarray::Array4;

@@ -2,11 +2,12 @@
 //! evaluation. No DDS and no libtorch here; each stage is a plain function, testable alone.
 //!
 //! * [`runtime`]: finds and loads ONNX Runtime 1.31 (`libonnxruntime.so.1.31.1`) at run time.
-//! * [`model`]: an exported PIDNet (`image` -> `smoke_prob`) with its metadata.
+//! * [`model`]: an exported model (PIDNet or EfficientNet-Lite + FPN; `image` -> `smoke_prob`)
+//!   with its metadata.
 //! * [`decode`]: camera messages (Image, CompressedImage) to pixels, bad input by kind.
 //! * [`preprocess`]: pixels to the normalised model input.
 //! * [`postprocess`]: probabilities to mask, regions, plume base and bearing.
-//! * [`temporal`]: k-of-n confirmation of regions and the alert.
+//! * [`temporal`]: tracks of regions across frames, k-of-n confirmation and the alert.
 //! * [`overlay`]: the mask tinted over the image, boxes drawn.
 //! * [`sheet`]: contact sheets (tiles with captions) and bitmap text.
 

@@ -1,6 +1,10 @@
 //! CDR throughput of a 1920x1080 rgb8 Image against a plain memcpy of the same bytes, measured
 //! in one run: `cargo bench -p smoke_seg_msgs --bench cdr`.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};

@@ -34,6 +34,11 @@ pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned {
         format!("{}/msg/{}", Self::PACKAGE, Self::NAME)
     }
 
+    /// Whether `name` (as a bag or the graph writes it, `sensor_msgs/msg/Image`) is this type.
+    fn has_type_name(name: &str) -> bool {
+        name.strip_prefix(Self::PACKAGE).and_then(|r| r.strip_prefix("/msg/")) == Some(Self::NAME)
+    }
+
     /// A guess of the encoded size, so encoding allocates once. Types holding large byte arrays
     /// override it.
     fn encoded_size_hint(&self) -> usize {

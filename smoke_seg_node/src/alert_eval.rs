@@ -291,7 +291,7 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
     if let Some(dir) = &opts.timelines {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let base = crate::frame::temporal_config(&cfg.tunables(0.5));
+    let base = crate::frame::temporal_config(&cfg.tunables);
     let mut scenes = Vec::new();
     for (i, input) in opts.inputs.iter().enumerate() {
         let ignition = opts.ignition[i.min(opts.ignition.len() - 1)];

@@ -6,19 +6,24 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use ros2_client::qos::{History, WhenFull};
-use ros2_client::{MessageTypeName, Name, Publisher, QosProfile};
+use ros2_client::{Name, Node, Publisher, QosProfile};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagSource, BagWriter};
-use crate::replay::{COMPRESSED_TYPE, IMAGE_TYPE};
 
 enum AnyPublisher {
     Image(Publisher<Image>),
     Compressed(Publisher<CompressedImage>),
     Info(Publisher<CameraInfo>),
+}
+
+/// A publisher of `M` on the topic `name`.
+fn publisher_of<M: RosMessage>(node: &mut Node, name: &Name, qos: &QosProfile) -> Result<Publisher<M>> {
+    let topic = node.create_topic(name, crate::dds::type_name::<M>(), qos)?;
+    Ok(node.create_publisher(&topic, None)?)
 }
 
 pub struct PlayOptions {
@@ -41,7 +46,7 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     let mut source = BagSource::open(&opts.input)?;
     let types: std::collections::BTreeMap<String, String> =
         source.scan()?.topics.into_iter().map(|(k, (t, _))| (k, t)).collect();
-    let mut ros = crate::ros::start_node(
+    let mut ros = crate::dds::start_node(
         "/",
         &format!("smoke_seg_play_{}", std::process::id()),
         ros2_client::NodeOptions::new().enable_rosout(false),
@@ -55,26 +60,16 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
             continue;
         }
         let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
-        let mk = |pkg: &str, n: &str| MessageTypeName::new(pkg, n);
-        let p = match ty.as_str() {
-            IMAGE_TYPE => AnyPublisher::Image(
-                ros.node
-                    .create_publisher(&ros.node.create_topic(&name, mk(Image::PACKAGE, Image::NAME), &qos)?, None)?,
-            ),
-            COMPRESSED_TYPE => {
-                AnyPublisher::Compressed(ros.node.create_publisher(
-                    &ros.node.create_topic(&name, mk("sensor_msgs", "CompressedImage"), &qos)?,
-                    None,
-                )?)
-            }
-            "sensor_msgs/msg/CameraInfo" => AnyPublisher::Info(
-                ros.node
-                    .create_publisher(&ros.node.create_topic(&name, mk("sensor_msgs", "CameraInfo"), &qos)?, None)?,
-            ),
-            other => {
-                eprintln!("play: skipping topic {topic} of unsupported type {other}");
-                continue;
-            }
+        let ty = ty.as_str();
+        let p = if Image::has_type_name(ty) {
+            AnyPublisher::Image(publisher_of::<Image>(&mut ros.node, &name, &qos)?)
+        } else if CompressedImage::has_type_name(ty) {
+            AnyPublisher::Compressed(publisher_of::<CompressedImage>(&mut ros.node, &name, &qos)?)
+        } else if CameraInfo::has_type_name(ty) {
+            AnyPublisher::Info(publisher_of::<CameraInfo>(&mut ros.node, &name, &qos)?)
+        } else {
+            eprintln!("play: skipping topic {topic} of unsupported type {ty}");
+            continue;
         };
         pubs.insert(topic.clone(), p);
     }
@@ -84,7 +79,7 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     let deadline = Instant::now() + opts.wait_for_subscribers;
     while Instant::now() < deadline {
         let all = pubs.iter().all(|(topic, p)| match p {
-            AnyPublisher::Image(_) | AnyPublisher::Compressed(_) => crate::ros::readers_of(&ros.context, topic) > 0,
+            AnyPublisher::Image(_) | AnyPublisher::Compressed(_) => crate::dds::readers_of(&ros.context, topic) > 0,
             AnyPublisher::Info(_) => true,
         });
         if all {

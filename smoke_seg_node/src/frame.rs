@@ -49,22 +49,32 @@ pub fn temporal_config(t: &Tunables) -> TemporalConfig {
     }
 }
 
+/// The segmentation's settings among the run-time ones, with the model's threshold where the
+/// parameter is unset.
+fn post_config(t: &Tunables, model_threshold: f32) -> PostConfig {
+    PostConfig { threshold: t.threshold_with(model_threshold), min_area_fraction: t.min_area_fraction }
+}
+
 /// Post-processing state: thresholds, one temporal filter per input, the model's name.
 pub struct FrameProcessor {
     post: PostConfig,
+    /// The loaded model's recommended threshold: the one in use while `threshold` is unset.
+    model_threshold: f32,
     filters: Vec<TemporalFilter>,
     nominal_hfov: f64,
     model_name: String,
 }
 
 impl FrameProcessor {
-    pub fn new(cfg: &NodeConfig, threshold: f32, model_name: String, inputs: usize) -> Self {
-        Self::with_tunables(&cfg.tunables(threshold), model_name, inputs)
+    /// For a model whose recommended threshold is `model_threshold`, with `cfg`'s settings.
+    pub fn new(cfg: &NodeConfig, model_threshold: f32, model_name: String, inputs: usize) -> Self {
+        Self::with_tunables(&cfg.tunables, model_threshold, model_name, inputs)
     }
 
-    pub fn with_tunables(t: &Tunables, model_name: String, inputs: usize) -> Self {
+    pub fn with_tunables(t: &Tunables, model_threshold: f32, model_name: String, inputs: usize) -> Self {
         FrameProcessor {
-            post: PostConfig { threshold: t.threshold, min_area_fraction: t.min_area_fraction },
+            post: post_config(t, model_threshold),
+            model_threshold,
             filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(t))).collect(),
             nominal_hfov: t.nominal_hfov_deg.to_radians(),
             model_name,
@@ -73,7 +83,7 @@ impl FrameProcessor {
 
     /// Takes new run-time settings from the next frame on; the tracks carry over.
     pub fn retune(&mut self, t: &Tunables) {
-        self.post = PostConfig { threshold: t.threshold, min_area_fraction: t.min_area_fraction };
+        self.post = post_config(t, self.model_threshold);
         self.nominal_hfov = t.nominal_hfov_deg.to_radians();
         for f in &mut self.filters {
             f.set_config(temporal_config(t));

@@ -10,12 +10,19 @@
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
 //! * [`bag`]: rosbag2/MCAP bags, read and written.
-//! * [`ros`]: DDS entities and the threads that move frames; [`managed`]: the lifecycle services
-//!   ([`lifecycle`]: the state machine without DDS). The only files that know DDS.
+//! * [`dds`]: the DDS helpers (participant and node, QoS, publishers, subscriptions, services).
+//! * [`ros`]: the pipeline's threads that move frames between DDS and `smoke_seg_infer`.
+//! * [`managed`]: the lifecycle services ([`lifecycle`]: the state machine without DDS).
+//! * [`node`]: the top level, plain or managed, until SIGINT/SIGTERM.
+//!
+//! Files that know DDS: `dds`, `ros`, `managed`, `param_services`, `live_params`, `logging`
+//! (rosout), `security` and `bag_tools` (`play`); the rest (parameters, frames, messages, bags,
+//! replay) run without a participant.
 
 pub mod alert_eval;
 pub mod bag;
 pub mod bag_tools;
+pub mod dds;
 pub mod default_model;
 pub mod frame;
 pub mod lifecycle;
@@ -23,6 +30,7 @@ pub mod live_params;
 pub mod logging;
 pub mod managed;
 pub mod messages;
+pub mod node;
 pub mod param_services;
 pub mod params;
 pub mod pipeline;

@@ -19,9 +19,6 @@ pub struct LiveParams {
     generation: AtomicU64,
     /// Before the node is up, the store's first check of each declared value passes as is.
     started: AtomicBool,
-    /// The loaded model's recommended threshold (what a negative `threshold` means); 0.5 until
-    /// a model is loaded.
-    model_threshold: Mutex<f32>,
 }
 
 /// An f32 as the f64 it prints as (0.6, not 0.6000000238418579).
@@ -56,36 +53,18 @@ fn from_ros(v: &ParameterValue) -> Value {
 }
 
 impl LiveParams {
-    /// `tunables.threshold` negative: the model's, once one is loaded.
+    /// Starts from the start-up values (an unset `threshold` stays unset: the model's).
     pub fn new(tunables: Tunables) -> Arc<Self> {
         Arc::new(LiveParams {
             tunables: Mutex::new(tunables),
             generation: AtomicU64::new(0),
             started: AtomicBool::new(false),
-            model_threshold: Mutex::new(0.5),
         })
-    }
-
-    /// A model was loaded: a negative threshold becomes its recommended one.
-    pub fn set_model_threshold(&self, threshold: f32) {
-        if let Ok(mut m) = self.model_threshold.lock() {
-            *m = threshold;
-        }
-        if let Ok(mut t) = self.tunables.lock() {
-            if t.threshold < 0.0 {
-                t.threshold = threshold;
-                self.generation.fetch_add(1, Ordering::SeqCst);
-            }
-        }
     }
 
     /// The settings now.
     pub fn current(&self) -> Tunables {
         self.tunables.lock().map(|t| t.clone()).unwrap_or_else(|e| e.into_inner().clone())
-    }
-
-    fn model_threshold(&self) -> f32 {
-        self.model_threshold.lock().map(|m| *m).unwrap_or(0.5)
     }
 
     /// From now on, sets are checked (call once the node is created).
@@ -109,7 +88,7 @@ impl LiveParams {
             return Ok(());
         }
         let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?.clone();
-        t.set(name, &from_ros(value), self.model_threshold()).map_err(|e| e.to_string())
+        t.set(name, &from_ros(value)).map_err(|e| e.to_string())
     }
 
     /// Applies a checked set.
@@ -117,10 +96,9 @@ impl LiveParams {
         if !self.started.load(Ordering::SeqCst) {
             return Ok(());
         }
-        let model_threshold = self.model_threshold();
         let mut t = self.tunables.lock().map_err(|_| "parameter state poisoned".to_string())?;
         let before = t.clone();
-        t.set(name, &from_ros(value), model_threshold).map_err(|e| e.to_string())?;
+        t.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
         if *t != before {
             self.generation.fetch_add(1, Ordering::SeqCst);
             let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
@@ -133,7 +111,6 @@ impl LiveParams {
     /// before any is set.
     pub fn set_all_or_none(&self, node: &Node, params: Vec<raw::Parameter>) -> Result<(), String> {
         let mut trial = self.current();
-        let model_threshold = self.model_threshold();
         let params: Vec<(String, ParameterValue)> = params.into_iter().map(|p| (p.name, p.value.into())).collect();
         for (name, value) in &params {
             let Some(old) = node.get_parameter(name) else {
@@ -142,7 +119,7 @@ impl LiveParams {
             if std::mem::discriminant(&old) != std::mem::discriminant(value) {
                 return Err(format!("Cannot change the type of parameter '{name}'."));
             }
-            trial.set(name, &from_ros(value), model_threshold).map_err(|e| e.to_string())?;
+            trial.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
         }
         params.into_iter().try_for_each(|(name, value)| node.set_parameter(&name, value))
     }
@@ -179,14 +156,16 @@ mod tests {
     #[test]
     fn sets_are_checked_after_start_and_bump_the_generation() {
         let cfg = NodeConfig::from_args(&Default::default()).expect("defaults");
-        let live = LiveParams::new(cfg.tunables(-1.0));
-        live.set_model_threshold(0.4);
-        assert_eq!(live.current().threshold, 0.4, "a negative threshold is the model's");
+        let live = LiveParams::new(cfg.tunables.clone());
+        assert_eq!(live.current().threshold, None, "no threshold given: the model's");
         assert!(live.check("threads", &ParameterValue::Integer(9)).is_ok(), "start-up values pass as declared");
         live.mark_started();
         let mut seen = 0;
-        assert_eq!(live.changed_since(&mut seen).map(|t| t.threshold), Some(0.4));
         assert!(live.changed_since(&mut seen).is_none());
+        live.apply("threshold", &ParameterValue::Double(0.4)).expect("threshold");
+        assert_eq!(live.changed_since(&mut seen).map(|t| t.threshold), Some(Some(0.4)));
+        live.apply("threshold", &ParameterValue::Double(-1.0)).expect("the model's again");
+        assert_eq!(live.changed_since(&mut seen).map(|t| t.threshold), Some(None));
         assert!(live.check("threads", &ParameterValue::Integer(9)).expect_err("ro").contains("read-only"));
         assert!(live.check("threshold", &ParameterValue::Double(7.0)).is_err());
         live.apply("confirm_k", &ParameterValue::Integer(2)).expect("confirm_k");

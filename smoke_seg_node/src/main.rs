@@ -5,7 +5,8 @@ use std::process::ExitCode;
 use smoke_seg_node::logging;
 use smoke_seg_node::params::{parameter_table, NodeConfig};
 
-const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (PIDNet in ONNX Runtime)
+const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (an exported smoke_seg model in ONNX Runtime;
+the default, embedded: EfficientNet-Lite0 + FPN, int8)
 
 USAGE:
     smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE]
@@ -68,7 +69,7 @@ pub fn main() -> ExitCode {
         }
         return ExitCode::SUCCESS;
     }
-    match smoke_seg_node::ros::run(cfg) {
+    match smoke_seg_node::node::run(cfg) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("smoke_seg_node: {e:#}");

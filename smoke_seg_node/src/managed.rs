@@ -13,19 +13,18 @@ use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::History;
 use ros2_client::service::Server;
-use ros2_client::{Context, Name, Node, Publisher, QosProfile};
+use ros2_client::{Context, Node, Publisher, QosProfile};
 use smoke_seg_msgs::lifecycle_msgs::{
     ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableStatesResponse, GetAvailableTransitionsResponse,
     GetStateResponse, TransitionEvent,
 };
 
+use crate::dds::{publisher, service, POLL};
 use crate::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
-use crate::ros::{open_model, service, Pipeline};
-
-const POLL: Duration = Duration::from_millis(100);
+use crate::ros::{open_model, Pipeline};
 
 /// The lifecycle services and event topic of one node.
 struct Services {
@@ -39,15 +38,7 @@ struct Services {
 
 impl Services {
     fn open(node: &mut Node, cfg: &NodeConfig) -> Result<Self> {
-        let topic = cfg.topic("~/transition_event");
         let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-        let t = node
-            .create_topic(
-                &Name::parse(&topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?,
-                ros2_client::MessageTypeName::new("lifecycle_msgs", "TransitionEvent"),
-                &qos,
-            )
-            .with_context(|| format!("creating topic {topic}"))?;
         Ok(Services {
             change_state: service(node, cfg, "change_state", "lifecycle_msgs", "ChangeState")?,
             get_state: service(node, cfg, "get_state", "lifecycle_msgs", "GetState")?,
@@ -60,7 +51,7 @@ impl Services {
                 "GetAvailableTransitions",
             )?,
             transition_graph: service(node, cfg, "get_transition_graph", "lifecycle_msgs", "GetTransitionGraph")?,
-            events: node.create_publisher(&t, None).with_context(|| format!("publishing {topic}"))?,
+            events: publisher(node, cfg, "~/transition_event", &qos)?,
         })
     }
 

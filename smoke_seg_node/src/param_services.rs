@@ -17,9 +17,9 @@ use ros2_client::rcl_interfaces::{
 use ros2_client::service::Server;
 use ros2_client::Node;
 
+use crate::dds::service;
 use crate::live_params::LiveParams;
 use crate::params::{spec, NodeConfig};
-use crate::ros::service;
 
 /// The node's parameter servers.
 pub struct ParamServices {

@@ -85,93 +85,15 @@ pub struct NodeConfig {
     /// Reliability of the outputs (`~/label_info` is always reliable, transient local).
     pub output_qos: InputQos,
     pub output_depth: usize,
-    /// `None`: the model's recommended threshold.
-    pub threshold: Option<f32>,
-    pub min_area_fraction: f32,
-    pub confirm_k: u32,
-    pub confirm_n: u32,
-    pub track_min_overlap: f32,
-    pub alert_clear_after: f64,
-    pub alert_min_score: f32,
-    pub alert_require_change: bool,
-    pub nominal_hfov_deg: f64,
-    pub publish_overlay: bool,
     pub diagnostics_period: f64,
+    /// The run-time parameters' values at start-up.
+    #[serde(flatten)]
+    pub tunables: Tunables,
     /// Topic remaps after resolution (`from -> to`).
     pub remaps: Vec<(String, String)>,
     /// Every parameter's checked value, as the node declares it on the ROS graph.
     #[serde(skip)]
     pub values: BTreeMap<&'static str, Value>,
-}
-
-/// The parameters that `ros2 param set` may change while the node runs (from the next frame);
-/// every other one is read-only after start-up.
-pub const RUNTIME_PARAMETERS: &[&str] = &[
-    "threshold",
-    "min_area_fraction",
-    "confirm_k",
-    "confirm_n",
-    "track_min_overlap",
-    "alert_clear_after",
-    "alert_min_score",
-    "alert_require_change",
-    "nominal_hfov_deg",
-    "publish_overlay",
-];
-
-/// The post-processing settings the run-time parameters change.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Tunables {
-    pub threshold: f32,
-    pub min_area_fraction: f32,
-    pub confirm_k: u32,
-    pub confirm_n: u32,
-    pub track_min_overlap: f32,
-    pub alert_clear_after: f64,
-    pub alert_min_score: f32,
-    pub alert_require_change: bool,
-    pub nominal_hfov_deg: f64,
-    pub publish_overlay: bool,
-}
-
-impl Tunables {
-    /// Sets one run-time parameter after checking it as the command line does; a negative
-    /// `threshold` is `model_threshold`. On error nothing changes.
-    pub fn set(&mut self, name: &str, v: &Value, model_threshold: f32) -> Result<(), ParamError> {
-        if !RUNTIME_PARAMETERS.contains(&name) {
-            return Err(ParamError::Invalid {
-                name: name.into(),
-                message: "read-only while the node runs: set it at start-up (-p or --params-file)".into(),
-            });
-        }
-        let def = DEFS
-            .iter()
-            .find(|d| d.name == name)
-            .ok_or_else(|| ParamError::Invalid { name: name.into(), message: "no such parameter".into() })?;
-        let v = check(def, v, "ros2 param set")?;
-        let mut next = self.clone();
-        let f = v.as_f64().unwrap_or_default();
-        match name {
-            "threshold" => next.threshold = if f < 0.0 { model_threshold } else { f as f32 },
-            "min_area_fraction" => next.min_area_fraction = f as f32,
-            "confirm_k" => next.confirm_k = v.as_i64().unwrap_or_default() as u32,
-            "confirm_n" => next.confirm_n = v.as_i64().unwrap_or_default() as u32,
-            "track_min_overlap" => next.track_min_overlap = f as f32,
-            "alert_clear_after" => next.alert_clear_after = f,
-            "alert_min_score" => next.alert_min_score = f as f32,
-            "alert_require_change" => next.alert_require_change = v.as_bool().unwrap_or_default(),
-            "nominal_hfov_deg" => next.nominal_hfov_deg = f,
-            _ => next.publish_overlay = v.as_bool().unwrap_or_default(),
-        }
-        if next.confirm_k > next.confirm_n {
-            return Err(ParamError::Invalid {
-                name: name.into(),
-                message: format!("confirm_k ({}) must not exceed confirm_n ({})", next.confirm_k, next.confirm_n),
-            });
-        }
-        *self = next;
-        Ok(())
-    }
 }
 
 #[derive(Clone, Copy)]
@@ -190,8 +112,136 @@ struct Def {
     doc: &'static str,
 }
 
-/// The parameter table: name, type and range, default (YAML), documentation.
-/// `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them equal.
+/// A run-time parameter's field value from its checked YAML value (the table checked its type
+/// and range).
+trait FromParam: Sized {
+    fn from_param(v: &Value) -> Self;
+}
+
+impl FromParam for f64 {
+    fn from_param(v: &Value) -> Self {
+        v.as_f64().unwrap_or_default()
+    }
+}
+
+impl FromParam for f32 {
+    fn from_param(v: &Value) -> Self {
+        v.as_f64().unwrap_or_default() as f32
+    }
+}
+
+impl FromParam for u32 {
+    fn from_param(v: &Value) -> Self {
+        v.as_i64().and_then(|i| u32::try_from(i).ok()).unwrap_or_default()
+    }
+}
+
+impl FromParam for bool {
+    fn from_param(v: &Value) -> Self {
+        v.as_bool().unwrap_or_default()
+    }
+}
+
+/// `threshold`: a negative value on the graph or the command line is "the model's" (`None`);
+/// the one place that reads that convention.
+impl FromParam for Option<f32> {
+    fn from_param(v: &Value) -> Self {
+        v.as_f64().filter(|f| *f >= 0.0).map(|f| f as f32)
+    }
+}
+
+/// Declares the run-time parameters once: [`Tunables`] (a field each), [`RUNTIME_PARAMETERS`],
+/// their rows of the parameter table, and the code that reads and sets the fields by name.
+macro_rules! tunables {
+    ($($name:ident: $ty:ty = ($kind:expr, $default:literal, $doc:literal)),* $(,)?) => {
+        /// The post-processing settings the run-time parameters change, a field per parameter,
+        /// named as it is.
+        #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+        pub struct Tunables {
+            $(#[doc = $doc] pub $name: $ty,)*
+        }
+
+        /// The parameters that `ros2 param set` may change while the node runs (from the next
+        /// frame); every other one is read-only after start-up.
+        pub const RUNTIME_PARAMETERS: &[&str] = &[$(stringify!($name)),*];
+
+        /// The run-time parameters' rows of the parameter table.
+        const RUNTIME_DEFS: &[Def] = &[$(Def { name: stringify!($name), kind: $kind, default: $default, doc: $doc }),*];
+
+        impl Tunables {
+            /// The run-time parameters' fields from checked values (a missing one is its type's
+            /// default: `values` holds every parameter).
+            fn from_values(values: &BTreeMap<&'static str, Value>) -> Self {
+                Tunables { $($name: values.get(stringify!($name)).map(FromParam::from_param).unwrap_or_default(),)* }
+            }
+
+            /// Sets the field of run-time parameter `name` from its checked value.
+            fn assign(&mut self, name: &str, v: &Value) {
+                match name {
+                    $(stringify!($name) => self.$name = FromParam::from_param(v),)*
+                    _ => {}
+                }
+            }
+        }
+    };
+}
+
+// The run-time parameters, each declared once: its name (also the field of [`Tunables`]), its
+// type there, and its row of the parameter table (type and range, default, documentation).
+tunables! {
+    threshold: Option<f32> = (Kind::Double { min: -1.0, max: 1.0 }, "-1.0", "smoke probability threshold; negative = the model's recommended one"),
+    min_area_fraction: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.0001", "smallest region reported, as a fraction of the image"),
+    confirm_k: u32 = (Kind::Int { min: 1, max: 64 }, "3", "a track is confirmed when seen in confirm_k of the last confirm_n frames"),
+    confirm_n: u32 = (Kind::Int { min: 1, max: 64 }, "5", "window of the temporal filter, in processed frames"),
+    track_min_overlap: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.1", "overlap of the boxes, each dilated by a quarter of its larger side (intersection / smaller box), that continues a track"),
+    alert_clear_after: f64 = (Kind::Double { min: 0.0, max: 86400.0 }, "300.0", "seconds of message time without a detection continuing the alerting track after which a raised alert clears"),
+    alert_min_score: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.85", "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this"),
+    alert_require_change: bool = (Kind::Bool, "false", "fixed cameras: a track present from the first confirm_n frames raises the alert only once it has doubled in area or moved by its own size"),
+    nominal_hfov_deg: f64 = (Kind::Double { min: 1.0, max: 179.0 }, "60.0", "horizontal field of view for bearings when no camera_info is known"),
+    publish_overlay: bool = (Kind::Bool, "true", "publish ~/overlay (only computed while someone subscribes)"),
+}
+
+impl Tunables {
+    /// Sets one run-time parameter after checking it as the command line does (its table row,
+    /// then [`Tunables::check`]). On error nothing changes.
+    pub fn set(&mut self, name: &str, v: &Value) -> Result<(), ParamError> {
+        if !RUNTIME_PARAMETERS.contains(&name) {
+            return Err(ParamError::Invalid {
+                name: name.into(),
+                message: "read-only while the node runs: set it at start-up (-p or --params-file)".into(),
+            });
+        }
+        let def =
+            def(name).ok_or_else(|| ParamError::Invalid { name: name.into(), message: "no such parameter".into() })?;
+        let v = check(def, v, "ros2 param set")?;
+        let mut next = self.clone();
+        next.assign(name, &v);
+        next.check()?;
+        *self = next;
+        Ok(())
+    }
+
+    /// The checks across run-time parameters: `confirm_k <= confirm_n`.
+    pub fn check(&self) -> Result<(), ParamError> {
+        if self.confirm_k > self.confirm_n {
+            return Err(ParamError::Invalid {
+                name: "confirm_k".into(),
+                message: format!("confirm_k ({}) must not exceed confirm_n ({})", self.confirm_k, self.confirm_n),
+            });
+        }
+        Ok(())
+    }
+
+    /// The threshold in use with a model whose recommended one is `model_threshold`: the
+    /// parameter's, or (none set) the model's.
+    pub fn threshold_with(&self, model_threshold: f32) -> f32 {
+        self.threshold.unwrap_or(model_threshold)
+    }
+}
+
+/// The start-up parameters' rows of the parameter table: name, type and range, default (YAML),
+/// documentation; the run-time ones are [`RUNTIME_DEFS`]. `launch_yaml/smoke_seg_node.params.yaml`
+/// lists the same, and a test keeps them equal.
 const DEFS: &[Def] = &[
     Def {
         name: "managed",
@@ -286,72 +336,22 @@ const DEFS: &[Def] = &[
         doc: "output history depth (keep last)",
     },
     Def {
-        name: "threshold",
-        kind: Kind::Double { min: -1.0, max: 1.0 },
-        default: "-1.0",
-        doc: "smoke probability threshold; negative = the model's recommended one",
-    },
-    Def {
-        name: "min_area_fraction",
-        kind: Kind::Double { min: 0.0, max: 1.0 },
-        default: "0.0001",
-        doc: "smallest region reported, as a fraction of the image",
-    },
-    Def {
-        name: "confirm_k",
-        kind: Kind::Int { min: 1, max: 64 },
-        default: "3",
-        doc: "a track is confirmed when seen in confirm_k of the last confirm_n frames",
-    },
-    Def {
-        name: "confirm_n",
-        kind: Kind::Int { min: 1, max: 64 },
-        default: "5",
-        doc: "window of the temporal filter, in processed frames",
-    },
-    Def {
-        name: "track_min_overlap",
-        kind: Kind::Double { min: 0.0, max: 1.0 },
-        default: "0.1",
-        doc: "overlap of the boxes, each dilated by a quarter of its larger side (intersection / smaller box), that continues a track",
-    },
-    Def {
-        name: "alert_clear_after",
-        kind: Kind::Double { min: 0.0, max: 86400.0 },
-        default: "300.0",
-        doc: "seconds of message time without a detection continuing the alerting track after which a raised alert clears",
-    },
-    Def {
-        name: "alert_min_score",
-        kind: Kind::Double { min: 0.0, max: 1.0 },
-        default: "0.85",
-        doc: "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this",
-    },
-    Def {
-        name: "alert_require_change",
-        kind: Kind::Bool,
-        default: "false",
-        doc: "fixed cameras: a track present from the first confirm_n frames raises the alert only once it has doubled in area or moved by its own size",
-    },
-    Def {
-        name: "nominal_hfov_deg",
-        kind: Kind::Double { min: 1.0, max: 179.0 },
-        default: "60.0",
-        doc: "horizontal field of view for bearings when no camera_info is known",
-    },
-    Def {
-        name: "publish_overlay",
-        kind: Kind::Bool,
-        default: "true",
-        doc: "publish ~/overlay (only computed while someone subscribes)",
-    },
-    Def {
         name: "diagnostics_period",
         kind: Kind::Double { min: 0.1, max: 60.0 },
         default: "1.0",
         doc: "seconds between /diagnostics messages",
     },
 ];
+
+/// Every row of the parameter table: the start-up parameters, then the run-time ones.
+fn defs() -> impl Iterator<Item = &'static Def> {
+    DEFS.iter().chain(RUNTIME_DEFS)
+}
+
+/// The table's row of parameter `name`.
+fn def(name: &str) -> Option<&'static Def> {
+    defs().find(|d| d.name == name)
+}
 
 /// What `describe_parameters` says of one parameter.
 #[derive(Debug, Clone, PartialEq)]
@@ -367,7 +367,7 @@ pub struct ParamSpec {
 
 /// The description, type and range of parameter `name`, from the one parameter table.
 pub fn spec(name: &str) -> Option<ParamSpec> {
-    let def = DEFS.iter().find(|d| d.name == name)?;
+    let def = def(name)?;
     let (ros_type, integer_range, floating_point_range) = match def.kind {
         Kind::Bool => (1, None, None),
         Kind::Int { min, max } => (2, Some((min, max)), None),
@@ -386,7 +386,7 @@ pub fn spec(name: &str) -> Option<ParamSpec> {
 
 /// `(name, default YAML, documentation)` of every parameter.
 pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
-    DEFS.iter().map(|d| (d.name, d.default, d.doc)).collect()
+    defs().map(|d| (d.name, d.default, d.doc)).collect()
 }
 
 fn describe(v: &Value) -> String {
@@ -501,22 +501,6 @@ impl NodeConfig {
         self.remap(&resolve_topic(name, &self.namespace, &self.node_name))
     }
 
-    /// The run-time settings at start-up, with the threshold in use.
-    pub fn tunables(&self, threshold: f32) -> Tunables {
-        Tunables {
-            threshold,
-            min_area_fraction: self.min_area_fraction,
-            confirm_k: self.confirm_k,
-            confirm_n: self.confirm_n,
-            track_min_overlap: self.track_min_overlap,
-            alert_clear_after: self.alert_clear_after,
-            alert_min_score: self.alert_min_score,
-            alert_require_change: self.alert_require_change,
-            nominal_hfov_deg: self.nominal_hfov_deg,
-            publish_overlay: self.publish_overlay,
-        }
-    }
-
     /// Validates what `args` set into a configuration.
     pub fn from_args(args: &RosArgs) -> Result<Self, ParamError> {
         let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_node".into());
@@ -555,10 +539,8 @@ impl NodeConfig {
                 return Err(invalid(n, format!("{} is not a multiple of 8", i(n))));
             }
         }
-        let (k, n) = (i("confirm_k") as u32, i("confirm_n") as u32);
-        if k > n {
-            return Err(invalid("confirm_k", format!("{k} is larger than confirm_n ({n})")));
-        }
+        let tunables = Tunables::from_values(&values);
+        tunables.check()?;
         let (image_topics, compressed_topics) = (list("image_topics"), list("compressed_topics"));
         if image_topics.is_empty() && compressed_topics.is_empty() {
             return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
@@ -572,7 +554,6 @@ impl NodeConfig {
             "fp32" => EmbeddedPrecision::Fp32,
             other => return Err(invalid("precision", format!("{other:?} is not one of int8, fp32"))),
         };
-        let threshold = f("threshold");
         let remaps = args
             .remaps
             .iter()
@@ -600,17 +581,8 @@ impl NodeConfig {
             },
             output_qos,
             output_depth: i("output_depth") as usize,
-            threshold: (threshold >= 0.0).then_some(threshold as f32),
-            min_area_fraction: f("min_area_fraction") as f32,
-            confirm_k: k,
-            confirm_n: n,
-            track_min_overlap: f("track_min_overlap") as f32,
-            alert_clear_after: f("alert_clear_after"),
-            alert_min_score: f("alert_min_score") as f32,
-            alert_require_change: b("alert_require_change"),
-            nominal_hfov_deg: f("nominal_hfov_deg"),
-            publish_overlay: b("publish_overlay"),
             diagnostics_period: f("diagnostics_period"),
+            tunables,
             remaps,
             values,
         })
@@ -621,9 +593,9 @@ impl NodeConfig {
 /// file (for this node: `fq_name` or `node_name`, or `/**`), then the `-p` overrides.
 fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap<&'static str, Value>, ParamError> {
     let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
-    let known = || DEFS.iter().map(|d| d.name).collect::<Vec<_>>().join(", ");
+    let known = || defs().map(|d| d.name).collect::<Vec<_>>().join(", ");
     let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
-        let def = DEFS.iter().find(|d| d.name == name).ok_or_else(|| ParamError::Unknown {
+        let def = def(name).ok_or_else(|| ParamError::Unknown {
             name: name.into(),
             origin: source.into(),
             known: known(),
@@ -631,7 +603,7 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap
         values.insert(def.name, check(def, v, source)?);
         Ok(())
     };
-    for def in DEFS {
+    for def in defs() {
         let v: Value = serde_yaml::from_str(def.default)
             .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
         set(def.name, &v, "defaults")?;
@@ -677,7 +649,7 @@ mod tests {
         assert_eq!(c.threads, 2);
         assert_eq!((c.input_height, c.input_width), (576, 1024));
         assert_eq!(c.input_qos, InputQos::SensorData);
-        assert_eq!(c.threshold, None);
+        assert_eq!(c.tunables.threshold, None);
         assert_eq!(c.topic("~/mask"), "/smoke_seg_node/mask");
     }
 
@@ -710,19 +682,25 @@ mod tests {
     #[test]
     fn run_time_settings_are_checked_and_refused_whole() {
         let c = config("--ros-args -p threshold:=0.6").expect("cfg");
-        let mut t = c.tunables(0.6);
-        t.set("confirm_k", &Value::from(2), 0.5).expect("confirm_k 2");
+        let mut t = c.tunables.clone();
+        assert_eq!(t.threshold, Some(0.6));
+        t.set("confirm_k", &Value::from(2)).expect("confirm_k 2");
         assert_eq!(t.confirm_k, 2);
         let before = t.clone();
-        let e = t.set("threshold", &Value::from(7.0), 0.5).expect_err("out of range").to_string();
+        let e = t.set("threshold", &Value::from(7.0)).expect_err("out of range").to_string();
         assert!(e.contains("'threshold'") && e.contains("out of range"), "{e}");
-        let e = t.set("confirm_k", &Value::from(9), 0.5).expect_err("k > n").to_string();
+        let e = t.set("confirm_k", &Value::from(9)).expect_err("k > n").to_string();
         assert!(e.contains("confirm_k"), "{e}");
-        let e = t.set("threads", &Value::from(4), 0.5).expect_err("read-only").to_string();
+        let e = t.set("threads", &Value::from(4)).expect_err("read-only").to_string();
         assert!(e.contains("read-only"), "{e}");
         assert_eq!(t, before, "a refused value changes nothing");
-        t.set("threshold", &Value::from(-1.0), 0.5).expect("model's threshold");
-        assert_eq!(t.threshold, 0.5);
+        t.set("threshold", &Value::from(-1.0)).expect("model's threshold");
+        assert_eq!((t.threshold, t.threshold_with(0.45)), (None, 0.45), "negative: the model's");
+        t.set("threshold", &Value::from(0.3)).expect("a threshold");
+        assert_eq!(t.threshold_with(0.45), 0.3);
+        assert_eq!(RUNTIME_DEFS.len(), RUNTIME_PARAMETERS.len());
+        assert!(RUNTIME_PARAMETERS.iter().all(|p| spec(p).is_some_and(|s| !s.read_only)));
+        assert!(spec("threads").is_some_and(|s| s.read_only));
         assert_eq!(c.values.get("threshold").and_then(Value::as_f64), Some(0.6));
         assert_eq!(c.values.len(), parameter_table().len(), "every parameter has its value");
     }
@@ -730,7 +708,7 @@ mod tests {
     #[test]
     fn the_temporal_defaults_are_the_filters() {
         let c = config("").expect("defaults");
-        let t = crate::frame::temporal_config(&c.tunables(0.5));
+        let t = crate::frame::temporal_config(&c.tunables);
         assert_eq!(t, smoke_seg_infer::temporal::TemporalConfig::default());
     }
 

@@ -13,13 +13,16 @@ use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::FrameProcessor;
 use crate::params::NodeConfig;
 
-pub const IMAGE_TYPE: &str = "sensor_msgs/msg/Image";
-pub const COMPRESSED_TYPE: &str = "sensor_msgs/msg/CompressedImage";
+/// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
+pub fn is_image_type(type_name: &str) -> bool {
+    Image::has_type_name(type_name) || CompressedImage::has_type_name(type_name)
+}
 
 /// What to replay and where to.
 pub struct ReplayOptions {
@@ -145,7 +148,7 @@ fn pixels_from_cdr(
     at_least: (usize, usize),
 ) -> Result<(Header, Pixels<'static>), BadInput> {
     let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
-    if type_name == IMAGE_TYPE {
+    if Image::has_type_name(type_name) {
         let img = smoke_seg_msgs::decode::<Image>(data).map_err(cdr)?;
         let header = img.header.clone();
         Ok((header, pixels_from_image_owned(img, limits)?))
@@ -163,12 +166,12 @@ fn choose_topics(
     summary: &mut ReplaySummary,
 ) -> Result<Vec<String>> {
     let topics: Vec<String> = if opts.topics.is_empty() {
-        types.iter().filter(|(_, t)| *t == IMAGE_TYPE || *t == COMPRESSED_TYPE).map(|(k, _)| k.clone()).collect()
+        types.iter().filter(|(_, t)| is_image_type(t)).map(|(k, _)| k.clone()).collect()
     } else {
         let mut v = Vec::new();
         for t in &opts.topics {
             match types.get(t).map(String::as_str) {
-                Some(IMAGE_TYPE) | Some(COMPRESSED_TYPE) => v.push(t.clone()),
+                Some(ty) if is_image_type(ty) => v.push(t.clone()),
                 Some(other) => {
                     tracing::warn!(
                         "topic {t} has type {other}, not sensor_msgs/msg/Image or CompressedImage; skipped it"
@@ -439,7 +442,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
     )?;
     model.info.check_input_size(cfg.input_height, cfg.input_width)?;
-    let threshold = cfg.threshold.unwrap_or(model.info.threshold);
+    let threshold = cfg.tunables.threshold_with(model.info.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -452,14 +455,15 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         .iter()
         .enumerate()
         .map(|(i, t)| (crate::params::camera_info_topic(t), i))
-        .filter(|(t, _)| types.get(t).is_some_and(|ty| ty == "sensor_msgs/msg/CameraInfo"))
+        .filter(|(t, _)| types.get(t).is_some_and(|ty| CameraInfo::has_type_name(ty)))
         .collect();
     let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>()
         * opts.loops.max(1) as u64;
+    let frames = FrameProcessor::new(cfg, model.info.threshold, model.info.display_name(), image_topics.len());
     let mut r = Replayer {
         cfg,
         opts,
-        frames: FrameProcessor::new(cfg, threshold, model.info.display_name(), image_topics.len()),
+        frames,
         model,
         out,
         camera_infos: vec![None; image_topics.len()],

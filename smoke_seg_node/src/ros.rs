@@ -1,101 +1,32 @@
-//! The ROS glue: DDS entities, the pipeline's threads, and shutdown. Everything the threads do
-//! to data is in `smoke_seg_infer` (decode, pre-process, post-process, temporal filter) and in
-//! [`crate::messages`]; this file only moves frames between DDS and those functions.
+//! The pipeline's threads and their DDS entities: a receiver per input, prepare (decode and
+//! pre-process), inference, output (post-process, temporal filter, messages, `/diagnostics`),
+//! and [`Pipeline`], which starts and stops them. Everything the threads do to data is in
+//! `smoke_seg_infer` and in [`crate::messages`]; this file only moves frames between DDS and
+//! those functions. The DDS helpers are [`crate::dds`]'s; the node's top level is [`crate::node`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
-use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::service::Server;
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping,
-    ServiceTypeName, Subscription,
-};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Context, Node, Publisher, QosProfile, Subscription};
 use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
-use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetectionArray};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
-use smoke_seg_msgs::RosMessage;
 
+use crate::dds::{input_qos, now_stamp, output_qos, publisher, readers_of, subscription, POLL};
 use crate::frame::FrameProcessor;
 use crate::live_params::LiveParams;
-use crate::param_services::ParamServices;
-use crate::params::{camera_info_topic, InputQos, NodeConfig, Provider};
+use crate::params::{camera_info_topic, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
-use crate::security::Security;
-
-const POLL: Duration = Duration::from_millis(100);
-
-fn type_name<M: RosMessage>() -> MessageTypeName {
-    MessageTypeName::new(M::PACKAGE, M::NAME)
-}
-
-fn output_qos(cfg: &NodeConfig) -> QosProfile {
-    let q = QosProfile::publisher_default().history(History::KeepLast { depth: cfg.output_depth });
-    match cfg.output_qos {
-        InputQos::SensorData => q.reliability(Reliability::BestEffort),
-        InputQos::Reliable => q.reliability_reliable(WhenFull::Wait(Duration::from_millis(20))),
-    }
-}
-
-fn input_qos(cfg: &NodeConfig) -> QosProfile {
-    let q = QosProfile::subscription_default().history(History::KeepLast { depth: cfg.input_depth });
-    match cfg.input_qos {
-        InputQos::SensorData => q.reliability(Reliability::BestEffort),
-        InputQos::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
-    }
-}
-
-fn publisher<M: RosMessage>(node: &mut Node, cfg: &NodeConfig, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
-    let resolved = cfg.topic(name);
-    let topic = node
-        .create_topic(
-            &Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
-            type_name::<M>(),
-            qos,
-        )
-        .with_context(|| format!("creating topic {resolved}"))?;
-    node.create_publisher::<M>(&topic, None).with_context(|| format!("publishing {resolved}"))
-}
-
-fn subscription<M: RosMessage + 'static>(node: &mut Node, resolved: &str, qos: &QosProfile) -> Result<Subscription<M>> {
-    let topic = node
-        .create_topic(
-            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
-            type_name::<M>(),
-            qos,
-        )
-        .with_context(|| format!("creating topic {resolved}"))?;
-    node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
-}
-
-/// A server of the node's service `~/name` of type `package/srv/ty` (reliable, keep last 10).
-pub(crate) fn service<Q, R>(
-    node: &mut Node,
-    cfg: &NodeConfig,
-    name: &str,
-    package: &str,
-    ty: &str,
-) -> Result<Server<Q, R>>
-where
-    Q: ros2_client::Message + Clone + 'static,
-    R: ros2_client::Message + 'static,
-{
-    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-    let fq = cfg.fully_qualified_name();
-    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
-    node.create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new(package, ty), qos.clone(), qos)
-        .with_context(|| format!("creating the service {fq}/{name}"))
-}
 
 /// One camera input's raw message.
 pub(crate) enum Raw {
@@ -131,6 +62,8 @@ struct Shared {
     post_slot: Slot<Inferred>,
     mean: [f32; 3],
     std: [f32; 3],
+    /// The model's recommended threshold, in use while the `threshold` parameter is unset.
+    model_threshold: f32,
     warn: RateLimiter,
     /// The run-time parameters (`ros2 param set`).
     live: Arc<LiveParams>,
@@ -145,7 +78,8 @@ impl Shared {
     }
 }
 
-/// Receives one input, keeps the newest message of each burst, decodes and pre-processes it.
+/// Receives one input into its raw slot (the newest message of each burst wins) with its
+/// camera_info; the prepare thread decodes it.
 fn receive_loop(
     shared: Arc<Shared>,
     index: usize,
@@ -306,29 +240,12 @@ struct Outputs {
     diagnostics: Publisher<DiagnosticArray>,
 }
 
-fn now_stamp() -> Time {
-    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-    Time::from_nanos(d.as_nanos() as i64)
-}
-
-/// Readers of a ROS topic on the graph (ros2-client's per-publisher count logs an ERROR for a
-/// publisher that no reader has matched yet).
-pub(crate) fn readers_of(context: &Context, topic: &str) -> usize {
-    let dds_name = format!("rt{topic}");
-    context
-        .domain_participant()
-        .discovered_readers()
-        .iter()
-        .filter(|r| r.subscription_topic_data.topic_name == dds_name)
-        .count()
-}
-
 fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: FrameProcessor) {
     let cfg = &shared.cfg;
     let period = Duration::from_secs_f64(cfg.diagnostics_period);
     let mut next_diag = Instant::now() + period;
     let fq = cfg.fully_qualified_name();
-    let (mut seen, mut overlay_on) = (0u64, cfg.publish_overlay);
+    let (mut seen, mut overlay_on) = (0u64, cfg.tunables.publish_overlay);
     while !shared.stop.load(Ordering::Relaxed) {
         let active = shared.active.load(Ordering::Relaxed);
         if Instant::now() >= next_diag && active {
@@ -370,53 +287,6 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         frame.times.set(4, post_start);
         shared.stats.count_processed(frame.received.elapsed(), frame.times);
     }
-}
-
-/// A DDS participant with one ROS node and the thread of its spinner (discovery, parameter
-/// services, rosout), which runs until the node is dropped.
-pub struct RosNode {
-    pub context: Context,
-    pub node: Node,
-    /// Whether DDS-Security is on for this participant.
-    pub secured: bool,
-    spin: JoinHandle<()>,
-}
-
-impl RosNode {
-    /// Ends the node cleanly: the node (which stops its spinner), the spinner's thread (which
-    /// drops its services while the participant lives), then the participant. Any other order
-    /// logs an ERROR per entity from RustDDS.
-    pub fn close(self) {
-        drop(self.node);
-        let _ = self.spin.join();
-        drop(self.context);
-    }
-}
-
-/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner, secured
-/// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
-pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
-    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
-    let security = crate::security::from_env(&crate::params::fully_qualified(namespace, name))?;
-    match &security {
-        Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
-        Security::Enclave { enclave, dir } => tracing::info!("DDS-Security: enclave {enclave} ({})", dir.display()),
-        Security::Off { warning: None } => {}
-    }
-    let options_dds = crate::security::apply(ContextOptions::new().domain_id(domain), &security);
-    let context = Context::with_options(options_dds).context("starting DDS")?;
-    let mut node = context
-        .new_node(
-            NodeName::new(namespace, name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?,
-            options,
-        )
-        .context("creating the node")?;
-    let spinner = node.spinner().context("node spinner")?;
-    let spin = std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
-        let _ = futures::executor::block_on(spinner.spin());
-    })?;
-    let secured = matches!(security, Security::Enclave { .. });
-    Ok(RosNode { context, node, secured, spin })
 }
 
 /// The node's publishers, and the latched `~/label_info` one.
@@ -520,8 +390,9 @@ pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
 }
 
 impl Pipeline {
-    /// Takes the model (its threshold goes to `live` and, when none was given, to the declared
-    /// `threshold` parameter), opens the outputs and inputs and starts the threads, inactive.
+    /// Takes the model (its recommended threshold is the one in use while the `threshold`
+    /// parameter is unset, and the declared parameter shows it), opens the outputs and inputs
+    /// and starts the threads, inactive.
     pub(crate) fn start(
         cfg: &NodeConfig,
         context: &Context,
@@ -529,14 +400,15 @@ impl Pipeline {
         live: &Arc<LiveParams>,
         model: SmokeModel,
     ) -> Result<Self> {
-        live.set_model_threshold(model.info.threshold);
         let tunables = live.current();
         let model_name = model.info.display_name();
-        tracing::info!(model = %model_name, threshold = %tunables.threshold, "model loaded");
+        let model_threshold = model.info.threshold;
+        tracing::info!(model = %model_name, threshold = %tunables.threshold_with(model_threshold), "model loaded");
         let (outputs, label_info) = open_outputs(node, cfg)?;
         let inputs = open_inputs(node, cfg)?;
         let shared = Arc::new(Shared {
             mean: model.info.mean,
+            model_threshold,
             std: model.info.std,
             cfg: cfg.clone(),
             stats: Stats::default(),
@@ -550,7 +422,7 @@ impl Pipeline {
             live: live.clone(),
         });
         announce_threshold(cfg, node, model.info.threshold);
-        let frames = FrameProcessor::with_tunables(&tunables, model_name, inputs.len());
+        let frames = FrameProcessor::with_tunables(&tunables, model_threshold, model_name, inputs.len());
         let threads = spawn_pipeline(&shared, inputs, model, context.clone(), outputs, frames)?;
         Ok(Pipeline { shared, threads, label_info })
     }
@@ -564,7 +436,7 @@ impl Pipeline {
                     VisionClass { class_id: 0, class_name: "background".into() },
                     VisionClass { class_id: 255, class_name: "smoke".into() },
                 ],
-                threshold: self.shared.live.current().threshold,
+                threshold: self.shared.live.current().threshold_with(self.shared.model_threshold),
             });
         }
         self.shared.active.store(on, Ordering::Relaxed);
@@ -586,52 +458,9 @@ impl Pipeline {
     }
 }
 
-/// Set by SIGINT/SIGTERM.
-fn interrupted() -> Result<Arc<AtomicBool>> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f = flag.clone();
-    ctrlc::set_handler(move || f.store(true, Ordering::Relaxed)).context("installing the SIGINT/SIGTERM handler")?;
-    Ok(flag)
-}
-
-/// Runs the node until SIGINT/SIGTERM: configured and active from the start, or (`managed`)
-/// as a lifecycle node that waits for `configure`.
-pub fn run(cfg: NodeConfig) -> Result<()> {
-    let stop = interrupted()?;
-    // A model that cannot load stops start-up before any DDS traffic.
-    let model = if cfg.managed { None } else { Some(open_model(&cfg)?) };
-    let live = LiveParams::new(cfg.tunables(cfg.threshold.unwrap_or(-1.0)));
-    let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
-    live.mark_started();
-    crate::logging::publish_to_rosout(ros.node.logging_handle());
-    let fq = cfg.fully_qualified_name();
-    let Some(model) = model else {
-        tracing::info!(node = %fq, "unconfigured (managed: waiting for configure)");
-        // the managed loop serves the parameter services with the lifecycle ones
-        let served = crate::managed::run(&cfg, &ros.context, &mut ros.node, &live, &stop);
-        ros.close();
-        return served;
-    };
-    let mut params = ParamServices::open(&mut ros.node, &cfg)?;
-    let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model)?;
-    pipeline.set_active(true);
-    tracing::info!(node = %fq, "running");
-    let mut poll = Poll::new().context("creating a poller")?;
-    params.register(poll.registry(), 0).context("polling the parameter services")?;
-    let mut events = Events::with_capacity(8);
-    while !stop.load(Ordering::Relaxed) {
-        let _ = poll.poll(&mut events, Some(POLL));
-        params.serve(&ros.node, &live);
-    }
-    pipeline.stop();
-    drop(params);
-    ros.close();
-    Ok(())
-}
-
 /// With no `threshold` given, the declared parameter becomes the model's (from -1.0).
 fn announce_threshold(cfg: &NodeConfig, node: &Node, model_threshold: f32) {
-    if cfg.threshold.is_none() {
+    if cfg.tunables.threshold.is_none() {
         let v = ros2_client::parameters::ParameterValue::Double(crate::live_params::short_f64(model_threshold));
         if let Err(e) = node.set_parameter("threshold", v) {
             tracing::warn!("cannot show the model's threshold as the parameter: {e}");

@@ -115,8 +115,8 @@ pub fn train_step(
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let mut net = crate::net::Net::new(&vs.root(), arch, true);
     net.freeze_to_stride(opts.freeze_to_stride);
-    crate::pidnet::layers::set_bf16_convolutions(opts.precision == crate::train::TrainPrecision::Bf16);
-    crate::pidnet::layers::set_channels_last(opts.channels_last);
+    crate::layers::set_bf16_convolutions(opts.precision == crate::train::TrainPrecision::Bf16);
+    crate::layers::set_channels_last(opts.channels_last);
     let mut opt = AdamW::new(&vs, 1e-4, 1e-2);
     let x = crate::train::random_batch(b, h, w);
     let masks = tch::Tensor::rand([b, 1, h, w], (tch::Kind::Float, tch::Device::Cpu)).gt(0.9).to_kind(tch::Kind::Float);
@@ -133,8 +133,8 @@ pub fn train_step(
             times.push(t0.elapsed().as_secs_f64());
         }
     }
-    crate::pidnet::layers::set_bf16_convolutions(false);
-    crate::pidnet::layers::set_channels_last(false);
+    crate::layers::set_bf16_convolutions(false);
+    crate::layers::set_channels_last(false);
     let med = median(times);
     Ok((med, b as f64 / med))
 }

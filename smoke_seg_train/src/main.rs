@@ -1,4 +1,6 @@
-//! `smoke_seg_train`: PIDNet training tools. A thin binary over the `smoke_seg_train` library.
+//! `smoke_seg_train`: training, teachers, evaluation and export (PIDNet, EfficientNet-Lite + FPN).
+//! A thin binary over the `smoke_seg_train` library: it parses flags (the `train` ones into a
+//! `TrainConfig`) and calls `smoke_seg_train::commands`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -51,18 +53,8 @@ enum Command {
         /// The same as --precision fp16.
         #[arg(long, conflicts_with = "precision")]
         fp16: bool,
-        /// Folder of camera frames whose activation ranges calibrate an int8 export.
-        #[arg(long, required_if_eq("precision", "int8"))]
-        calibration: Option<PathBuf>,
-        /// How many of the folder's images (evenly spaced over its sorted names).
-        #[arg(long, default_value_t = 24)]
-        calibration_images: usize,
-        /// Model input size the calibration images are resized to (the node's default).
-        #[arg(long, default_value = "576x1024")]
-        calibration_size: String,
-        /// libonnxruntime for calibration (default: as the node finds it).
-        #[arg(long)]
-        ort_path: Option<PathBuf>,
+        #[command(flatten)]
+        calibration: CalibrationArgs,
         /// Recommended threshold stored in the model's metadata.
         #[arg(long)]
         threshold: Option<f32>,
@@ -73,12 +65,22 @@ enum Command {
         #[arg(long)]
         allow_partial: bool,
     },
+    /// An fp32 export to int8 (static QDQ), calibrated on camera frames; the metadata carries over.
+    Quantize {
+        /// The fp32 model (`export --precision fp32`).
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        calibration: CalibrationArgs,
+    },
     /// Print the parameter counts of PIDNet-S, -M and -L (one class).
     Params,
     /// Turn every image's boxes into a pseudo-mask PNG (resumable: existing masks are kept).
-    Teach(TeachArgs),
+    Teach(commands::TeachArgs),
     /// A teacher's masks against human masks (the metrics of the method), as JSON.
-    TeacherReport(TeacherReportArgs),
+    TeacherReport(commands::TeacherReportArgs),
     /// Train a PIDNet: distil a teacher's masks (--masks), or learn from boxes alone (--boxes,
     /// box supervision: the boxsup teacher). Resumable; writes metrics.csv, curves.png and
     /// model.onnx into --out.
@@ -86,11 +88,11 @@ enum Command {
     /// Measure an exported model the way the method reports it, through the node's pre- and
     /// post-processing: mIoU, accuracy, precision, recall, F1 (overall, per source) and the
     /// false-positive rate on smokeless images.
-    Eval(EvalArgs),
+    Eval(commands::EvalArgs),
     /// Images per second of a PIDNet training step (forward, loss, backward, AdamW) in tch.
-    BenchTrain(BenchTrainArgs),
+    BenchTrain(commands::BenchTrainArgs),
     /// Time tch against ONNX Runtime on the exported graph, same input, one run.
-    Bench(BenchArgs),
+    Bench(commands::BenchArgs),
     /// Validation mIoU against cumulative training hours for one or more runs (their
     /// metrics.csv and timing.csv), as a PNG chart, one line per run.
     HoursCurve {
@@ -106,168 +108,49 @@ enum Command {
     },
 }
 
+/// Where an int8 build's activation ranges come from.
 #[derive(clap::Args)]
-struct TeachArgs {
-    /// box (filled boxes), boxsup (a box-supervised PIDNet-M/L: --checkpoint) or sam
-    /// (box-prompted Segment Anything in ONNX: --sam-encoder, --sam-decoder).
-    #[arg(long, default_value = "box")]
-    teacher: String,
-    /// Folder of Pascal VOC XML files.
+struct CalibrationArgs {
+    /// Folder of camera frames whose activation ranges calibrate an int8 build (repeat the flag
+    /// to draw from several).
     #[arg(long)]
-    boxes: PathBuf,
-    /// Folder of the images the boxes refer to.
+    calibration: Vec<PathBuf>,
+    /// How many of the folders' images (evenly spaced over their sorted names).
+    #[arg(long, default_value_t = 24)]
+    calibration_images: usize,
+    /// Model input size the calibration images are resized to (the node's default).
+    #[arg(long, default_value = "576x1024")]
+    calibration_size: String,
+    /// Each image's range of an activation is the central P percent of its values (for example
+    /// 99.99) instead of its minimum and maximum.
     #[arg(long)]
-    images: PathBuf,
-    #[arg(long)]
-    out: PathBuf,
-    /// boxsup: the trained teacher (best.safetensors of `train --boxes`).
-    #[arg(long)]
-    checkpoint: Option<PathBuf>,
-    /// boxsup: share of a box the network must fill, else the box is used.
-    #[arg(long, default_value_t = 0.3)]
-    min_fill: f32,
-    /// boxsup: probability above which a pixel is smoke.
-    #[arg(long, default_value_t = 0.5)]
-    boxsup_threshold: f32,
-    /// boxsup: smallest side of the window the network sees around each box (whole frames:
-    /// at least the image's larger side).
-    #[arg(long, default_value_t = 192)]
-    window: u32,
-    /// sam: the image encoder and prompt decoder ONNX files.
-    #[arg(long)]
-    sam_encoder: Option<PathBuf>,
-    #[arg(long)]
-    sam_decoder: Option<PathBuf>,
-    /// sam: margin around each box (share of its size) its mask is clipped to.
-    #[arg(long, default_value_t = 0.1)]
-    margin: f32,
-    /// sam: prompts per box; above 1, corners are jittered and pixels take the majority vote.
-    #[arg(long, default_value_t = 1)]
-    prompts: usize,
-    /// sam: largest corner shift of a jittered prompt (share of the box size).
-    #[arg(long, default_value_t = 0.1)]
-    jitter: f32,
-    /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
+    calibration_percentile: Option<f32>,
+    /// libonnxruntime for calibration (default: as the node finds it).
     #[arg(long)]
     ort_path: Option<PathBuf>,
-    /// boxsup: also write the network's probabilities inside the boxes to --out/soft/ (for
-    /// `train --soft-targets`).
-    #[arg(long)]
-    soft: bool,
 }
 
-#[derive(clap::Args)]
-struct TeacherReportArgs {
-    #[arg(long)]
-    masks_dir: PathBuf,
-    /// Human masks: a folder with masks/ and index.csv (image, source, view).
-    #[arg(long)]
-    human: PathBuf,
-    /// Only the validation views of a training run (its split.json), with views.csv.
-    #[arg(long, requires = "views")]
-    split: Option<PathBuf>,
-    #[arg(long)]
-    views: Option<PathBuf>,
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Overlay gallery PNG (teacher mask red, human outline green).
-    #[arg(long)]
-    gallery: Option<PathBuf>,
-    /// Image folders for the gallery (default: <human>/images and ../afm/images beside it).
-    #[arg(long)]
-    images: Vec<PathBuf>,
-}
-
-#[derive(clap::Args)]
-struct EvalArgs {
-    #[arg(long)]
-    model: PathBuf,
-    /// Image folders, searched in order (repeat the flag).
-    #[arg(long, required = true)]
-    images: Vec<PathBuf>,
-    /// Human masks folder (<name>.png).
-    #[arg(long)]
-    masks: PathBuf,
-    /// index.csv (image, source, view): which masks and their source.
-    #[arg(long)]
-    index: Option<PathBuf>,
-    /// Only the validation views of a training run (its split.json), with views.csv.
-    #[arg(long, requires = "views")]
-    split: Option<PathBuf>,
-    #[arg(long)]
-    views: Option<PathBuf>,
-    /// A folder of smokeless images (repeatable).
-    #[arg(long)]
-    smokeless: Vec<PathBuf>,
-    /// A FIgLib scene folder: its frames with a negative offset are smokeless (repeatable).
-    #[arg(long)]
-    smokeless_figlib: Vec<PathBuf>,
-    /// Model input size HxW.
-    #[arg(long, default_value = "480x640")]
-    size: String,
-    /// Probability threshold (default: the model's metadata).
-    #[arg(long)]
-    threshold: Option<f32>,
-    /// Smallest region counted as a detection, as a share of the image (the node's default).
-    #[arg(long, default_value_t = 1e-4)]
-    min_area: f32,
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
-    #[arg(long)]
-    ort_path: Option<PathBuf>,
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Contact sheet of overlays (prediction red, human outline green).
-    #[arg(long)]
-    gallery: Option<PathBuf>,
-    /// Another model (for example the fp32 export of an int8 one): the IoU of its masks with
-    /// this model's on the labelled images goes into the report as `agreement`.
-    #[arg(long)]
-    compare_to: Option<PathBuf>,
-}
-
-#[derive(clap::Args)]
-struct BenchTrainArgs {
-    /// s, m, l (PIDNet) or lite0, lite1, lite2 (EfficientNet-Lite + FPN).
-    #[arg(long, default_value = "s")]
-    variant: Arch,
-    /// The precisions to time, side by side in this run (each row also gives its speed-up over
-    /// the first).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "fp32,bf16")]
-    precision: Vec<TrainPrecision>,
-    /// bf16 convolutions on channels-last tensors (default: on for PIDNet, off for Lite).
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    channels_last: Option<bool>,
-    /// EfficientNet-Lite: stem and stages up to this output stride frozen (0: none).
-    #[arg(long, default_value_t = 0)]
-    freeze_to_stride: i64,
-    #[arg(long, default_value_t = 16)]
-    batch: i64,
-    #[arg(long, value_delimiter = ',', default_value = "480x640,320x320")]
-    sizes: Vec<String>,
-    #[arg(long, default_value_t = 3)]
-    iterations: usize,
-    #[arg(long)]
-    threads: Option<usize>,
-}
-
-#[derive(clap::Args)]
-struct BenchArgs {
-    #[arg(long, default_value = "s")]
-    variant: Variant,
-    /// Input sizes, HxW, multiples of 8.
-    #[arg(long, value_delimiter = ',', default_value = "576x1024,1080x1920")]
-    sizes: Vec<String>,
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
-    #[arg(long, default_value_t = 10)]
-    iterations: usize,
-    /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
-    #[arg(long)]
-    ort_path: Option<PathBuf>,
-    /// Also write the rows as JSON here.
-    #[arg(long)]
-    json: Option<PathBuf>,
+impl CalibrationArgs {
+    /// The calibration, or `None` when no folder was given.
+    fn into_calibration(self) -> Result<Option<commands::Calibration>> {
+        if self.calibration.is_empty() {
+            return Ok(None);
+        }
+        let size = commands::parse_size(&self.calibration_size)
+            .with_context(|| format!("--calibration-size {}", self.calibration_size))?;
+        if let Some(p) = self.calibration_percentile.filter(|p| !(50.0..=100.0).contains(p)) {
+            anyhow::bail!(
+                "--calibration-percentile {p}: give the central share in percent, 50 to 100 (for example 99.99)"
+            );
+        }
+        Ok(Some(commands::Calibration {
+            dirs: self.calibration,
+            images: self.calibration_images,
+            size,
+            ort_path: self.ort_path,
+            percentile: self.calibration_percentile,
+        }))
+    }
 }
 
 #[derive(clap::Args)]
@@ -450,24 +333,6 @@ impl TrainArgs {
             .iter()
             .map(|e| parse_crop_stage(e).with_context(|| format!("--crop-schedule {e}")))
             .collect::<Result<Vec<_>>>()?;
-        if !(0.0..1.0).contains(&self.val_fraction) {
-            anyhow::bail!("--val-fraction {} must be in [0, 1)", self.val_fraction);
-        }
-        if self.epochs == 0 || self.batch_size == 0 {
-            anyhow::bail!("--epochs and --batch-size must be at least 1");
-        }
-        if !(0.0..=4.0).contains(&self.negative_share) {
-            anyhow::bail!("--negative-share {} must be in [0, 4]", self.negative_share);
-        }
-        if self.stop_after == Some(0) {
-            anyhow::bail!("--stop-after must be at least 1 (it is the last epoch to train)");
-        }
-        if !(0.0..=1.0).contains(&self.soft_targets) {
-            anyhow::bail!("--soft-targets {} must be in [0, 1]", self.soft_targets);
-        }
-        if self.soft_targets > 0.0 && self.masks.is_none() {
-            anyhow::bail!("--soft-targets distils a teacher's probabilities: it takes --masks, not --boxes");
-        }
         let precision = self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available);
         let (pretrained, mimic) = match self.mimic {
             None => (self.pretrained, None),
@@ -475,13 +340,6 @@ impl TrainArgs {
                 let weights = self.pretrained.context(
                     "--mimic needs the encoder's ImageNet weights: --pretrained .cache/pretrained/efficientnet-lite0.safetensors",
                 )?;
-                if self.mimic_epochs >= self.epochs {
-                    anyhow::bail!(
-                        "--mimic-epochs {} leaves none of --epochs {} to train",
-                        self.mimic_epochs,
-                        self.epochs
-                    );
-                }
                 let m = smoke_seg_train::train::mimic::MimicConfig { teacher, weights, epochs: self.mimic_epochs };
                 (None, Some(m))
             }
@@ -544,6 +402,7 @@ impl TrainArgs {
             val_batch: self.val_batch,
             mimic,
         };
+        cfg.validate()?;
         Ok((cfg, self.resume, self.show_augment))
     }
 }
@@ -572,25 +431,14 @@ fn run(cli: Cli) -> Result<()> {
         Command::Init { variant, out, seed, random_bn, no_aux, output_bias } => {
             commands::init(variant, &out, seed, random_bn, !no_aux, output_bias)
         }
-        Command::Export {
-            checkpoint,
-            out,
-            precision,
-            fp16,
-            calibration,
-            calibration_images,
-            calibration_size,
-            ort_path,
-            threshold,
-            variant,
-            allow_partial,
-        } => {
+        Command::Export { checkpoint, out, precision, fp16, calibration, threshold, variant, allow_partial } => {
             let precision = if fp16 { commands::ExportPrecision::Fp16 } else { precision };
-            let size = commands::parse_size(&calibration_size)
-                .with_context(|| format!("--calibration-size {calibration_size}"))?;
-            let calibration =
-                calibration.map(|dir| commands::Calibration { dir, images: calibration_images, size, ort_path });
+            let calibration = calibration.into_calibration()?;
             commands::export(&checkpoint, &out, precision, calibration.as_ref(), threshold, variant, allow_partial)
+        }
+        Command::Quantize { model, out, calibration } => {
+            let cal = calibration.into_calibration()?.context("quantize needs --calibration DIR (camera frames)")?;
+            commands::quantize_file(&model, &out, &cal)
         }
         Command::Params => {
             println!("variant  inference      with aux heads");
@@ -599,8 +447,8 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Teach(args) => teach(args),
-        Command::TeacherReport(args) => teacher_report(args),
+        Command::Teach(args) => commands::teach(args),
+        Command::TeacherReport(args) => commands::teacher_report(args),
         Command::Train(args) => {
             let (cfg, resume, show) = args.into_config()?;
             match show {
@@ -614,9 +462,9 @@ fn run(cli: Cli) -> Result<()> {
                 None => smoke_seg_train::train::train(cfg, resume),
             }
         }
-        Command::Eval(args) => eval(args),
-        Command::BenchTrain(args) => bench_train(args),
-        Command::Bench(args) => bench(args),
+        Command::Eval(args) => commands::eval(args),
+        Command::BenchTrain(args) => commands::bench_train(args),
+        Command::Bench(args) => commands::bench(args),
         Command::HoursCurve { runs, column, out } => {
             let runs = runs
                 .iter()
@@ -649,196 +497,4 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-fn teach(args: TeachArgs) -> Result<()> {
-    let TeachArgs {
-        teacher,
-        boxes,
-        images,
-        out,
-        checkpoint,
-        min_fill,
-        boxsup_threshold,
-        window,
-        sam_encoder,
-        sam_decoder,
-        margin,
-        prompts,
-        jitter,
-        ort_path,
-        soft,
-    } = args;
-    if soft && teacher != "boxsup" {
-        anyhow::bail!("--soft writes a network's probabilities: it takes --teacher boxsup, not {teacher}");
-    }
-    use smoke_seg_train::teach;
-    let (labelled, skipped) = smoke_seg_train::data::boxes::read_voc_dir(&boxes, &images, "smoke")?;
-    for s in &skipped {
-        eprintln!("warning: {s}");
-    }
-    let s = match teacher.as_str() {
-        "box" => teach::teach(&labelled, &out, |l| Ok(teach::box_mask(l).into()), false, true)?,
-        "boxsup" => {
-            let ck = checkpoint.context(
-                "--teacher boxsup needs --checkpoint (best.safetensors of `smoke_seg_train train --boxes ...`)",
-            )?;
-            let t = teach::boxsup::BoxSupTeacher::load(
-                &ck,
-                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
-            )?;
-            teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?
-        }
-        "sam" => {
-            let (Some(enc), Some(dec)) = (sam_encoder, sam_decoder) else {
-                anyhow::bail!("--teacher sam needs --sam-encoder and --sam-decoder (README: SAM teacher)");
-            };
-            let cfg = teach::sam::SamConfig { margin, prompts, jitter, seed: 0 };
-            let mut t = teach::sam::SamTeacher::load(&enc, &dec, ort_path.as_deref(), cfg)?;
-            teach::teach(&labelled, &out, |l| t.mask(l).map(Into::into), false, true)?
-        }
-        other => anyhow::bail!("unknown teacher {other:?} (available: box, boxsup, sam)"),
-    };
-    for sk in &s.skipped {
-        eprintln!("warning: {sk}");
-    }
-    println!(
-        "teach ({teacher}): {} masks written, {} already there, {} label files and {} images skipped; masks in {}",
-        s.written,
-        s.kept,
-        skipped.len(),
-        s.skipped.len(),
-        out.display()
-    );
-    Ok(())
-}
-
-fn teacher_report(args: TeacherReportArgs) -> Result<()> {
-    let TeacherReportArgs { masks_dir, human, split, views, json, gallery, images } = args;
-    let only = match (&split, &views) {
-        (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
-        _ => None,
-    };
-    let mut r = smoke_seg_train::teach::report(&masks_dir, &human, only.as_ref())?;
-    if let Some(s) = &split {
-        r["split"] = serde_json::json!({ "split_file": s, "validation_images": only.as_ref().map(|o| o.len()) });
-    }
-    let text = serde_json::to_string_pretty(&r)?;
-    println!("{text}");
-    if let Some(p) = json {
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
-    }
-    if let Some(g) = gallery {
-        let dirs = if images.is_empty() { vec![human.join("images"), human.join("../afm/images")] } else { images };
-        let n = smoke_seg_train::teach::report_gallery(&masks_dir, &human, &dirs, only.as_ref(), 24, &g)?;
-        eprintln!("wrote {} ({n} images)", g.display());
-    }
-    Ok(())
-}
-
-fn eval(args: EvalArgs) -> Result<()> {
-    let EvalArgs {
-        model,
-        images,
-        masks,
-        index,
-        split,
-        views,
-        smokeless,
-        smokeless_figlib,
-        size,
-        threshold,
-        min_area,
-        threads,
-        ort_path,
-        json,
-        gallery,
-        compare_to,
-    } = args;
-    let (h, w) = commands::parse_size(&size)?;
-    let only = match (&split, &views) {
-        (Some(s), Some(v)) => Some(smoke_seg_train::teach::validation_names(s, v)?),
-        _ => None,
-    };
-    let cfg = smoke_seg_train::eval::EvalConfig {
-        model,
-        images,
-        masks,
-        index,
-        only,
-        smokeless,
-        smokeless_figlib,
-        size: (h as usize, w as usize),
-        threshold,
-        min_area_fraction: min_area,
-        threads,
-        ort_path,
-        gallery: gallery.clone(),
-        compare_to,
-    };
-    let r = smoke_seg_train::eval::evaluate(&cfg)?;
-    let text = serde_json::to_string_pretty(&r)?;
-    println!("{text}");
-    if let Some(p) = json {
-        std::fs::write(&p, &text).with_context(|| format!("writing {}", p.display()))?;
-    }
-    if let Some(g) = gallery {
-        eprintln!("wrote {}", g.display());
-    }
-    Ok(())
-}
-
-fn bench_train(args: BenchTrainArgs) -> Result<()> {
-    let BenchTrainArgs { variant, precision, channels_last, freeze_to_stride, batch, sizes, iterations, threads } =
-        args;
-    if let Some(t) = threads {
-        tch::set_num_threads(t as i32);
-    }
-    let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
-    println!(
-        "{} training step (forward, loss, backward, AdamW), batch {batch}, {} threads:",
-        variant.title(),
-        tch::get_num_threads()
-    );
-    for (h, w) in sizes {
-        let mut first = None;
-        for &p in &precision {
-            let channels_last =
-                channels_last.unwrap_or_else(|| smoke_seg_train::train::default_channels_last(variant, p));
-            let opts = smoke_seg_train::bench::StepOptions { precision: p, channels_last, freeze_to_stride };
-            let (secs, ips) = smoke_seg_train::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
-            let speedup = ips / *first.get_or_insert(ips);
-            let layout = if channels_last && p == TrainPrecision::Bf16 { ", channels-last" } else { "" };
-            println!(
-                "{h}x{w} {p:?}{layout}: {secs:.2} s a step (median of {iterations}), {ips:.2} images/s, {speedup:.2}x"
-            );
-        }
-    }
-    Ok(())
-}
-
-fn bench(args: BenchArgs) -> Result<()> {
-    let BenchArgs { variant, sizes, threads, iterations, ort_path, json } = args;
-    let sizes = sizes.iter().map(|s| commands::parse_size(s)).collect::<Result<Vec<_>>>()?;
-    let scratch = commands::scratch_dir();
-    std::fs::create_dir_all(&scratch)?;
-    let rows = smoke_seg_train::bench::run(variant, &sizes, threads, iterations.max(1), &scratch, ort_path.as_deref());
-    let _ = std::fs::remove_dir_all(&scratch);
-    let rows = rows?;
-    println!("PIDNet-{} inference, {threads} threads, median of {iterations}:", variant.as_str().to_uppercase());
-    println!("{:>10}  {:>10}  {:>10}  {:>12}  {:>10}", "size", "tch ms", "ORT ms", "tch/ORT", "max |diff|");
-    for r in &rows {
-        println!(
-            "{:>10}  {:>10.1}  {:>10.1}  {:>12.2}  {:>10.2e}",
-            format!("{}x{}", r.height, r.width),
-            r.tch_ms_median,
-            r.ort_ms_median,
-            r.ort_speedup,
-            r.max_abs_diff
-        );
-    }
-    if let Some(path) = json {
-        std::fs::write(&path, serde_json::to_vec_pretty(&rows)?)?;
-    }
-    Ok(())
 }

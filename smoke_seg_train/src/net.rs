@@ -9,7 +9,7 @@ use tch::{Kind, Tensor};
 
 use crate::effnet::seg::LiteSeg;
 use crate::effnet::LiteVariant;
-use crate::onnx::graph::{Graph, OnnxResult};
+use crate::graph::{Graph, OnnxResult};
 use crate::pidnet::{PidNet, PidNetOutput, Variant};
 
 /// A network's architecture, as written in checkpoints (`smoke_seg.variant`) and on the
@@ -152,7 +152,7 @@ impl Net {
     pub fn smoke_prob(&self, x: &Tensor) -> Tensor {
         tch::no_grad(|| {
             let size = x.size();
-            crate::pidnet::model_utils::upsample(&self.forward(x, false).logit, size[2], size[3]).sigmoid()
+            crate::layers::upsample(&self.forward(x, false).logit, size[2], size[3]).sigmoid()
         })
     }
 
@@ -184,8 +184,8 @@ impl Net {
 /// The network input in the memory order the convolutions run in: channels-last when switched
 /// on, else as given (a shallow copy).
 fn input_layout(x: &Tensor) -> Tensor {
-    if crate::pidnet::layers::channels_last_enabled() {
-        crate::pidnet::layers::channels_last(x)
+    if crate::layers::channels_last_enabled() {
+        crate::layers::channels_last(x)
     } else {
         x.shallow_clone()
     }

@@ -2,6 +2,11 @@
 //! on 16x16 images whose masks have known pixel counts, including an empty label, an empty
 //! prediction and smokeless images. The expected figures are computed by hand below.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code). A test is as long as the
+// story it checks.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -1,6 +1,11 @@
 //! PIDNet in tch and its ONNX export: the real network (parameter counts to the parameter,
 //! reference state_dict names), and an exported file that ONNX Runtime runs identically.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code). A test is as long as the
+// story it checks.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines)]
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -279,14 +284,14 @@ fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
         smoke_seg_infer::SmokeModel::load(&missing, None, &Default::default()).err().expect("missing").to_string();
     assert!(msg.contains("absent.onnx") && msg.contains("does not exist"), "{msg}");
     // a valid ONNX file with another signature
-    let mut g = smoke_seg_train::onnx::graph::Graph::new(Precision::F32);
+    let mut g = smoke_seg_train::graph::Graph::new(Precision::F32);
     let y = g.relu("x");
     let path = dir.join("relu.onnx");
     write_model(&smoke_seg_train::onnx::export::fragment_model(g, 3, &y), &path).expect("write");
     let msg =
         smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not pidnet").to_string();
     assert!(
-        msg.contains("relu.onnx") && msg.contains("not a smoke_seg PIDNet export") && msg.contains("image"),
+        msg.contains("relu.onnx") && msg.contains("not a smoke_seg model export") && msg.contains("image"),
         "{msg}"
     );
     // not ONNX at all
@@ -453,7 +458,7 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let (h, w) = (224, 288);
     let images: Vec<Array4<f32>> = generated_images(h, w).iter().map(to_array).collect();
     let plan = quantize::plan(&fp32).expect("plan");
-    let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2).expect("calibration");
+    let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, None).expect("calibration");
     let int8 = quantize::quantize(&fp32, &plan, &ranges).expect("quantize");
     let dir = scratch("int8");
     let (f32_path, i8_path) = (dir.join("lite0_fp32.onnx"), dir.join("lite0_int8.onnx"));

@@ -3,6 +3,11 @@
 //! grown by half its size on each side, so the teacher's clipping, union and prompt mapping have
 //! exact expected masks.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code). A test is as long as the
+// story it checks.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines)]
+
 use std::path::Path;
 use std::process::Command;
 

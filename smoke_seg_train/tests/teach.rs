@@ -1,5 +1,10 @@
 //! The box teacher over the AI For Mankind set, and its report against the human masks.
 
+// Tests, benchmarks and examples stop at the first failure they meet: unwrap/expect is their
+// assertion (the workspace denies both in library and binary code). A test is as long as the
+// story it checks.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines)]
+
 use std::process::Command;
 
 use smoke_seg_tests::{scratch_dir, shared_dir};

@@ -7,10 +7,9 @@ prints a JSON report. Needs PYTHONPATH and LD_LIBRARY_PATH of the colcon install
 
 Run inside a private network namespace: `unshare -n python generated_peer.py ...`.
 """
-import json
 import time
 
-from peers import bag_messages, node_peer_args, setup_loopback, spin_until, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_peer_args, node_under_test, setup_loopback, spin_until, use_fastdds
 
 
 def main():
@@ -21,9 +20,8 @@ def main():
     setup_loopback()
     use_fastdds()
     frames = bag_messages(a.bag, a.frames)
-    node = start_node(a.node, a.node_args, a.log)
     report = {"sent": [], "smoke": {}, "alert": {}, "detections": {}, "label_info": None}
-    try:
+    with node_under_test(a, report) as node:
         import rclpy
         from rclpy.qos import DurabilityPolicy, QoSProfile
         from rclpy.serialization import deserialize_message
@@ -80,9 +78,6 @@ def main():
         spin_until(peer, lambda: report["label_info"] is not None, 5.0)
         peer.destroy_node()
         rclpy.shutdown()
-    finally:
-        report["node_exit"] = stop_node(node)
-    print(json.dumps(report))
 
 
 if __name__ == "__main__":

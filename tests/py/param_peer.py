@@ -5,10 +5,9 @@ SIGINT and prints a JSON report.
 
 Run inside a private network namespace: `unshare -n python param_peer.py ...`.
 """
-import json
 import time
 
-from peers import bag_messages, node_peer_args, setup_loopback, spin_until, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_peer_args, node_under_test, setup_loopback, spin_until, use_fastdds
 
 
 def main():
@@ -18,9 +17,8 @@ def main():
     setup_loopback()
     use_fastdds()
     frames = bag_messages(a.bag, 3)
-    node = start_node(a.node, a.node_args, a.log)
     report = {"node_exit": None}
-    try:
+    with node_under_test(a, report) as node:
         import rclpy
         from rclpy.parameter import Parameter
         from rclpy.parameter_client import AsyncParameterClient
@@ -115,9 +113,6 @@ def main():
         report["events"] = events
         peer.destroy_node()
         rclpy.shutdown()
-    finally:
-        report["node_exit"] = stop_node(node)
-    print(json.dumps(report))
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 (`unshare -n`): bring up loopback with multicast so DDS discovery works (and nothing can leave the
 machine), choose Fast DDS with its large-image profile, read a bag's messages, and start and stop
 the node under test."""
+import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -39,6 +41,19 @@ def stop_node(proc, timeout=15):
         code = "killed"
     proc.log_file.close()
     return code
+
+
+@contextlib.contextmanager
+def node_under_test(a, report):
+    """The node binary `a.node` started with `a.node_args` (its log in `a.log`) for the body of a
+    `with`; stopped on the way out, however it ends, with its exit code in `report["node_exit"]`;
+    the report printed as JSON when the body ended normally."""
+    node = start_node(a.node, a.node_args, a.log)
+    try:
+        yield node
+    finally:
+        report["node_exit"] = stop_node(node)
+    print(json.dumps(report))
 
 
 def use_fastdds():

@@ -2,11 +2,10 @@
 counts its masks with an rclpy subscriber while `smoke_seg play` publishes a bag, and prints a
 JSON report (frames played, masks received, stamps)."""
 import argparse
-import json
 import subprocess
 import time
 
-from peers import setup_loopback, start_node, stop_node, use_fastdds
+from peers import node_under_test, setup_loopback, use_fastdds
 
 
 def main():
@@ -24,9 +23,8 @@ def main():
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import Image
 
-    node = start_node(a.node, a.node_args, a.log)
     report = {}
-    try:
+    with node_under_test(a, report) as node:
         rclpy.init()
         peer = rclpy.create_node("play_counter")
         stamps = []
@@ -41,12 +39,9 @@ def main():
         t_end = time.time() + 5
         while time.time() < t_end:
             rclpy.spin_once(peer, timeout_sec=0.05)
-        report = {"play_exit": play.returncode, "play_output": play.stdout.read(), "masks": stamps}
+        report.update({"play_exit": play.returncode, "play_output": play.stdout.read(), "masks": stamps})
         peer.destroy_node()
         rclpy.shutdown()
-    finally:
-        report["node_exit"] = stop_node(node)
-    print(json.dumps(report))
 
 
 if __name__ == "__main__":

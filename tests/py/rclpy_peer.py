@@ -5,10 +5,9 @@ good ones, reads /diagnostics, stops the node with SIGINT and prints a JSON repo
 Run inside a private network namespace: `unshare -n python rclpy_peer.py ...`.
 """
 import argparse
-import json
 import time
 
-from peers import bag_messages, setup_loopback, start_node, stop_node, use_fastdds
+from peers import bag_messages, node_under_test, setup_loopback, use_fastdds
 
 
 def png_bomb(w, h):
@@ -41,10 +40,9 @@ def main():
 
     frames = bag_messages(a.bag, a.max_frames)
 
-    node = start_node(a.node, a.node_args, a.log)
     report = {"sent": [], "masks": [], "overlays": [], "bad_sent": {}, "diagnostics": None, "node_exit": None,
               "rosout": []}
-    try:
+    with node_under_test(a, report) as node:
         import rclpy
         from rclpy.qos import QoSProfile
         from rclpy.serialization import deserialize_message
@@ -134,9 +132,6 @@ def main():
         report["diagnostics"] = diag.get("last")
         peer.destroy_node()
         rclpy.shutdown()
-    finally:
-        report["node_exit"] = stop_node(node)
-    print(json.dumps(report))
 
 
 if __name__ == "__main__":

@@ -22,8 +22,8 @@ use tch::{Kind, Tensor};
 
 pub use self::utils::LiteVariant;
 use self::utils::{StageArgs, BN_EPS, HEAD_CHANNELS, NUM_CLASSES, STEM_CHANNELS};
-use crate::onnx::graph::{Graph, OnnxResult};
-use crate::pidnet::layers::{BatchNorm2d, Conv2d, ConvBn};
+use crate::graph::{Graph, OnnxResult};
+use crate::layers::{BatchNorm2d, Conv2d, ConvBn};
 
 /// Tensors of the ImageNet checkpoints that only the classifier uses (a segmentation encoder
 /// leaves them out).
@@ -257,7 +257,7 @@ impl EfficientNet {
             y = b.onnx(g, &y)?;
         }
         let Some(h) = &self.head else {
-            return Err(crate::onnx::graph::OnnxError::Invalid("EfficientNet built without its classifier".into()));
+            return Err(crate::graph::OnnxError::Invalid("EfficientNet built without its classifier".into()));
         };
         let y = h.conv.onnx(g, &y)?;
         let y = g.relu6(&y);

@@ -12,9 +12,9 @@ use tch::nn::Path;
 use tch::Tensor;
 
 use super::{EfficientNet, LiteVariant};
-use crate::onnx::graph::{Graph, OnnxResult};
-use crate::pidnet::layers::{conv_bn_seq, Conv2d, ConvBn};
-use crate::pidnet::model_utils::upsample;
+use crate::graph::{Graph, OnnxResult};
+use crate::layers::upsample;
+use crate::layers::{conv_bn_seq, Conv2d, ConvBn};
 
 /// Width of every decoder map.
 pub const FPN_CHANNELS: i64 = 64;
@@ -80,7 +80,7 @@ impl LiteSeg {
                 }
             });
         }
-        let fused = top.ok_or_else(|| crate::onnx::graph::OnnxError::Invalid("an encoder without features".into()))?;
+        let fused = top.ok_or_else(|| crate::graph::OnnxError::Invalid("an encoder without features".into()))?;
         let y = self.smooth.onnx(g, &fused)?;
         let y = g.relu(&y);
         self.head.onnx(g, &y)

@@ -12,8 +12,8 @@ use onnx_protobuf::{
     Message, ModelProto, OperatorSetIdProto, StringStringEntryProto, TensorShapeProto, TypeProto, ValueInfoProto,
 };
 
-use super::graph::{Graph, OnnxError, OnnxResult, Precision};
 use crate::effnet::EfficientNet;
+use crate::graph::{Graph, OnnxError, OnnxResult, Precision};
 use crate::net::{Arch, OnnxNet};
 use crate::pidnet::PidNet;
 

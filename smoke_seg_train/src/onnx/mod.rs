@@ -3,10 +3,9 @@
 
 pub mod calibrate;
 pub mod export;
-pub mod graph;
 pub mod quantize;
 
+pub use crate::graph::{OnnxError, OnnxResult, Precision};
 pub use export::{
     export_classifier, export_net, export_pidnet, write_model, ExportOptions, INPUT_NAME, MEAN, OUTPUT_NAME, STD,
 };
-pub use graph::{OnnxError, OnnxResult, Precision};

@@ -23,7 +23,7 @@ use std::collections::{HashMap, HashSet};
 use onnx_protobuf::tensor_proto::DataType;
 use onnx_protobuf::{GraphProto, ModelProto, NodeProto, StringStringEntryProto, TensorProto};
 
-use super::graph::{attr_int, OnnxError, OnnxResult};
+use crate::graph::{attr_int, OnnxError, OnnxResult};
 
 /// The smallest and largest value a tensor took over the calibration images.
 #[derive(Clone, Copy, Debug, PartialEq)]

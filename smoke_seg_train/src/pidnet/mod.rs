@@ -5,7 +5,6 @@
 //! `spp.scale1.1.weight`, `seghead_p.conv2.bias`, ...), so converted PyTorch checkpoints load by
 //! name. The auxiliary heads (`seghead_p`, `seghead_d`) exist only when built with `aux_heads`.
 
-pub mod layers;
 pub mod model_utils;
 
 use std::fmt;
@@ -14,9 +13,10 @@ use std::str::FromStr;
 use tch::nn::Path;
 use tch::Tensor;
 
-use self::layers::{conv_bn_seq, BatchNorm2d, Conv2d, ConvBn};
-use self::model_utils::{upsample, Bag, BasicBlock, Bottleneck, Dappm, LightBag, PagFM, Pappm, SegmentHead};
-use crate::onnx::graph::{Graph, OnnxResult};
+use self::model_utils::{Bag, BasicBlock, Bottleneck, Dappm, LightBag, PagFM, Pappm, SegmentHead};
+use crate::graph::{Graph, OnnxResult};
+use crate::layers::upsample;
+use crate::layers::{conv_bn_seq, BatchNorm2d, Conv2d, ConvBn};
 
 /// The three published sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]

@@ -5,13 +5,8 @@
 use tch::nn::Path;
 use tch::Tensor;
 
-use super::layers::{conv_bn_seq, BatchNorm2d, BnReluConv, Conv2d, ConvBn};
-use crate::onnx::graph::{Graph, OnnxResult};
-
-/// Bilinear resize with `align_corners = false`, the reference's interpolation everywhere.
-pub fn upsample(x: &Tensor, h: i64, w: i64) -> Tensor {
-    x.upsample_bilinear2d([h, w], false, None, None)
-}
+use crate::graph::{Graph, OnnxResult};
+use crate::layers::{conv_bn_seq, upsample, BatchNorm2d, BnReluConv, Conv2d, ConvBn};
 
 /// A residual block's optional `downsample`: `Sequential(Conv2d 1x1 stride s, BatchNorm2d)`.
 fn downsample(p: &Path, c_in: i64, c_out: i64, stride: i64) -> Option<ConvBn> {

@@ -86,6 +86,9 @@ fn corners(w: f32, h: f32) -> [(f32, f32); 4] {
 }
 
 /// Applies `op` with `strength` in [0, 1]; `rng` draws the operation's own random choices.
+// One short arm per operation of the method's table, side by side so that they can be compared
+// with it: splitting the match would only scatter the table.
+#[allow(clippy::too_many_lines)]
 pub fn apply(op: Op, strength: f32, s: &Sample, rng: &mut impl Rng) -> Sample {
     let (w, h) = (s.image.width() as f32, s.image.height() as f32);
     let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };

@@ -14,8 +14,8 @@ use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use crate::effnet::{EfficientNet, CLASSIFIER_KEYS};
+use crate::layers::Conv2d;
 use crate::net::{Arch, Net};
-use crate::pidnet::layers::Conv2d;
 use crate::train::loss::LossTerms;
 
 /// The output strides whose feature maps are mimicked.

@@ -1,7 +1,10 @@
-//! `smoke_seg_train train`: a PIDNet learns smoke masks, either by distillation from a teacher's
-//! masks (the method: the four-term PIDNet loss) or from boxes alone (box supervision, the
-//! `boxsup` teacher: projection and pairwise losses). One loop serves both.
+//! `smoke_seg_train train`: a network (PIDNet or EfficientNet-Lite + FPN) learns smoke masks,
+//! either by distillation from a teacher's masks (the method: the four-term PIDNet loss) or from
+//! boxes alone (box supervision, the `boxsup` teacher: projection and pairwise losses). One loop
+//! serves both.
 //!
+//! * [`TrainConfig`] and its choices (`config.rs`); [`EpochRow`], the rows of `metrics.csv`
+//!   (`rows.rs`); [`load_data`], the run's images, targets, split and human masks (`run_data.rs`).
 //! * [`samples`]: images and targets in memory, crops, batches.
 //! * [`augment`]: the method's TrivialAugment-style augmentation.
 //! * [`loss`]: the losses.
@@ -14,13 +17,16 @@
 //! seed, same file), `timing.csv`, `curves.png`, `config.json` and, at the end, `model.onnx`.
 
 pub mod augment;
+mod config;
 pub mod loss;
 pub mod mimic;
 pub mod optim;
+mod rows;
+mod run_data;
 pub mod samples;
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -30,293 +36,19 @@ use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{self, Checkpoint, META_VARIANT};
-use crate::data::masks::read_mask;
 use crate::metrics::{Counts, MetricsAcc};
 use crate::net::{Arch, Net};
 use crate::pictures::{line_chart, save_png, Series};
 use augment::Op;
-use loss::{BoxSupWeights, DistillWeights};
 use samples::{batch, draw_sample, CropConfig, Item};
 
-/// What the network learns from.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub enum Target {
-    /// Teacher masks, `<dir>/<name>.png` (distillation).
-    Masks(PathBuf),
-    /// Pascal VOC boxes (box supervision: the `boxsup` teacher).
-    Boxes(PathBuf),
-}
-
-/// How the learning rate changes over a run. One default, for the command line and for saved
-/// configurations alike: `poly`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
-pub enum LrSchedule {
-    Constant,
-    #[default]
-    Poly,
-}
-
-/// A training run's settings (validated flags).
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct TrainConfig {
-    pub images: PathBuf,
-    pub target: Target,
-    pub views: PathBuf,
-    pub out: PathBuf,
-    pub variant: Arch,
-    pub epochs: usize,
-    pub batch_size: usize,
-    pub lr: f64,
-    /// `poly`: lr · (1 - step / steps)^0.9 over the run (PIDNet's schedule); `constant`.
-    #[serde(default)]
-    pub lr_schedule: LrSchedule,
-    pub weight_decay: f64,
-    /// Crop size (height, width); `None`: whole images.
-    pub crop: Option<(u32, u32)>,
-    /// Share of crops anchored on smoke.
-    pub anchored: f64,
-    pub augment: bool,
-    pub distill: DistillWeights,
-    pub boxsup: BoxSupWeights,
-    /// Steps over which the pairwise weight ramps from 0 to 1.
-    pub pairwise_warmup: usize,
-    /// Share of images (by view) held out for validation; 0: validate on the training images.
-    pub val_fraction: f64,
-    pub seed: u64,
-    /// The train/validation split's seed; `None`: `seed`.
-    pub split_seed: Option<u64>,
-    /// Human masks for validation (a folder with `masks/`, or of PNGs).
-    pub human_masks: Option<PathBuf>,
-    /// Initial weights (safetensors, reference names; partial loads are reported).
-    pub init: Option<PathBuf>,
-    /// Use only the first N training / validation images (quick runs and tests).
-    pub max_train: Option<usize>,
-    pub max_val: Option<usize>,
-    pub threads: Option<usize>,
-    /// Export `best.safetensors` to `model.onnx` at the end.
-    pub export: bool,
-    /// Training batches over which BatchNorm statistics are re-estimated before each
-    /// validation (0: keep the running averages).
-    pub precise_bn: usize,
-    /// Stop after this epoch (the schedule still spans `epochs`): reruns of a run's first
-    /// epochs, to check they reproduce its metrics.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stop_after: Option<usize>,
-    /// How a fresh run initialises the heads' output convolutions.
-    #[serde(default = "HeadInit::prior")]
-    pub head_init: HeadInit,
-    /// Convolutions in bf16 (mixed precision) or fp32. (Runs saved before the option were fp32.)
-    #[serde(default = "TrainPrecision::fp32")]
-    pub precision: TrainPrecision,
-    /// ImageNet weights of an EfficientNet-Lite encoder (safetensors by reference names, from
-    /// `scripts/convert_effnet.py`), loaded into `encoder.*` of a fresh run.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pretrained: Option<PathBuf>,
-    /// Smokeless images mixed into training with all-background targets (hard negatives).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub negatives: Vec<PathBuf>,
-    /// Negative draws per epoch, as a share of the training images.
-    #[serde(default)]
-    pub negative_share: f64,
-    /// EfficientNet-Lite: the stem and the stages up to this output stride stay frozen (0: none).
-    #[serde(default)]
-    pub freeze_stride: i64,
-    /// bf16 convolutions on channels-last (NHWC) tensors.
-    #[serde(default)]
-    pub channels_last: bool,
-    /// Box supervision: which validation mIoU picks the best epoch — the mask inside the boxes
-    /// (`teacher`, what `teach --teacher boxsup` uses) or the whole prediction (`detector`).
-    #[serde(default)]
-    pub best_by: BestBy,
-    /// The resolution schedule: from each stage's first epoch on, its crop replaces `crop`
-    /// (for example crops for most epochs, whole frames for the last ones).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub crop_schedule: Vec<CropStage>,
-    /// Batches prepared ahead of the training step on a second thread (0: prepared in turn).
-    /// The draws are the same either way: it changes the speed, never the numbers.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub prefetch: usize,
-    /// Validation images a forward pass takes (consecutive images of one size; 0 counts as 1).
-    /// The metrics are per image either way.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub val_batch: usize,
-    /// The first epochs mimic an ImageNet encoder's feature maps ([`mimic`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mimic: Option<mimic::MimicConfig>,
-}
-
-fn is_zero(n: &usize) -> bool {
-    *n == 0
-}
-
-/// One step of the resolution schedule: from epoch `from_epoch` on, draws are `crop`
-/// (height, width) crops, or whole images when `None`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct CropStage {
-    pub from_epoch: usize,
-    pub crop: Option<(u32, u32)>,
-}
-
-/// Which validation figure picks a box-supervised run's best epoch.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
-pub enum BestBy {
-    /// The prediction inside the boxes against the human masks (a teacher's quality).
-    #[default]
-    Teacher,
-    /// The whole prediction against the human masks (a detector's quality, no boxes given).
-    Detector,
-}
-
-/// The arithmetic of a training step's convolutions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
-pub enum TrainPrecision {
-    /// bfloat16 convolutions (AMX / AVX-512 BF16), fp32 weights, BatchNorm, optimiser and losses.
-    Bf16,
-    Fp32,
-}
-
-impl TrainPrecision {
-    fn fp32() -> Self {
-        TrainPrecision::Fp32
-    }
-
-    /// bf16 where this CPU computes it natively (AVX-512 BF16 or AMX), else fp32.
-    pub fn best_available() -> Self {
-        if cpu_has_bf16() {
-            TrainPrecision::Bf16
-        } else {
-            TrainPrecision::Fp32
-        }
-    }
-}
-
-/// Channels-last where it was measured faster: PIDNet with bf16 convolutions (1.78 -> 1.27 s a
-/// step at batch 8, 480x640, 2 cores); not EfficientNet-Lite (its depthwise backward slows).
-pub fn default_channels_last(arch: Arch, precision: TrainPrecision) -> bool {
-    precision == TrainPrecision::Bf16 && matches!(arch, Arch::Pid(_))
-}
-
-/// Whether the CPU has native bf16 arithmetic (`avx512_bf16` or `amx_bf16` in /proc/cpuinfo).
-pub fn cpu_has_bf16() -> bool {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .map(|c| c.split_whitespace().any(|f| f == "avx512_bf16" || f == "amx_bf16"))
-        .unwrap_or(false)
-}
-
-/// The output convolutions of the heads (`final_layer`, `seghead_p`, `seghead_d`) of a fresh run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
-pub enum HeadInit {
-    /// Small weights and a bias of prior probability 0.01 ([`prior_init_heads`]).
-    Prior,
-    /// The reference's Kaiming initialisation, as every other layer (logits of standard
-    /// deviation near 11 at the start; the shipped student was trained so).
-    Reference,
-}
-
-impl HeadInit {
-    fn prior() -> Self {
-        HeadInit::Prior
-    }
-}
-
-impl TrainConfig {
-    pub fn is_boxsup(&self) -> bool {
-        matches!(self.target, Target::Boxes(_))
-    }
-
-    /// The crop of `epoch` (1-based): the last schedule stage begun by then, else `crop`.
-    pub fn crop_at(&self, epoch: usize) -> Option<(u32, u32)> {
-        self.crop_schedule
-            .iter()
-            .filter(|s| s.from_epoch <= epoch)
-            .max_by_key(|s| s.from_epoch)
-            .map_or(self.crop, |s| s.crop)
-    }
-
-    /// The settings that decide the numbers (a resumed run must match them).
-    fn fingerprint(&self) -> String {
-        let mut c = self.clone();
-        c.epochs = 0;
-        c.threads = None;
-        c.export = false;
-        c.stop_after = None;
-        c.prefetch = 0;
-        c.val_batch = 0;
-        // The head initialisation only acts on a fresh start: a resumed run loads its state.
-        c.head_init = HeadInit::Prior;
-        serde_json::to_string(&c).unwrap_or_default()
-    }
-}
-
-/// One row of `metrics.csv`.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct EpochRow {
-    pub epoch: usize,
-    pub train_loss: f64,
-    /// NaN where the epoch had no such term (`--mimic`), which JSON stores as null.
-    #[serde(deserialize_with = "terms_with_nan")]
-    pub train_terms: Vec<(String, f64)>,
-    pub val_loss: f64,
-    pub val_teacher: crate::metrics::Metrics,
-    pub val_human: Option<crate::metrics::Metrics>,
-    /// Box supervision: the whole prediction (not only inside the boxes) against the human masks.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub val_detector: Option<crate::metrics::Metrics>,
-}
-
-/// Loss terms as stored in a run's state: a null value (JSON has no NaN) reads back as NaN.
-fn terms_with_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<(String, f64)>, D::Error> {
-    let terms: Vec<(String, Option<f64>)> = serde::Deserialize::deserialize(d)?;
-    Ok(terms.into_iter().map(|(k, v)| (k, v.unwrap_or(f64::NAN))).collect())
-}
-
-impl EpochRow {
-    /// The validation score that picks the best epoch: mIoU against human masks when given
-    /// (for a box-supervised run, of the mask inside the boxes or of the whole prediction, as
-    /// `best_by` says), else against the teacher's.
-    pub fn score(&self, best_by: BestBy) -> f64 {
-        let human = match best_by {
-            BestBy::Detector => self.val_detector.as_ref().or(self.val_human.as_ref()),
-            BestBy::Teacher => self.val_human.as_ref(),
-        };
-        human.map(|m| m.miou).unwrap_or(self.val_teacher.miou)
-    }
-}
-
-fn csv_header(row: &EpochRow) -> String {
-    let mut h = vec!["epoch".to_string(), "train_loss".into()];
-    h.extend(row.train_terms.iter().map(|(n, _)| format!("train_{n}")));
-    h.extend(
-        ["val_loss", "val_miou_teacher", "val_precision_teacher", "val_recall_teacher", "val_f1_teacher"]
-            .map(String::from),
-    );
-    h.extend(["val_miou_human", "val_precision_human", "val_recall_human", "val_f1_human"].map(String::from));
-    if row.val_detector.is_some() {
-        h.extend(["val_miou_detector", "val_precision_detector", "val_recall_detector"].map(String::from));
-    }
-    h.join(",")
-}
-
-fn csv_line(r: &EpochRow) -> String {
-    let mut v = vec![r.epoch.to_string(), format!("{:.9}", r.train_loss)];
-    v.extend(r.train_terms.iter().map(|(_, x)| format!("{x:.9}")));
-    let t = &r.val_teacher;
-    v.extend([r.val_loss, t.miou, t.precision, t.recall, t.f1].map(|x| format!("{x:.9}")));
-    match &r.val_human {
-        Some(h) => v.extend([h.miou, h.precision, h.recall, h.f1].map(|x| format!("{x:.9}"))),
-        None => v.extend(["", "", "", ""].map(String::from)),
-    }
-    if let Some(d) = &r.val_detector {
-        v.extend([d.miou, d.precision, d.recall].map(|x| format!("{x:.9}")));
-    }
-    v.join(",")
-}
-
-fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
-}
+pub use config::{
+    cpu_has_bf16, default_channels_last, BestBy, CropStage, HeadInit, LrSchedule, Target, TrainConfig, TrainPrecision,
+};
+pub use rows::EpochRow;
+use rows::{csv_header, csv_line, write_atomic};
+use run_data::{draw_item, same_size_runs};
+pub use run_data::{load_data, RunData};
 
 /// A 64-bit mix of the seed and a counter (SplitMix64), for per-epoch random streams.
 fn mix(seed: u64, k: u64) -> u64 {
@@ -324,161 +56,6 @@ fn mix(seed: u64, k: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
-}
-
-/// Training and validation data of a run.
-pub struct RunData {
-    pub train: Vec<Item>,
-    pub val: Vec<Item>,
-    /// Human masks of validation items, by position in `val`.
-    pub val_human: Vec<Option<Tensor>>,
-    pub skipped: Vec<crate::data::Skipped>,
-    pub val_on_train: bool,
-    /// Smokeless images (empty targets), drawn `negative_share · train.len()` times an epoch.
-    pub negatives: Vec<Item>,
-}
-
-impl RunData {
-    /// Training draw `i`: a training image, or past them a negative.
-    fn item(&self, i: usize) -> &Item {
-        draw_item(&self.train, &self.negatives, i)
-    }
-}
-
-/// Index ranges of `items` of at most `max` consecutive images of one size (validation batches).
-fn same_size_runs(items: &[Item], max: usize) -> Vec<std::ops::Range<usize>> {
-    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
-    for (i, it) in items.iter().enumerate() {
-        let size = it.sample.image.dimensions();
-        match runs.last_mut() {
-            Some(r) if r.len() < max && items[r.start].sample.image.dimensions() == size => r.end = i + 1,
-            _ => runs.push(i..i + 1),
-        }
-    }
-    runs
-}
-
-/// Training draw `i` of `train` followed by `negatives` (repeating).
-fn draw_item<'a>(train: &'a [Item], negatives: &'a [Item], i: usize) -> &'a Item {
-    train.get(i).unwrap_or_else(|| &negatives[(i - train.len()) % negatives.len().max(1)])
-}
-
-/// Reads and splits the data a config names.
-pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
-    let views = crate::data::views::read_views(&cfg.views)?;
-    let (train_items, val_items, mut skipped, names_train, names_val, val_views);
-    match &cfg.target {
-        Target::Boxes(dir) => {
-            let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
-            let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
-            let split =
-                crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
-            val_views = split.val_views.clone();
-            (names_train, names_val) = (
-                limit(split.train, cfg.max_train),
-                limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val),
-            );
-            let by_name: BTreeMap<&str, &crate::data::Labelled> =
-                labelled.iter().map(|l| (l.name.as_str(), l)).collect();
-            let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
-            let (t, s1) = samples::load_boxes(&pick(&names_train));
-            let (v, s2) = samples::load_boxes(&pick(&names_val));
-            (train_items, val_items) = (t, v);
-            skipped = sk.into_iter().chain(s1).chain(s2).collect::<Vec<_>>();
-        }
-        Target::Masks(dir) => {
-            let mut names: Vec<String> = std::fs::read_dir(dir)
-                .with_context(|| format!("reading teacher masks {}", dir.display()))?
-                .filter_map(|e| e.ok())
-                .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix(".png")).map(String::from))
-                .collect();
-            names.sort();
-            if names.is_empty() {
-                bail!("no mask PNGs in {}: run `smoke_seg_train teach` first", dir.display());
-            }
-            let soft = cfg.distill.soft > 0.0;
-            if soft && !dir.join(crate::data::masks::SOFT_DIR).is_dir() {
-                bail!(
-                    "--soft-targets reads the teacher's probabilities from {}, which is missing: \
-                     write them with `smoke_seg_train teach --teacher boxsup --soft --out {}`",
-                    dir.join(crate::data::masks::SOFT_DIR).display(),
-                    dir.display()
-                );
-            }
-            let split =
-                crate::data::views::split_by_view(&names, &views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
-            val_views = split.val_views.clone();
-            (names_train, names_val) = (
-                limit(split.train, cfg.max_train),
-                limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val),
-            );
-            let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir, soft);
-            let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir, false);
-            (train_items, val_items) = (t, v);
-            skipped = s1.into_iter().chain(s2).collect();
-        }
-    }
-    let split_file = serde_json::json!({
-        "seed": cfg.seed,
-        "split_seed": cfg.split_seed.unwrap_or(cfg.seed),
-        "val_fraction": cfg.val_fraction,
-        "train_images": names_train,
-        "val_images": names_val,
-        "val_views": val_views,
-    });
-    std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
-    write_atomic(&cfg.out.join("split.json"), &serde_json::to_string_pretty(&split_file)?)?;
-    if train_items.is_empty() {
-        bail!("no training images could be read (images {}, {} skipped)", cfg.images.display(), skipped.len());
-    }
-    let val_on_train = val_items.is_empty();
-    let val = if val_on_train { train_items.clone() } else { val_items };
-    let val_human = match &cfg.human_masks {
-        None => (0..val.len()).map(|_| None).collect(),
-        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
-    };
-    let negatives = match cfg.negatives.is_empty() {
-        true => Vec::new(),
-        false => {
-            let size = samples::common_size(&train_items);
-            let (n, sk) = samples::load_negatives(&cfg.negatives, size);
-            skipped.extend(sk);
-            if n.is_empty() {
-                bail!("no smokeless image could be read from --negatives {:?}", cfg.negatives);
-            }
-            n
-        }
-    };
-    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train, negatives })
-}
-
-/// With human masks, validation images that have one come first (a `--max-val` subset then
-/// holds the images the best epoch is chosen on).
-fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
-    if let Some(dir) = human {
-        names.sort_by_key(|n| human_mask_path(dir, n).is_none());
-    }
-    names
-}
-
-fn limit(mut v: Vec<String>, n: Option<usize>) -> Vec<String> {
-    if let Some(n) = n {
-        v.truncate(n);
-    }
-    v
-}
-
-/// Where the human mask of `name` is: `<dir>/masks/<name>.png`, else `<dir>/<name>.png`.
-fn human_mask_path(dir: &Path, name: &str) -> Option<PathBuf> {
-    [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))].into_iter().find(|p| p.is_file())
-}
-
-/// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one of the right size.
-fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
-    let path = human_mask_path(dir, name)?;
-    let m = read_mask(&path).ok().filter(|m| (m.width, m.height) == (w, h))?;
-    let v: Vec<f32> = m.data.iter().map(|&x| f32::from(x != 0)).collect();
-    Some(Tensor::from_slice(&v).view([1, 1, h as i64, w as i64]))
 }
 
 /// Pixel counts of a `[1, 1, H, W]` 0/1 prediction against a label of the same shape.
@@ -1038,8 +615,8 @@ impl Trainer {
         let start = self.rows.len() + 1;
         let last = self.cfg.stop_after.map_or(self.cfg.epochs, |s| s.min(self.cfg.epochs));
         let total_steps = self.total_steps(data);
-        crate::pidnet::layers::set_bf16_convolutions(self.cfg.precision == TrainPrecision::Bf16);
-        crate::pidnet::layers::set_channels_last(self.cfg.channels_last);
+        crate::layers::set_bf16_convolutions(self.cfg.precision == TrainPrecision::Bf16);
+        crate::layers::set_channels_last(self.cfg.channels_last);
         for epoch in start..=last {
             let t0 = Instant::now();
             let (train_loss, train_terms) = self.train_epoch(data, epoch, total_steps)?;
@@ -1081,6 +658,7 @@ impl Trainer {
 
 /// The whole `train` command: load, train (or resume), export the best epoch.
 pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
+    cfg.validate()?;
     if let Some(t) = cfg.threads {
         tch::set_num_threads(t as i32);
     }

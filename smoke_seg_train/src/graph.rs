@@ -1,6 +1,7 @@
-//! A small ONNX graph builder (opset 17) over the `onnx-protobuf` types: just the operators
-//! PIDNet's inference path needs. Weights become raw little-endian initializers, in float32
-//! or (for `--fp16`) float16.
+//! A small ONNX graph builder (opset 17) over the `onnx-protobuf` types: just the operators the
+//! networks' inference paths (PIDNet, EfficientNet-Lite + FPN) need. Weights become raw
+//! little-endian initializers, in float32 or (for `--fp16`) float16. A leaf: the networks write
+//! themselves into it, and `onnx` (export, quantize, calibrate) builds on it.
 
 use onnx_protobuf::attribute_proto::AttributeType;
 use onnx_protobuf::tensor_proto::DataType;

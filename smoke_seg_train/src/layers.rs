@@ -1,4 +1,5 @@
-//! The two primitives every PIDNet part is made of, with reference (PyTorch) variable names:
+//! The primitives every network part is made of (PIDNet's and EfficientNet-Lite's alike, as
+//! candle-nn is to candle's models), with reference (PyTorch) variable names:
 //! a 2-D convolution (`weight`, optional `bias`) and a BatchNorm2d (`weight`, `bias`,
 //! `running_mean`, `running_var`, `num_batches_tracked`).
 //!
@@ -10,7 +11,7 @@ use std::cell::Cell;
 use tch::nn::{Init, Path};
 use tch::{Kind, Tensor};
 
-use crate::onnx::graph::{Graph, OnnxResult};
+use crate::graph::{Graph, OnnxResult};
 
 /// BatchNorm momentum of the reference (`bn_mom = 0.1`) and PyTorch's default epsilon.
 pub const BN_MOMENTUM: f64 = 0.1;
@@ -262,4 +263,9 @@ impl BnReluConv {
         let y = g.relu(&y);
         self.conv.onnx(g, &y)
     }
+}
+
+/// Bilinear resize with `align_corners = false`, the reference's interpolation everywhere.
+pub fn upsample(x: &Tensor, h: i64, w: i64) -> Tensor {
+    x.upsample_bilinear2d([h, w], false, None, None)
 }

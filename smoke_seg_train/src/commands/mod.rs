@@ -1,4 +1,15 @@
-//! The `smoke_seg_train` subcommands. The binary parses flags; these do the work.
+//! The `smoke_seg_train` subcommands' work, so that the binary only parses flags and the tests
+//! get the same checks: `init`, `export`, `params`, `hours-curve` here; `teach` and
+//! `teacher-report` in `teach.rs`, `eval` in `eval.rs`, `bench-train` and `bench` in
+//! `bench.rs` (each with its flags, as `clap::Args`).
+
+mod bench;
+mod eval;
+mod teach;
+
+pub use self::bench::{bench, bench_train, BenchArgs, BenchTrainArgs};
+pub use self::eval::{eval, EvalArgs};
+pub use self::teach::{teach, teacher_report, TeachArgs, TeacherReportArgs};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -73,14 +84,44 @@ pub enum ExportPrecision {
     Int8,
 }
 
-/// Where an int8 export's activation ranges come from: `images` images of `dir` (evenly spaced
-/// over its sorted files), pre-processed as the node does at `size` (H, W).
+/// Where an int8 export's activation ranges come from: `images` images of `dirs` (evenly spaced
+/// over the sorted files of all of them), pre-processed as the node does at `size` (H, W); each
+/// image's range of a tensor its min/max or (`percentile`) its central percent.
 #[derive(Clone, Debug)]
 pub struct Calibration {
-    pub dir: PathBuf,
+    pub dirs: Vec<PathBuf>,
     pub images: usize,
     pub size: (i64, i64),
     pub ort_path: Option<PathBuf>,
+    pub percentile: Option<f32>,
+}
+
+impl Calibration {
+    /// The folders, for messages and the model's metadata.
+    fn dirs_text(&self) -> String {
+        self.dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// `quantize`: an fp32 export (`smoke_seg_train export`) to int8, calibrated as `cal` says; its
+/// metadata (variant, threshold, ...) carries over.
+pub fn quantize_file(model: &Path, out: &Path, cal: &Calibration) -> Result<()> {
+    use onnx_protobuf::Message;
+    let bytes = std::fs::read(model).with_context(|| format!("reading {}", model.display()))?;
+    let fp32 = onnx_protobuf::ModelProto::parse_from_bytes(&bytes)
+        .with_context(|| format!("{} is not an ONNX model", model.display()))?;
+    let precision = fp32.metadata_props.iter().find(|p| p.key == "smoke_seg.precision").map(|p| p.value.as_str());
+    if precision.is_some_and(|p| p != "fp32") {
+        bail!(
+            "{} is a {} model: quantize an fp32 export (`smoke_seg_train export --precision fp32`)",
+            model.display(),
+            precision.unwrap_or_default()
+        );
+    }
+    let (int8, summary) = quantize_int8(&fp32, cal)?;
+    write_model(&int8, out)?;
+    println!("wrote {} ({summary})", out.display());
+    Ok(())
 }
 
 /// `export`: the checkpoint's inference graph as ONNX.
@@ -131,14 +172,18 @@ pub fn quantize_int8(
 ) -> Result<(onnx_protobuf::ModelProto, String)> {
     let plan = quantize::plan(model)?;
     let images = calibration_images(cal)?;
-    let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2)
-        .with_context(|| format!("calibrating on {}", cal.dir.display()))?;
+    let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.percentile)
+        .with_context(|| format!("calibrating on {}", cal.dirs_text()))?;
     let mut q = quantize::quantize(model, &plan, &ranges)?;
     let (h, w) = cal.size;
+    let rule = match cal.percentile {
+        None => "min/max".to_string(),
+        Some(p) => format!("the central {p} % of each image's values"),
+    };
     let note = format!(
-        "static QDQ: per-channel symmetric int8 weights, uint8 activations (min/max over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
+        "static QDQ: per-channel symmetric int8 weights, uint8 activations ({rule} over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
         images.len(),
-        cal.dir.display(),
+        cal.dirs_text(),
         plan.kept_fp32.len()
     );
     quantize::set_metadata(&mut q, "smoke_seg.calibration", &note);
@@ -154,11 +199,15 @@ pub fn quantize_int8(
 
 /// `cal.images` images of `cal.dir`, evenly spaced over its sorted files, as model inputs.
 fn calibration_images(cal: &Calibration) -> Result<Vec<ndarray::Array4<f32>>> {
-    let files = crate::eval::images_in(&cal.dir)?;
+    let mut files = Vec::new();
+    for d in &cal.dirs {
+        files.extend(crate::eval::images_in(d)?);
+    }
+    files.sort();
     if files.is_empty() || cal.images == 0 {
         bail!(
             "{}: no JPEG or PNG images to calibrate on (give --calibration a folder of camera frames and --calibration-images >= 1)",
-            cal.dir.display()
+            cal.dirs_text()
         );
     }
     let n = cal.images.min(files.len());

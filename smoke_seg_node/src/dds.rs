@@ -1,0 +1,159 @@
+//! The DDS helpers every ROS-facing file of the node shares: the participant and its node
+//! ([`start_node`]), QoS from the parameters, typed publishers, subscriptions and service
+//! servers, and graph queries. Below [`crate::ros`] (the pipeline's threads),
+//! [`crate::managed`] and [`crate::param_services`]; [`crate::node`] runs them.
+
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result};
+use ros2_client::qos::{History, Reliability, WhenFull};
+use ros2_client::service::Server;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping,
+    ServiceTypeName, Subscription,
+};
+use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::RosMessage;
+
+use crate::params::{InputQos, NodeConfig};
+use crate::security::Security;
+
+/// How long a loop waits on DDS before it looks at its stop flag again.
+pub(crate) const POLL: Duration = Duration::from_millis(100);
+
+pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+pub(crate) fn output_qos(cfg: &NodeConfig) -> QosProfile {
+    let q = QosProfile::publisher_default().history(History::KeepLast { depth: cfg.output_depth });
+    match cfg.output_qos {
+        InputQos::SensorData => q.reliability(Reliability::BestEffort),
+        InputQos::Reliable => q.reliability_reliable(WhenFull::Wait(Duration::from_millis(20))),
+    }
+}
+
+pub(crate) fn input_qos(cfg: &NodeConfig) -> QosProfile {
+    let q = QosProfile::subscription_default().history(History::KeepLast { depth: cfg.input_depth });
+    match cfg.input_qos {
+        InputQos::SensorData => q.reliability(Reliability::BestEffort),
+        InputQos::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
+    }
+}
+
+pub(crate) fn publisher<M: RosMessage>(
+    node: &mut Node,
+    cfg: &NodeConfig,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<Publisher<M>> {
+    let resolved = cfg.topic(name);
+    let topic = node
+        .create_topic(
+            &Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
+            type_name::<M>(),
+            qos,
+        )
+        .with_context(|| format!("creating topic {resolved}"))?;
+    node.create_publisher::<M>(&topic, None).with_context(|| format!("publishing {resolved}"))
+}
+
+pub(crate) fn subscription<M: RosMessage + 'static>(
+    node: &mut Node,
+    resolved: &str,
+    qos: &QosProfile,
+) -> Result<Subscription<M>> {
+    let topic = node
+        .create_topic(
+            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
+            type_name::<M>(),
+            qos,
+        )
+        .with_context(|| format!("creating topic {resolved}"))?;
+    node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
+}
+
+/// A server of the node's service `~/name` of type `package/srv/ty` (reliable, keep last 10).
+pub(crate) fn service<Q, R>(
+    node: &mut Node,
+    cfg: &NodeConfig,
+    name: &str,
+    package: &str,
+    ty: &str,
+) -> Result<Server<Q, R>>
+where
+    Q: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + 'static,
+{
+    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+    let fq = cfg.fully_qualified_name();
+    let service = Name::new(&fq, name).map_err(|e| anyhow::anyhow!("service {fq}/{name}: {e:?}"))?;
+    node.create_server(ServiceMapping::Enhanced, &service, &ServiceTypeName::new(package, ty), qos.clone(), qos)
+        .with_context(|| format!("creating the service {fq}/{name}"))
+}
+
+pub(crate) fn now_stamp() -> Time {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    Time::from_nanos(d.as_nanos() as i64)
+}
+
+/// Readers of a ROS topic on the graph (ros2-client's per-publisher count logs an ERROR for a
+/// publisher that no reader has matched yet).
+pub(crate) fn readers_of(context: &Context, topic: &str) -> usize {
+    let dds_name = format!("rt{topic}");
+    context
+        .domain_participant()
+        .discovered_readers()
+        .iter()
+        .filter(|r| r.subscription_topic_data.topic_name == dds_name)
+        .count()
+}
+
+/// A DDS participant with one ROS node and the thread of its spinner (discovery, rosout and
+/// `/parameter_events`), which runs until the node is dropped. The parameter services are
+/// served by the node's main or managed loop ([`crate::param_services`]), not by the spinner.
+pub struct RosNode {
+    pub context: Context,
+    pub node: Node,
+    /// Whether DDS-Security is on for this participant.
+    pub secured: bool,
+    spin: JoinHandle<()>,
+}
+
+impl RosNode {
+    /// Ends the node cleanly: the node (which stops its spinner), the spinner's thread (which
+    /// drops its services while the participant lives), then the participant. Any other order
+    /// logs an ERROR per entity from RustDDS.
+    pub fn close(self) {
+        drop(self.node);
+        let _ = self.spin.join();
+        drop(self.context);
+    }
+}
+
+/// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner, secured
+/// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
+pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
+    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
+    let security = crate::security::from_env(&crate::params::fully_qualified(namespace, name))?;
+    match &security {
+        Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
+        Security::Enclave { enclave, dir } => tracing::info!("DDS-Security: enclave {enclave} ({})", dir.display()),
+        Security::Off { warning: None } => {}
+    }
+    let options_dds = crate::security::apply(ContextOptions::new().domain_id(domain), &security);
+    let context = Context::with_options(options_dds).context("starting DDS")?;
+    let mut node = context
+        .new_node(
+            NodeName::new(namespace, name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?,
+            options,
+        )
+        .context("creating the node")?;
+    let spinner = node.spinner().context("node spinner")?;
+    let spin = std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
+        let _ = futures::executor::block_on(spinner.spin());
+    })?;
+    let secured = matches!(security, Security::Enclave { .. });
+    Ok(RosNode { context, node, secured, spin })
+}

@@ -1,0 +1,78 @@
+//! One epoch's row of `metrics.csv` ([`EpochRow`]), the file's text, and the atomic write every
+//! run file goes through.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use super::BestBy;
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpochRow {
+    pub epoch: usize,
+    pub train_loss: f64,
+    /// NaN where the epoch had no such term (`--mimic`), which JSON stores as null.
+    #[serde(deserialize_with = "terms_with_nan")]
+    pub train_terms: Vec<(String, f64)>,
+    pub val_loss: f64,
+    pub val_teacher: crate::metrics::Metrics,
+    pub val_human: Option<crate::metrics::Metrics>,
+    /// Box supervision: the whole prediction (not only inside the boxes) against the human masks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_detector: Option<crate::metrics::Metrics>,
+}
+
+/// Loss terms as stored in a run's state: a null value (JSON has no NaN) reads back as NaN.
+fn terms_with_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<(String, f64)>, D::Error> {
+    let terms: Vec<(String, Option<f64>)> = serde::Deserialize::deserialize(d)?;
+    Ok(terms.into_iter().map(|(k, v)| (k, v.unwrap_or(f64::NAN))).collect())
+}
+
+impl EpochRow {
+    /// The validation score that picks the best epoch: mIoU against human masks when given
+    /// (for a box-supervised run, of the mask inside the boxes or of the whole prediction, as
+    /// `best_by` says), else against the teacher's.
+    pub fn score(&self, best_by: BestBy) -> f64 {
+        let human = match best_by {
+            BestBy::Detector => self.val_detector.as_ref().or(self.val_human.as_ref()),
+            BestBy::Teacher => self.val_human.as_ref(),
+        };
+        human.map(|m| m.miou).unwrap_or(self.val_teacher.miou)
+    }
+}
+
+pub(super) fn csv_header(row: &EpochRow) -> String {
+    let mut h = vec!["epoch".to_string(), "train_loss".into()];
+    h.extend(row.train_terms.iter().map(|(n, _)| format!("train_{n}")));
+    h.extend(
+        ["val_loss", "val_miou_teacher", "val_precision_teacher", "val_recall_teacher", "val_f1_teacher"]
+            .map(String::from),
+    );
+    h.extend(["val_miou_human", "val_precision_human", "val_recall_human", "val_f1_human"].map(String::from));
+    if row.val_detector.is_some() {
+        h.extend(["val_miou_detector", "val_precision_detector", "val_recall_detector"].map(String::from));
+    }
+    h.join(",")
+}
+
+pub(super) fn csv_line(r: &EpochRow) -> String {
+    let mut v = vec![r.epoch.to_string(), format!("{:.9}", r.train_loss)];
+    v.extend(r.train_terms.iter().map(|(_, x)| format!("{x:.9}")));
+    let t = &r.val_teacher;
+    v.extend([r.val_loss, t.miou, t.precision, t.recall, t.f1].map(|x| format!("{x:.9}")));
+    match &r.val_human {
+        Some(h) => v.extend([h.miou, h.precision, h.recall, h.f1].map(|x| format!("{x:.9}"))),
+        None => v.extend(["", "", "", ""].map(String::from)),
+    }
+    if let Some(d) = &r.val_detector {
+        v.extend([d.miou, d.precision, d.recall].map(|x| format!("{x:.9}")));
+    }
+    v.join(",")
+}
+
+pub(super) fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}

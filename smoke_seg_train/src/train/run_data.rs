@@ -1,0 +1,169 @@
+//! A run's data ([`RunData`], [`load_data`]): the training and validation images with their
+//! targets (boxes or mask folders), split by camera view, the smokeless negatives, and the human
+//! masks that validation scores against.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use tch::Tensor;
+
+use super::rows::write_atomic;
+use super::samples::{self, Item};
+use super::{Target, TrainConfig};
+use crate::data::masks::read_mask;
+
+/// Training and validation data of a run.
+pub struct RunData {
+    pub train: Vec<Item>,
+    pub val: Vec<Item>,
+    /// Human masks of validation items, by position in `val`.
+    pub val_human: Vec<Option<Tensor>>,
+    pub skipped: Vec<crate::data::Skipped>,
+    pub val_on_train: bool,
+    /// Smokeless images (empty targets), drawn `negative_share · train.len()` times an epoch.
+    pub negatives: Vec<Item>,
+}
+
+impl RunData {
+    /// Training draw `i`: a training image, or past them a negative.
+    pub(super) fn item(&self, i: usize) -> &Item {
+        draw_item(&self.train, &self.negatives, i)
+    }
+}
+
+/// Index ranges of `items` of at most `max` consecutive images of one size (validation batches).
+pub(super) fn same_size_runs(items: &[Item], max: usize) -> Vec<std::ops::Range<usize>> {
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for (i, it) in items.iter().enumerate() {
+        let size = it.sample.image.dimensions();
+        match runs.last_mut() {
+            Some(r) if r.len() < max && items[r.start].sample.image.dimensions() == size => r.end = i + 1,
+            _ => runs.push(i..i + 1),
+        }
+    }
+    runs
+}
+
+/// Training draw `i` of `train` followed by `negatives` (repeating).
+pub(super) fn draw_item<'a>(train: &'a [Item], negatives: &'a [Item], i: usize) -> &'a Item {
+    train.get(i).unwrap_or_else(|| &negatives[(i - train.len()) % negatives.len().max(1)])
+}
+
+/// Reads and splits the data a config names.
+pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
+    let views = crate::data::views::read_views(&cfg.views)?;
+    let (train_items, val_items, mut skipped, names_train, names_val, val_views);
+    match &cfg.target {
+        Target::Boxes(dir) => {
+            let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
+            let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
+            (names_train, names_val, val_views) = split_names(cfg, &names, &views);
+            let by_name: BTreeMap<&str, &crate::data::Labelled> =
+                labelled.iter().map(|l| (l.name.as_str(), l)).collect();
+            let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
+            let (t, s1) = samples::load_boxes(&pick(&names_train));
+            let (v, s2) = samples::load_boxes(&pick(&names_val));
+            (train_items, val_items) = (t, v);
+            skipped = sk.into_iter().chain(s1).chain(s2).collect::<Vec<_>>();
+        }
+        Target::Masks(dir) => {
+            let mut names: Vec<String> = std::fs::read_dir(dir)
+                .with_context(|| format!("reading teacher masks {}", dir.display()))?
+                .filter_map(|e| e.ok())
+                .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix(".png")).map(String::from))
+                .collect();
+            names.sort();
+            if names.is_empty() {
+                bail!("no mask PNGs in {}: run `smoke_seg_train teach` first", dir.display());
+            }
+            let soft = cfg.distill.soft > 0.0;
+            if soft && !dir.join(crate::data::masks::SOFT_DIR).is_dir() {
+                bail!(
+                    "--soft-targets reads the teacher's probabilities from {}, which is missing: \
+                     write them with `smoke_seg_train teach --teacher boxsup --soft --out {}`",
+                    dir.join(crate::data::masks::SOFT_DIR).display(),
+                    dir.display()
+                );
+            }
+            (names_train, names_val, val_views) = split_names(cfg, &names, &views);
+            let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir, soft);
+            let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir, false);
+            (train_items, val_items) = (t, v);
+            skipped = s1.into_iter().chain(s2).collect();
+        }
+    }
+    let split_file = serde_json::json!({
+        "seed": cfg.seed,
+        "split_seed": cfg.split_seed.unwrap_or(cfg.seed),
+        "val_fraction": cfg.val_fraction,
+        "train_images": names_train,
+        "val_images": names_val,
+        "val_views": val_views,
+    });
+    std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
+    write_atomic(&cfg.out.join("split.json"), &serde_json::to_string_pretty(&split_file)?)?;
+    if train_items.is_empty() {
+        bail!("no training images could be read (images {}, {} skipped)", cfg.images.display(), skipped.len());
+    }
+    let val_on_train = val_items.is_empty();
+    let val = if val_on_train { train_items.clone() } else { val_items };
+    let val_human = match &cfg.human_masks {
+        None => (0..val.len()).map(|_| None).collect(),
+        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
+    };
+    let negatives = match cfg.negatives.is_empty() {
+        true => Vec::new(),
+        false => {
+            let size = samples::common_size(&train_items);
+            let (n, sk) = samples::load_negatives(&cfg.negatives, size);
+            skipped.extend(sk);
+            if n.is_empty() {
+                bail!("no smokeless image could be read from --negatives {:?}", cfg.negatives);
+            }
+            n
+        }
+    };
+    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train, negatives })
+}
+
+/// With human masks, validation images that have one come first (a `--max-val` subset then
+/// holds the images the best epoch is chosen on).
+/// The run's training and validation names (split by view with the split seed, each limited as
+/// the configuration says, human-masked validation images first) and the validation views.
+fn split_names(
+    cfg: &TrainConfig,
+    names: &[String],
+    views: &BTreeMap<String, String>,
+) -> (Vec<String>, Vec<String>, BTreeSet<String>) {
+    let split = crate::data::views::split_by_view(names, views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
+    let val = limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val);
+    (limit(split.train, cfg.max_train), val, split.val_views)
+}
+
+fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
+    if let Some(dir) = human {
+        names.sort_by_key(|n| human_mask_path(dir, n).is_none());
+    }
+    names
+}
+
+fn limit(mut v: Vec<String>, n: Option<usize>) -> Vec<String> {
+    if let Some(n) = n {
+        v.truncate(n);
+    }
+    v
+}
+
+/// Where the human mask of `name` is: `<dir>/masks/<name>.png`, else `<dir>/<name>.png`.
+fn human_mask_path(dir: &Path, name: &str) -> Option<PathBuf> {
+    [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))].into_iter().find(|p| p.is_file())
+}
+
+/// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one of the right size.
+fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
+    let path = human_mask_path(dir, name)?;
+    let m = read_mask(&path).ok().filter(|m| (m.width, m.height) == (w, h))?;
+    let v: Vec<f32> = m.data.iter().map(|&x| f32::from(x != 0)).collect();
+    Some(Tensor::from_slice(&v).view([1, 1, h as i64, w as i64]))
+}
