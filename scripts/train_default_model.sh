@@ -117,8 +117,7 @@ fi
 if [[ $STAGE == int8_study ]]; then
   S="$RUNS/int8_study"; C="$S/calibration_training_views"
   SPLIT=${SPLIT:-$RUNS/lite0_boxsup/split.json}
-  rm -rf "$C"; mkdir -p "$C"
-  python3 - "$SPLIT" "$AFM/views.csv" "$AFM/images" "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" "$C" <<'PY'
+  [[ -d $C ]] || { mkdir -p "$C" && python3 - "$SPLIT" "$AFM/views.csv" "$AFM/images" "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" "$C" <<'PY'
 import csv, json, os, sys
 split, views_csv, images, wc, out = sys.argv[1:]
 train = set(json.load(open(split))["train_images"])
@@ -139,17 +138,28 @@ for f in smokeless[:: max(1, len(smokeless) // 8)][:8]:
     os.symlink(os.path.abspath(os.path.join(wc, f)), os.path.join(out, "wc_" + f))
 print(f"calibration set: {len(picked)} AFM training-view images from {len(queues)} views, {min(8, len(smokeless))} smokeless wc frames")
 PY
-  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_wc24.onnx" \
+  }
+  # (each step is skipped when its output is there: run the stage again after an interruption)
+  [[ -f $S/int8_wc24.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_wc24.onnx" \
     --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24
-  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_views48.onnx" --calibration "$C" --calibration-images 48
-  $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_views48_p9999.onnx" --calibration "$C" \
-    --calibration-images 48 --calibration-percentile 99.99
+  [[ -f $S/int8_views48.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_views48.onnx" \
+    --calibration "$C" --calibration-images 48
+  [[ -f $S/int8_views48_p9999.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
+    --out "$S/int8_views48_p9999.onnx" --calibration "$C" --calibration-images 48 --calibration-percentile 99.99
   for m in fp32:models/lite0_fpn_smoke.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
-    $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" --images "$DATA/masks/images" \
-      --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" --views "$AFM/views.csv" \
-      --size 480x640 --json "$S/eval_${m%%:*}.json" > /dev/null
+    [[ -f $S/eval_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" \
+      --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" \
+      --views "$AFM/views.csv" --size 480x640 --json "$S/eval_${m%%:*}.json" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'mIoU', round(r['miou'],4), {k: round(v['miou'],4) for k,v in r['per_source'].items()}, 'agreement', a.get('mean_iou'))" "$S/eval_${m%%:*}.json" "${m%%:*}"
+  done
+  # The FIgLib frames with human masks (12, scenes never trained on), apart.
+  { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$S/index_figlib.csv"
+  for m in fp32:models/lite0_fpn_smoke.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx; do
+    compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
+    [[ -f $S/eval_figlib_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$DATA/masks/images" \
+      --masks "$DATA/masks/masks" --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib_${m%%:*}.json" > /dev/null
+    python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'FIgLib mIoU', round(r['miou'],4), r['n_images'], 'images, agreement', a.get('mean_iou'))" "$S/eval_figlib_${m%%:*}.json" "${m%%:*}"
   done
 fi
 
