@@ -44,7 +44,7 @@ fetch_wheel() {
     log "downloading $name==$version"
     "$PY" -m pip download --quiet --no-deps --only-binary=:all: "$name==$version" -d "$dl"
   fi
-  ls "$dl/$stem"-*.whl | head -n 1
+  ls "$dl/$stem"-*.whl | sed -n 1p
 }
 
 # --- Debian packages -------------------------------------------------------------------------

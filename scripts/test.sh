@@ -40,7 +40,7 @@ compiled=$(grep -c '^ *Compiling ' "$log" || true)
       t = $0; sub(/.*</, "", t); sub(/s>$/, "", t)
       name = $0; sub(/^test /, "", name); sub(/ \.\.\. .*/, "", name)
       printf "%s\t%s\t%s\n", t, bin, name
-    }' "$log" | sort -t$'\t' -k1,1 -g -r | head -n 20 | awk -F'\t' '{ printf "| %.1f | %s | %s |\n", $1, $2, $3 }'
+    }' "$log" | sort -t$'\t' -k1,1 -g -r | awk 'NR <= 20' | awk -F'\t' '{ printf "| %.1f | %s | %s |\n", $1, $2, $3 }'
 } > "$table"
 echo
 cat "$table"

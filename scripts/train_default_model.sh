@@ -112,8 +112,8 @@ fi
 #     scene (the shipped int8 build's recipe), (b) 48 frames across the training views (40 AFM
 #     smoke images, round-robin over the views of split.json's training images, and 8 smokeless
 #     wc frames), min/max, (c) the same frames, each image's central 99.99 %; each scored on the
-#     validation views beside the fp32 model (per source: AFM and FIgLib) and its masks compared
-#     with the fp32 model's. Only with MODEL=lite0 STAGE=int8_study (not part of a plain run).
+#     validation views beside the fp32 model (and the FIgLib frames with human masks, apart) and
+#     its masks compared with the fp32 model's; (d), (e): (a) and (b) with 7-bit weights. Only with MODEL=lite0 STAGE=int8_study (not part of a plain run).
 if [[ $STAGE == int8_study ]]; then
   S="$RUNS/int8_study"; C="$S/calibration_training_views"
   SPLIT=${SPLIT:-$RUNS/lite0_boxsup/split.json}
@@ -146,7 +146,12 @@ PY
     --calibration "$C" --calibration-images 48
   [[ -f $S/int8_views48_p9999.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
     --out "$S/int8_views48_p9999.onnx" --calibration "$C" --calibration-images 48 --calibration-percentile 99.99
-  for m in fp32:models/lite0_fpn_smoke.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx; do
+  # (d), (e): (a) and (b) with 7-bit weights (--reduce-range), for x86 CPUs without AVX-512 VNNI
+  [[ -f $S/int8_wc24_r7.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_wc24_r7.onnx" \
+    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range
+  [[ -f $S/int8_views48_r7.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
+    --out "$S/int8_views48_r7.onnx" --calibration "$C" --calibration-images 48 --reduce-range
+  for m in fp32:models/lite0_fpn_smoke.onnx shipped_int8:models/lite0_fpn_smoke.int8.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx wc24_r7:$S/int8_wc24_r7.onnx views48_r7:$S/int8_views48_r7.onnx; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
     [[ -f $S/eval_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" \
       --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" \
@@ -155,7 +160,7 @@ PY
   done
   # The FIgLib frames with human masks (12, scenes never trained on), apart.
   { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$S/index_figlib.csv"
-  for m in fp32:models/lite0_fpn_smoke.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx; do
+  for m in fp32:models/lite0_fpn_smoke.onnx shipped_int8:models/lite0_fpn_smoke.int8.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx wc24_r7:$S/int8_wc24_r7.onnx views48_r7:$S/int8_views48_r7.onnx; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
     [[ -f $S/eval_figlib_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$DATA/masks/images" \
       --masks "$DATA/masks/masks" --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib_${m%%:*}.json" > /dev/null

@@ -125,6 +125,10 @@ struct CalibrationArgs {
     /// 99.99) instead of its minimum and maximum.
     #[arg(long)]
     calibration_percentile: Option<f32>,
+    /// 7-bit weights (-63..63): what ONNX Runtime's int8 kernels need on x86 CPUs without
+    /// AVX-512 VNNI, where full-range weights can saturate (see the model card).
+    #[arg(long)]
+    reduce_range: bool,
     /// libonnxruntime for calibration (default: as the node finds it).
     #[arg(long)]
     ort_path: Option<PathBuf>,
@@ -149,6 +153,11 @@ impl CalibrationArgs {
             size,
             ort_path: self.ort_path,
             percentile: self.calibration_percentile,
+            levels: if self.reduce_range {
+                smoke_seg_train::onnx::quantize::WeightLevels::Reduced
+            } else {
+                smoke_seg_train::onnx::quantize::WeightLevels::Full
+            },
         }))
     }
 }

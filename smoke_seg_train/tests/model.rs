@@ -459,7 +459,7 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let images: Vec<Array4<f32>> = generated_images(h, w).iter().map(to_array).collect();
     let plan = quantize::plan(&fp32).expect("plan");
     let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, None).expect("calibration");
-    let int8 = quantize::quantize(&fp32, &plan, &ranges).expect("quantize");
+    let int8 = quantize::quantize(&fp32, &plan, &ranges, quantize::WeightLevels::Full).expect("quantize");
     let dir = scratch("int8");
     let (f32_path, i8_path) = (dir.join("lite0_fp32.onnx"), dir.join("lite0_int8.onnx"));
     write_model(&fp32, &f32_path).expect("write fp32");

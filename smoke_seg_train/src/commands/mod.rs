@@ -94,6 +94,8 @@ pub struct Calibration {
     pub size: (i64, i64),
     pub ort_path: Option<PathBuf>,
     pub percentile: Option<f32>,
+    /// Full int8 weights, or 7-bit ones for x86 CPUs without AVX-512 VNNI.
+    pub levels: quantize::WeightLevels,
 }
 
 impl Calibration {
@@ -174,14 +176,18 @@ pub fn quantize_int8(
     let images = calibration_images(cal)?;
     let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.percentile)
         .with_context(|| format!("calibrating on {}", cal.dirs_text()))?;
-    let mut q = quantize::quantize(model, &plan, &ranges)?;
+    let mut q = quantize::quantize(model, &plan, &ranges, cal.levels)?;
     let (h, w) = cal.size;
     let rule = match cal.percentile {
         None => "min/max".to_string(),
         Some(p) => format!("the central {p} % of each image's values"),
     };
+    let weights = match cal.levels {
+        quantize::WeightLevels::Full => "int8",
+        quantize::WeightLevels::Reduced => "7-bit (reduced-range) int8",
+    };
     let note = format!(
-        "static QDQ: per-channel symmetric int8 weights, uint8 activations ({rule} over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
+        "static QDQ: per-channel symmetric {weights} weights, uint8 activations ({rule} over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
         images.len(),
         cal.dirs_text(),
         plan.kept_fp32.len()

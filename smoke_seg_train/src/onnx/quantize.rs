@@ -175,14 +175,15 @@ fn node(op: &str, inputs: [&str; 3], output: &str, axis: Option<i64>) -> NodePro
 }
 
 /// Per-channel symmetric int8 weights: the int8 values and one scale per output channel.
-pub fn quantize_weight(w: &[f32], channels: usize) -> (Vec<i8>, Vec<f32>) {
+pub fn quantize_weight(w: &[f32], channels: usize, levels: WeightLevels) -> (Vec<i8>, Vec<f32>) {
+    let top = levels.top();
     let per = w.len() / channels.max(1);
     let mut q = Vec::with_capacity(w.len());
     let mut scales = Vec::with_capacity(channels);
     for c in w.chunks(per.max(1)) {
         let m = c.iter().fold(0f32, |m, v| m.max(v.abs()));
-        let s = if m > 0.0 { m / 127.0 } else { 1.0 };
-        q.extend(c.iter().map(|v| (v / s).round().clamp(-127.0, 127.0) as i8));
+        let s = if m > 0.0 { m / top } else { 1.0 };
+        q.extend(c.iter().map(|v| (v / s).round().clamp(-top, top) as i8));
         scales.push(s);
     }
     (q, scales)
@@ -201,6 +202,28 @@ struct ActParams {
 struct Rewrite {
     initializers: Vec<TensorProto>,
     acts: HashMap<String, ActParams>,
+    levels: WeightLevels,
+}
+
+/// How many levels the int8 weights use: all of them (`Full`, -127..127), or 7 bits (`Reduced`,
+/// -63..63), which ONNX Runtime's x86 kernels need on CPUs without AVX-512 VNNI (AVX2 alone):
+/// there a uint8 activation times a full-range int8 weight, summed in pairs, can overflow the
+/// 16-bit intermediate (255 * 127 * 2 > 32767) and saturate, which halved the shipped int8
+/// model's validation mIoU on such a CPU (docs in the model card).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WeightLevels {
+    #[default]
+    Full,
+    Reduced,
+}
+
+impl WeightLevels {
+    fn top(self) -> f32 {
+        match self {
+            WeightLevels::Full => 127.0,
+            WeightLevels::Reduced => 63.0,
+        }
+    }
 }
 
 impl Rewrite {
@@ -244,7 +267,7 @@ impl Rewrite {
     fn conv_weights(&mut self, g: &GraphProto, conv: &mut NodeProto, x: &str) -> OnnxResult<Vec<NodeProto>> {
         let w_t = initializer(g, &conv.input[1]).ok_or_else(|| OnnxError::Invalid("weight vanished".into()))?;
         let c = w_t.dims[0] as usize;
-        let (q, scales) = quantize_weight(&floats(w_t)?, c);
+        let (q, scales) = quantize_weight(&floats(w_t)?, c, self.levels);
         let w = conv.input[1].clone();
         let names = [format!("{w}.int8"), format!("{w}.scale"), format!("{w}.zero_point"), format!("{w}.dq")];
         self.initializers.push(tensor(
@@ -287,7 +310,12 @@ fn le_bytes(v: &[f32]) -> Vec<u8> {
 
 /// Rewrites `model` by `plan` with the calibrated `ranges` of every planned activation. The
 /// metadata's `smoke_seg.precision` becomes `int8`.
-pub fn quantize(model: &ModelProto, plan: &QuantPlan, ranges: &HashMap<String, Range>) -> OnnxResult<ModelProto> {
+pub fn quantize(
+    model: &ModelProto,
+    plan: &QuantPlan,
+    ranges: &HashMap<String, Range>,
+    levels: WeightLevels,
+) -> OnnxResult<ModelProto> {
     let g = graph_of(model)?;
     let planned: HashSet<&str> = plan.activations.iter().map(String::as_str).collect();
     let convs: HashSet<usize> = plan.convs.iter().copied().collect();
@@ -301,7 +329,7 @@ pub fn quantize(model: &ModelProto, plan: &QuantPlan, ranges: &HashMap<String, R
     let as_float: HashSet<&str> =
         g.node.iter().filter(|n| !reads_uint8(n)).flat_map(|n| n.input.iter()).map(String::as_str).collect();
     let as_float = |name: &str| as_float.contains(name);
-    let mut rw = Rewrite::default();
+    let mut rw = Rewrite { levels, ..Default::default() };
     let mut nodes = Vec::with_capacity(g.node.len() * 2);
     for input in g.input.iter().filter(|i| planned.contains(i.name.as_str())) {
         nodes.extend(rw.activation_pair(&input.name, range(&input.name)?, as_float(&input.name)));
@@ -397,8 +425,11 @@ mod tests {
     #[test]
     fn weights_are_symmetric_per_output_channel() {
         let w = [0.5, -1.0, 0.25, 0.0, 0.02, -0.012, 0.0, 0.0];
-        let (q, s) = quantize_weight(&w, 4);
+        let (q, s) = quantize_weight(&w, 4, WeightLevels::Full);
         assert_eq!(q, vec![64, -127, 127, 0, 127, -76, 0, 0]);
+        let (q7, s7) = quantize_weight(&w, 4, WeightLevels::Reduced);
+        assert_eq!(q7, vec![32, -63, 63, 0, 63, -38, 0, 0]);
+        assert!((s7[0] - 1.0 / 63.0).abs() < 1e-9);
         assert!((s[0] - 1.0 / 127.0).abs() < 1e-9 && (s[2] - 0.02 / 127.0).abs() < 1e-9);
         assert_eq!(s[3], 1.0, "an all-zero channel keeps a valid scale");
         for (i, (&v, &q)) in w.iter().zip(&q).enumerate() {
