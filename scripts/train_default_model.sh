@@ -90,11 +90,15 @@ if run_stage ship_lite0; then
   $BIN eval --model "$L/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
     --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" \
     --size 576x864 --json "$L/eval_rm_smokeless.json"
-  # L3. The int8 build (the node's default): static QDQ, activation ranges from 24 frames of the
+  # L3. The int8 build (the node's default): static QDQ with 7-bit weights (--reduce-range: x86
+  #     CPUs without VNNI saturate with full-range ones), activation ranges from 24 frames of the
   #     wc scene (trained on as negatives, never scored), then the same evaluation, with the
-  #     agreement of its masks with the fp32 model's on the validation frames.
+  #     agreement of its masks with the fp32 model's on the validation frames. (The shipped build
+#     of 18 December 2026 was made from models/lite0_fpn_smoke.onnx by the int8_study stage's
+#     `quantize ... --reduce-range` on the same 24 frames: the checkpoint is not in the repository.)
   $BIN export --checkpoint "$L/best.safetensors" --threshold "$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['threshold'])" "$L/eval.json")" \
-    --precision int8 --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --out "$L/model_int8.onnx"
+    --precision int8 --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range \
+    --out "$L/model_int8.onnx"
   $BIN eval --model "$L/model_int8.onnx" --compare-to "$L/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
     --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
     --size 480x640 --json "$L/eval_int8.json"
