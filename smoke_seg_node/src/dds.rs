@@ -27,16 +27,16 @@ pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
 }
 
 pub(crate) fn output_qos(cfg: &NodeConfig) -> QosProfile {
-    let q = QosProfile::publisher_default().history(History::KeepLast { depth: cfg.output_depth });
-    match cfg.output_qos {
+    let q = QosProfile::publisher_default().history(History::KeepLast { depth: cfg.startup.output_depth });
+    match cfg.startup.output_qos {
         InputQos::SensorData => q.reliability(Reliability::BestEffort),
         InputQos::Reliable => q.reliability_reliable(WhenFull::Wait(Duration::from_millis(20))),
     }
 }
 
 pub(crate) fn input_qos(cfg: &NodeConfig) -> QosProfile {
-    let q = QosProfile::subscription_default().history(History::KeepLast { depth: cfg.input_depth });
-    match cfg.input_qos {
+    let q = QosProfile::subscription_default().history(History::KeepLast { depth: cfg.startup.input_depth });
+    match cfg.startup.input_qos {
         InputQos::SensorData => q.reliability(Reliability::BestEffort),
         InputQos::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
     }

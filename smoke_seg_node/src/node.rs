@@ -27,7 +27,7 @@ fn interrupted() -> Result<Arc<AtomicBool>> {
 pub fn run(cfg: NodeConfig) -> Result<()> {
     let stop = interrupted()?;
     // A model that cannot load stops start-up before any DDS traffic.
-    let model = if cfg.managed { None } else { Some(open_model(&cfg)?) };
+    let model = if cfg.startup.managed { None } else { Some(open_model(&cfg)?) };
     let live = LiveParams::new(cfg.tunables.clone());
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();

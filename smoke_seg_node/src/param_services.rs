@@ -47,9 +47,14 @@ fn descriptor(name: &str, value: Option<&ParameterValue>) -> raw::ParameterDescr
         d.r#type = s.ros_type;
         d.description = s.description.to_string();
         d.read_only = s.read_only;
-        if s.read_only {
-            d.additional_constraints = "read-only while the node runs: set it at start-up".into();
+        let mut constraints = Vec::new();
+        if !s.choices.is_empty() {
+            constraints.push(format!("one of {}", s.choices.join(", ")));
         }
+        if s.read_only {
+            constraints.push("read-only while the node runs: set it at start-up".into());
+        }
+        d.additional_constraints = constraints.join("; ");
         d.integer_range = s
             .integer_range
             .map(|(a, b)| raw::IntegerRange { from_value: a, to_value: b, step: 0 })

@@ -63,29 +63,9 @@ pub fn fully_qualified(namespace: &str, name: &str) -> String {
 pub struct NodeConfig {
     pub node_name: String,
     pub namespace: String,
-    /// A lifecycle (managed) node.
-    pub managed: bool,
-    /// `None`: the shipped model embedded in the binary.
-    pub model_path: Option<PathBuf>,
-    /// Which embedded model runs when `model_path` is `None`.
-    pub precision: EmbeddedPrecision,
-    pub onnxruntime_path: Option<PathBuf>,
-    pub execution_provider: Provider,
-    pub threads: usize,
-    pub input_height: usize,
-    pub input_width: usize,
-    pub image_topics: Vec<String>,
-    pub compressed_topics: Vec<String>,
-    pub use_camera_info: bool,
-    pub input_qos: InputQos,
-    pub input_depth: usize,
-    /// Inputs over these are refused before decoding.
-    #[serde(skip)]
-    pub input_limits: InputLimits,
-    /// Reliability of the outputs (`~/label_info` is always reliable, transient local).
-    pub output_qos: InputQos,
-    pub output_depth: usize,
-    pub diagnostics_period: f64,
+    /// The start-up parameters' values.
+    #[serde(flatten)]
+    pub startup: Startup,
     /// The run-time parameters' values at start-up.
     #[serde(flatten)]
     pub tunables: Tunables,
@@ -99,9 +79,17 @@ pub struct NodeConfig {
 #[derive(Clone, Copy)]
 enum Kind {
     Bool,
-    Int { min: i64, max: i64 },
-    Double { min: f64, max: f64 },
+    Int {
+        min: i64,
+        max: i64,
+    },
+    Double {
+        min: f64,
+        max: f64,
+    },
     Str,
+    /// A string, one of these.
+    Choice(&'static [&'static str]),
     StrList,
 }
 
@@ -112,8 +100,8 @@ struct Def {
     doc: &'static str,
 }
 
-/// A run-time parameter's field value from its checked YAML value (the table checked its type
-/// and range).
+/// A parameter's field value from its checked YAML value (the table checked its type, range
+/// and choices; `Null` stands for a value the table does not have, which cannot happen).
 trait FromParam: Sized {
     fn from_param(v: &Value) -> Self;
 }
@@ -136,9 +124,63 @@ impl FromParam for u32 {
     }
 }
 
+impl FromParam for u64 {
+    fn from_param(v: &Value) -> Self {
+        v.as_i64().and_then(|i| u64::try_from(i).ok()).unwrap_or_default()
+    }
+}
+
+impl FromParam for usize {
+    fn from_param(v: &Value) -> Self {
+        v.as_i64().and_then(|i| usize::try_from(i).ok()).unwrap_or_default()
+    }
+}
+
 impl FromParam for bool {
     fn from_param(v: &Value) -> Self {
         v.as_bool().unwrap_or_default()
+    }
+}
+
+/// A path parameter: `''` is none.
+impl FromParam for Option<PathBuf> {
+    fn from_param(v: &Value) -> Self {
+        v.as_str().filter(|p| !p.is_empty()).map(PathBuf::from)
+    }
+}
+
+impl FromParam for Vec<String> {
+    fn from_param(v: &Value) -> Self {
+        v.as_sequence().map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+    }
+}
+
+impl FromParam for Provider {
+    fn from_param(v: &Value) -> Self {
+        match v.as_str() {
+            Some("cuda") => Provider::Cuda,
+            Some("tensorrt") => Provider::Tensorrt,
+            _ => Provider::Cpu,
+        }
+    }
+}
+
+/// `best_effort` is another name of `sensor_data`.
+impl FromParam for InputQos {
+    fn from_param(v: &Value) -> Self {
+        match v.as_str() {
+            Some("reliable") => InputQos::Reliable,
+            _ => InputQos::SensorData,
+        }
+    }
+}
+
+impl FromParam for EmbeddedPrecision {
+    fn from_param(v: &Value) -> Self {
+        match v.as_str() {
+            Some("fp32") => EmbeddedPrecision::Fp32,
+            _ => EmbeddedPrecision::Int8,
+        }
     }
 }
 
@@ -150,31 +192,46 @@ impl FromParam for Option<f32> {
     }
 }
 
-/// Declares the run-time parameters once: [`Tunables`] (a field each), [`RUNTIME_PARAMETERS`],
-/// their rows of the parameter table, and the code that reads and sets the fields by name.
+/// A struct with a field per parameter, named as it is, and the parameters' rows of the
+/// parameter table (`$defs`), from one declaration per parameter: its name, its field's type,
+/// and its row (type and range or choices, default, documentation).
+macro_rules! parameters {
+    ($(#[$meta:meta])* $vis:vis struct $s:ident, $defs:ident {
+        $($name:ident: $ty:ty = ($kind:expr, $default:literal, $doc:literal)),* $(,)?
+    }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+        $vis struct $s {
+            $(#[doc = $doc] pub $name: $ty,)*
+        }
+
+        const $defs: &[Def] = &[$(Def { name: stringify!($name), kind: $kind, default: $default, doc: $doc }),*];
+
+        impl $s {
+            /// The fields from checked values (`values` holds every parameter).
+            fn from_values(values: &BTreeMap<&'static str, Value>) -> Self {
+                $s { $($name: FromParam::from_param(values.get(stringify!($name)).unwrap_or(&Value::Null)),)* }
+            }
+        }
+    };
+}
+
+/// Declares the run-time parameters once: [`Tunables`] (a field each), their rows of the
+/// parameter table ([`RUNTIME_DEFS`]), [`RUNTIME_PARAMETERS`], and the code that sets a field by
+/// name.
 macro_rules! tunables {
     ($($name:ident: $ty:ty = ($kind:expr, $default:literal, $doc:literal)),* $(,)?) => {
-        /// The post-processing settings the run-time parameters change, a field per parameter,
-        /// named as it is.
-        #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-        pub struct Tunables {
-            $(#[doc = $doc] pub $name: $ty,)*
+        parameters! {
+            /// The post-processing settings the run-time parameters change, a field per
+            /// parameter, named as it is.
+            pub struct Tunables, RUNTIME_DEFS { $($name: $ty = ($kind, $default, $doc)),* }
         }
 
         /// The parameters that `ros2 param set` may change while the node runs (from the next
         /// frame); every other one is read-only after start-up.
         pub const RUNTIME_PARAMETERS: &[&str] = &[$(stringify!($name)),*];
 
-        /// The run-time parameters' rows of the parameter table.
-        const RUNTIME_DEFS: &[Def] = &[$(Def { name: stringify!($name), kind: $kind, default: $default, doc: $doc }),*];
-
         impl Tunables {
-            /// The run-time parameters' fields from checked values (a missing one is its type's
-            /// default: `values` holds every parameter).
-            fn from_values(values: &BTreeMap<&'static str, Value>) -> Self {
-                Tunables { $($name: values.get(stringify!($name)).map(FromParam::from_param).unwrap_or_default(),)* }
-            }
-
             /// Sets the field of run-time parameter `name` from its checked value.
             fn assign(&mut self, name: &str, v: &Value) {
                 match name {
@@ -239,113 +296,59 @@ impl Tunables {
     }
 }
 
-/// The start-up parameters' rows of the parameter table: name, type and range, default (YAML),
-/// documentation; the run-time ones are [`RUNTIME_DEFS`]. `launch_yaml/smoke_seg_node.params.yaml`
-/// lists the same, and a test keeps them equal.
-const DEFS: &[Def] = &[
-    Def {
-        name: "managed",
-        kind: Kind::Bool,
-        default: "false",
-        doc: "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown",
-    },
-    Def {
-        name: "model_path",
-        kind: Kind::Str,
-        default: "''",
-        doc: "exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision)",
-    },
-    Def {
-        name: "precision",
-        kind: Kind::Str,
-        default: "int8",
-        doc: "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own",
-    },
-    Def {
-        name: "onnxruntime_path",
-        kind: Kind::Str,
-        default: "''",
-        doc: "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy",
-    },
-    Def {
-        name: "execution_provider",
-        kind: Kind::Str,
-        default: "cpu",
-        doc: "cpu, cuda or tensorrt (the last two need the cargo features of the same name)",
-    },
-    Def { name: "threads", kind: Kind::Int { min: 1, max: 256 }, default: "2", doc: "ONNX Runtime intra-op threads" },
-    Def {
-        name: "input_height",
-        kind: Kind::Int { min: 64, max: 4096 },
-        default: "576",
-        doc: "model input height, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)",
-    },
-    Def {
-        name: "input_width",
-        kind: Kind::Int { min: 64, max: 4096 },
-        default: "1024",
-        doc: "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)",
-    },
-    Def {
-        name: "image_topics",
-        kind: Kind::StrList,
-        default: "['/camera/image_raw']",
-        doc: "sensor_msgs/Image inputs",
-    },
-    Def {
-        name: "compressed_topics",
-        kind: Kind::StrList,
-        default: "[]",
-        doc: "sensor_msgs/CompressedImage inputs (JPEG, PNG)",
-    },
-    Def {
-        name: "use_camera_info",
-        kind: Kind::Bool,
-        default: "true",
-        doc: "subscribe to <camera>/camera_info beside each input for bearings",
-    },
-    Def { name: "input_qos", kind: Kind::Str, default: "sensor_data", doc: "sensor_data (best effort) or reliable" },
-    Def {
-        name: "input_depth",
-        kind: Kind::Int { min: 1, max: 100 },
-        default: "5",
-        doc: "input history depth (keep last)",
-    },
-    Def {
-        name: "max_input_pixels",
-        kind: Kind::Int { min: 1, max: 1 << 34 },
-        default: "12582912",
-        doc: "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072",
-    },
-    Def {
-        name: "max_message_bytes",
-        kind: Kind::Int { min: 1024, max: 1 << 32 },
-        default: "67108864",
-        doc: "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large",
-    },
-    Def {
-        name: "output_qos",
-        kind: Kind::Str,
-        default: "reliable",
-        doc: "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local",
-    },
-    Def {
-        name: "output_depth",
-        kind: Kind::Int { min: 1, max: 100 },
-        default: "5",
-        doc: "output history depth (keep last)",
-    },
-    Def {
-        name: "diagnostics_period",
-        kind: Kind::Double { min: 0.1, max: 60.0 },
-        default: "1.0",
-        doc: "seconds between /diagnostics messages",
-    },
-];
+// The start-up parameters, each declared once: its name (also the field of [`Startup`]), its
+// type there, and its row of the parameter table (type and range or choices, default,
+// documentation). `launch_yaml/smoke_seg_node.params.yaml` lists the same, and a test keeps them
+// equal.
+parameters! {
+    /// The start-up parameters' values (read-only while the node runs), a field per parameter,
+    /// named as it is.
+    pub struct Startup, STARTUP_DEFS {
+        managed: bool = (Kind::Bool, "false", "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown"),
+        model_path: Option<PathBuf> = (Kind::Str, "''", "exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision)"),
+        precision: EmbeddedPrecision = (Kind::Choice(&["int8", "fp32"]), "int8", "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own"),
+        onnxruntime_path: Option<PathBuf> = (Kind::Str, "''", "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy"),
+        execution_provider: Provider = (Kind::Choice(&["cpu", "cuda", "tensorrt"]), "cpu", "cpu, cuda or tensorrt (the last two need the cargo features of the same name)"),
+        threads: usize = (Kind::Int { min: 1, max: 256 }, "2", "ONNX Runtime intra-op threads"),
+        input_height: usize = (Kind::Int { min: 64, max: 4096 }, "576", "model input height, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
+        input_width: usize = (Kind::Int { min: 64, max: 4096 }, "1024", "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
+        image_topics: Vec<String> = (Kind::StrList, "['/camera/image_raw']", "sensor_msgs/Image inputs"),
+        compressed_topics: Vec<String> = (Kind::StrList, "[]", "sensor_msgs/CompressedImage inputs (JPEG, PNG)"),
+        use_camera_info: bool = (Kind::Bool, "true", "subscribe to <camera>/camera_info beside each input for bearings"),
+        input_qos: InputQos = (Kind::Choice(&["sensor_data", "reliable", "best_effort"]), "sensor_data", "sensor_data (best effort) or reliable"),
+        input_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "input history depth (keep last)"),
+        max_input_pixels: u64 = (Kind::Int { min: 1, max: 1 << 34 }, "12582912", "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072"),
+        max_message_bytes: usize = (Kind::Int { min: 1024, max: 1 << 32 }, "67108864", "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large"),
+        output_qos: InputQos = (Kind::Choice(&["sensor_data", "reliable", "best_effort"]), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
+        output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
+        diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages"),
+    }
+}
+
+impl Startup {
+    /// The checks across start-up parameters: input sizes in multiples of 8, at least one input.
+    fn check(&self) -> Result<(), ParamError> {
+        let invalid = |name: &str, message: String| ParamError::Invalid { name: name.into(), message };
+        for (n, v) in [("input_height", self.input_height), ("input_width", self.input_width)] {
+            if v % 8 != 0 {
+                return Err(invalid(n, format!("{v} is not a multiple of 8")));
+            }
+        }
+        if self.image_topics.is_empty() && self.compressed_topics.is_empty() {
+            return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
+        }
+        Ok(())
+    }
+
+    /// Inputs over these are refused before decoding.
+    pub fn input_limits(&self) -> InputLimits {
+        InputLimits { max_pixels: self.max_input_pixels, max_bytes: self.max_message_bytes }
+    }
+}
 
 /// Every row of the parameter table: the start-up parameters, then the run-time ones.
 fn defs() -> impl Iterator<Item = &'static Def> {
-    DEFS.iter().chain(RUNTIME_DEFS)
+    STARTUP_DEFS.iter().chain(RUNTIME_DEFS)
 }
 
 /// The table's row of parameter `name`.
@@ -361,6 +364,8 @@ pub struct ParamSpec {
     pub description: &'static str,
     pub integer_range: Option<(i64, i64)>,
     pub floating_point_range: Option<(f64, f64)>,
+    /// The values a string parameter takes (empty: any).
+    pub choices: &'static [&'static str],
     /// Not one of the [`RUNTIME_PARAMETERS`].
     pub read_only: bool,
 }
@@ -372,7 +377,7 @@ pub fn spec(name: &str) -> Option<ParamSpec> {
         Kind::Bool => (1, None, None),
         Kind::Int { min, max } => (2, Some((min, max)), None),
         Kind::Double { min, max } => (3, None, Some((min, max))),
-        Kind::Str => (4, None, None),
+        Kind::Str | Kind::Choice(_) => (4, None, None),
         Kind::StrList => (9, None, None),
     };
     Some(ParamSpec {
@@ -380,6 +385,7 @@ pub fn spec(name: &str) -> Option<ParamSpec> {
         description: def.doc,
         integer_range,
         floating_point_range,
+        choices: if let Kind::Choice(c) = def.kind { c } else { &[] },
         read_only: !RUNTIME_PARAMETERS.contains(&name),
     })
 }
@@ -417,6 +423,14 @@ fn check(def: &Def, v: &Value, source: &str) -> Result<Value, ParamError> {
             Ok(Value::from(f))
         }
         Kind::Str => v.as_str().map(|s| Value::String(s.into())).ok_or_else(|| ty("a string")),
+        Kind::Choice(choices) => {
+            let s = v.as_str().ok_or_else(|| ty("a string"))?;
+            if !choices.contains(&s) {
+                let message = format!("{s:?} is not one of {}", choices.join(", "));
+                return Err(ParamError::Invalid { name: def.name.into(), message });
+            }
+            Ok(Value::String(s.into()))
+        }
         Kind::StrList => match v {
             Value::Sequence(items) if items.iter().all(Value::is_string) => Ok(v.clone()),
             _ => Err(ty("a list of strings")),
@@ -488,7 +502,7 @@ impl NodeConfig {
 
     /// The model input as (width, height): what a JPEG may be decoded down to.
     pub fn input_size(&self) -> (usize, usize) {
-        (self.input_width, self.input_height)
+        (self.startup.input_width, self.startup.input_height)
     }
 
     /// The node's fully qualified name, `/ns/name`.
@@ -507,85 +521,17 @@ impl NodeConfig {
         // `uav1`, `/uav1` and `//uav1/` (a launch file's `/$(var namespace)`) are one namespace.
         let namespace = format!("/{}", args.namespace.as_deref().unwrap_or_default().trim_matches('/'));
         let fq_name = format!("{}/{}", namespace.trim_end_matches('/'), node_name);
-
         let values = raw_values(args, &fq_name, &node_name)?;
-        let s = |n: &str| values.get(n).and_then(Value::as_str).unwrap_or_default().to_string();
-        let i = |n: &str| values.get(n).and_then(Value::as_i64).unwrap_or_default();
-        let f = |n: &str| values.get(n).and_then(Value::as_f64).unwrap_or_default();
-        let b = |n: &str| values.get(n).and_then(Value::as_bool).unwrap_or_default();
-        let list = |n: &str| -> Vec<String> {
-            values
-                .get(n)
-                .and_then(Value::as_sequence)
-                .map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect())
-                .unwrap_or_default()
-        };
-        let invalid = |name: &str, message: String| ParamError::Invalid { name: name.into(), message };
-
-        let execution_provider = match s("execution_provider").as_str() {
-            "cpu" => Provider::Cpu,
-            "cuda" => Provider::Cuda,
-            "tensorrt" => Provider::Tensorrt,
-            other => return Err(invalid("execution_provider", format!("{other:?} is not one of cpu, cuda, tensorrt"))),
-        };
-        let qos = |name: &str| match s(name).as_str() {
-            "sensor_data" | "best_effort" => Ok(InputQos::SensorData),
-            "reliable" => Ok(InputQos::Reliable),
-            other => Err(invalid(name, format!("{other:?} is not one of sensor_data, reliable"))),
-        };
-        let (input_qos, output_qos) = (qos("input_qos")?, qos("output_qos")?);
-        for n in ["input_height", "input_width"] {
-            if i(n) % 8 != 0 {
-                return Err(invalid(n, format!("{} is not a multiple of 8", i(n))));
-            }
-        }
+        let startup = Startup::from_values(&values);
+        startup.check()?;
         let tunables = Tunables::from_values(&values);
         tunables.check()?;
-        let (image_topics, compressed_topics) = (list("image_topics"), list("compressed_topics"));
-        if image_topics.is_empty() && compressed_topics.is_empty() {
-            return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
-        }
-        let model_path = match s("model_path") {
-            p if p.is_empty() => None,
-            p => Some(PathBuf::from(p)),
-        };
-        let precision = match s("precision").as_str() {
-            "int8" => EmbeddedPrecision::Int8,
-            "fp32" => EmbeddedPrecision::Fp32,
-            other => return Err(invalid("precision", format!("{other:?} is not one of int8, fp32"))),
-        };
         let remaps = args
             .remaps
             .iter()
             .map(|(a, b)| (resolve_topic(a, &namespace, &node_name), resolve_topic(b, &namespace, &node_name)))
             .collect();
-        Ok(NodeConfig {
-            node_name,
-            namespace,
-            managed: b("managed"),
-            model_path,
-            precision,
-            onnxruntime_path: Some(s("onnxruntime_path")).filter(|p| !p.is_empty()).map(PathBuf::from),
-            execution_provider,
-            threads: i("threads") as usize,
-            input_height: i("input_height") as usize,
-            input_width: i("input_width") as usize,
-            image_topics,
-            compressed_topics,
-            use_camera_info: b("use_camera_info"),
-            input_qos,
-            input_depth: i("input_depth") as usize,
-            input_limits: InputLimits {
-                max_pixels: i("max_input_pixels") as u64,
-                max_bytes: i("max_message_bytes") as usize,
-            },
-            output_qos,
-            output_depth: i("output_depth") as usize,
-            diagnostics_period: f("diagnostics_period"),
-            tunables,
-            remaps,
-            values,
-        })
+        Ok(NodeConfig { node_name, namespace, startup, tunables, remaps, values })
     }
 }
 
@@ -646,9 +592,9 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         let c = config("").expect("defaults");
-        assert_eq!(c.threads, 2);
-        assert_eq!((c.input_height, c.input_width), (576, 1024));
-        assert_eq!(c.input_qos, InputQos::SensorData);
+        assert_eq!(c.startup.threads, 2);
+        assert_eq!((c.startup.input_height, c.startup.input_width), (576, 1024));
+        assert_eq!(c.startup.input_qos, InputQos::SensorData);
         assert_eq!(c.tunables.threshold, None);
         assert_eq!(c.topic("~/mask"), "/smoke_seg_node/mask");
     }
@@ -665,16 +611,31 @@ mod tests {
         assert!(e.contains("'input_width'") && e.contains("multiple of 8"), "{e}");
         let e = config("--ros-args -p output_qos:=fast").expect_err("qos").to_string();
         assert!(e.contains("'output_qos'") && e.contains("sensor_data, reliable"), "{e}");
-        assert_eq!(config("--ros-args -p output_qos:=sensor_data").expect("qos").output_qos, InputQos::SensorData);
+        assert_eq!(
+            config("--ros-args -p output_qos:=sensor_data").expect("qos").startup.output_qos,
+            InputQos::SensorData
+        );
         let e = config("--ros-args -p confirm_k:=6").expect_err("k > n").to_string();
         assert!(e.contains("confirm_k"), "{e}");
+        // Enum-valued parameters: their choices come from the table, into the error and the
+        // descriptor, and every choice reads into its typed field.
+        let e = config("--ros-args -p execution_provider:=gpu").expect_err("provider").to_string();
+        assert!(e.contains("'execution_provider'") && e.contains("\"gpu\" is not one of cpu, cuda, tensorrt"), "{e}");
+        assert_eq!(spec("precision").map(|s| s.choices), Some(&["int8", "fp32"][..]));
+        assert!(spec("threads").is_some_and(|s| s.choices.is_empty()));
+        let c = config("--ros-args -p execution_provider:=tensorrt -p precision:=fp32 -p input_qos:=best_effort")
+            .expect("choices");
+        assert_eq!(c.startup.execution_provider, Provider::Tensorrt);
+        assert_eq!(c.startup.precision, EmbeddedPrecision::Fp32);
+        assert_eq!(c.startup.input_qos, InputQos::SensorData);
+        assert_eq!(config("--ros-args -p model_path:=").expect("empty path").startup.model_path, None);
     }
 
     #[test]
     fn an_empty_value_is_the_empty_string_as_in_ros2() {
         // What the launch file passes with its default arguments: the embedded model.
         let c = config("--ros-args -p model_path:=").expect("empty model_path");
-        assert_eq!(c.model_path, None);
+        assert_eq!(c.startup.model_path, None);
         let e = config("--ros-args -p threshold:=").expect_err("empty number").to_string();
         assert!(e.contains("'threshold'"), "{e}");
     }

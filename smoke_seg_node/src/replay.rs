@@ -274,7 +274,7 @@ impl Replayer<'_> {
     /// cannot be decoded or inferred is counted by kind and dropped, as the node does.
     fn image(&mut self, m: &BagMessage, input: usize, shift: u64) -> Result<()> {
         let (mut header, pixels) =
-            match pixels_from_cdr(&m.type_name, &m.data, &self.cfg.input_limits, self.cfg.input_size()) {
+            match pixels_from_cdr(&m.type_name, &m.data, &self.cfg.startup.input_limits(), self.cfg.input_size()) {
                 Ok(v) => v,
                 Err(bad) => {
                     self.drop_frame(m, bad.kind(), &bad);
@@ -285,7 +285,7 @@ impl Replayer<'_> {
             header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
         }
         let (mean, std) = (self.model.info.mean, self.model.info.std);
-        let tensor = preprocess(&pixels, self.cfg.input_height, self.cfg.input_width, mean, std);
+        let tensor = preprocess(&pixels, self.cfg.startup.input_height, self.cfg.startup.input_width, mean, std);
         let prob = match self.model.run(tensor.view()) {
             Ok(p) => p,
             Err(e) => {
@@ -436,12 +436,12 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
     let model = crate::default_model::open_model(
-        cfg.model_path.as_deref(),
-        cfg.precision,
-        cfg.onnxruntime_path.as_deref(),
-        &SessionConfig { threads: cfg.threads, spinning: false, ..Default::default() },
+        cfg.startup.model_path.as_deref(),
+        cfg.startup.precision,
+        cfg.startup.onnxruntime_path.as_deref(),
+        &SessionConfig { threads: cfg.startup.threads, spinning: false, ..Default::default() },
     )?;
-    model.info.check_input_size(cfg.input_height, cfg.input_width)?;
+    model.info.check_input_size(cfg.startup.input_height, cfg.startup.input_width)?;
     let threshold = cfg.tunables.threshold_with(model.info.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {

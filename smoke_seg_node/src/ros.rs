@@ -177,11 +177,12 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
         let (header, pixels) = match raw {
             Raw::Image(m) => {
                 let header = m.header.clone();
-                (header, pixels_from_image_owned(m, &shared.cfg.input_limits))
+                (header, pixels_from_image_owned(m, &shared.cfg.startup.input_limits()))
             }
-            Raw::Compressed(m) => {
-                (m.header.clone(), pixels_from_compressed(&m, &shared.cfg.input_limits, Some(shared.cfg.input_size())))
-            }
+            Raw::Compressed(m) => (
+                m.header.clone(),
+                pixels_from_compressed(&m, &shared.cfg.startup.input_limits(), Some(shared.cfg.input_size())),
+            ),
         };
         let pixels = match pixels {
             Ok(p) => p,
@@ -192,7 +193,13 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
         };
         times.set(1, decode_start);
         let pre_start = Instant::now();
-        let tensor = preprocess(&pixels, shared.cfg.input_height, shared.cfg.input_width, shared.mean, shared.std);
+        let tensor = preprocess(
+            &pixels,
+            shared.cfg.startup.input_height,
+            shared.cfg.startup.input_width,
+            shared.mean,
+            shared.std,
+        );
         times.set(2, pre_start);
         let frame = Prepared { input: index, header, pixels, tensor, camera_info, received, times };
         if shared.infer_slot.put(frame) {
@@ -242,7 +249,7 @@ struct Outputs {
 
 fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: FrameProcessor) {
     let cfg = &shared.cfg;
-    let period = Duration::from_secs_f64(cfg.diagnostics_period);
+    let period = Duration::from_secs_f64(cfg.startup.diagnostics_period);
     let mut next_diag = Instant::now() + period;
     let fq = cfg.fully_qualified_name();
     let (mut seen, mut overlay_on) = (0u64, cfg.tunables.publish_overlay);
@@ -315,8 +322,12 @@ fn open_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<Input>> {
     let in_qos = input_qos(cfg);
     let mut inputs: Vec<Input> = Vec::new();
     let info_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
-    for (name, compressed) in
-        cfg.image_topics.iter().map(|t| (t, false)).chain(cfg.compressed_topics.iter().map(|t| (t, true)))
+    for (name, compressed) in cfg
+        .startup
+        .image_topics
+        .iter()
+        .map(|t| (t, false))
+        .chain(cfg.startup.compressed_topics.iter().map(|t| (t, true)))
     {
         let resolved = cfg.topic(name);
         let sub = if compressed {
@@ -324,7 +335,7 @@ fn open_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<Input>> {
         } else {
             InputSub::Image(subscription::<Image>(node, &resolved, &in_qos)?)
         };
-        let info = if cfg.use_camera_info {
+        let info = if cfg.startup.use_camera_info {
             let info_topic = cfg.remap(&camera_info_topic(&resolved));
             Some(subscription::<CameraInfo>(node, &info_topic, &info_qos)?)
         } else {
@@ -374,18 +385,18 @@ pub(crate) struct Pipeline {
 
 /// The configured model (or the embedded one), in an ONNX Runtime session.
 pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
-    let provider = match cfg.execution_provider {
+    let provider = match cfg.startup.execution_provider {
         Provider::Cpu => ExecutionProvider::Cpu,
         Provider::Cuda => ExecutionProvider::Cuda,
         Provider::Tensorrt => ExecutionProvider::TensorRt,
     };
     let model = crate::default_model::open_model(
-        cfg.model_path.as_deref(),
-        cfg.precision,
-        cfg.onnxruntime_path.as_deref(),
-        &SessionConfig { threads: cfg.threads, provider, spinning: true },
+        cfg.startup.model_path.as_deref(),
+        cfg.startup.precision,
+        cfg.startup.onnxruntime_path.as_deref(),
+        &SessionConfig { threads: cfg.startup.threads, provider, spinning: true },
     )?;
-    model.info.check_input_size(cfg.input_height, cfg.input_width)?;
+    model.info.check_input_size(cfg.startup.input_height, cfg.startup.input_width)?;
     Ok(model)
 }
 
