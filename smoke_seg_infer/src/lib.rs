@@ -1,5 +1,5 @@
 //! Inference shared by everything that runs a smoke model: the ROS node, bag replay and
-//! evaluation. No DDS and no libtorch here; each stage is a plain function, testable alone.
+//! evaluation. No DDS and no libtorch here; each stage is a plain function, testable on its own.
 //!
 //! * [`runtime`]: finds and loads ONNX Runtime 1.31 (`libonnxruntime.so.1.31.1`) at run time.
 //! * [`model`]: an exported model (PIDNet or EfficientNet-Lite + FPN; `image` -> `smoke_prob`)
