@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup demo test test-build lint bench bench-node bench-int8 bench-soak bench-bombs clean-cache
+.PHONY: setup demo test test-build lint fuzz bench bench-node bench-int8 bench-soak bench-bombs clean-cache
 
 setup:
 	@bash scripts/setup.sh
@@ -30,6 +30,11 @@ lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	$(CARGO) clippy -p smoke_seg_node --features security --all-targets -- -D warnings
+
+# Every fuzz target under libFuzzer, FUZZ_SECONDS (600) each (scripts/fuzz.sh: nightly,
+# cargo-fuzz); `make test` runs a deterministic slice of the same targets (smoke_seg_fuzz/tests).
+fuzz: setup
+	@bash scripts/fuzz.sh
 
 bench: setup
 	$(CARGO) bench -p smoke_seg_msgs --bench cdr

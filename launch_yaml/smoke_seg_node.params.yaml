@@ -3,8 +3,8 @@
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
 # applies after it and wins. While the node runs, `ros2 param set` changes threshold,
 # min_area_fraction, confirm_k, confirm_n, track_min_overlap, alert_clear_after, alert_min_score,
-# alert_require_change, nominal_hfov_deg and publish_overlay (from the next frame); the others are
-# read-only then.
+# alert_require_change, nominal_hfov_deg, camera_rectified and publish_overlay (from the next
+# frame); the others are read-only then.
 /**:
   ros__parameters:
     # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
@@ -64,6 +64,9 @@
     alert_require_change: false
     # Horizontal field of view (degrees) for bearings when no camera_info is known.
     nominal_hfov_deg: 60.0
+    # Rectified input images (image_proc's image_rect): bearings from camera_info's P and R;
+    # raw images (false) use K and undo the distortion D (plumb_bob, rational_polynomial, equidistant).
+    camera_rectified: false
     # Publish ~/overlay (computed only while someone subscribes).
     publish_overlay: true
     # Seconds between /diagnostics messages.

@@ -1,5 +1,6 @@
-//! Camera messages to pixels: `sensor_msgs/Image` (rgb8, bgr8, mono8, rgba8, bgra8) is viewed in
-//! place after its layout is checked; `sensor_msgs/CompressedImage` (JPEG, PNG) is decoded.
+//! Camera messages to pixels: a `sensor_msgs/Image`'s layout is checked, then its pixels are
+//! viewed in place (8-bit interleaved encodings) or converted once to rgb8 (YUV, Bayer, 16-bit:
+//! [`crate::encodings`]); a `sensor_msgs/CompressedImage` (JPEG, PNG) is decoded.
 //! A JPEG at least twice the model input on both axes decodes with libjpeg-turbo, scaled down
 //! in the DCT domain by 1/2, 1/4 or 1/8 as far as the model input allows, so that a frame much
 //! larger than the model input is never decoded whole: a 3840x2160 frame for the default
@@ -15,6 +16,8 @@
 
 use smoke_seg_msgs::sensor_msgs::{CompressedImage, Image};
 
+use crate::encodings::{convert, Layout, Raw, ENCODINGS};
+
 /// Channel layout of 8-bit pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PixelFormat {
@@ -26,17 +29,6 @@ pub enum PixelFormat {
 }
 
 impl PixelFormat {
-    pub fn from_encoding(encoding: &str) -> Option<Self> {
-        Some(match encoding {
-            "rgb8" => PixelFormat::Rgb8,
-            "bgr8" => PixelFormat::Bgr8,
-            "mono8" | "8UC1" => PixelFormat::Mono8,
-            "rgba8" => PixelFormat::Rgba8,
-            "bgra8" => PixelFormat::Bgra8,
-            _ => return None,
-        })
-    }
-
     pub fn bytes_per_pixel(self) -> usize {
         match self {
             PixelFormat::Mono8 => 1,
@@ -94,7 +86,7 @@ pub enum BadInput {
     ZeroSize { width: u32, height: u32 },
     #[error("image layout disagrees: {width}x{height} {encoding} needs step >= {min_step} and {expected} data bytes, got step {step} and {actual} bytes")]
     Layout { width: u32, height: u32, encoding: String, step: u32, min_step: usize, expected: usize, actual: usize },
-    #[error("unsupported encoding {0:?} (supported: rgb8, bgr8, mono8, rgba8, bgra8)")]
+    #[error("unsupported encoding {0:?} (supported: {list})", list = ENCODINGS.join(", "))]
     Encoding(String),
     #[error("unsupported compressed format {0:?} (supported: jpeg, png)")]
     CompressedFormat(String),
@@ -181,44 +173,78 @@ impl Pixels<'_> {
     }
 }
 
-/// Checks an Image's size and layout and views its pixels without copying.
+/// Checks an Image's size and layout, then views its pixels without copying (8-bit interleaved
+/// encodings) or converts them once to packed 8-bit pixels (the others).
 pub fn pixels_from_image<'a>(msg: &'a Image, limits: &InputLimits) -> Result<Pixels<'a>, BadInput> {
+    let layout = checked_layout(msg, limits)?;
+    let (width, height) = (msg.width as usize, msg.height as usize);
+    let data = match layout {
+        Layout::View(_) => std::borrow::Cow::Borrowed(msg.data.as_slice()),
+        _ => std::borrow::Cow::Owned(convert(&raw_of(msg), layout)),
+    };
+    Ok(Pixels {
+        width,
+        height,
+        stride: stride_of(msg, layout),
+        format: layout.pixel_format(),
+        data,
+        frame_size: (width, height),
+    })
+}
+
+/// [`pixels_from_image`] taking the message: an 8-bit interleaved image keeps its buffer.
+pub fn pixels_from_image_owned(msg: Image, limits: &InputLimits) -> Result<Pixels<'static>, BadInput> {
+    let layout = checked_layout(&msg, limits)?;
+    let (width, height) = (msg.width as usize, msg.height as usize);
+    let stride = stride_of(&msg, layout);
+    let data = match layout {
+        Layout::View(_) => msg.data,
+        _ => convert(&raw_of(&msg), layout),
+    };
+    let data = std::borrow::Cow::Owned(data);
+    Ok(Pixels { width, height, stride, format: layout.pixel_format(), data, frame_size: (width, height) })
+}
+
+/// The message's layout once its size, encoding, step and data length agree.
+fn checked_layout(msg: &Image, limits: &InputLimits) -> Result<Layout, BadInput> {
     if msg.width == 0 || msg.height == 0 {
         return Err(BadInput::ZeroSize { width: msg.width, height: msg.height });
     }
     limits.check(msg.width, msg.height, msg.data.len())?;
-    let format = PixelFormat::from_encoding(&msg.encoding).ok_or_else(|| BadInput::Encoding(msg.encoding.clone()))?;
-    let min_step = msg.width as usize * format.bytes_per_pixel();
-    let expected = msg.step as usize * msg.height as usize;
-    if (msg.step as usize) < min_step || msg.data.len() != expected {
+    let layout = Layout::of(&msg.encoding).ok_or_else(|| BadInput::Encoding(msg.encoding.clone()))?;
+    let (width, height, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let min_step = layout.min_step(width);
+    let expected = layout.data_len(step, height);
+    if step < min_step || msg.data.len() != expected {
         return Err(BadInput::Layout {
             width: msg.width,
             height: msg.height,
             encoding: msg.encoding.clone(),
             step: msg.step,
             min_step,
-            expected: expected.max(min_step * msg.height as usize),
+            expected: expected.max(layout.data_len(min_step, height)),
             actual: msg.data.len(),
         });
     }
-    let (width, height) = (msg.width as usize, msg.height as usize);
-    Ok(Pixels {
-        width,
-        height,
-        stride: msg.step as usize,
-        format,
-        data: std::borrow::Cow::Borrowed(&msg.data),
-        frame_size: (width, height),
-    })
+    Ok(layout)
 }
 
-/// Checks an Image's layout and takes its pixel buffer without copying.
-pub fn pixels_from_image_owned(msg: Image, limits: &InputLimits) -> Result<Pixels<'static>, BadInput> {
-    let (width, height, stride, format) = {
-        let px = pixels_from_image(&msg, limits)?;
-        (px.width, px.height, px.stride, px.format)
-    };
-    Ok(Pixels { width, height, stride, format, data: std::borrow::Cow::Owned(msg.data), frame_size: (width, height) })
+/// The row stride of the pixels read: the message's own for a view, packed after a conversion.
+fn stride_of(msg: &Image, layout: Layout) -> usize {
+    match layout {
+        Layout::View(_) => msg.step as usize,
+        _ => msg.width as usize * layout.pixel_format().bytes_per_pixel(),
+    }
+}
+
+fn raw_of(msg: &Image) -> Raw<'_> {
+    Raw {
+        width: msg.width as usize,
+        height: msg.height as usize,
+        step: msg.step as usize,
+        big_endian: msg.is_bigendian != 0,
+        data: &msg.data,
+    }
 }
 
 /// Decodes a CompressedImage. `format` may be `jpeg`, `png`, or the image_transport form
@@ -334,7 +360,22 @@ mod tests {
         assert_eq!(kind(image(0, 2, "bgr8", 0, 0)), Some("zero_size"));
         assert_eq!(kind(image(4, 2, "bgr8", 12, 23)), Some("bad_layout"));
         assert_eq!(kind(image(4, 2, "bgr8", 8, 16)), Some("bad_layout"), "step shorter than a row");
-        assert_eq!(kind(image(4, 2, "yuv422", 8, 16)), Some("unknown_encoding"));
+        assert_eq!(kind(image(4, 2, "yuv411", 8, 16)), Some("unknown_encoding"));
+        // the layouts of the converted encodings: 4:2:2 two bytes a pixel, nv21 1.5 rows a row,
+        // nv24 three, 16-bit samples two bytes each
+        assert!(pixels_from_image(&image(4, 2, "yuv422", 8, 16), &InputLimits::default()).is_ok());
+        assert_eq!(kind(image(4, 2, "yuyv", 6, 12)), Some("bad_layout"));
+        assert!(pixels_from_image(&image(4, 2, "nv21", 4, 12), &InputLimits::default()).is_ok());
+        assert_eq!(kind(image(4, 2, "nv21", 4, 8)), Some("bad_layout"), "the chroma plane is missing");
+        assert!(pixels_from_image(&image(4, 2, "nv24", 4, 24), &InputLimits::default()).is_ok());
+        assert_eq!(kind(image(4, 2, "rgb16", 12, 24)), Some("bad_layout"));
+        let bayer = image(4, 2, "bayer_gbrg16", 8, 16);
+        let px = pixels_from_image(&bayer, &InputLimits::default()).expect("bayer16");
+        assert_eq!((px.format, px.stride, px.data.len()), (PixelFormat::Rgb8, 12, 24), "converted to packed rgb8");
+        assert_eq!(kind(image(3, 1 << 30, "nv24", u32::MAX, 5)), Some("too_large"));
+        let huge = InputLimits { max_pixels: u64::MAX, max_bytes: usize::MAX };
+        let e = pixels_from_image(&image(1, 1 << 31, "nv24", u32::MAX, 5), &huge).err().map(|e| e.kind());
+        assert_eq!(e, Some("bad_layout"), "a step and height whose data size overflows");
         let msg = pixels_from_image(&image(4, 2, "rgb8", 12, 5), &InputLimits::default())
             .err()
             .map(|e| e.to_string())

@@ -4,14 +4,18 @@
 //! * [`runtime`]: finds and loads ONNX Runtime 1.31 (`libonnxruntime.so.1.31.1`) at run time.
 //! * [`model`]: an exported model (PIDNet or EfficientNet-Lite + FPN; `image` -> `smoke_prob`)
 //!   with its metadata.
+//! * [`camera`]: camera models (intrinsics, distortion, rectification) for bearings.
 //! * [`decode`]: camera messages (Image, CompressedImage) to pixels, bad input by kind.
+//! * [`encodings`]: raw image encodings (YUV, Bayer, 16-bit) converted as OpenCV does.
 //! * [`preprocess`]: pixels to the normalised model input.
-//! * [`postprocess`]: probabilities to mask, regions, plume base and bearing.
+//! * [`postprocess`]: probabilities to mask, regions and plume base.
 //! * [`temporal`]: tracks of regions across frames, k-of-n confirmation and the alert.
 //! * [`overlay`]: the mask tinted over the image, boxes drawn.
 //! * [`sheet`]: contact sheets (tiles with captions) and bitmap text.
 
+pub mod camera;
 pub mod decode;
+pub mod encodings;
 pub mod model;
 pub mod overlay;
 pub mod postprocess;

@@ -1,6 +1,6 @@
 //! The model's probabilities to what the node publishes: a 0/255 mask at the input's size and
-//! the connected smoke regions in it (area, box, centroid, plume base, score), with the bearing
-//! of each plume base.
+//! the connected smoke regions in it (area, box, centroid, plume base, score); the plume base's
+//! bearing comes from [`crate::camera`].
 
 use ndarray::ArrayView2;
 
@@ -276,49 +276,6 @@ pub fn regions_at_model_resolution(
         .collect()
 }
 
-/// Pinhole intrinsics in the image's pixel units.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Intrinsics {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-}
-
-impl Intrinsics {
-    /// From a CameraInfo's K (or P when K is zero), scaled from the calibration's size to the
-    /// image's. `None` when neither holds a focal length.
-    pub fn from_camera_info(
-        info: &smoke_seg_msgs::sensor_msgs::CameraInfo,
-        width: usize,
-        height: usize,
-    ) -> Option<Self> {
-        let (fx, fy, cx, cy) = if info.k[0] > 0.0 && info.k[4] > 0.0 {
-            (info.k[0], info.k[4], info.k[2], info.k[5])
-        } else if info.p[0] > 0.0 && info.p[5] > 0.0 {
-            (info.p[0], info.p[5], info.p[2], info.p[6])
-        } else {
-            return None;
-        };
-        let sx = if info.width > 0 { width as f64 / info.width as f64 } else { 1.0 };
-        let sy = if info.height > 0 { height as f64 / info.height as f64 } else { 1.0 };
-        Some(Intrinsics { fx: fx * sx, fy: fy * sy, cx: cx * sx, cy: cy * sy })
-    }
-
-    /// A camera with horizontal field of view `hfov` (radians), square pixels, centred.
-    pub fn nominal(width: usize, height: usize, hfov: f64) -> Self {
-        let fx = (width as f64 / 2.0) / (hfov / 2.0).tan();
-        Intrinsics { fx, fy: fx, cx: width as f64 / 2.0, cy: height as f64 / 2.0 }
-    }
-
-    /// Azimuth (positive right, +x) and elevation (positive up, -y) of pixel (u, v), radians.
-    pub fn bearing(&self, u: f64, v: f64) -> (f64, f64) {
-        let x = (u + 0.5 - self.cx) / self.fx;
-        let y = (v + 0.5 - self.cy) / self.fy;
-        (x.atan(), (-y).atan2((1.0 + x * x).sqrt()))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use ndarray::Array2;
@@ -434,16 +391,5 @@ mod tests {
         assert_eq!(mask[4 * 3], 0);
         assert_eq!(q[3], 255);
         assert_eq!(mask.iter().filter(|&&m| m == 255).count(), 4);
-    }
-
-    #[test]
-    fn bearing_of_centre_is_zero_and_signs_follow_the_optical_frame() {
-        let k = Intrinsics::nominal(1920, 1080, 90f64.to_radians());
-        let (az, el) = k.bearing(959.5, 539.5);
-        assert!(az.abs() < 1e-9 && el.abs() < 1e-9);
-        let (az, _) = k.bearing(1919.5, 539.5);
-        assert!((az - 45f64.to_radians()).abs() < 1e-3, "right edge at half the field of view: {az}");
-        let (_, el) = k.bearing(959.5, 0.0);
-        assert!(el > 0.0, "above the centre is positive elevation");
     }
 }

@@ -134,45 +134,81 @@ impl BagSource {
         for file in self.files.clone() {
             let bytes =
                 std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
-            let stream = match mcap::MessageStream::new(&bytes) {
-                Ok(s) => s,
-                Err(e) => {
-                    self.record(Damage::Truncated { file: file.clone(), after_messages: 0, message: e.to_string() });
-                    continue;
-                }
-            };
-            let mut n = 0u64;
-            for item in stream {
-                match item {
-                    Ok(m) => {
-                        n += 1;
-                        let schema =
-                            m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec()));
-                        let msg = BagMessage {
-                            topic: m.channel.topic.clone(),
-                            type_name: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
-                            log_time: m.log_time,
-                            publish_time: m.publish_time,
-                            data: m.data.into_owned(),
-                            schema,
-                        };
-                        if let Err(e) = f(msg) {
-                            return Ok(Err(e));
-                        }
-                    }
-                    Err(e) => {
-                        self.record(Damage::Truncated {
-                            file: file.clone(),
-                            after_messages: n,
-                            message: e.to_string(),
-                        });
-                        break;
-                    }
-                }
+            let (n, outcome) = read_messages(&bytes, &mut f);
+            match outcome {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Ok(Err(e)),
+                Err(message) => self.record(Damage::Truncated { file: file.clone(), after_messages: n, message }),
             }
         }
         Ok(Ok(()))
     }
+}
+
+/// The longest record read, chunks and the records inside them included: rosbag2 writes chunks
+/// of a few MiB, and one image message (at most the node's `max_message_bytes`, 64 MiB by
+/// default) fits four times. A record that claims more is damage, found before any allocation
+/// of its size (the MCAP reader sizes its buffers by what a record's header claims).
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// Every message of one MCAP file's bytes, in order, through `f`: how many, and `Err` with the
+/// damage that stopped the reading (the messages before it were delivered).
+fn read_messages<E>(
+    bytes: &[u8],
+    f: &mut impl FnMut(BagMessage) -> Result<(), E>,
+) -> (u64, Result<Result<(), E>, String>) {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES).with_validate_chunk_crcs(true),
+    );
+    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, u16)> = BTreeMap::new();
+    let (mut pos, mut n) = (0usize, 0u64);
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Err(e) => return (n, Err(e.to_string())),
+            Ok(LinearReadEvent::ReadRequest(want)) => {
+                let take = want.min(bytes.len() - pos);
+                reader.insert(take).copy_from_slice(&bytes[pos..pos + take]);
+                reader.notify_read(take);
+                pos += take;
+                continue;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => match mcap::parse_record(opcode, data) {
+                Ok(r) => r.into_owned(),
+                Err(e) => return (n, Err(e.to_string())),
+            },
+        };
+        match record {
+            Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                channels.insert(c.id, (c.topic, c.schema_id));
+            }
+            Record::Message { header, data } => {
+                let Some((topic, schema_id)) = channels.get(&header.channel_id) else {
+                    return (n, Err(format!("a message on channel {}, which no record declared", header.channel_id)));
+                };
+                n += 1;
+                let schema = schemas.get(schema_id).cloned();
+                let msg = BagMessage {
+                    topic: topic.clone(),
+                    type_name: schema.as_ref().map(|s| s.0.clone()).unwrap_or_default(),
+                    log_time: header.log_time,
+                    publish_time: header.publish_time,
+                    data: data.into_owned(),
+                    schema,
+                };
+                if let Err(e) = f(msg) {
+                    return (n, Ok(Err(e)));
+                }
+            }
+            _ => {}
+        }
+    }
+    (n, Ok(Ok(())))
 }
 
 /// What [`BagSource::scan`] found: topic -> (type, message count), and the log-time span.
@@ -329,5 +365,69 @@ impl BagWriter {
         std::fs::write(&tmp, text).map_err(|e| self.werr(e.to_string()))?;
         std::fs::rename(&tmp, self.dir.join("metadata.yaml")).map_err(|e| self.werr(e.to_string()))?;
         Ok(self.topics.into_iter().map(|(k, t)| (k, t.count)).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bag of `frames` small Images written by [`BagWriter`], as bytes of its .mcap.
+    fn mcap_bytes(dir: &Path, frames: u64) -> Vec<u8> {
+        let mut w = BagWriter::create(dir).expect("create");
+        for t in 0..frames {
+            let img = smoke_seg_msgs::sensor_msgs::Image {
+                width: 2,
+                height: 1,
+                encoding: "mono8".into(),
+                step: 2,
+                data: vec![1, 2],
+                ..Default::default()
+            };
+            w.write_msg("/cam/image_raw", t + 1, &img).expect("write");
+        }
+        w.finish().expect("finish");
+        let file = std::fs::read_dir(dir)
+            .expect("dir")
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.extension().is_some_and(|x| x == "mcap"));
+        std::fs::read(file.expect("mcap")).expect("read")
+    }
+
+    #[test]
+    fn a_record_claiming_more_than_the_limit_is_damage_found_before_any_allocation() {
+        let dir = std::env::temp_dir().join(format!("smoke_seg_bag_limit_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let good = mcap_bytes(&dir, 3);
+        let _ = std::fs::remove_dir_all(&dir);
+        let count = |bytes: &[u8]| {
+            let mut seen = 0;
+            let (n, outcome) = read_messages(bytes, &mut |_m: BagMessage| -> Result<(), ()> {
+                seen += 1;
+                Ok(())
+            });
+            (n, seen, outcome.map(|r| r.is_ok()))
+        };
+        assert_eq!(count(&good), (3, 3, Ok(true)));
+        // the file cut after its first 3 records (header, schema, channel...), then a record of
+        // an unknown opcode claiming 2^61 bytes (the MCAP reader would reserve them and panic)
+        let mut bad = good[..good.len() / 2].to_vec();
+        bad.push(0x6d);
+        bad.extend_from_slice(&(1u64 << 61).to_le_bytes());
+        bad.extend_from_slice(&[0; 64]);
+        let (n, seen, outcome) = count(&bad);
+        assert_eq!(n, seen);
+        assert!(outcome.is_err(), "damage, not a panic or an allocation: {outcome:?}");
+        // the first chunk patched to claim 1 GiB uncompressed: refused the same way
+        let mut at = 8;
+        while good[at] != 0x06 {
+            let len = u64::from_le_bytes(good[at + 1..at + 9].try_into().expect("len"));
+            at += 9 + len as usize;
+        }
+        let mut big = good.clone();
+        big[at + 9 + 16..at + 9 + 24].copy_from_slice(&(1u64 << 30).to_le_bytes());
+        let (_, _, outcome) = count(&big);
+        assert!(outcome.is_err(), "{outcome:?}");
     }
 }

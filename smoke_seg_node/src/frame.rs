@@ -2,8 +2,9 @@
 //! segment (mask and regions) → temporal filter (per input) → bearings → messages.
 
 use ndarray::ArrayView2;
+use smoke_seg_infer::camera::{CameraError, CameraModel};
 use smoke_seg_infer::decode::Pixels;
-use smoke_seg_infer::postprocess::{segment, Intrinsics, PostConfig, Segmentation};
+use smoke_seg_infer::postprocess::{segment, PostConfig, Segmentation};
 use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, TrackState};
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::std_msgs::Header;
@@ -62,6 +63,9 @@ pub struct FrameProcessor {
     model_threshold: f32,
     filters: Vec<TemporalFilter>,
     nominal_hfov: f64,
+    camera_rectified: bool,
+    /// The last camera_info refused, logged once until it changes.
+    camera_error: Option<CameraError>,
     model_name: String,
 }
 
@@ -77,6 +81,8 @@ impl FrameProcessor {
             model_threshold,
             filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(t))).collect(),
             nominal_hfov: t.nominal_hfov_deg.to_radians(),
+            camera_rectified: t.camera_rectified,
+            camera_error: None,
             model_name,
         }
     }
@@ -85,6 +91,7 @@ impl FrameProcessor {
     pub fn retune(&mut self, t: &Tunables) {
         self.post = post_config(t, self.model_threshold);
         self.nominal_hfov = t.nominal_hfov_deg.to_radians();
+        self.camera_rectified = t.camera_rectified;
         for f in &mut self.filters {
             f.set_config(temporal_config(t));
         }
@@ -109,11 +116,26 @@ impl FrameProcessor {
         let last = self.filters.len() - 1;
         let filter = &mut self.filters[input.min(last)];
         let (tracks, alert) = filter.update(header.stamp.as_nanos(), &segmentation.regions);
-        let bearing = match camera_info.and_then(|i| Intrinsics::from_camera_info(i, w, h)) {
-            Some(intrinsics) => BearingSource { intrinsics, from_camera_info: true },
-            None => BearingSource { intrinsics: Intrinsics::nominal(w, h, self.nominal_hfov), from_camera_info: false },
-        };
+        let bearing = self.bearing_source(camera_info, w, h);
         let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
         ProcessedFrame { segmentation, tracks, alert, messages }
+    }
+
+    /// The camera model for bearings: camera_info's (raw or rectified, as `camera_rectified`
+    /// says), or the nominal field of view without one; a camera_info that gives no model is
+    /// logged once and bearings fall back to the nominal one (`bearing_from_intrinsics` false).
+    fn bearing_source(&mut self, camera_info: Option<&CameraInfo>, w: usize, h: usize) -> BearingSource {
+        match camera_info.map(|i| CameraModel::from_camera_info(i, w, h, self.camera_rectified)) {
+            Some(Ok(camera)) => {
+                self.camera_error = None;
+                return BearingSource { camera, from_camera_info: true };
+            }
+            Some(Err(e)) if self.camera_error.as_ref() != Some(&e) => {
+                tracing::warn!("camera_info refused, bearings from nominal_hfov_deg: {e}");
+                self.camera_error = Some(e);
+            }
+            _ => {}
+        }
+        BearingSource { camera: CameraModel::nominal(w, h, self.nominal_hfov), from_camera_info: false }
     }
 }

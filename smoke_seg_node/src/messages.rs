@@ -1,7 +1,8 @@
 //! The node's output messages from one processed frame: pure functions of the segmentation,
 //! the temporal filter's verdicts and the input header.
 
-use smoke_seg_infer::postprocess::{Intrinsics, Segmentation};
+use smoke_seg_infer::camera::CameraModel;
+use smoke_seg_infer::postprocess::Segmentation;
 use smoke_seg_infer::temporal::{AlertState, TrackState};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{Image, RegionOfInterest};
@@ -25,7 +26,7 @@ pub struct FrameMessages {
 
 /// How bearings are computed for this frame.
 pub struct BearingSource {
-    pub intrinsics: Intrinsics,
+    pub camera: CameraModel,
     pub from_camera_info: bool,
 }
 
@@ -63,7 +64,7 @@ pub fn frame_messages(
             },
             id: t.track_id.to_string(),
         });
-        let (az, el) = bearing.intrinsics.bearing(f64::from(r.base.0), f64::from(r.base.1));
+        let (az, el) = bearing.camera.bearing(f64::from(r.base.0), f64::from(r.base.1));
         smoke.push(SmokeDetection {
             track_id: t.track_id,
             score: r.score,

@@ -255,6 +255,7 @@ tunables! {
     alert_min_score: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.85", "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this"),
     alert_require_change: bool = (Kind::Bool, "false", "fixed cameras: a track present from the first confirm_n frames raises the alert only once it has doubled in area or moved by its own size"),
     nominal_hfov_deg: f64 = (Kind::Double { min: 1.0, max: 179.0 }, "60.0", "horizontal field of view for bearings when no camera_info is known"),
+    camera_rectified: bool = (Kind::Bool, "false", "the input images are rectified (image_proc's image_rect): bearings use camera_info's P and R instead of K and the distortion D"),
     publish_overlay: bool = (Kind::Bool, "true", "publish ~/overlay (only computed while someone subscribes)"),
 }
 

@@ -10,7 +10,7 @@
 //! inference has taken the previous frame, so exactly one frame is decoded per inference (while
 //! that inference runs) and no CPU goes into frames that would be replaced.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -131,6 +131,8 @@ pub struct Stats {
     /// Whether the last processed frame raised the alert.
     pub alert_active: AtomicBool,
     bad: Mutex<BTreeMap<&'static str, u64>>,
+    /// The encodings refused, named in the diagnostics (the first [`MAX_NAMED_ENCODINGS`]).
+    unknown_encodings: Mutex<BTreeSet<String>>,
     window: Mutex<Window>,
     started: Instant,
 }
@@ -154,6 +156,7 @@ impl Default for Stats {
             overlays: AtomicU64::new(0),
             alert_active: AtomicBool::new(false),
             bad: Mutex::new(BadInput::KINDS.iter().map(|k| (*k, 0)).collect()),
+            unknown_encodings: Mutex::new(BTreeSet::new()),
             window: Mutex::new(Window {
                 since: now,
                 received: 0,
@@ -165,6 +168,10 @@ impl Default for Stats {
         }
     }
 }
+
+/// How many refused encodings the diagnostics name (each cut to 32 characters): a bounded list
+/// whatever a publisher sends.
+const MAX_NAMED_ENCODINGS: usize = 8;
 
 /// Percentile (nearest rank) of sorted samples.
 pub fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -187,6 +194,12 @@ impl Stats {
 
     /// Counts a bad input; returns the kind's new total.
     pub fn count_bad(&self, bad: &BadInput) -> u64 {
+        if let BadInput::Encoding(name) = bad {
+            let mut names = self.unknown_encodings.lock().unwrap_or_else(|e| e.into_inner());
+            if names.len() < MAX_NAMED_ENCODINGS {
+                names.insert(name.chars().take(32).collect());
+            }
+        }
         let mut g = self.bad.lock().unwrap_or_else(|e| e.into_inner());
         let c = g.entry(bad.kind()).or_insert(0);
         *c += 1;
@@ -245,6 +258,11 @@ impl Stats {
             values.push(kv(&format!("stage_{stage}_p50_ms"), format!("{:.1}", percentile(&t, 50.0))));
         }
         values.extend(bad.iter().map(|(k, v)| kv(&format!("bad_{k}"), v.to_string())));
+        let unknown =
+            self.unknown_encodings.lock().unwrap_or_else(|e| e.into_inner()).iter().cloned().collect::<Vec<_>>();
+        if !unknown.is_empty() {
+            values.push(kv("unknown_encodings", unknown.join(", ")));
+        }
         values.push(kv("model", model.into()));
         values.push(kv("uptime_s", format!("{:.0}", self.started.elapsed().as_secs_f64())));
         let level = if total_bad > 0 || dropped > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
@@ -316,12 +334,13 @@ mod tests {
     fn diagnostics_count_bad_inputs_by_kind() {
         let s = Stats::default();
         s.count_received(3);
-        s.count_bad(&BadInput::Encoding("yuv422".into()));
+        s.count_bad(&BadInput::Encoding("yuv411".into()));
         s.count_bad(&BadInput::Encoding("nv12".into()));
         s.count_processed(Duration::from_millis(40), StageTimes([1.0, 2.0, 3.0, 30.0, 4.0]));
         let d = s.diagnostics(Header::default(), "n", "m");
         let get = |k: &str| d.status[0].values.iter().find(|v| v.key == k).map(|v| v.value.clone());
         assert_eq!(get("bad_unknown_encoding").as_deref(), Some("2"));
+        assert_eq!(get("unknown_encodings").as_deref(), Some("nv12, yuv411"), "named, each once");
         assert_eq!(get("bad_zero_size").as_deref(), Some("0"));
         assert_eq!(get("frames_processed").as_deref(), Some("1"));
         assert_eq!(get("latency_p50_ms").as_deref(), Some("40.0"));

@@ -141,7 +141,7 @@ pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
 /// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
 /// [`BadInput`] of its kind, as in the live node.
 /// A JPEG decodes at the smallest DCT scale that covers `at_least`, the model input.
-fn pixels_from_cdr(
+pub fn pixels_from_cdr(
     type_name: &str,
     data: &[u8],
     limits: &InputLimits,

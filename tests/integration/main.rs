@@ -7,6 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines)]
 
 mod bags;
+mod cameras;
 mod golden_cdr;
 mod launch;
 mod node_dds;

@@ -1,0 +1,171 @@
+//! Seed inputs of each target: small valid inputs of every kind it reads, made here (no image
+//! from `../shared`), so that fuzzing starts inside the decoders rather than at their first
+//! check. `make fuzz` writes them into each target's corpus folder first.
+
+use smoke_seg_infer::encodings::{Layout, ENCODINGS};
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+
+/// The seeds of target `name` (empty for an unknown name).
+pub fn seeds(name: &str) -> Vec<Vec<u8>> {
+    match name {
+        "image_cdr" => images().iter().filter_map(|m| smoke_seg_msgs::encode(m).ok()).collect(),
+        "compressed_cdr" => compressed().iter().filter_map(|m| smoke_seg_msgs::encode(m).ok()).collect(),
+        "camera_info_cdr" => camera_infos().iter().filter_map(|m| smoke_seg_msgs::encode(m).ok()).collect(),
+        "raw_image" => raw_images(),
+        "compressed_bytes" => compressed().into_iter().enumerate().map(|(i, m)| prefixed(i as u8, &m.data)).collect(),
+        "params_yaml" => params(),
+        "bag" => bags(),
+        _ => Vec::new(),
+    }
+}
+
+fn prefixed(head: u8, rest: &[u8]) -> Vec<u8> {
+    let mut v = vec![head];
+    v.extend_from_slice(rest);
+    v
+}
+
+/// A 10x6 frame in every encoding, rows padded by 3 bytes.
+fn images() -> Vec<Image> {
+    let (w, h) = (10usize, 6usize);
+    ENCODINGS
+        .iter()
+        .filter_map(|&e| {
+            let layout = Layout::of(e)?;
+            let step = layout.min_step(w) + 3;
+            let data = (0..layout.data_len(step, h)).map(|i| (i * 37 % 251) as u8).collect();
+            Some(Image {
+                width: w as u32,
+                height: h as u32,
+                encoding: e.into(),
+                step: step as u32,
+                data,
+                ..Default::default()
+            })
+        })
+        .collect()
+}
+
+fn encoded(format: image::ImageFormat, grey: bool) -> Vec<u8> {
+    let rgb = image::RgbImage::from_fn(40, 24, |x, y| image::Rgb([(x * 6) as u8, (y * 10) as u8, 90]));
+    let img = if grey {
+        image::DynamicImage::ImageLuma8(image::DynamicImage::ImageRgb8(rgb).into_luma8())
+    } else {
+        image::DynamicImage::ImageRgb8(rgb)
+    };
+    let mut out = Vec::new();
+    let _ = img.write_to(&mut std::io::Cursor::new(&mut out), format);
+    out
+}
+
+fn compressed() -> Vec<CompressedImage> {
+    use image::ImageFormat::{Jpeg, Png};
+    [("jpeg", Jpeg, false), ("png", Png, false), ("bgr8; jpeg compressed bgr8", Jpeg, true), ("png", Png, true)]
+        .into_iter()
+        .enumerate()
+        .map(|(i, (format, f, grey))| {
+            let mut m = CompressedImage { format: format.into(), data: encoded(f, grey), ..Default::default() };
+            m.header.stamp.sec = i as i32;
+            m
+        })
+        .collect()
+}
+
+fn camera_infos() -> Vec<CameraInfo> {
+    let base = CameraInfo {
+        width: 640,
+        height: 480,
+        k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [500.0, 0.0, 320.0, 0.0, 0.0, 500.0, 240.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..Default::default()
+    };
+    [
+        ("plumb_bob", vec![-0.3, 0.1, 0.001, -0.001, -0.02]),
+        ("rational_polynomial", vec![-0.3, 0.1, 0.001, -0.001, -0.02, 0.01, 0.0, 0.0]),
+        ("equidistant", vec![0.05, -0.01, 0.002, 0.0]),
+        ("", vec![]),
+    ]
+    .into_iter()
+    .map(|(model, d)| CameraInfo { distortion_model: model.into(), d, ..base.clone() })
+    .collect()
+}
+
+/// `raw_image` headers for each encoding at a few sizes, with a few pixels behind them.
+fn raw_images() -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    for (i, _) in ENCODINGS.iter().enumerate() {
+        for (w, h) in [(7u16, 5u16), (64, 2), (1, 1)] {
+            let mut v = Vec::new();
+            v.extend_from_slice(&w.to_le_bytes());
+            v.extend_from_slice(&h.to_le_bytes());
+            v.extend_from_slice(&[(i % 3) as u8, i as u8, (i & 1) as u8, 0]);
+            v.extend((0..64).map(|k| (k * 29 + i) as u8));
+            out.push(v);
+        }
+    }
+    out
+}
+
+fn params() -> Vec<Vec<u8>> {
+    let full = include_str!("../../launch_yaml/smoke_seg_node.params.yaml");
+    let named = "/uav1/smoke_seg_node:\n  ros__parameters:\n    confirm_k: 2\n    input_width: 640\n    input_topics: [/a/image_raw, /b/image_raw/compressed]\n";
+    let wrong = "/**:\n  ros__parameters:\n    threshold: 7\n    input_qos: fast\n";
+    [full, named, wrong].map(|s| s.as_bytes().to_vec()).into()
+}
+
+/// A bag of three frames (rgb8, yuyv, a JPEG) with a camera_info, as the project's writer makes
+/// it: bare, and with its metadata.yaml.
+fn bags() -> Vec<Vec<u8>> {
+    let dir = std::env::temp_dir().join(format!("smoke_seg_fuzz_seed_bag_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let written = (|| -> Result<(), smoke_seg_node::bag::BagError> {
+        let mut w = smoke_seg_node::bag::BagWriter::create(&dir)?;
+        let imgs = images();
+        for (t, img) in imgs.iter().filter(|m| m.encoding == "rgb8" || m.encoding == "yuyv").enumerate() {
+            w.write_msg("/cam/image_raw", t as u64 + 1, img)?;
+        }
+        if let Some(jpeg) = compressed().first() {
+            w.write_msg("/cam2/image_raw/compressed", 5, jpeg)?;
+        }
+        if let Some(info) = camera_infos().first() {
+            w.write_msg("/cam/camera_info", 6, info)?;
+        }
+        w.finish().map(|_| ())
+    })();
+    let mut out = Vec::new();
+    if written.is_ok() {
+        let mcap = std::fs::read_dir(&dir)
+            .into_iter()
+            .flatten()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+            .and_then(|p| std::fs::read(p).ok());
+        let meta = std::fs::read(dir.join("metadata.yaml")).ok();
+        if let Some(mcap) = mcap {
+            out.push(prefixed(0, &mcap));
+            if let Some(meta) = meta {
+                let mut v = prefixed(1, &rewrite_file_name(&meta));
+                v.push(0);
+                v.extend_from_slice(&mcap);
+                out.push(v);
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    out
+}
+
+/// metadata.yaml naming the file the `bag` target writes (`fuzz_0.mcap`).
+fn rewrite_file_name(meta: &[u8]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(meta);
+    text.lines()
+        .map(|l| match l.trim_start().strip_prefix("- ") {
+            Some(f) if f.ends_with(".mcap") => l.replace(f, "fuzz_0.mcap"),
+            _ => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        .into_bytes()
+}
