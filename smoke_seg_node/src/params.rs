@@ -155,34 +155,29 @@ impl FromParam for Vec<String> {
     }
 }
 
-impl FromParam for Provider {
-    fn from_param(v: &Value) -> Self {
-        match v.as_str() {
-            Some("cuda") => Provider::Cuda,
-            Some("tensorrt") => Provider::Tensorrt,
-            _ => Provider::Cpu,
+/// An enum-valued parameter's names, once: `NAMES` (the table row's `Kind::Choice`, in
+/// `describe_parameters`' constraints) and the value each name reads as.
+macro_rules! choices {
+    ($ty:ident { $($name:literal => $variant:ident),+ $(,)? }) => {
+        impl $ty {
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
         }
-    }
+
+        impl FromParam for $ty {
+            /// The table checked the name is one of `NAMES`; the first variant otherwise.
+            fn from_param(v: &Value) -> Self {
+                const VALUES: &[$ty] = &[$($ty::$variant),+];
+                let i = v.as_str().and_then(|s| Self::NAMES.iter().position(|n| *n == s)).unwrap_or(0);
+                VALUES[i]
+            }
+        }
+    };
 }
 
-/// `best_effort` is another name of `sensor_data`.
-impl FromParam for InputQos {
-    fn from_param(v: &Value) -> Self {
-        match v.as_str() {
-            Some("reliable") => InputQos::Reliable,
-            _ => InputQos::SensorData,
-        }
-    }
-}
-
-impl FromParam for EmbeddedPrecision {
-    fn from_param(v: &Value) -> Self {
-        match v.as_str() {
-            Some("fp32") => EmbeddedPrecision::Fp32,
-            _ => EmbeddedPrecision::Int8,
-        }
-    }
-}
+choices!(Provider { "cpu" => Cpu, "cuda" => Cuda, "tensorrt" => Tensorrt });
+// `best_effort` is another name of `sensor_data`.
+choices!(InputQos { "sensor_data" => SensorData, "reliable" => Reliable, "best_effort" => SensorData });
+choices!(EmbeddedPrecision { "int8" => Int8, "fp32" => Fp32 });
 
 /// `threshold`: a negative value on the graph or the command line is "the model's" (`None`);
 /// the one place that reads that convention.
@@ -307,20 +302,20 @@ parameters! {
     pub struct Startup, STARTUP_DEFS {
         managed: bool = (Kind::Bool, "false", "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown"),
         model_path: Option<PathBuf> = (Kind::Str, "''", "exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision)"),
-        precision: EmbeddedPrecision = (Kind::Choice(&["int8", "fp32"]), "int8", "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own"),
+        precision: EmbeddedPrecision = (Kind::Choice(EmbeddedPrecision::NAMES), "int8", "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own"),
         onnxruntime_path: Option<PathBuf> = (Kind::Str, "''", "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy"),
-        execution_provider: Provider = (Kind::Choice(&["cpu", "cuda", "tensorrt"]), "cpu", "cpu, cuda or tensorrt (the last two need the cargo features of the same name)"),
+        execution_provider: Provider = (Kind::Choice(Provider::NAMES), "cpu", "cpu, cuda or tensorrt (the last two need the cargo features of the same name)"),
         threads: usize = (Kind::Int { min: 1, max: 256 }, "2", "ONNX Runtime intra-op threads"),
         input_height: usize = (Kind::Int { min: 64, max: 4096 }, "576", "model input height, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
         input_width: usize = (Kind::Int { min: 64, max: 4096 }, "1024", "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
         image_topics: Vec<String> = (Kind::StrList, "['/camera/image_raw']", "sensor_msgs/Image inputs"),
         compressed_topics: Vec<String> = (Kind::StrList, "[]", "sensor_msgs/CompressedImage inputs (JPEG, PNG)"),
         use_camera_info: bool = (Kind::Bool, "true", "subscribe to <camera>/camera_info beside each input for bearings"),
-        input_qos: InputQos = (Kind::Choice(&["sensor_data", "reliable", "best_effort"]), "sensor_data", "sensor_data (best effort) or reliable"),
+        input_qos: InputQos = (Kind::Choice(InputQos::NAMES), "sensor_data", "sensor_data (best effort) or reliable"),
         input_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "input history depth (keep last)"),
         max_input_pixels: u64 = (Kind::Int { min: 1, max: 1 << 34 }, "12582912", "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072"),
         max_message_bytes: usize = (Kind::Int { min: 1024, max: 1 << 32 }, "67108864", "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large"),
-        output_qos: InputQos = (Kind::Choice(&["sensor_data", "reliable", "best_effort"]), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
+        output_qos: InputQos = (Kind::Choice(InputQos::NAMES), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
         output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
         diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages"),
     }
@@ -588,6 +583,20 @@ mod tests {
 
     fn config(cmdline: &str) -> Result<NodeConfig, ParamError> {
         NodeConfig::from_args(&parse(cmdline.split_whitespace().map(String::from)).expect("args"))
+    }
+
+    #[test]
+    fn each_choice_reads_as_its_variant() {
+        let read = |name: &str| Value::String(name.into());
+        assert_eq!(
+            Provider::NAMES.iter().map(|n| Provider::from_param(&read(n))).collect::<Vec<_>>(),
+            [Provider::Cpu, Provider::Cuda, Provider::Tensorrt]
+        );
+        assert_eq!(InputQos::from_param(&read("best_effort")), InputQos::SensorData);
+        assert_eq!(InputQos::from_param(&read("reliable")), InputQos::Reliable);
+        assert_eq!(EmbeddedPrecision::from_param(&read("fp32")), EmbeddedPrecision::Fp32);
+        let c = config("--ros-args -p output_qos:=best_effort -p precision:=fp32").expect("config");
+        assert_eq!((c.startup.output_qos, c.startup.precision), (InputQos::SensorData, EmbeddedPrecision::Fp32));
     }
 
     #[test]
