@@ -91,9 +91,49 @@ impl MetricsAcc {
     }
 }
 
+/// [`MetricsAcc`] per camera view: how the score spreads over the views it averages.
+#[derive(Clone, Debug, Default)]
+pub struct ByView(std::collections::BTreeMap<String, MetricsAcc>);
+
+impl ByView {
+    pub fn add(&mut self, view: &str, c: &Counts) {
+        self.0.entry(view.to_string()).or_default().add(c);
+    }
+
+    /// Each view's mIoU (the mean IoU of its images).
+    pub fn mious(&self) -> std::collections::BTreeMap<String, f64> {
+        self.0.iter().map(|(v, acc)| (v.clone(), acc.metrics().miou)).collect()
+    }
+}
+
+/// The mean and the sample standard deviation (0 for fewer than two values).
+pub fn mean_and_spread(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mean = values.iter().sum::<f64>() / n;
+    let var = if values.len() < 2 { 0.0 } else { values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0) };
+    (mean, var.sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn views_are_scored_apart_and_spread_is_the_sample_deviation() {
+        let mut by = ByView::default();
+        let hit = Counts::of(&[1, 1, 0, 0], &[1, 1, 0, 0]);
+        let miss = Counts::of(&[1, 0, 0, 0], &[0, 1, 0, 0]);
+        by.add("a", &hit);
+        by.add("b", &miss);
+        by.add("b", &hit);
+        let m = by.mious();
+        assert_eq!((m["a"], m["b"]), (1.0, 0.5));
+        let (mean, sd) = mean_and_spread(&[1.0, 0.5]);
+        assert!((mean - 0.75).abs() < 1e-12 && (sd - 0.125f64.sqrt()).abs() < 1e-12, "{sd}");
+    }
 
     #[test]
     fn hand_computed_set() {

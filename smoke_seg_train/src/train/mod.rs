@@ -46,7 +46,7 @@ pub use config::{
     cpu_has_bf16, default_channels_last, BestBy, CropStage, HeadInit, LrSchedule, Target, TrainConfig, TrainPrecision,
 };
 pub use rows::EpochRow;
-use rows::{csv_header, csv_line, write_atomic};
+use rows::{csv_header, csv_line, per_view_csv, write_atomic};
 use run_data::{draw_item, same_size_runs};
 pub use run_data::{load_data, RunData};
 
@@ -94,6 +94,8 @@ pub struct Validation {
     pub human: Option<crate::metrics::Metrics>,
     /// Box supervision: the whole prediction against the human masks.
     pub detector: Option<crate::metrics::Metrics>,
+    /// The selection score (detector for box supervision, else human) per validation view.
+    pub by_view: BTreeMap<String, f64>,
 }
 
 /// What turns a chunk of draws into batches: crop, augmentation and stacking (one batch per
@@ -490,6 +492,7 @@ impl Trainer {
         let mut teacher = MetricsAcc::default();
         let mut human = MetricsAcc::default();
         let mut detector = MetricsAcc::default();
+        let mut by_view = crate::metrics::ByView::default();
         let mut any_human = false;
         let (mut loss_sum, mut n) = (0.0, 0usize);
         let boxsup = self.cfg.is_boxsup();
@@ -509,12 +512,14 @@ impl Trainer {
                     // A box-supervised network is a teacher: what counts is its mask inside the
                     // boxes (and, as a detector, its whole prediction).
                     if let Some(h) = &data.val_human[i] {
+                        let whole = counts(&p, h);
                         if boxsup {
-                            detector.add(&counts(&p, h));
+                            detector.add(&whole);
                             human.add(&counts(&(&p * b.masks.narrow(0, k as i64, 1)), h));
                         } else {
-                            human.add(&counts(&p, h));
+                            human.add(&whole);
                         }
+                        by_view.add(&data.val_view[i], &whole);
                         any_human = true;
                     }
                 }
@@ -525,6 +530,7 @@ impl Trainer {
             teacher: teacher.metrics(),
             human: any_human.then(|| human.metrics()),
             detector: (any_human && boxsup).then(|| detector.metrics()),
+            by_view: by_view.mious(),
         }
     }
 
@@ -571,6 +577,7 @@ impl Trainer {
             text += &(csv_line(r) + "\n");
         }
         write_atomic(&self.cfg.out.join("metrics.csv"), &text)?;
+        write_atomic(&self.cfg.out.join("per_view.csv"), &per_view_csv(&self.rows))?;
         let timing_path = self.cfg.out.join("timing.csv");
         let mut t = if timing_path.is_file() {
             std::fs::read_to_string(&timing_path).unwrap_or_default()
@@ -632,19 +639,23 @@ impl Trainer {
                 val_teacher: v.teacher,
                 val_human: v.human,
                 val_detector: v.detector,
+                val_by_view: v.by_view,
             };
             let score = row.score(self.cfg.best_by);
             let improved = self.best.is_none_or(|(_, s)| score > s);
             if improved {
                 self.best = Some((epoch, score));
             }
+            let (view_mean, view_sd) =
+                crate::metrics::mean_and_spread(&row.val_by_view.values().copied().collect::<Vec<_>>());
             eprintln!(
-                "epoch {epoch}: train loss {:.4}, val loss {:.4}, val mIoU {:.4} (teacher){}{}",
+                "epoch {epoch}: train loss {:.4}, val loss {:.4}, val mIoU {:.4} (teacher){}{}; over {} views {view_mean:.3} +- {view_sd:.3}{}",
                 row.train_loss,
                 row.val_loss,
                 row.val_teacher.miou,
-                row.val_human.as_ref().map(|h| format!(", {:.4} (human)", h.miou)).unwrap_or_default()
-                    + &row.val_detector.as_ref().map(|h| format!(", {:.4} (detector)", h.miou)).unwrap_or_default(),
+                row.val_human.as_ref().map(|h| format!(", {:.4} (human)", h.miou)).unwrap_or_default(),
+                row.val_detector.as_ref().map(|h| format!(", {:.4} (detector)", h.miou)).unwrap_or_default(),
+                row.val_by_view.len(),
                 if improved { ", best so far" } else { "" }
             );
             self.rows.push(row);

@@ -21,6 +21,9 @@ pub struct EpochRow {
     /// Box supervision: the whole prediction (not only inside the boxes) against the human masks.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val_detector: Option<crate::metrics::Metrics>,
+    /// The selection score's mIoU on each validation view (`per_view.csv`).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub val_by_view: std::collections::BTreeMap<String, f64>,
 }
 
 /// Loss terms as stored in a run's state: a null value (JSON has no NaN) reads back as NaN.
@@ -40,6 +43,20 @@ impl EpochRow {
         };
         human.map(|m| m.miou).unwrap_or(self.val_teacher.miou)
     }
+}
+
+/// `per_view.csv`: each epoch's selection mIoU on each validation view, then the views' mean and
+/// sample standard deviation (how much one view's luck moves the figure).
+pub(super) fn per_view_csv(rows: &[EpochRow]) -> String {
+    let mut text = String::from("epoch,view,miou\n");
+    for r in rows {
+        for (view, miou) in &r.val_by_view {
+            text += &format!("{},{view},{miou:.6}\n", r.epoch);
+        }
+        let (mean, sd) = crate::metrics::mean_and_spread(&r.val_by_view.values().copied().collect::<Vec<_>>());
+        text += &format!("{},mean,{mean:.6}\n{},sd,{sd:.6}\n", r.epoch, r.epoch);
+    }
+    text
 }
 
 pub(super) fn csv_header(row: &EpochRow) -> String {
@@ -75,4 +92,32 @@ pub(super) fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_view_rows_end_with_the_views_mean_and_spread_and_old_rows_read_without_views() {
+        let row = EpochRow {
+            epoch: 2,
+            train_loss: 0.5,
+            train_terms: vec![],
+            val_loss: 0.4,
+            val_teacher: crate::metrics::Metrics::default(),
+            val_human: None,
+            val_detector: None,
+            val_by_view: [("12".to_string(), 0.25), ("7".to_string(), 0.75)].into(),
+        };
+        assert_eq!(
+            per_view_csv(&[row.clone()]),
+            "epoch,view,miou\n2,12,0.250000\n2,7,0.750000\n2,mean,0.500000\n2,sd,0.353553\n"
+        );
+        // a run state written before per-view scores existed resumes
+        let mut json = serde_json::to_value(&row).expect("json");
+        json.as_object_mut().expect("object").remove("val_by_view");
+        let old: EpochRow = serde_json::from_value(json).expect("old row");
+        assert!(old.val_by_view.is_empty());
+    }
 }

@@ -19,6 +19,8 @@ pub struct RunData {
     pub val: Vec<Item>,
     /// Human masks of validation items, by position in `val`.
     pub val_human: Vec<Option<Tensor>>,
+    /// The camera view of each validation item (`views.csv`; "" when it has none).
+    pub val_view: Vec<String>,
     pub skipped: Vec<crate::data::Skipped>,
     pub val_on_train: bool,
     /// Smokeless images (empty targets), drawn `negative_share · train.len()` times an epoch.
@@ -112,6 +114,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
         None => (0..val.len()).map(|_| None).collect(),
         Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
     };
+    let val_view = val.iter().map(|it| views.get(&it.name).cloned().unwrap_or_default()).collect();
     let negatives = match cfg.negatives.is_empty() {
         true => Vec::new(),
         false => {
@@ -124,7 +127,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
             n
         }
     };
-    Ok(RunData { train: train_items, val, val_human, skipped, val_on_train, negatives })
+    Ok(RunData { train: train_items, val, val_human, val_view, skipped, val_on_train, negatives })
 }
 
 /// With human masks, validation images that have one come first (a `--max-val` subset then
