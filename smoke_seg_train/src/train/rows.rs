@@ -111,7 +111,7 @@ mod tests {
             val_by_view: [("12".to_string(), 0.25), ("7".to_string(), 0.75)].into(),
         };
         assert_eq!(
-            per_view_csv(&[row.clone()]),
+            per_view_csv(std::slice::from_ref(&row)),
             "epoch,view,miou\n2,12,0.250000\n2,7,0.750000\n2,mean,0.500000\n2,sd,0.353553\n"
         );
         // a run state written before per-view scores existed resumes
