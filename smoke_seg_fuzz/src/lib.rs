@@ -13,6 +13,7 @@
 //! | `compressed_bytes` | PNG or JPEG bytes, the format named or sniffed |
 //! | `params_yaml` | the node's `--params-file` |
 //! | `bag` | a rosbag2 bag: its `.mcap` file, alone or with a `metadata.yaml`, replayed as `smoke_seg replay` reads it |
+//! | `service_requests_cdr` | a request to one of the node's services (the first byte picks which: the six `rcl_interfaces` parameter services, `lifecycle_msgs` ChangeState, GetState), CDR as RustDDS decodes it; a `set_parameters` request's values then go through the parameter table's checks |
 
 use std::path::PathBuf;
 
@@ -35,7 +36,7 @@ pub const LIMITS: InputLimits = InputLimits { max_pixels: 1 << 20, max_bytes: 8 
 pub type Target = (&'static str, fn(&[u8]));
 
 /// Every target, by the name `make fuzz` and `fuzz/fuzz_targets/` use.
-pub const TARGETS: [Target; 7] = [
+pub const TARGETS: [Target; 8] = [
     ("image_cdr", image_cdr),
     ("compressed_cdr", compressed_cdr),
     ("camera_info_cdr", camera_info_cdr),
@@ -43,6 +44,7 @@ pub const TARGETS: [Target; 7] = [
     ("compressed_bytes", compressed_bytes),
     ("params_yaml", params_yaml),
     ("bag", bag),
+    ("service_requests_cdr", service_requests_cdr),
 ];
 
 /// The pixels decoded, carried through pre-processing and the overlay's copy, as the node does.
@@ -184,6 +186,40 @@ fn read_bag(path: &std::path::Path) {
         }
         Ok(())
     });
+}
+
+/// Decodes CDR (its encapsulation header, then the body) as the service servers do.
+fn cdr<T: serde::de::DeserializeOwned>(data: &[u8]) -> Option<T> {
+    let (head, body) = data.split_first_chunk::<4>()?;
+    let decoded = match head[1] {
+        1 => cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body),
+        _ => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(body),
+    };
+    decoded.ok().map(|(v, _)| v)
+}
+
+pub fn service_requests_cdr(data: &[u8]) {
+    use ros2_client::rcl_interfaces as rcl;
+    let Some((&which, rest)) = data.split_first() else { return };
+    match which % 7 {
+        0 => drop(cdr::<rcl::GetParametersRequest>(rest)),
+        1 => drop(cdr::<rcl::GetParameterTypesRequest>(rest)),
+        2 => {
+            let args = smoke_seg_node::ros_args::parse(Vec::<String>::new());
+            let cfg = args.ok().and_then(|a| smoke_seg_node::params::NodeConfig::from_args(&a).ok());
+            if let (Some(req), Some(cfg)) = (cdr::<rcl::SetParametersRequest>(rest), cfg) {
+                let live = smoke_seg_node::live_params::LiveParams::new(cfg.tunables);
+                live.mark_started();
+                for p in req.parameter {
+                    let _ = live.apply(&p.name, &ros2_client::parameters::ParameterValue::from(p.value));
+                }
+            }
+        }
+        3 => drop(cdr::<rcl::ListParametersRequest>(rest)),
+        4 => drop(cdr::<rcl::DescribeParametersRequest>(rest)),
+        5 => drop(smoke_seg_msgs::decode::<smoke_seg_msgs::lifecycle_msgs::ChangeStateRequest>(rest)),
+        _ => drop(smoke_seg_msgs::decode::<smoke_seg_msgs::lifecycle_msgs::EmptyRequest>(rest)),
+    }
 }
 
 /// Deterministic variations of seed inputs (xorshift64*): bit flips, bytes and 32-bit words set

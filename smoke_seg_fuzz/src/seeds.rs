@@ -15,6 +15,7 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
         "compressed_bytes" => compressed().into_iter().enumerate().map(|(i, m)| prefixed(i as u8, &m.data)).collect(),
         "params_yaml" => params(),
         "bag" => bags(),
+        "service_requests_cdr" => service_requests(),
         _ => Vec::new(),
     }
 }
@@ -168,4 +169,50 @@ fn rewrite_file_name(meta: &[u8]) -> Vec<u8> {
         .collect::<Vec<_>>()
         .join("\n")
         .into_bytes()
+}
+
+/// CDR of a value with the little-endian encapsulation header.
+fn cdr_of<T: serde::Serialize>(v: &T) -> Vec<u8> {
+    let mut out = vec![0, 1, 0, 0];
+    out.extend(cdr_encoding::to_vec::<T, byteorder::LittleEndian>(v).unwrap_or_default());
+    out
+}
+
+/// One request of each service kind `service_requests_cdr` reads (its first byte the kind).
+fn service_requests() -> Vec<Vec<u8>> {
+    use ros2_client::parameters::raw;
+    use ros2_client::rcl_interfaces as rcl;
+    let names = || vec!["threshold".to_string(), "confirm_k".to_string(), "nope".to_string()];
+    let value = |ptype: u8, int_value: i64, double_value: f64, string_value: &str| raw::ParameterValue {
+        ptype,
+        boolean_value: false,
+        int_value,
+        double_value,
+        string_value: string_value.into(),
+        byte_array: vec![],
+        bool_array: vec![],
+        int_array: vec![],
+        double_array: vec![],
+        string_array: vec![],
+    };
+    let set = rcl::SetParametersRequest {
+        parameter: vec![
+            raw::Parameter { name: "confirm_k".into(), value: value(2, 2, 0.0, "") },
+            raw::Parameter { name: "threshold".into(), value: value(3, 0, 0.4, "") },
+            raw::Parameter { name: "input_qos".into(), value: value(4, 0, 0.0, "reliable") },
+        ],
+    };
+    let change = smoke_seg_msgs::lifecycle_msgs::ChangeStateRequest::default();
+    vec![
+        prefixed(0, &cdr_of(&rcl::GetParametersRequest { names: names() })),
+        prefixed(1, &cdr_of(&rcl::GetParameterTypesRequest { names: names() })),
+        prefixed(2, &cdr_of(&set)),
+        prefixed(3, &cdr_of(&rcl::ListParametersRequest { prefixes: vec!["alert".into()], depth: 0 })),
+        prefixed(4, &cdr_of(&rcl::DescribeParametersRequest { names: names() })),
+        prefixed(5, &smoke_seg_msgs::encode(&change).unwrap_or_default()),
+        prefixed(
+            6,
+            &smoke_seg_msgs::encode(&smoke_seg_msgs::lifecycle_msgs::EmptyRequest::default()).unwrap_or_default(),
+        ),
+    ]
 }

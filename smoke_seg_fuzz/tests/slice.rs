@@ -100,6 +100,11 @@ fn bag() {
 }
 
 #[test]
+fn service_requests_cdr() {
+    slice("service_requests_cdr");
+}
+
+#[test]
 fn the_mutator_is_deterministic_and_changes_its_input() {
     let seed = b"0123456789abcdef".to_vec();
     let (mut a, mut b) = (Mutator::new(7), Mutator::new(7));

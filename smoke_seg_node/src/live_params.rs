@@ -91,8 +91,9 @@ impl LiveParams {
         t.set(name, &from_ros(value)).map_err(|e| e.to_string())
     }
 
-    /// Applies a checked set.
-    fn apply(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
+    /// Applies a set once it passes the table's checks (as `ros2 param set` does through the
+    /// node's callback), or says why not.
+    pub fn apply(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
         if !self.started.load(Ordering::SeqCst) {
             return Ok(());
         }
