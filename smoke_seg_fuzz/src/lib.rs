@@ -85,12 +85,16 @@ pub fn camera_info_cdr(data: &[u8]) {
 }
 
 /// `raw_image`'s header: width and height (2 bytes each, little-endian), step padding, the
-/// encoding (an index into [`ENCODINGS`], or a name in the bytes that follow), byte order and
-/// whether the pixels are cut to the layout's length; then the pixels.
+/// encoding (an index into [`ENCODINGS`], or a name in the bytes that follow), byte order, and
+/// a byte of flags (bit 0: the pixels as given rather than repeated to the layout's length;
+/// bit 1: sides up to 1100 rather than 260); then the pixels.
 pub fn raw_image(data: &[u8]) {
     let Some((head, rest)) = data.split_first_chunk::<8>() else { return };
-    let width = u32::from(u16::from_le_bytes([head[0], head[1]]) % 1100);
-    let height = u32::from(u16::from_le_bytes([head[2], head[3]]) % 1100);
+    // mostly small frames (fast cases); with bit 1 of the last header byte up to 1100 on a side,
+    // past the pixel limit
+    let side = if head[7] & 2 == 0 { 260 } else { 1100 };
+    let width = u32::from(u16::from_le_bytes([head[0], head[1]]) % side);
+    let height = u32::from(u16::from_le_bytes([head[2], head[3]]) % side);
     let (encoding, pixels) = match ENCODINGS.get(usize::from(head[5])) {
         Some(e) => ((*e).to_string(), rest),
         None => {

@@ -151,13 +151,44 @@ impl BagSource {
 /// of its size (the MCAP reader sizes its buffers by what a record's header claims).
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
+/// Whether the length-prefixed fields of a schema, channel or message record lie within it:
+/// schema: id, name, encoding, data; channel: id, schema id, topic, message encoding, a map of
+/// strings; message: four fixed fields, then its data.
+fn fields_fit(opcode: u8, body: &[u8]) -> bool {
+    let len_at = |at: usize| -> Option<usize> {
+        let b: [u8; 4] = body.get(at..at + 4)?.try_into().ok()?;
+        usize::try_from(u32::from_le_bytes(b)).ok()
+    };
+    // a u32 length and that many bytes at `at`, within `end`: where the next field starts
+    let field = |at: usize, end: usize| -> Option<usize> {
+        let next = at.checked_add(4)?.checked_add(len_at(at)?)?;
+        (next <= end).then_some(next)
+    };
+    let end = body.len();
+    match opcode {
+        mcap::records::op::SCHEMA => field(2, end).and_then(|a| field(a, end)).and_then(|a| field(a, end)).is_some(),
+        mcap::records::op::CHANNEL => field(4, end).and_then(|a| field(a, end)).is_some_and(|map| {
+            let Some(map_end) = field(map, end) else { return false };
+            let mut at = map + 4;
+            while at < map_end {
+                match field(at, map_end) {
+                    Some(next) => at = next,
+                    None => return false,
+                }
+            }
+            true
+        }),
+        _ => end >= 22,
+    }
+}
+
 /// Every message of one MCAP file's bytes, in order, through `f`: how many, and `Err` with the
 /// damage that stopped the reading (the messages before it were delivered).
 fn read_messages<E>(
     bytes: &[u8],
     f: &mut impl FnMut(BagMessage) -> Result<(), E>,
 ) -> (u64, Result<Result<(), E>, String>) {
-    use mcap::records::Record;
+    use mcap::records::{op, Record};
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES).with_validate_chunk_crcs(true),
@@ -175,10 +206,20 @@ fn read_messages<E>(
                 pos += take;
                 continue;
             }
-            Ok(LinearReadEvent::Record { opcode, data }) => match mcap::parse_record(opcode, data) {
-                Ok(r) => r.into_owned(),
-                Err(e) => return (n, Err(e.to_string())),
-            },
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                // only the records replay uses are parsed, and only once their length-prefixed
+                // fields fit the record (the parser reserves what a prefix claims)
+                if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+                    continue;
+                }
+                if !fields_fit(opcode, data) {
+                    return (n, Err(format!("a record (opcode {opcode:#04x}) has a field longer than itself")));
+                }
+                match mcap::parse_record(opcode, data) {
+                    Ok(r) => r.into_owned(),
+                    Err(e) => return (n, Err(e.to_string())),
+                }
+            }
         };
         match record {
             Record::Schema { header, data } => {
@@ -429,5 +470,35 @@ mod tests {
         big[at + 9 + 16..at + 9 + 24].copy_from_slice(&(1u64 << 30).to_le_bytes());
         let (_, _, outcome) = count(&big);
         assert!(outcome.is_err(), "{outcome:?}");
+    }
+
+    #[test]
+    fn a_string_longer_than_its_record_is_damage_not_an_allocation_of_its_claimed_size() {
+        // a channel record: id, schema id, topic (claiming 2.5 GB), message encoding, metadata
+        let mut channel = vec![1, 0, 1, 0];
+        channel.extend_from_slice(&2_560_527_731u32.to_le_bytes());
+        channel.extend_from_slice(b"/cam");
+        assert!(!fields_fit(0x04, &channel));
+        let mut ok = vec![1, 0, 1, 0];
+        for s in [&b"/cam"[..], b"cdr"] {
+            ok.extend_from_slice(&(s.len() as u32).to_le_bytes());
+            ok.extend_from_slice(s);
+        }
+        ok.extend_from_slice(&0u32.to_le_bytes());
+        assert!(fields_fit(0x04, &ok), "a sound channel");
+        let mut bad_map = ok.clone();
+        let n = bad_map.len();
+        bad_map[n - 4..].copy_from_slice(&9u32.to_le_bytes());
+        bad_map.extend_from_slice(&[5, 0, 0, 0, b'k']);
+        assert!(!fields_fit(0x04, &bad_map), "a map entry longer than the map");
+        // a schema: id, name, encoding, data
+        let mut schema = vec![1, 0];
+        for s in [&b"sensor_msgs/msg/Image"[..], b"ros2msg", b"uint32 height"] {
+            schema.extend_from_slice(&(s.len() as u32).to_le_bytes());
+            schema.extend_from_slice(s);
+        }
+        assert!(fields_fit(0x03, &schema));
+        let n = schema.len();
+        assert!(!fields_fit(0x03, &schema[..n - 1]), "data cut short");
     }
 }
