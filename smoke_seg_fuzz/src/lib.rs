@@ -181,6 +181,9 @@ pub fn bag(data: &[u8]) {
 
 fn read_bag(path: &std::path::Path) {
     let Ok(mut source) = smoke_seg_node::bag::BagSource::open(path) else { return };
+    // 16 MiB records: what the seeds hold many times over, and a case that claims the default
+    // 256 MiB would spend its time zeroing the buffer
+    source.record_limit = 16 << 20;
     let _ = source.scan();
     let _ = source.for_each(|m| -> Result<(), ()> {
         if smoke_seg_node::replay::is_image_type(&m.type_name) {

@@ -63,6 +63,8 @@ pub struct BagSource {
     pub path: PathBuf,
     pub files: Vec<PathBuf>,
     pub damage: Vec<Damage>,
+    /// The longest record read ([`MAX_RECORD_BYTES`] unless set lower).
+    pub record_limit: usize,
 }
 
 impl BagSource {
@@ -71,7 +73,8 @@ impl BagSource {
             return Err(BagError::NotFound(path.into()));
         }
         if path.is_file() {
-            return Ok(BagSource { path: path.into(), files: vec![path.into()], damage: vec![] });
+            let files = vec![path.into()];
+            return Ok(BagSource { path: path.into(), files, damage: vec![], record_limit: MAX_RECORD_BYTES });
         }
         let meta = path.join("metadata.yaml");
         let mut damage = Vec::new();
@@ -104,7 +107,7 @@ impl BagSource {
                 missing: if missing.is_empty() { "none listed".into() } else { missing },
             });
         }
-        Ok(BagSource { path: path.into(), files, damage })
+        Ok(BagSource { path: path.into(), files, damage, record_limit: MAX_RECORD_BYTES })
     }
 
     /// One pass over the bag: each topic's type and message count, and the first and last log
@@ -134,7 +137,7 @@ impl BagSource {
         for file in self.files.clone() {
             let bytes =
                 std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
-            let (n, outcome) = read_messages(&bytes, &mut f);
+            let (n, outcome) = read_messages(&bytes, self.record_limit, &mut f);
             match outcome {
                 Ok(Ok(())) => {}
                 Ok(Err(e)) => return Ok(Err(e)),
@@ -186,12 +189,13 @@ fn fields_fit(opcode: u8, body: &[u8]) -> bool {
 /// damage that stopped the reading (the messages before it were delivered).
 fn read_messages<E>(
     bytes: &[u8],
+    record_limit: usize,
     f: &mut impl FnMut(BagMessage) -> Result<(), E>,
 ) -> (u64, Result<Result<(), E>, String>) {
     use mcap::records::{op, Record};
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES).with_validate_chunk_crcs(true),
+        LinearReaderOptions::default().with_record_length_limit(record_limit).with_validate_chunk_crcs(true),
     );
     let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
     let mut channels: BTreeMap<u16, (String, u16)> = BTreeMap::new();
@@ -444,7 +448,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let count = |bytes: &[u8]| {
             let mut seen = 0;
-            let (n, outcome) = read_messages(bytes, &mut |_m: BagMessage| -> Result<(), ()> {
+            let (n, outcome) = read_messages(bytes, MAX_RECORD_BYTES, &mut |_m: BagMessage| -> Result<(), ()> {
                 seen += 1;
                 Ok(())
             });
