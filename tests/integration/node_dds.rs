@@ -111,6 +111,7 @@ fn rclpy_fastdds_malformed_messages_are_counted_and_good_ones_answered() -> Resu
         assert_eq!(d[format!("bad_{kind}")], "1", "diagnostics count {kind}: {d}");
     }
     assert_eq!(d["bad_inputs"], "5");
+    assert_eq!(d["unknown_encodings"], "yuv411", "the refused encoding is named: {d}");
     // the node's own records also go to /rosout (rcl_interfaces/msg/Log): WARN is 30
     let rosout = report["rosout"].as_array().expect("rosout");
     assert!(

@@ -101,7 +101,7 @@ def main():
         def bad_messages():
             b = Image(height=4, width=4, encoding="bgr8", step=12, data=bytes(10))  # step/size/data disagree
             yield "bad_layout", pub_img, b
-            yield "unknown_encoding", pub_img, Image(height=2, width=2, encoding="yuv422", step=4, data=bytes(8))
+            yield "unknown_encoding", pub_img, Image(height=2, width=2, encoding="yuv411", step=4, data=bytes(8))
             yield "zero_size", pub_img, Image(height=0, width=0, encoding="bgr8", step=0, data=b"")
             yield "corrupt_compressed", pub_cmp, CompressedImage(format="jpeg", data=b"\xff\xd8\xff\xe0garbage")
             yield "too_large", pub_cmp, CompressedImage(format="png", data=png_bomb(12000, 12000))
