@@ -3,8 +3,9 @@
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
 # applies after it and wins. While the node runs, `ros2 param set` changes threshold,
 # min_area_fraction, confirm_k, confirm_n, track_min_overlap, alert_clear_after, alert_min_score,
-# alert_require_change, nominal_hfov_deg, camera_rectified and publish_overlay (from the next
-# frame); the others are read-only then.
+# alert_require_change, nominal_hfov_deg, camera_rectified, publish_overlay and the geolocation
+# ones from pose_tolerance to location_max_bearings (from the next frame); the others are
+# read-only then.
 /**:
   ros__parameters:
     # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
@@ -71,3 +72,40 @@
     publish_overlay: true
     # Seconds between /diagnostics messages.
     diagnostics_period: 1.0
+    # Geolocation (docs/geolocation.md): the vehicle's pose for the plume bases' world bearings
+    # (~/bearings) and each confirmed track's location (~/fire_location, and in ~/alert).
+    # pose_source: none, navsat_imu (navsat_topic sensor_msgs/NavSatFix + orientation_topic
+    # sensor_msgs/Imu), navsat_quaternion (orientation_topic geometry_msgs/QuaternionStamped),
+    # odometry (local_pose_topic nav_msgs/Odometry) or pose_stamped (geometry_msgs/PoseStamped),
+    # the local ones in ENU at the datum. Orientations: of the vehicle body (FLU) in ENU (REP-145).
+    pose_source: none
+    navsat_topic: '/fix'
+    orientation_topic: '/imu/data'
+    local_pose_topic: '/odom'
+    datum_latitude: 0.0
+    datum_longitude: 0.0
+    datum_altitude: 0.0
+    # An image's pose is interpolated from samples within pose_tolerance seconds of its stamp;
+    # none that near: no bearing or location for it, and /diagnostics says so.
+    pose_tolerance: 0.1
+    # The camera's mounting on the body: roll, pitch (positive looks down), yaw (positive left),
+    # degrees; its position on the body (forward, left, up), metres.
+    mount_roll_deg: 0.0
+    mount_pitch_deg: 0.0
+    mount_yaw_deg: 0.0
+    mount_x: 0.0
+    mount_y: 0.0
+    mount_z: 0.0
+    # Standard deviations the locations' covariances are propagated from: the plume base's pixel,
+    # the attitude (roll and pitch; heading), the position (horizontal; vertical).
+    pixel_sigma: 2.0
+    tilt_sigma_deg: 0.5
+    heading_sigma_deg: 2.0
+    position_sigma_horizontal: 3.0
+    position_sigma_vertical: 5.0
+    # The terrain (flat, WGS84 ellipsoid altitude) one view's ray meets, and the prior of a
+    # triangulated track's height; its standard deviation.
+    ground_altitude: 0.0
+    ground_sigma: 20.0
+    # Bearings kept per track (the newest) for its location.
+    location_max_bearings: 200

@@ -10,6 +10,10 @@ find_package(sensor_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SmokeDetection.msg"
   "msg/SmokeDetectionArray.msg"
+  "msg/SmokeBearing.msg"
+  "msg/SmokeBearingArray.msg"
+  "msg/SmokeLocation.msg"
+  "msg/SmokeLocationArray.msg"
   "msg/SmokeAlert.msg"
   DEPENDENCIES builtin_interfaces std_msgs sensor_msgs
 )

@@ -20,3 +20,6 @@ uint32 track_id
 # first seen.
 float32 area_fraction
 float32 start_area_fraction
+# Whether the alerting track has been located (a pose matched its images), and where.
+bool located
+SmokeLocation location

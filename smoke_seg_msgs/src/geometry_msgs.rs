@@ -1,9 +1,10 @@
-//! The `geometry_msgs` parts that `vision_msgs` embeds.
+//! The `geometry_msgs` parts that `vision_msgs` embeds, and the poses a vehicle publishes.
 
 use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
 
 use crate::ros_message;
+use crate::std_msgs::Header;
 
 /// `geometry_msgs/msg/Point`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -50,5 +51,53 @@ ros_message!(PoseWithCovariance, "geometry_msgs", "PoseWithCovariance");
 impl Default for PoseWithCovariance {
     fn default() -> Self {
         PoseWithCovariance { pose: Pose::default(), covariance: [0.0; 36] }
+    }
+}
+
+/// `geometry_msgs/msg/Vector3`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+ros_message!(Vector3, "geometry_msgs", "Vector3");
+
+/// `geometry_msgs/msg/PoseStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+ros_message!(PoseStamped, "geometry_msgs", "PoseStamped");
+
+/// `geometry_msgs/msg/QuaternionStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct QuaternionStamped {
+    pub header: Header,
+    pub quaternion: Quaternion,
+}
+ros_message!(QuaternionStamped, "geometry_msgs", "QuaternionStamped");
+
+/// `geometry_msgs/msg/Twist`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    pub linear: Vector3,
+    pub angular: Vector3,
+}
+ros_message!(Twist, "geometry_msgs", "Twist");
+
+/// `geometry_msgs/msg/TwistWithCovariance`: `float64[36] covariance`, row-major 6x6.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    #[serde(with = "BigArray")]
+    pub covariance: [f64; 36],
+}
+ros_message!(TwistWithCovariance, "geometry_msgs", "TwistWithCovariance");
+
+impl Default for TwistWithCovariance {
+    fn default() -> Self {
+        TwistWithCovariance { twist: Twist::default(), covariance: [0.0; 36] }
     }
 }

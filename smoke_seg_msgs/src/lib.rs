@@ -14,6 +14,7 @@ pub mod cdr;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod lifecycle_msgs;
+pub mod nav_msgs;
 pub mod schema;
 pub mod sensor_msgs;
 pub mod smoke_seg_msgs;
@@ -71,6 +72,10 @@ pub(crate) use ros_message;
 pub const PROJECT_MSG_DEFINITIONS: &[(&str, &str)] = &[
     ("smoke_seg_msgs/msg/SmokeDetection", include_str!("../msg/SmokeDetection.msg")),
     ("smoke_seg_msgs/msg/SmokeDetectionArray", include_str!("../msg/SmokeDetectionArray.msg")),
+    ("smoke_seg_msgs/msg/SmokeBearing", include_str!("../msg/SmokeBearing.msg")),
+    ("smoke_seg_msgs/msg/SmokeBearingArray", include_str!("../msg/SmokeBearingArray.msg")),
+    ("smoke_seg_msgs/msg/SmokeLocation", include_str!("../msg/SmokeLocation.msg")),
+    ("smoke_seg_msgs/msg/SmokeLocationArray", include_str!("../msg/SmokeLocationArray.msg")),
     ("smoke_seg_msgs/msg/SmokeAlert", include_str!("../msg/SmokeAlert.msg")),
 ];
 

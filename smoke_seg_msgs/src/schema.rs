@@ -18,6 +18,24 @@ const STANDARD: &[(&str, &str)] = &[
     ("geometry_msgs/Quaternion", "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"),
     ("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"),
     ("geometry_msgs/PoseWithCovariance", "geometry_msgs/Pose pose\nfloat64[36] covariance\n"),
+    ("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
+    ("geometry_msgs/PoseStamped", "std_msgs/Header header\ngeometry_msgs/Pose pose\n"),
+    ("geometry_msgs/QuaternionStamped", "std_msgs/Header header\ngeometry_msgs/Quaternion quaternion\n"),
+    ("geometry_msgs/Twist", "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n"),
+    ("geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist twist\nfloat64[36] covariance\n"),
+    (
+        "nav_msgs/Odometry",
+        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+    ),
+    ("sensor_msgs/NavSatStatus", "int8 status\nuint16 service\n"),
+    (
+        "sensor_msgs/NavSatFix",
+        "std_msgs/Header header\nsensor_msgs/NavSatStatus status\nfloat64 latitude\nfloat64 longitude\nfloat64 altitude\nfloat64[9] position_covariance\nuint8 position_covariance_type\n",
+    ),
+    (
+        "sensor_msgs/Imu",
+        "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
+    ),
     ("diagnostic_msgs/KeyValue", "string key\nstring value\n"),
     ("diagnostic_msgs/DiagnosticStatus", "byte level\nstring name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values\n"),
     ("diagnostic_msgs/DiagnosticArray", "std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n"),
@@ -129,5 +147,17 @@ mod tests {
             assert!(v.contains(&format!("MSG: {dep}\n")), "{dep}");
         }
         assert!(mcap_schema("std_msgs/msg/String").is_none());
+        for (ty, deps) in [
+            ("sensor_msgs/msg/NavSatFix", &["sensor_msgs/NavSatStatus", "std_msgs/Header"][..]),
+            ("sensor_msgs/msg/Imu", &["geometry_msgs/Quaternion", "geometry_msgs/Vector3"][..]),
+            ("nav_msgs/msg/Odometry", &["geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Pose"][..]),
+            ("smoke_seg_msgs/msg/SmokeAlert", &["smoke_seg_msgs/SmokeLocation", "builtin_interfaces/Time"][..]),
+            ("smoke_seg_msgs/msg/SmokeBearingArray", &["smoke_seg_msgs/SmokeBearing"][..]),
+        ] {
+            let s = mcap_schema(ty).expect("known");
+            for dep in deps {
+                assert!(s.contains(&format!("MSG: {dep}\n")), "{dep} in {ty}");
+            }
+        }
     }
 }

@@ -1,7 +1,8 @@
-//! `sensor_msgs`: camera images and calibration.
+//! `sensor_msgs`: camera images and calibration, satellite fixes and IMU orientation.
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry_msgs::{Quaternion, Vector3};
 use crate::ros_message;
 use crate::std_msgs::Header;
 
@@ -61,3 +62,45 @@ pub struct CameraInfo {
     pub roi: RegionOfInterest,
 }
 ros_message!(CameraInfo, "sensor_msgs", "CameraInfo");
+
+/// `sensor_msgs/msg/NavSatStatus`: `status` -2 unknown, -1 no fix, 0 fix, 1 SBAS, 2 GBAS.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NavSatStatus {
+    pub status: i8,
+    pub service: u16,
+}
+ros_message!(NavSatStatus, "sensor_msgs", "NavSatStatus");
+
+impl NavSatStatus {
+    /// `STATUS_NO_FIX`.
+    pub const STATUS_NO_FIX: i8 = -1;
+}
+
+/// `sensor_msgs/msg/NavSatFix`: WGS84 degrees, metres above the ellipsoid; the position
+/// covariance in ENU m², row-major; `position_covariance_type` 0 unknown, 1 approximated,
+/// 2 diagonal known, 3 known.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatFix {
+    pub header: Header,
+    pub status: NavSatStatus,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: [f64; 9],
+    pub position_covariance_type: u8,
+}
+ros_message!(NavSatFix, "sensor_msgs", "NavSatFix");
+
+/// `sensor_msgs/msg/Imu`: the orientation of the IMU's frame; covariances row-major 3x3
+/// (`orientation_covariance[0] = -1`: no orientation).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quaternion,
+    pub orientation_covariance: [f64; 9],
+    pub angular_velocity: Vector3,
+    pub angular_velocity_covariance: [f64; 9],
+    pub linear_acceleration: Vector3,
+    pub linear_acceleration_covariance: [f64; 9],
+}
+ros_message!(Imu, "sensor_msgs", "Imu");

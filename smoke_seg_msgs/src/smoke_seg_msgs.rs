@@ -55,5 +55,55 @@ pub struct SmokeAlert {
     pub track_id: u32,
     pub area_fraction: f32,
     pub start_area_fraction: f32,
+    pub located: bool,
+    pub location: SmokeLocation,
 }
 ros_message!(SmokeAlert, "smoke_seg_msgs", "SmokeAlert");
+
+/// `smoke_seg_msgs/msg/SmokeBearing`: one plume base's ray in the world.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SmokeBearing {
+    pub track_id: u32,
+    pub confirmed: bool,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub azimuth: f64,
+    pub elevation: f64,
+    pub sigma: f64,
+}
+ros_message!(SmokeBearing, "smoke_seg_msgs", "SmokeBearing");
+
+/// `smoke_seg_msgs/msg/SmokeBearingArray`: the world bearings of one image's regions.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SmokeBearingArray {
+    pub header: Header,
+    pub bearings: Vec<SmokeBearing>,
+}
+ros_message!(SmokeBearingArray, "smoke_seg_msgs", "SmokeBearingArray", |m| 64 + m.bearings.len() * 64);
+
+/// `smoke_seg_msgs/msg/SmokeLocation`: one fire's estimated position.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SmokeLocation {
+    pub header: Header,
+    pub track_id: u32,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: [f64; 9],
+    pub triangulated: bool,
+    pub bearings: u32,
+    pub rejected: u32,
+    pub baseline: f64,
+    pub rms_miss: f64,
+    pub range: f64,
+}
+ros_message!(SmokeLocation, "smoke_seg_msgs", "SmokeLocation");
+
+/// `smoke_seg_msgs/msg/SmokeLocationArray`: every fire located.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SmokeLocationArray {
+    pub header: Header,
+    pub locations: Vec<SmokeLocation>,
+}
+ros_message!(SmokeLocationArray, "smoke_seg_msgs", "SmokeLocationArray", |m| 64 + m.locations.len() * 160);

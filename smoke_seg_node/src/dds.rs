@@ -42,16 +42,25 @@ pub(crate) fn input_qos(cfg: &NodeConfig) -> QosProfile {
     }
 }
 
+/// A publisher of the node's topic `name` (resolved and remapped by `cfg`).
 pub(crate) fn publisher<M: RosMessage>(
     node: &mut Node,
     cfg: &NodeConfig,
     name: &str,
     qos: &QosProfile,
 ) -> Result<Publisher<M>> {
-    let resolved = cfg.topic(name);
+    publisher_resolved(node, &cfg.topic(name), qos)
+}
+
+/// A publisher of the fully resolved topic `resolved`.
+pub(crate) fn publisher_resolved<M: RosMessage>(
+    node: &mut Node,
+    resolved: &str,
+    qos: &QosProfile,
+) -> Result<Publisher<M>> {
     let topic = node
         .create_topic(
-            &Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
+            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
             type_name::<M>(),
             qos,
         )

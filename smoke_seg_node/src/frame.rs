@@ -9,7 +9,8 @@ use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, Trac
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::std_msgs::Header;
 
-use crate::messages::{frame_messages, BearingSource, FrameMessages};
+use crate::locate::{locate_config, LocateConfig, Locator, PoseBuffer, PoseMissing, VehiclePose, WorldBearing};
+use crate::messages::{frame_messages, BearingSource, FrameMessages, Located};
 use crate::params::{NodeConfig, Tunables};
 
 /// Everything known about one processed frame.
@@ -67,7 +68,13 @@ pub struct FrameProcessor {
     /// The last camera_info refused, logged once until it changes.
     camera_error: Option<CameraError>,
     model_name: String,
+    /// One per input (track ids are per input).
+    locators: Vec<Locator>,
+    locate: LocateConfig,
 }
+
+/// An image's pose: geolocation off (no `pose_source`), none matched, or the vehicle's.
+pub type PoseAt = Option<Result<VehiclePose, PoseMissing>>;
 
 impl FrameProcessor {
     /// For a model whose recommended threshold is `model_threshold`, with `cfg`'s settings.
@@ -84,6 +91,8 @@ impl FrameProcessor {
             camera_rectified: t.camera_rectified,
             camera_error: None,
             model_name,
+            locators: (0..inputs.max(1)).map(|_| Locator::default()).collect(),
+            locate: locate_config(t),
         }
     }
 
@@ -92,9 +101,15 @@ impl FrameProcessor {
         self.post = post_config(t, self.model_threshold);
         self.nominal_hfov = t.nominal_hfov_deg.to_radians();
         self.camera_rectified = t.camera_rectified;
+        self.locate = locate_config(t);
         for f in &mut self.filters {
             f.set_config(temporal_config(t));
         }
+    }
+
+    /// The pose of an image stamped `header` from `poses`, within `pose_tolerance`.
+    pub fn pose_at(&self, poses: &PoseBuffer, header: &Header) -> Result<VehiclePose, PoseMissing> {
+        poses.at(header.stamp.as_nanos(), self.locate.pose_tolerance_s)
     }
 
     pub fn model_name(&self) -> &str {
@@ -102,7 +117,8 @@ impl FrameProcessor {
     }
 
     /// Processes one frame of input `input` (its probabilities at model resolution); the mask
-    /// and boxes are at the camera frame's size.
+    /// and boxes are at the camera frame's size. With a pose, the regions' bearings go into the
+    /// world and the confirmed tracks are located.
     pub fn process(
         &mut self,
         input: usize,
@@ -110,15 +126,51 @@ impl FrameProcessor {
         pixels: &Pixels<'_>,
         prob: ArrayView2<'_, f32>,
         camera_info: Option<&CameraInfo>,
+        pose: &PoseAt,
     ) -> ProcessedFrame {
         let (w, h) = pixels.frame_size;
         let segmentation = segment(prob, w, h, &self.post);
-        let last = self.filters.len() - 1;
-        let filter = &mut self.filters[input.min(last)];
-        let (tracks, alert) = filter.update(header.stamp.as_nanos(), &segmentation.regions);
+        let input = input.min(self.filters.len() - 1);
+        let (tracks, alert) = self.filters[input].update(header.stamp.as_nanos(), &segmentation.regions);
         let bearing = self.bearing_source(camera_info, w, h);
-        let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
+        let located = match pose {
+            Some(Ok(pose)) => Some(self.locate(input, header, &segmentation, &tracks, &bearing, pose)),
+            _ => None,
+        };
+        let alert_location = self.locators[input].location_of(alert.track_id).filter(|_| alert.active).cloned();
+        let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name)
+            .with_location(located, alert_location);
         ProcessedFrame { segmentation, tracks, alert, messages }
+    }
+
+    /// The regions' world bearings and the confirmed tracks' locations.
+    fn locate(
+        &mut self,
+        input: usize,
+        header: &Header,
+        seg: &Segmentation,
+        tracks: &[TrackState],
+        bearing: &BearingSource,
+        pose: &VehiclePose,
+    ) -> Located {
+        let sigma = self.locate.pixel_sigma;
+        let world: Vec<WorldBearing> = seg
+            .regions
+            .iter()
+            .zip(tracks)
+            .map(|(r, t)| {
+                let (u, v) = (f64::from(r.base.0), f64::from(r.base.1));
+                let (az, el) = bearing.camera.bearing(u, v);
+                let (az_u, _) = bearing.camera.bearing(u + sigma, v);
+                let (_, el_v) = bearing.camera.bearing(u, v + sigma);
+                let pixel_sigma_rad = ((az_u - az).abs() + (el_v - el).abs()) / 2.0;
+                WorldBearing { track_id: t.track_id, confirmed: t.confirmed, pose: *pose, az, el, pixel_sigma_rad }
+            })
+            .collect();
+        let locator = &mut self.locators[input];
+        let bearings = world.iter().map(|b| locator.bearing_message(b, &self.locate)).collect();
+        let locations = locator.update(header, &world, &self.locate);
+        Located { bearings, locations }
     }
 
     /// The camera model for bearings: camera_info's (raw or rectified, as `camera_rectified`

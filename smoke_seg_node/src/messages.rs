@@ -6,7 +6,9 @@ use smoke_seg_infer::postprocess::Segmentation;
 use smoke_seg_infer::temporal::{AlertState, TrackState};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{Image, RegionOfInterest};
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetection, SmokeDetectionArray};
+use smoke_seg_msgs::smoke_seg_msgs::{
+    SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation,
+};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{
     BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
@@ -22,6 +24,33 @@ pub struct FrameMessages {
     pub detections: Detection2DArray,
     pub smoke_detections: SmokeDetectionArray,
     pub alert: SmokeAlert,
+    /// With a pose: the regions' world bearings (`~/bearings`) and the confirmed tracks'
+    /// locations (`~/fire_location`, one message each).
+    pub bearings: Option<SmokeBearingArray>,
+    pub locations: Vec<SmokeLocation>,
+}
+
+/// What a frame with a pose adds.
+#[derive(Debug, Clone, Default)]
+pub struct Located {
+    pub bearings: Vec<SmokeBearing>,
+    pub locations: Vec<SmokeLocation>,
+}
+
+impl FrameMessages {
+    /// Adds a frame's bearings and locations (with a pose) and the alerting track's newest
+    /// location (the alert carries it while active).
+    pub fn with_location(mut self, located: Option<Located>, alert_location: Option<SmokeLocation>) -> Self {
+        if let Some(l) = located {
+            self.bearings = Some(SmokeBearingArray { header: self.alert.header.clone(), bearings: l.bearings });
+            self.locations = l.locations;
+        }
+        if let Some(loc) = alert_location {
+            self.alert.located = true;
+            self.alert.location = loc;
+        }
+        self
+    }
 }
 
 /// How bearings are computed for this frame.
@@ -110,6 +139,10 @@ pub fn frame_messages(
             track_id: alert.track_id,
             area_fraction: alert.area_fraction,
             start_area_fraction: alert.start_area_fraction,
+            located: false,
+            location: SmokeLocation::default(),
         },
+        bearings: None,
+        locations: Vec::new(),
     }
 }

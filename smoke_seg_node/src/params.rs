@@ -53,6 +53,19 @@ pub enum EmbeddedPrecision {
     Fp32,
 }
 
+/// Where the vehicle's pose comes from (issue 26): none (no geolocation), a satellite fix with an
+/// orientation (sensor_msgs/Imu or geometry_msgs/QuaternionStamped), or a pose in a local ENU
+/// frame at the datum (nav_msgs/Odometry or geometry_msgs/PoseStamped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    None,
+    NavsatImu,
+    NavsatQuaternion,
+    Odometry,
+    PoseStamped,
+}
+
 /// A node's fully qualified name: its namespace and name (`/ns/name`, `/name` in the root).
 pub fn fully_qualified(namespace: &str, name: &str) -> String {
     format!("{}/{name}", namespace.trim_end_matches('/'))
@@ -142,6 +155,12 @@ impl FromParam for bool {
     }
 }
 
+impl FromParam for String {
+    fn from_param(v: &Value) -> Self {
+        v.as_str().unwrap_or_default().to_string()
+    }
+}
+
 /// A path parameter: `''` is none.
 impl FromParam for Option<PathBuf> {
     fn from_param(v: &Value) -> Self {
@@ -178,6 +197,13 @@ choices!(Provider { "cpu" => Cpu, "cuda" => Cuda, "tensorrt" => Tensorrt });
 // `best_effort` is another name of `sensor_data`.
 choices!(InputQos { "sensor_data" => SensorData, "reliable" => Reliable, "best_effort" => SensorData });
 choices!(EmbeddedPrecision { "int8" => Int8, "fp32" => Fp32 });
+choices!(PoseSource {
+    "none" => None,
+    "navsat_imu" => NavsatImu,
+    "navsat_quaternion" => NavsatQuaternion,
+    "odometry" => Odometry,
+    "pose_stamped" => PoseStamped,
+});
 
 /// `threshold`: a negative value on the graph or the command line is "the model's" (`None`);
 /// the one place that reads that convention.
@@ -252,6 +278,21 @@ tunables! {
     nominal_hfov_deg: f64 = (Kind::Double { min: 1.0, max: 179.0 }, "60.0", "horizontal field of view for bearings when no camera_info is known"),
     camera_rectified: bool = (Kind::Bool, "false", "the input images are rectified (image_proc's image_rect): bearings use camera_info's P and R instead of K and the distortion D"),
     publish_overlay: bool = (Kind::Bool, "true", "publish ~/overlay (only computed while someone subscribes)"),
+    pose_tolerance: f64 = (Kind::Double { min: 0.0, max: 10.0 }, "0.1", "seconds between an image's stamp and the pose samples it is interpolated from; farther: no pose (stale in /diagnostics), no bearing or location"),
+    mount_roll_deg: f64 = (Kind::Double { min: -180.0, max: 180.0 }, "0.0", "camera mounting on the vehicle body (FLU): roll about the optical axis, degrees"),
+    mount_pitch_deg: f64 = (Kind::Double { min: -90.0, max: 90.0 }, "0.0", "camera mounting: pitch, degrees, positive looks down"),
+    mount_yaw_deg: f64 = (Kind::Double { min: -180.0, max: 180.0 }, "0.0", "camera mounting: yaw from the body's x axis, degrees, positive to the left"),
+    mount_x: f64 = (Kind::Double { min: -100.0, max: 100.0 }, "0.0", "camera position on the body, forward, metres"),
+    mount_y: f64 = (Kind::Double { min: -100.0, max: 100.0 }, "0.0", "camera position on the body, left, metres"),
+    mount_z: f64 = (Kind::Double { min: -100.0, max: 100.0 }, "0.0", "camera position on the body, up, metres"),
+    pixel_sigma: f64 = (Kind::Double { min: 0.0, max: 100.0 }, "2.0", "standard deviation of the plume base's pixel (each axis), for the bearing's uncertainty"),
+    tilt_sigma_deg: f64 = (Kind::Double { min: 0.0, max: 45.0 }, "0.5", "standard deviation of the vehicle's roll and pitch, degrees"),
+    heading_sigma_deg: f64 = (Kind::Double { min: 0.0, max: 180.0 }, "2.0", "standard deviation of the vehicle's heading, degrees"),
+    position_sigma_horizontal: f64 = (Kind::Double { min: 0.0, max: 10000.0 }, "3.0", "standard deviation of the vehicle's horizontal position, metres"),
+    position_sigma_vertical: f64 = (Kind::Double { min: 0.0, max: 10000.0 }, "5.0", "standard deviation of the vehicle's altitude, metres"),
+    ground_altitude: f64 = (Kind::Double { min: -1000.0, max: 9000.0 }, "0.0", "the terrain's altitude (WGS84 ellipsoid, metres): one view's ray meets this flat ground, and it is the prior of a track's triangulated height"),
+    ground_sigma: f64 = (Kind::Double { min: 0.01, max: 10000.0 }, "20.0", "standard deviation of ground_altitude, metres"),
+    location_max_bearings: usize = (Kind::Int { min: 2, max: 10000 }, "200", "bearings kept per track for its location (the newest)"),
 }
 
 impl Tunables {
@@ -318,6 +359,13 @@ parameters! {
         output_qos: InputQos = (Kind::Choice(InputQos::NAMES), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
         output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
         diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages"),
+        pose_source: PoseSource = (Kind::Choice(PoseSource::NAMES), "none", "the vehicle's pose for geolocation: none, navsat_imu (navsat_topic + orientation_topic as sensor_msgs/Imu), navsat_quaternion (orientation_topic as geometry_msgs/QuaternionStamped), odometry or pose_stamped (local_pose_topic in ENU at the datum)"),
+        navsat_topic: String = (Kind::Str, "'/fix'", "sensor_msgs/NavSatFix of the vehicle"),
+        orientation_topic: String = (Kind::Str, "'/imu/data'", "the vehicle body's orientation in ENU (REP-145): sensor_msgs/Imu or geometry_msgs/QuaternionStamped"),
+        local_pose_topic: String = (Kind::Str, "'/odom'", "nav_msgs/Odometry or geometry_msgs/PoseStamped of the vehicle body in a local ENU frame whose origin is the datum"),
+        datum_latitude: f64 = (Kind::Double { min: -90.0, max: 90.0 }, "0.0", "WGS84 latitude of the local pose frame's origin, degrees"),
+        datum_longitude: f64 = (Kind::Double { min: -180.0, max: 180.0 }, "0.0", "WGS84 longitude of the local pose frame's origin, degrees"),
+        datum_altitude: f64 = (Kind::Double { min: -1000.0, max: 10000.0 }, "0.0", "altitude (WGS84 ellipsoid) of the local pose frame's origin, metres"),
     }
 }
 
@@ -332,6 +380,17 @@ impl Startup {
         }
         if self.image_topics.is_empty() && self.compressed_topics.is_empty() {
             return Err(invalid("image_topics", "no input: set image_topics or compressed_topics".into()));
+        }
+        let local = matches!(self.pose_source, PoseSource::Odometry | PoseSource::PoseStamped);
+        let navsat = matches!(self.pose_source, PoseSource::NavsatImu | PoseSource::NavsatQuaternion);
+        for (n, used, v) in [
+            ("navsat_topic", navsat, &self.navsat_topic),
+            ("orientation_topic", navsat, &self.orientation_topic),
+            ("local_pose_topic", local, &self.local_pose_topic),
+        ] {
+            if used && v.is_empty() {
+                return Err(invalid(n, format!("pose_source {:?} needs this topic", self.pose_source)));
+            }
         }
         Ok(())
     }

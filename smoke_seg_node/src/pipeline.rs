@@ -135,6 +135,61 @@ pub struct Stats {
     unknown_encodings: Mutex<BTreeSet<String>>,
     window: Mutex<Window>,
     started: Instant,
+    /// Geolocation's inputs (reported only when a `pose_source` is set).
+    pub pose: Mutex<PoseStats>,
+}
+
+/// How the images found their poses, and the pose messages refused.
+#[derive(Debug, Default, Clone, serde::Serialize)]
+pub struct PoseStats {
+    pub enabled: bool,
+    pub matched: u64,
+    pub missing: u64,
+    pub stale: u64,
+    pub rejected: u64,
+    /// Whether the last image had a pose, and why not.
+    pub last_problem: Option<String>,
+    pub last_rejected: Option<String>,
+}
+
+impl PoseStats {
+    /// Counts one image's pose lookup.
+    pub fn count(&mut self, pose: &crate::frame::PoseAt) {
+        match pose {
+            None => {}
+            Some(Ok(_)) => {
+                self.matched += 1;
+                self.last_problem = None;
+            }
+            Some(Err(e)) => {
+                match e {
+                    crate::locate::PoseMissing::Never(_) => self.missing += 1,
+                    crate::locate::PoseMissing::Stale { .. } => self.stale += 1,
+                }
+                self.last_problem = Some(e.to_string());
+            }
+        }
+    }
+
+    /// The pose status: WARN while the last image had no pose.
+    fn status(&self, node: &str) -> DiagnosticStatus {
+        let kv = |k: &str, v: String| KeyValue { key: k.into(), value: v };
+        let mut values = vec![
+            kv("images_with_pose", self.matched.to_string()),
+            kv("images_pose_missing", self.missing.to_string()),
+            kv("images_pose_stale", self.stale.to_string()),
+            kv("pose_messages_rejected", self.rejected.to_string()),
+        ];
+        if let Some(r) = &self.last_rejected {
+            values.push(kv("last_rejected", r.clone()));
+        }
+        let (level, message) = match &self.last_problem {
+            Some(p) => (DiagnosticStatus::WARN, format!("no pose for the last image: {p}; no bearings or locations")),
+            None if self.matched == 0 => (DiagnosticStatus::WARN, "no image processed with a pose yet".into()),
+            None => (DiagnosticStatus::OK, "poses matched".into()),
+        };
+        DiagnosticStatus { level, name: format!("{node}: pose"), message, hardware_id: node.into(), values }
+    }
 }
 
 struct Window {
@@ -165,6 +220,7 @@ impl Default for Stats {
                 stages: Vec::new(),
             }),
             started: now,
+            pose: Mutex::new(PoseStats::default()),
         }
     }
 }
@@ -271,16 +327,13 @@ impl Stats {
         } else {
             format!("running; {dropped} frames dropped, {total_bad} bad inputs so far")
         };
-        DiagnosticArray {
-            header,
-            status: vec![DiagnosticStatus {
-                level,
-                name: format!("{node}: pipeline"),
-                message,
-                hardware_id: node.into(),
-                values,
-            }],
+        let mut status =
+            vec![DiagnosticStatus { level, name: format!("{node}: pipeline"), message, hardware_id: node.into(), values }];
+        let pose = self.pose.lock().unwrap_or_else(|e| e.into_inner());
+        if pose.enabled {
+            status.push(pose.status(node));
         }
+        DiagnosticArray { header, status }
     }
 }
 

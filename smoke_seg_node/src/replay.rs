@@ -16,7 +16,9 @@ use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
-use crate::frame::FrameProcessor;
+use crate::frame::{FrameProcessor, PoseAt};
+use crate::locate::{pose_topics, PoseBuffer, PoseKind};
+use crate::pipeline::PoseStats;
 use crate::params::NodeConfig;
 
 /// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
@@ -126,6 +128,10 @@ pub struct ReplaySummary {
     pub seconds: f64,
     /// Peak resident memory (kB) after this many frames, when measured.
     pub peak_rss_kb: Vec<(u64, u64)>,
+    /// With a `pose_source`: how the images found their poses, and each located track's last
+    /// location.
+    pub pose: Option<PoseStats>,
+    pub locations: Vec<smoke_seg_msgs::smoke_seg_msgs::SmokeLocation>,
 }
 
 fn peak_rss_kb() -> Option<u64> {
@@ -203,6 +209,8 @@ struct OutputTopics {
     smoke_detections: String,
     alert: String,
     overlay: String,
+    bearings: String,
+    fire_location: String,
 }
 
 impl OutputTopics {
@@ -213,6 +221,8 @@ impl OutputTopics {
             smoke_detections: output_topic(cfg, "smoke_detections"),
             alert: output_topic(cfg, "alert"),
             overlay: format!("{}/compressed", output_topic(cfg, "overlay")),
+            bearings: output_topic(cfg, "bearings"),
+            fire_location: output_topic(cfg, "fire_location"),
         }
     }
 }
@@ -229,6 +239,12 @@ struct Replayer<'a> {
     /// camera_info topic -> index of its image topic.
     info_topics: BTreeMap<String, usize>,
     camera_infos: Vec<Option<CameraInfo>>,
+    /// The pose topics of `pose_source` in the bag, and every pose they hold (a first pass
+    /// reads them all, so an image finds the samples either side of its stamp).
+    pose_topics: BTreeMap<String, PoseKind>,
+    poses: PoseBuffer,
+    /// The newest location of each track.
+    locations: BTreeMap<(usize, u32), smoke_seg_msgs::smoke_seg_msgs::SmokeLocation>,
     topics: OutputTopics,
     sheet: SheetTiles,
     timeline: Vec<TimelineRecord>,
@@ -245,7 +261,9 @@ impl Replayer<'_> {
     /// bag on the first lap when it is an input topic, remembered when a camera_info, run when
     /// an image.
     fn message(&mut self, m: BagMessage, lap: usize, shift: u64) -> Result<()> {
-        let copy = self.image_topics.contains(&m.topic) || self.info_topics.contains_key(&m.topic);
+        let copy = self.image_topics.contains(&m.topic)
+            || self.info_topics.contains_key(&m.topic)
+            || self.pose_topics.contains_key(&m.topic);
         if copy && lap == 0 {
             if let Some((name, enc, data)) = &m.schema {
                 self.out.add_topic(&m.topic, name, enc, data)?;
@@ -295,8 +313,25 @@ impl Replayer<'_> {
         };
         let (ph, pw) = (prob.shape()[2], prob.shape()[3]);
         let prob = prob.into_shape_with_order((ph, pw))?;
-        let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref());
+        // the poses keep the bag's stamps: looked up at the image's own
+        let pose: PoseAt = self.summary.pose.is_some().then(|| {
+            let mut at = header.clone();
+            at.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() - shift as i64);
+            self.frames.pose_at(&self.poses, &at)
+        });
+        if let Some(p) = self.summary.pose.as_mut() {
+            p.count(&pose);
+        }
+        let done =
+            self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
         let log_time = m.log_time + shift;
+        if let Some(b) = &done.messages.bearings {
+            self.out.write_msg(&self.topics.bearings, log_time, b)?;
+        }
+        for l in &done.messages.locations {
+            self.out.write_msg(&self.topics.fire_location, log_time, l)?;
+            self.locations.insert((input, l.track_id), l.clone());
+        }
         self.out.write_msg(&self.topics.mask, log_time, &done.messages.mask)?;
         self.out.write_msg(&self.topics.detections, log_time, &done.messages.detections)?;
         self.out.write_msg(&self.topics.smoke_detections, log_time, &done.messages.smoke_detections)?;
@@ -404,6 +439,7 @@ impl Replayer<'_> {
             tracing::warn!("{d}");
         }
         self.summary.output_counts = self.out.finish()?;
+        self.summary.locations = std::mem::take(&mut self.locations).into_values().collect();
         if let Some(path) = &self.opts.contact_sheet {
             std::mem::take(&mut self.sheet).write(path)?;
         }
@@ -460,6 +496,8 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>()
         * opts.loops.max(1) as u64;
     let frames = FrameProcessor::new(cfg, model.info.threshold, model.info.display_name(), image_topics.len());
+    let pose_topics = choose_pose_topics(cfg, &types, &mut summary);
+    let poses = read_poses(&mut source, &pose_topics, cfg, &mut summary)?;
     let mut r = Replayer {
         cfg,
         opts,
@@ -469,6 +507,9 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         camera_infos: vec![None; image_topics.len()],
         image_topics,
         info_topics,
+        pose_topics,
+        poses,
+        locations: BTreeMap::new(),
         topics: OutputTopics::new(cfg),
         sheet: SheetTiles::default(),
         timeline: Vec::new(),
@@ -482,6 +523,64 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         source.for_each(|m| r.message(m, lap, shift))??;
     }
     r.finish(&source, started)
+}
+
+/// The pose topics of `cfg`'s `pose_source` that the bag has with their type; each missing one is
+/// warned of and recorded. With a `pose_source`, `summary.pose` counts from here on.
+fn choose_pose_topics(
+    cfg: &NodeConfig,
+    types: &BTreeMap<String, String>,
+    summary: &mut ReplaySummary,
+) -> BTreeMap<String, PoseKind> {
+    let wanted = pose_topics(cfg);
+    if !wanted.is_empty() {
+        summary.pose = Some(PoseStats { enabled: true, ..Default::default() });
+    }
+    let mut found = BTreeMap::new();
+    for (topic, kind) in wanted {
+        match types.get(&topic) {
+            Some(ty) if *ty == kind.type_name() => {
+                found.insert(topic, kind);
+            }
+            Some(other) => {
+                tracing::warn!("pose topic {topic} has type {other}, not {}: no poses from it", kind.type_name());
+                summary.skipped_topics.push(format!("{topic} ({other}: not {})", kind.type_name()));
+            }
+            None => {
+                tracing::warn!("pose topic {topic} is not in the bag: images get no pose from it");
+                summary.skipped_topics.push(format!("{topic} (pose topic not in the bag)"));
+            }
+        }
+    }
+    found
+}
+
+/// Every pose of the pose topics (a pass over the bag); refused ones are counted in the summary.
+fn read_poses(
+    source: &mut BagSource,
+    topics: &BTreeMap<String, PoseKind>,
+    cfg: &NodeConfig,
+    summary: &mut ReplaySummary,
+) -> Result<PoseBuffer> {
+    let mut poses = PoseBuffer::default();
+    if topics.is_empty() {
+        return Ok(poses);
+    }
+    let datum = crate::locate::datum(cfg);
+    let stats = summary.pose.get_or_insert_with(PoseStats::default);
+    source.for_each(|m| {
+        if let Some(kind) = topics.get(&m.topic) {
+            if let Err(e) = poses.push_cdr(*kind, &m.data, datum) {
+                if stats.rejected == 0 {
+                    tracing::warn!("{} at {}: refused a pose message: {e}", m.topic, m.log_time);
+                }
+                stats.rejected += 1;
+                stats.last_rejected = Some(format!("{}: {e}", m.topic));
+            }
+        }
+        Ok::<(), anyhow::Error>(())
+    })??;
+    Ok(poses)
 }
 
 /// The summary as people read it.
@@ -508,6 +607,23 @@ pub fn print_summary(s: &ReplaySummary, out: &Path) {
     }
     for d in &s.damage {
         println!("  WARNING: {d}");
+    }
+    if let Some(p) = &s.pose {
+        println!(
+            "  poses: {} images with a pose, {} without (none yet: {}, stale: {}), {} pose messages refused",
+            p.matched,
+            p.missing + p.stale,
+            p.missing,
+            p.stale,
+            p.rejected
+        );
+    }
+    for l in &s.locations {
+        let sigma = (l.position_covariance[0] + l.position_covariance[4]).max(0.0).sqrt();
+        println!(
+            "  fire located (track {}): {:.6}, {:.6}, {:.0} m, horizontal sigma {:.0} m, {} bearing(s) over {:.0} m, {:.0} m away",
+            l.track_id, l.latitude, l.longitude, l.altitude, sigma, l.bearings, l.baseline, l.range
+        );
     }
     for (frames, kb) in &s.peak_rss_kb {
         println!("  peak RSS after {frames} frames: {:.1} MiB", *kb as f64 / 1024.0);

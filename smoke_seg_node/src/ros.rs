@@ -18,12 +18,16 @@ use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
 use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetectionArray};
+use smoke_seg_msgs::geometry_msgs::{PoseStamped, QuaternionStamped};
+use smoke_seg_msgs::nav_msgs::Odometry;
+use smoke_seg_msgs::sensor_msgs::{Imu, NavSatFix};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocation};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
 use crate::dds::{input_qos, now_stamp, output_qos, publisher, readers_of, subscription, POLL};
-use crate::frame::FrameProcessor;
+use crate::frame::{FrameProcessor, PoseAt};
+use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::live_params::LiveParams;
 use crate::params::{camera_info_topic, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
@@ -67,6 +71,8 @@ struct Shared {
     warn: RateLimiter,
     /// The run-time parameters (`ros2 param set`).
     live: Arc<LiveParams>,
+    /// The vehicle's poses (with a `pose_source`).
+    poses: std::sync::Mutex<PoseBuffer>,
 }
 
 impl Shared {
@@ -150,6 +156,108 @@ fn receive_loop(
         }
         shared.doorbell.ring();
     }
+}
+
+/// A pose topic's subscription.
+enum PoseSub {
+    NavSat(Subscription<NavSatFix>),
+    Imu(Subscription<Imu>),
+    Quaternion(Subscription<QuaternionStamped>),
+    Odometry(Subscription<Odometry>),
+    PoseStamped(Subscription<PoseStamped>),
+}
+
+/// Takes every waiting message of `sub` into `push`; returns the refusals (undecodable ones
+/// as CDR errors).
+fn drain<M>(sub: &Subscription<M>, mut push: impl FnMut(&M) -> Result<(), PoseRejected>) -> Vec<String>
+where
+    M: 'static + serde::de::DeserializeOwned,
+{
+    let mut refused = Vec::new();
+    loop {
+        match sub.take() {
+            Ok(Some((m, _))) => {
+                if let Err(e) = push(&m) {
+                    refused.push(e.to_string());
+                }
+            }
+            Ok(None) => break,
+            Err(e) => refused.push(format!("undecodable: {e:?}")),
+        }
+    }
+    refused
+}
+
+/// Receives the pose topics into the pose buffer; refused messages are counted and logged
+/// (rate-limited), never used.
+fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
+    let mut poll = match Poll::new() {
+        Ok(p) => p,
+        Err(e) => {
+            tracing::error!("cannot create a poller for the pose topics: {e}");
+            return;
+        }
+    };
+    for (i, (topic, sub)) in subs.iter_mut().enumerate() {
+        let r = match sub {
+            PoseSub::NavSat(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+            PoseSub::Imu(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+            PoseSub::Quaternion(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+            PoseSub::Odometry(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+            PoseSub::PoseStamped(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+        };
+        if let Err(e) = r {
+            tracing::error!(topic, "cannot poll the pose subscription: {e}");
+        }
+    }
+    let datum = crate::locate::datum(&shared.cfg);
+    let mut events = Events::with_capacity(8);
+    while !shared.stop.load(Ordering::Relaxed) {
+        if poll.poll(&mut events, Some(POLL)).is_err() {
+            continue;
+        }
+        for (topic, sub) in &subs {
+            let refused = {
+                let mut b = shared.poses.lock().unwrap_or_else(|e| e.into_inner());
+                match sub {
+                    PoseSub::NavSat(s) => drain(s, |m| b.push_navsat(m)),
+                    PoseSub::Imu(s) => drain(s, |m| b.push_imu(m)),
+                    PoseSub::Quaternion(s) => drain(s, |m| b.push_attitude(&m.header, &m.quaternion)),
+                    PoseSub::Odometry(s) => drain(s, |m| b.push_odometry(m, datum)),
+                    PoseSub::PoseStamped(s) => drain(s, |m| b.push_pose_stamped(m, datum)),
+                }
+            };
+            if let Some(last) = refused.last() {
+                let total = {
+                    let mut p = shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner());
+                    p.rejected += refused.len() as u64;
+                    p.last_rejected = Some(format!("{topic}: {last}"));
+                    p.rejected
+                };
+                if shared.warn.allow("pose") {
+                    tracing::warn!(topic, total, "refused a pose message: {last}");
+                }
+            }
+        }
+    }
+}
+
+/// The subscriptions of the pose topics of `pose_source`.
+fn open_pose_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<(String, PoseSub)>> {
+    let qos = QosProfile::subscription_default().history(History::KeepLast { depth: 50 });
+    let mut subs = Vec::new();
+    for (topic, kind) in pose_topics(cfg) {
+        let sub = match kind {
+            PoseKind::NavSatFix => PoseSub::NavSat(subscription(node, &topic, &qos)?),
+            PoseKind::Imu => PoseSub::Imu(subscription(node, &topic, &qos)?),
+            PoseKind::QuaternionStamped => PoseSub::Quaternion(subscription(node, &topic, &qos)?),
+            PoseKind::Odometry => PoseSub::Odometry(subscription(node, &topic, &qos)?),
+            PoseKind::PoseStamped => PoseSub::PoseStamped(subscription(node, &topic, &qos)?),
+        };
+        tracing::info!(topic = %topic, kind = ?kind, "pose input");
+        subs.push((topic, sub));
+    }
+    Ok(subs)
 }
 
 /// Decodes and pre-processes one frame whenever inference has taken the previous one: the
@@ -245,6 +353,8 @@ struct Outputs {
     /// The publisher and its resolved topic (created always: `publish_overlay` may change).
     overlay: (Publisher<Image>, String),
     diagnostics: Publisher<DiagnosticArray>,
+    /// With a `pose_source`: `~/bearings` and `~/fire_location`.
+    located: Option<(Publisher<SmokeBearingArray>, Publisher<SmokeLocation>)>,
 }
 
 fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: FrameProcessor) {
@@ -274,7 +384,13 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             frames.retune(&t);
             overlay_on = t.publish_overlay;
         }
-        let done = frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref());
+        let pose: PoseAt = out
+            .located
+            .as_ref()
+            .map(|_| frames.pose_at(&shared.poses.lock().unwrap_or_else(|e| e.into_inner()), &frame.header));
+        shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner()).count(&pose);
+        let done =
+            frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref(), &pose);
         let (overlay, topic) = &out.overlay;
         if overlay_on && readers_of(&context, topic) > 0 {
             let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
@@ -282,13 +398,21 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         }
         shared.stats.alert_active.store(done.alert.active, Ordering::Relaxed);
         let msgs = done.messages;
-        let results = [
+        let mut ok = [
             out.mask.publish(msgs.mask).is_ok(),
             out.detections.publish(msgs.detections).is_ok(),
             out.smoke.publish(msgs.smoke_detections).is_ok(),
             out.alert.publish(msgs.alert).is_ok(),
-        ];
-        if results.iter().any(|ok| !ok) && shared.warn.allow("publish") {
+        ]
+        .iter()
+        .all(|ok| *ok);
+        if let (Some((bearings, locations)), Some(b)) = (&out.located, msgs.bearings) {
+            ok &= bearings.publish(b).is_ok();
+            for l in msgs.locations {
+                ok &= locations.publish(l).is_ok();
+            }
+        }
+        if !ok && shared.warn.allow("publish") {
             tracing::warn!("a publisher's send window was full; a message was not sent");
         }
         frame.times.set(4, post_start);
@@ -310,6 +434,11 @@ fn open_outputs(node: &mut Node, cfg: &NodeConfig) -> Result<(Outputs, Publisher
         alert: publisher(node, cfg, "~/alert", &qos)?,
         overlay: (publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")),
         diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
+        located: if pose_topics(cfg).is_empty() {
+            None
+        } else {
+            Some((publisher(node, cfg, "~/bearings", &qos)?, publisher(node, cfg, "~/fire_location", &qos)?))
+        },
     };
     Ok((outputs, publisher(node, cfg, "~/label_info", &latched)?))
 }
@@ -351,6 +480,7 @@ fn open_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<Input>> {
 fn spawn_pipeline(
     shared: &Arc<Shared>,
     inputs: Vec<Input>,
+    pose_inputs: Vec<(String, PoseSub)>,
     model: SmokeModel,
     context: Context,
     outputs: Outputs,
@@ -365,6 +495,10 @@ fn spawn_pipeline(
         threads.push(
             std::thread::Builder::new().name(format!("rx-{i}")).spawn(move || receive_loop(s, i, topic, sub, info))?,
         );
+    }
+    if !pose_inputs.is_empty() {
+        let s = shared.clone();
+        threads.push(std::thread::Builder::new().name("pose".into()).spawn(move || pose_loop(s, pose_inputs))?);
     }
     let s = shared.clone();
     threads.push(std::thread::Builder::new().name("inference".into()).spawn(move || inference_loop(s, model))?);
@@ -417,12 +551,15 @@ impl Pipeline {
         tracing::info!(model = %model_name, threshold = %tunables.threshold_with(model_threshold), "model loaded");
         let (outputs, label_info) = open_outputs(node, cfg)?;
         let inputs = open_inputs(node, cfg)?;
+        let pose_inputs = open_pose_inputs(node, cfg)?;
+        let stats = Stats::default();
+        stats.pose.lock().unwrap_or_else(|e| e.into_inner()).enabled = !pose_inputs.is_empty();
         let shared = Arc::new(Shared {
             mean: model.info.mean,
             model_threshold,
             std: model.info.std,
             cfg: cfg.clone(),
-            stats: Stats::default(),
+            stats,
             stop: AtomicBool::new(false),
             active: AtomicBool::new(false),
             raw_slots: (0..inputs.len()).map(|_| Slot::default()).collect(),
@@ -431,10 +568,11 @@ impl Pipeline {
             post_slot: Slot::default(),
             warn: RateLimiter::new(Duration::from_secs(5)),
             live: live.clone(),
+            poses: std::sync::Mutex::new(PoseBuffer::default()),
         });
         announce_threshold(cfg, node, model.info.threshold);
         let frames = FrameProcessor::with_tunables(&tunables, model_threshold, model_name, inputs.len());
-        let threads = spawn_pipeline(&shared, inputs, model, context.clone(), outputs, frames)?;
+        let threads = spawn_pipeline(&shared, inputs, pose_inputs, model, context.clone(), outputs, frames)?;
         Ok(Pipeline { shared, threads, label_info })
     }
 

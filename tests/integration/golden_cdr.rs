@@ -8,9 +8,14 @@ use anyhow::{ensure, Context, Result};
 use rand::{Rng, SeedableRng};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use smoke_seg_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
-use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image, RegionOfInterest};
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeDetection, SmokeDetectionArray};
+use smoke_seg_msgs::geometry_msgs::{
+    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, QuaternionStamped, Twist, TwistWithCovariance, Vector3,
+};
+use smoke_seg_msgs::nav_msgs::Odometry;
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image, Imu, NavSatFix, NavSatStatus, RegionOfInterest};
+use smoke_seg_msgs::smoke_seg_msgs::{
+    SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation, SmokeLocationArray,
+};
 use smoke_seg_msgs::std_msgs::{Bool, Header};
 use smoke_seg_msgs::vision_msgs::{
     BoundingBox2D, Detection2D, Detection2DArray, LabelInfo, ObjectHypothesis, ObjectHypothesisWithPose, Point2D,
@@ -48,6 +53,23 @@ where
         ensure!(back == value, "{name}: rosbags decoded the Rust bytes to another value: {back:?}");
         Ok(())
     }))
+}
+
+fn location(track_id: u32) -> SmokeLocation {
+    SmokeLocation {
+        header: header(1532815926, 500_000_000, "wgs84"),
+        track_id,
+        latitude: 34.2,
+        longitude: -117.1 + f64::from(track_id) * 0.01,
+        altitude: 640.0,
+        position_covariance: [400.0, 12.5, 0.0, 12.5, 900.0, 0.0, 0.0, 0.0, 25.0],
+        triangulated: track_id % 2 == 1,
+        bearings: 10 * track_id,
+        rejected: 1,
+        baseline: 512.5,
+        rms_miss: 0.0008,
+        range: 5012.25,
+    }
 }
 
 fn header(sec: i32, nanosec: u32, frame_id: &str) -> Header {
@@ -248,9 +270,94 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
                 track_id: 7,
                 area_fraction: 0.0125,
                 start_area_fraction: 0.0003,
+                located: true,
+                location: location(3),
             },
         )?,
         case(d, "smoke_alert_idle", SmokeAlert::default())?,
+        case(
+            d,
+            "smoke_bearing_array",
+            SmokeBearingArray {
+                header: header(1532815926, 250_000_000, "camera_optical_frame"),
+                bearings: (0..2)
+                    .map(|i| SmokeBearing {
+                        track_id: i + 1,
+                        confirmed: i == 0,
+                        latitude: 34.123_456_789,
+                        longitude: -117.2,
+                        altitude: 812.5,
+                        azimuth: 1.25 - f64::from(i),
+                        elevation: -0.125,
+                        sigma: 0.0011,
+                    })
+                    .collect(),
+            },
+        )?,
+        case(d, "smoke_location", location(5))?,
+        case(
+            d,
+            "smoke_location_array",
+            SmokeLocationArray { header: header(1532815926, 0, "wgs84"), locations: vec![location(1), location(2)] },
+        )?,
+        case(
+            d,
+            "navsat_fix",
+            NavSatFix {
+                header: header(1532815926, 0, "gps"),
+                status: NavSatStatus { status: 2, service: 5 },
+                latitude: 38.5,
+                longitude: -121.25,
+                altitude: 1234.5,
+                position_covariance: [4.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 9.0],
+                position_covariance_type: 2,
+            },
+        )?,
+        case(
+            d,
+            "imu",
+            Imu {
+                header: header(1532815926, 5_000_000, "base_link"),
+                orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
+                orientation_covariance: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.04],
+                angular_velocity: Vector3 { x: 0.1, y: -0.2, z: 0.3 },
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration: Vector3 { x: 0.0, y: 0.0, z: 9.81 },
+                linear_acceleration_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            },
+        )?,
+        case(
+            d,
+            "odometry",
+            Odometry {
+                header: header(1532815926, 0, "map"),
+                child_frame_id: "base_link".into(),
+                pose: PoseWithCovariance {
+                    pose: Pose {
+                        position: Point { x: 100.0, y: -50.0, z: 400.0 },
+                        orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
+                    },
+                    covariance: std::array::from_fn(|i| i as f64),
+                },
+                twist: TwistWithCovariance {
+                    twist: Twist { linear: Vector3 { x: 12.0, y: 0.0, z: 0.0 }, angular: Vector3::default() },
+                    covariance: [0.5; 36],
+                },
+            },
+        )?,
+        case(
+            d,
+            "pose_stamped",
+            PoseStamped {
+                header: header(7, 1, "map"),
+                pose: Pose { position: Point { x: 1.0, y: 2.0, z: 3.0 }, orientation: Quaternion::default() },
+            },
+        )?,
+        case(
+            d,
+            "quaternion_stamped",
+            QuaternionStamped { header: header(7, 2, "base_link"), quaternion: Quaternion { x: 0.0, y: 0.6, z: 0.0, w: 0.8 } },
+        )?,
     ];
 
     let answered: usize = run_python("golden_cdr.py", &[dir.as_os_str()])?.trim().parse()?;

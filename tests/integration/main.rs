@@ -8,6 +8,7 @@
 
 mod bags;
 mod cameras;
+mod geolocation;
 mod golden_cdr;
 mod launch;
 mod node_dds;

@@ -1,0 +1,3 @@
+# Every fire located (smoke_seg_fuse: fused across the vehicles it listens to).
+std_msgs/Header header
+SmokeLocation[] locations

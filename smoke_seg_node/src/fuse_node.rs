@@ -1,0 +1,133 @@
+//! `smoke_seg_fuse`: the fleet's fires on one map. Subscribes to the `~/bearings` of several
+//! namespaced smoke_seg nodes (`bearing_topics`) over DDS, fuses them ([`crate::fuse::Fuser`])
+//! and publishes `/fire_locations` (smoke_seg_msgs/SmokeLocationArray) every `publish_period`
+//! seconds while bearings arrive. DDS carries everything between vehicles.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::qos::{History, WhenFull};
+use ros2_client::{NodeOptions, QosProfile, Subscription};
+use serde_yaml::Value;
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearingArray, SmokeLocationArray};
+
+use crate::dds::{start_node, subscription, POLL};
+use crate::fuse::{FuseConfig, Fuser};
+use crate::params::resolve_topic;
+use crate::ros_args::RosArgs;
+
+/// The fuse node's parameters: `(name, default, documentation)`.
+pub const FUSE_PARAMETERS: &[(&str, &str, &str)] = &[
+    ("bearing_topics", "['/uav1/smoke_seg_node/bearings']", "smoke_seg_msgs/SmokeBearingArray topics of the vehicles"),
+    ("ground_altitude", "0.0", "the terrain's altitude (WGS84 ellipsoid), metres"),
+    ("ground_sigma", "20.0", "its standard deviation, metres"),
+    ("window", "600.0", "seconds of bearings (by stamps, behind the newest) fused"),
+    ("gate", "500.0", "tracks located closer than this (metres) are one fire"),
+    ("publish_period", "1.0", "seconds between /fire_locations messages"),
+];
+
+/// The validated configuration of the fuse node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FuseNodeConfig {
+    pub node_name: String,
+    pub namespace: String,
+    pub bearing_topics: Vec<String>,
+    pub fuse: FuseConfig,
+    pub publish_period: f64,
+}
+
+fn number(name: &str, v: &Value, min: f64, max: f64) -> Result<f64> {
+    let f = v.as_f64().with_context(|| format!("parameter '{name}' must be a number, got {v:?}"))?;
+    if !f.is_finite() || f < min || f > max {
+        bail!("parameter '{name}' = {f} is out of range: {min}..={max}");
+    }
+    Ok(f)
+}
+
+impl FuseNodeConfig {
+    /// From the command line's `-p name:=value` (unknown names and bad values are errors).
+    pub fn from_args(args: &RosArgs) -> Result<Self> {
+        let mut values: std::collections::BTreeMap<&str, Value> = FUSE_PARAMETERS
+            .iter()
+            .map(|(n, d, _)| Ok((*n, serde_yaml::from_str(d)?)))
+            .collect::<Result<_, serde_yaml::Error>>()?;
+        for (name, raw) in &args.params {
+            let Some((known, _, _)) = FUSE_PARAMETERS.iter().find(|(n, _, _)| n == name) else {
+                let names: Vec<&str> = FUSE_PARAMETERS.iter().map(|(n, _, _)| *n).collect();
+                bail!("unknown parameter '{name}'; known parameters: {}", names.join(", "));
+            };
+            let v: Value = serde_yaml::from_str(raw).with_context(|| format!("parameter '{name}': {raw:?}"))?;
+            values.insert(known, v);
+        }
+        if !args.params_files.is_empty() {
+            bail!("smoke_seg_fuse takes -p name:=value only (no --params-file yet)");
+        }
+        let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_fuse".into());
+        let namespace = format!("/{}", args.namespace.as_deref().unwrap_or_default().trim_matches('/'));
+        let topics: Vec<String> = values["bearing_topics"]
+            .as_sequence()
+            .context("parameter 'bearing_topics' must be a list of topics")?
+            .iter()
+            .map(|t| t.as_str().map(|t| resolve_topic(t, &namespace, &node_name)))
+            .collect::<Option<_>>()
+            .context("parameter 'bearing_topics' must be a list of strings")?;
+        if topics.is_empty() {
+            bail!("parameter 'bearing_topics' is empty: name the vehicles' ~/bearings topics");
+        }
+        let fuse = FuseConfig {
+            ground_altitude: number("ground_altitude", &values["ground_altitude"], -1000.0, 9000.0)?,
+            ground_sigma: number("ground_sigma", &values["ground_sigma"], 0.01, 10000.0)?,
+            window_s: number("window", &values["window"], 1.0, 86400.0)?,
+            gate_m: number("gate", &values["gate"], 1.0, 1e5)?,
+            ..FuseConfig::default()
+        };
+        let publish_period = number("publish_period", &values["publish_period"], 0.05, 3600.0)?;
+        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period })
+    }
+}
+
+/// Runs the fuse node until `stop`.
+pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
+    let mut ros = start_node(&cfg.namespace, &cfg.node_name, NodeOptions::new().enable_rosout(true))?;
+    let qos = QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 50 });
+    let mut subs: Vec<Subscription<SmokeBearingArray>> = Vec::new();
+    for t in &cfg.bearing_topics {
+        subs.push(subscription(&mut ros.node, t, &qos)?);
+        tracing::info!(topic = %t, "bearings input");
+    }
+    let out = crate::dds::publisher_resolved::<SmokeLocationArray>(&mut ros.node, "/fire_locations", &qos)?;
+    let mut poll = Poll::new().context("creating a poller")?;
+    for (i, s) in subs.iter_mut().enumerate() {
+        poll.registry().register(s, Token(i), Interest::READABLE).context("polling a bearings topic")?;
+    }
+    let mut fuser = Fuser::default();
+    let mut events = Events::with_capacity(8);
+    let period = Duration::from_secs_f64(cfg.publish_period);
+    let (mut next, mut fresh, mut refused) = (Instant::now() + period, false, 0usize);
+    while !stop.load(Ordering::Relaxed) {
+        let _ = poll.poll(&mut events, Some(POLL.min(period)));
+        for (i, s) in subs.iter().enumerate() {
+            while let Ok(Some((m, _))) = s.take() {
+                refused += fuser.add(i, &m, &cfg.fuse);
+                fresh = true;
+            }
+        }
+        if Instant::now() >= next {
+            next += period;
+            if fresh {
+                let fires = fuser.fires(&cfg.fuse);
+                tracing::debug!(fires = fires.locations.len(), refused, "fused");
+                let _ = out.publish(fires);
+                fresh = false;
+            }
+        }
+    }
+    drop(subs);
+    drop(out);
+    ros.close();
+    Ok(())
+}

@@ -1,0 +1,346 @@
+//! Issue 26: from the node's plume bases to fires on the map, against real peers. An rclpy peer
+//! flies the node (NavSatFix + Imu + images) and reads `~/fire_location` with the colcon
+//! classes; `smoke_seg replay` of the same bag gives the same estimates; three vehicles'
+//! bearings fused by `smoke_seg_fuse` over DDS beat each vehicle's own.
+
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use serde_json::Value;
+use smoke_seg_geo::{EnuFrame, Geodetic, Mount, Pose};
+use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::geometry_msgs::Quaternion;
+use smoke_seg_msgs::sensor_msgs::{Image, Imu, NavSatFix, NavSatStatus};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocation};
+use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_node::bag::{BagSource, BagWriter};
+use smoke_seg_node::fuse::{FuseConfig, Fuser};
+use smoke_seg_tests::{
+    all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns_with, scratch_dir, shared_dir,
+};
+
+/// The fire of the flight test: its ground altitude, and the orbit flown around it.
+const GROUND: f64 = 100.0;
+const ORBIT_M: f64 = 1500.0;
+const FRAMES: usize = 8;
+
+fn header(ns: i64, frame_id: &str) -> Header {
+    Header { stamp: Time::from_nanos(ns), frame_id: frame_id.into() }
+}
+
+fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
+    Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
+}
+
+/// The depression of the all-smoke model's plume base (the bottom row's centre) in the nominal
+/// 60-degree camera of a 960x540 frame.
+fn base_elevation() -> f64 {
+    let cam = smoke_seg_infer::camera::CameraModel::nominal(960, 540, 60f64.to_radians());
+    cam.bearing(479.5, 539.0).1
+}
+
+/// The vehicle of view `i`: on the orbit, at the height from which the plume base's bearing
+/// meets the fire, facing it; in WGS84 with its attitude in ENU at its own position.
+fn orbit_pose(fire: &EnuFrame, i: usize) -> (Geodetic, UnitQuaternion<f64>) {
+    let phi = (i as f64 * 12.0).to_radians();
+    let height = ORBIT_M * (-base_elevation()).tan();
+    let at = Vector3::new(ORBIT_M * phi.cos(), ORBIT_M * phi.sin(), height);
+    let yaw = (-at.y).atan2(-at.x);
+    let in_fire_frame = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+    let position = fire.to_geodetic(at);
+    let here = EnuFrame::new(position);
+    let turn = UnitQuaternion::from_matrix(&(here.rotation().transpose() * fire.rotation()));
+    // the camera's bearing through the fire exactly: pitch the body by what the Earth's curve adds
+    let pose = Pose { position: Vector3::zeros(), attitude: turn * in_fire_frame };
+    let to_fire = here.to_enu(fire.datum);
+    let (_, el) = pose.bearing_to(&Mount::default(), &to_fire);
+    let pitch = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), el - base_elevation());
+    (position, turn * in_fire_frame * pitch)
+}
+
+/// The flight's bag: the first frames of the rm scene, each after two NavSatFix and two Imu
+/// samples 20 ms either side of its stamp; no pose near the last frame; one NavSatFix without a
+/// fix before the third.
+fn write_flight_bag(dir: &std::path::Path, fire: &EnuFrame) -> Result<Option<Vec<i64>>> {
+    let Some(shared) = shared_dir("geolocation") else { return Ok(None) };
+    let mut src = BagSource::open(&shared.join("bags/figlib_rm_raw_bgr8"))?;
+    let mut frames: Vec<Image> = Vec::new();
+    src.for_each(|m| {
+        if frames.len() < FRAMES && m.topic == "/camera/image_raw" {
+            frames.push(smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?);
+        }
+        Ok::<(), anyhow::Error>(())
+    })??;
+    let mut out = BagWriter::create(dir)?;
+    let mut stamps = Vec::new();
+    for (i, mut img) in frames.into_iter().enumerate() {
+        let t = 1_700_000_000_000_000_000 + i as i64 * 2_000_000_000;
+        img.header.stamp = Time::from_nanos(t);
+        let (g, q) = orbit_pose(fire, i);
+        if i == 2 {
+            let no_fix = NavSatFix {
+                header: header(t - 30_000_000, "gps"),
+                status: NavSatStatus { status: NavSatStatus::STATUS_NO_FIX, service: 1 },
+                ..Default::default()
+            };
+            out.write_msg("/fix", (t - 30_000_000) as u64, &no_fix)?;
+        }
+        if i + 1 < FRAMES {
+            for dt in [-20_000_000, 20_000_000] {
+                let fix = NavSatFix {
+                    header: header(t + dt, "gps"),
+                    latitude: g.lat_deg,
+                    longitude: g.lon_deg,
+                    altitude: g.alt_m,
+                    ..Default::default()
+                };
+                let imu = Imu { header: header(t + dt, "base_link"), orientation: quaternion(&q), ..Default::default() };
+                out.write_msg("/fix", (t - 25_000_000 + dt / 10) as u64, &fix)?;
+                out.write_msg("/imu/data", (t - 24_000_000 + dt / 10) as u64, &imu)?;
+            }
+        }
+        out.write_msg("/camera/image_raw", t as u64, &img)?;
+        stamps.push(t);
+    }
+    out.finish()?;
+    Ok(Some(stamps))
+}
+
+fn key(ns: i64) -> String {
+    format!("{}.{:09}", ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000))
+}
+
+fn error_m(fire: &EnuFrame, lat: f64, lon: f64, alt: f64) -> f64 {
+    fire.to_enu(Geodetic { lat_deg: lat, lon_deg: lon, alt_m: alt }).norm()
+}
+
+#[test]
+fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates() -> Result<()> {
+    let dir = scratch_dir("geolocation_flight")?;
+    let fire = EnuFrame::new(Geodetic { lat_deg: 34.1, lon_deg: -117.2, alt_m: GROUND });
+    let bag = dir.join("flight");
+    let Some(stamps) = write_flight_bag(&bag, &fire)? else { return Ok(()) };
+    let model = all_smoke_model()?;
+    let params = format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false");
+    let node_args = format!("-p model_path:={} {params}", model.display());
+    let node = cargo_bin("smoke_seg_node")?;
+    let log = dir.join("node.log");
+    let args = [
+        "--node",
+        node.to_str().context("p")?,
+        "--node-args",
+        &node_args,
+        "--bag",
+        bag.to_str().context("p")?,
+        "--log",
+        log.to_str().context("p")?,
+    ];
+    let out = run_python_in_netns_with("pose_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    assert_quiet_log(&std::fs::read_to_string(&log)?);
+    assert_eq!(r["sent"].as_array().map(Vec::len), Some(FRAMES), "{r}");
+    // a bearing for every frame with a pose, none for the last (its pose is 2 s away)
+    for (i, t) in stamps.iter().enumerate() {
+        let b = &r["bearings"][key(*t)];
+        assert_eq!(b.is_array(), i + 1 < FRAMES, "frame {i}: {b}");
+    }
+    let first = &r["bearings"][key(stamps[0])][0];
+    let (g, _) = orbit_pose(&fire, 0);
+    assert!((first["latitude"].as_f64().unwrap() - g.lat_deg).abs() < 1e-9, "{first}");
+    // located from the third frame (the track is confirmed in 3 of 5) to the seventh
+    let locs = r["locations"].as_array().context("locations")?;
+    assert_eq!(locs.len(), FRAMES - 3, "{r}");
+    for (n, l) in locs.iter().enumerate() {
+        assert_eq!(l["stamp"], key(stamps[n + 2]), "{l}");
+        assert_eq!(l["frame_id"], "wgs84");
+        assert_eq!(l["bearings"].as_u64(), Some(n as u64 + 1), "{l}");
+        assert_eq!(l["triangulated"], n > 0, "{l}");
+        let e = error_m(&fire, l["latitude"].as_f64().unwrap(), l["longitude"].as_f64().unwrap(), l["altitude"].as_f64().unwrap());
+        assert!(e < 2.0, "location {n} is {e:.2} m from the fire: {l}");
+        let c = l["position_covariance"].as_array().unwrap();
+        assert!(c[0].as_f64().unwrap() > 0.0 && c[4].as_f64().unwrap() > 0.0, "{l}");
+        println!("live location {n}: {e:.3} m off, {} bearings, baseline {:.0} m", l["bearings"], l["baseline"]);
+        let a = &r["alert"][key(stamps[n + 2])];
+        assert_eq!(a["located"], true, "the alert carries the estimate: {a}");
+        assert_eq!(a["location"]["latitude"], l["latitude"], "{a}");
+    }
+    let pose = &r["pose_status"];
+    assert_eq!(pose["level"], 1, "WARN: the last image had no pose: {pose}");
+    assert!(pose["message"].as_str().unwrap_or_default().contains("orientation is") || pose["message"].as_str().unwrap_or_default().contains("position is"), "{pose}");
+    assert_eq!(pose["values"]["images_pose_stale"], "1", "{pose}");
+    assert_eq!(pose["values"]["images_with_pose"], (FRAMES - 1).to_string(), "{pose}");
+    assert_eq!(pose["values"]["pose_messages_rejected"], "1", "the NavSatFix without a fix: {pose}");
+
+    // the same bag through `smoke_seg replay`: the same estimates
+    let replayed = dir.join("replayed");
+    let smoke_seg = cargo_bin("smoke_seg")?;
+    let mut cmd = std::process::Command::new(&smoke_seg);
+    cmd.args(["replay", bag.to_str().context("p")?, "--out", replayed.to_str().context("p")?, "--quiet"]);
+    cmd.args(["--model", model.to_str().context("p")?]);
+    for p in params.split_whitespace().filter(|p| *p != "-p") {
+        cmd.args(["-p", p]);
+    }
+    let o = cmd.output()?;
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("fire located (track 1)"), "{stdout}");
+    assert!(stdout.contains("poses: 7 images with a pose, 1 without"), "{stdout}");
+    let mut from_replay: Vec<SmokeLocation> = Vec::new();
+    BagSource::open(&replayed)?.for_each(|m| {
+        if m.topic == "/smoke_seg_node/fire_location" {
+            from_replay.push(smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?);
+        }
+        Ok::<(), anyhow::Error>(())
+    })??;
+    assert_eq!(from_replay.len(), locs.len());
+    for (a, b) in from_replay.iter().zip(locs) {
+        assert!((a.latitude - b["latitude"].as_f64().unwrap()).abs() < 1e-10, "{a:?} vs live {b}");
+        assert!((a.longitude - b["longitude"].as_f64().unwrap()).abs() < 1e-10, "{a:?} vs live {b}");
+        assert_eq!(u64::from(a.bearings), b["bearings"].as_u64().unwrap());
+    }
+    Ok(())
+}
+
+/// A fleet's bearings of `FIRES` fires 10 km apart: three vehicles 120 degrees apart around
+/// each, 5 km out at 400 m, each flying a 500 m leg across its line of sight with 10 bearings;
+/// noise per bearing as the synthetic flights of docs/geolocation.md (1 pixel of a 1920-wide
+/// 70-degree camera, 0.05 degrees of attitude, 1 m of position).
+const FIRES: usize = 12;
+
+fn fleet(frame: &EnuFrame, rng: &mut rand::rngs::StdRng) -> (Vec<Vector3<f64>>, Vec<Vec<SmokeBearingArray>>) {
+    let pixel = (35f64.to_radians().tan() / 960.0).atan();
+    let attitude = 0.05f64.to_radians();
+    let sigma = pixel.hypot(attitude);
+    let mut gauss = |s: f64| {
+        let (u, v): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random_range(0.0..1.0));
+        s * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    };
+    let mut fires = Vec::new();
+    let mut per_uav: Vec<Vec<SmokeBearingArray>> = vec![Vec::new(); 3];
+    for f in 0..FIRES {
+        let flat = Vector3::new(f as f64 * 10_000.0, 0.0, 0.0);
+        let fire = frame.to_enu(Geodetic { alt_m: 0.0, ..frame.to_geodetic(flat) });
+        fires.push(fire);
+        for (k, uav) in per_uav.iter_mut().enumerate() {
+            let theta = (k as f64 * 120.0 + f as f64 * 17.0).to_radians();
+            let out = Vector3::new(theta.cos(), theta.sin(), 0.0);
+            let across = Vector3::new(-theta.sin(), theta.cos(), 0.0);
+            for j in 0..10 {
+                let cam = fire + out * 5000.0 + across * (j as f64 * 50.0 - 225.0) + Vector3::new(0.0, 0.0, 400.0);
+                let measured = cam + Vector3::new(gauss(1.0), gauss(1.0), gauss(2.0));
+                let g = frame.to_geodetic(measured);
+                let here = EnuFrame::new(g);
+                let dir = here.rotation().transpose() * frame.rotation() * (fire - cam).normalize();
+                let (az, el) = (dir.x.atan2(dir.y) + gauss(sigma), dir.z.asin() + gauss(sigma));
+                let t = 1_700_000_000_000_000_000 + (f * 10 + j) as i64 * 1_000_000_000;
+                uav.push(SmokeBearingArray {
+                    header: header(t, "wgs84"),
+                    bearings: vec![SmokeBearing {
+                        track_id: f as u32 + 1,
+                        confirmed: true,
+                        latitude: g.lat_deg,
+                        longitude: g.lon_deg,
+                        altitude: g.alt_m,
+                        azimuth: az,
+                        elevation: el,
+                        sigma,
+                    }],
+                });
+            }
+        }
+    }
+    (fires, per_uav)
+}
+
+/// Each true fire's error: the nearest location's horizontal distance.
+fn errors(frame: &EnuFrame, fires: &[Vector3<f64>], located: &[(f64, f64, f64)]) -> Vec<f64> {
+    fires
+        .iter()
+        .map(|f| {
+            located
+                .iter()
+                .map(|(lat, lon, alt)| {
+                    (frame.to_enu(Geodetic { lat_deg: *lat, lon_deg: *lon, alt_m: *alt }) - f).xy().norm()
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> Result<()> {
+    let frame = EnuFrame::new(Geodetic { lat_deg: 38.5, lon_deg: -121.0, alt_m: 0.0 });
+    let mut rng = rand::rngs::StdRng::seed_from_u64(26);
+    let (fires, per_uav) = fleet(&frame, &mut rng);
+    // each vehicle alone, through the same fuser
+    let cfg = FuseConfig { gate_m: 1000.0, ..FuseConfig::default() };
+    let mut alone = Vec::new();
+    for msgs in &per_uav {
+        let mut f = Fuser::default();
+        for m in msgs {
+            f.add(0, m, &cfg);
+        }
+        let got = f.fires(&cfg);
+        assert_eq!(got.locations.len(), FIRES, "one vehicle's fires");
+        let at: Vec<_> = got.locations.iter().map(|l| (l.latitude, l.longitude, l.altitude)).collect();
+        alone.push(median(errors(&frame, &fires, &at)));
+    }
+    // the three over DDS
+    let dir = scratch_dir("geolocation_fleet")?;
+    let mut messages = Vec::new();
+    for (k, msgs) in per_uav.iter().enumerate() {
+        for m in msgs {
+            messages.push(serde_json::json!({
+                "topic": format!("/uav{}/smoke_seg_node/bearings", k + 1),
+                "sec": m.header.stamp.sec, "nanosec": m.header.stamp.nanosec,
+                "t": m.header.stamp.as_nanos(),
+                "bearings": m.bearings,
+            }));
+        }
+    }
+    messages.sort_by_key(|m| m["t"].as_i64());
+    let input = dir.join("bearings.json");
+    std::fs::write(&input, serde_json::to_vec(&serde_json::json!({ "messages": messages, "expect_bearings": FIRES * 30 }))?)?;
+    let fuse = cargo_bin("smoke_seg_fuse")?;
+    let log = dir.join("fuse.log");
+    let fuse_args = "-p bearing_topics:=[/uav1/smoke_seg_node/bearings,/uav2/smoke_seg_node/bearings,/uav3/smoke_seg_node/bearings] -p gate:=1000.0 -p publish_period:=0.5";
+    let args = [
+        "--fuse",
+        fuse.to_str().context("p")?,
+        "--fuse-args",
+        fuse_args,
+        "--input",
+        input.to_str().context("p")?,
+        "--log",
+        log.to_str().context("p")?,
+    ];
+    let out = run_python_in_netns_with("fuse_peer.py", &args, Duration::from_secs(200), &colcon_env()?)
+        .with_context(|| format!("fuse log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    assert_quiet_log(&std::fs::read_to_string(&log)?);
+    assert_eq!(r["fuse_exit"], 0, "{r}");
+    let last = r["last"].as_array().context("no /fire_locations")?;
+    assert_eq!(last.len(), FIRES, "one fused fire each: {r}");
+    let at: Vec<_> = last
+        .iter()
+        .map(|l| (l["latitude"].as_f64().unwrap(), l["longitude"].as_f64().unwrap(), l["altitude"].as_f64().unwrap()))
+        .collect();
+    let fused = errors(&frame, &fires, &at);
+    for l in last {
+        assert!(l["bearings"].as_u64().unwrap() >= 27, "the three vehicles' bearings in each fire: {l}");
+    }
+    let fused_median = median(fused.clone());
+    println!("median error over {FIRES} fires: each vehicle alone {alone:.1?} m, the three fused {fused_median:.1} m");
+    let best = alone.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(fused_median < best, "fused {fused_median:.1} m against the best single vehicle's {best:.1} m");
+    assert!(fused.iter().all(|e| *e < 50.0), "{fused:.1?}");
+    Ok(())
+}
