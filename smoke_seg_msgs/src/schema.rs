@@ -150,7 +150,10 @@ mod tests {
         for (ty, deps) in [
             ("sensor_msgs/msg/NavSatFix", &["sensor_msgs/NavSatStatus", "std_msgs/Header"][..]),
             ("sensor_msgs/msg/Imu", &["geometry_msgs/Quaternion", "geometry_msgs/Vector3"][..]),
-            ("nav_msgs/msg/Odometry", &["geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Pose"][..]),
+            (
+                "nav_msgs/msg/Odometry",
+                &["geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Pose"][..],
+            ),
             ("smoke_seg_msgs/msg/SmokeAlert", &["smoke_seg_msgs/SmokeLocation", "builtin_interfaces/Time"][..]),
             ("smoke_seg_msgs/msg/SmokeBearingArray", &["smoke_seg_msgs/SmokeBearing"][..]),
         ] {

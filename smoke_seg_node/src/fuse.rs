@@ -34,6 +34,9 @@ impl Default for FuseConfig {
     }
 }
 
+/// A bearing and its stamp (ns).
+type Timed = (i64, Bearing);
+
 /// One track of one source: its bearings as rays in the fuser's frame, with their stamps.
 struct Track {
     rays: VecDeque<(i64, Bearing)>,
@@ -54,7 +57,8 @@ pub struct Fuser {
 /// the camera turned into the frame's ENU.
 pub fn ray_of(b: &SmokeBearing, frame: &EnuFrame) -> Ray {
     let at = Geodetic { lat_deg: b.latitude, lon_deg: b.longitude, alt_m: b.altitude };
-    let local = Vector3::new(b.azimuth.sin() * b.elevation.cos(), b.azimuth.cos() * b.elevation.cos(), b.elevation.sin());
+    let local =
+        Vector3::new(b.azimuth.sin() * b.elevation.cos(), b.azimuth.cos() * b.elevation.cos(), b.elevation.sin());
     let dir = frame.rotation().transpose() * (EnuFrame::new(at).rotation() * local);
     Ray { origin: frame.to_enu(at), dir: dir.normalize() }
 }
@@ -135,7 +139,8 @@ impl Fuser {
         let rays_of = |k: &(usize, u32)| -> Vec<Bearing> {
             self.tracks.get(k).map(|t| t.rays.iter().map(|(_, b)| *b).collect()).unwrap_or_default()
         };
-        let own: Vec<Option<Vector3<f64>>> = keys.iter().map(|k| self.locate(&rays_of(k), cfg).map(|l| l.point)).collect();
+        let own: Vec<Option<Vector3<f64>>> =
+            keys.iter().map(|k| self.locate(&rays_of(k), cfg).map(|l| l.point)).collect();
         // single-linkage groups of the located tracks
         let mut group: Vec<usize> = (0..keys.len()).collect();
         fn root(g: &mut [usize], i: usize) -> usize {
@@ -161,11 +166,15 @@ impl Fuser {
             let r = root(&mut group, i);
             members.entry(r).or_default().push(i);
         }
-        let groups: Vec<(Vec<Bearing>, Option<(i64, Bearing)>)> = members
+        // each fire's rays in stamp order, and its newest
+        let groups: Vec<(Vec<Bearing>, Option<Timed>)> = members
             .values()
             .map(|idx| {
-                let mut timed: Vec<(i64, Bearing)> =
-                    idx.iter().filter_map(|i| self.tracks.get(&keys[*i])).flat_map(|t| t.rays.iter().copied()).collect();
+                let mut timed: Vec<(i64, Bearing)> = idx
+                    .iter()
+                    .filter_map(|i| self.tracks.get(&keys[*i]))
+                    .flat_map(|t| t.rays.iter().copied())
+                    .collect();
                 timed.sort_by_key(|(t, _)| *t);
                 (timed.iter().map(|(_, b)| *b).collect(), timed.last().copied())
             })
@@ -233,7 +242,8 @@ mod tests {
     #[test]
     fn two_sources_seeing_two_fires_give_two_fires_each_from_both() {
         let frame = EnuFrame::new(Geodetic { lat_deg: 38.0, lon_deg: -120.0, alt_m: 0.0 });
-        let on_ground = |x: f64, y: f64| frame.to_enu(Geodetic { alt_m: 0.0, ..frame.to_geodetic(Vector3::new(x, y, 0.0)) });
+        let on_ground =
+            |x: f64, y: f64| frame.to_enu(Geodetic { alt_m: 0.0, ..frame.to_geodetic(Vector3::new(x, y, 0.0)) });
         let (a, b) = (on_ground(0.0, 5000.0), on_ground(8000.0, 5000.0));
         let cfg = FuseConfig::default();
         let mut f = Fuser::default();

@@ -77,6 +77,9 @@ fn geodetic(lat: f64, lon: f64, alt: f64) -> Result<Geodetic, PoseRejected> {
     Ok(Geodetic { lat_deg: lat, lon_deg: lon, alt_m: alt })
 }
 
+/// A sample and its stamp (ns).
+type Stamped<T> = (i64, T);
+
 /// A stream of stamped samples, in stamp order, the newest `KEEP`.
 #[derive(Debug, Default)]
 struct Stream<T> {
@@ -93,7 +96,7 @@ impl<T: Copy> Stream<T> {
     }
 
     /// The samples either side of `t` (or the nearest one twice), each within `tol` ns.
-    fn around(&self, t: i64, tol: i64, what: &'static str) -> Result<((i64, T), (i64, T)), PoseMissing> {
+    fn around(&self, t: i64, tol: i64, what: &'static str) -> Result<(Stamped<T>, Stamped<T>), PoseMissing> {
         let i = self.samples.partition_point(|(s, _)| *s <= t);
         let before = i.checked_sub(1).and_then(|k| self.samples.get(k)).copied();
         let after = self.samples.get(i).copied();
@@ -166,7 +169,12 @@ impl PoseBuffer {
     }
 
     /// A pose in a local ENU frame whose origin is `datum`.
-    pub fn push_local(&mut self, h: &Header, p: &smoke_seg_msgs::geometry_msgs::Pose, datum: Geodetic) -> Result<(), PoseRejected> {
+    pub fn push_local(
+        &mut self,
+        h: &Header,
+        p: &smoke_seg_msgs::geometry_msgs::Pose,
+        datum: Geodetic,
+    ) -> Result<(), PoseRejected> {
         let t = stamp(h)?;
         let q = quaternion(&p.orientation)?;
         let enu = Vector3::new(p.position.x, p.position.y, p.position.z);
@@ -229,7 +237,8 @@ impl PoseKind {
 /// The pose topics (resolved) of the node's `pose_source`, each with its type.
 pub fn pose_topics(cfg: &NodeConfig) -> Vec<(String, PoseKind)> {
     let s = &cfg.startup;
-    let (nav, orient, local) = (cfg.topic(&s.navsat_topic), cfg.topic(&s.orientation_topic), cfg.topic(&s.local_pose_topic));
+    let (nav, orient, local) =
+        (cfg.topic(&s.navsat_topic), cfg.topic(&s.orientation_topic), cfg.topic(&s.local_pose_topic));
     match s.pose_source {
         PoseSource::None => vec![],
         PoseSource::NavsatImu => vec![(nav, PoseKind::NavSatFix), (orient, PoseKind::Imu)],
@@ -387,10 +396,11 @@ impl Locator {
             let (frame, pose) = self.local_pose(&b.pose);
             let ray = pose.ray(&cfg.mount, b.az, b.el);
             let sigma_rad = direction_sigma(b.pixel_sigma_rad, &cfg.uncertainty);
-            let track = self
-                .tracks
-                .entry(b.track_id)
-                .or_insert_with(|| TrackRays { bearings: VecDeque::new(), last_ns: t, latest: None });
+            let track = self.tracks.entry(b.track_id).or_insert_with(|| TrackRays {
+                bearings: VecDeque::new(),
+                last_ns: t,
+                latest: None,
+            });
             track.last_ns = t;
             track.bearings.push_back(Bearing { ray, sigma_rad });
             while track.bearings.len() > cfg.max_bearings.max(1) {
@@ -519,11 +529,7 @@ mod tests {
 
     fn imu(ns: i64, yaw: f64) -> Imu {
         let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
-        Imu {
-            header: header(ns),
-            orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
-            ..Default::default()
-        }
+        Imu { header: header(ns), orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }, ..Default::default() }
     }
 
     #[test]
@@ -542,7 +548,10 @@ mod tests {
         assert!(b.at(1_150_000_000, 0.1).is_ok());
         let stale = b.at(1_500_000_000, 0.1);
         assert!(matches!(stale, Err(PoseMissing::Stale { age_s, .. }) if (age_s - 0.4).abs() < 1e-6), "{stale:?}");
-        assert_eq!(b.push_navsat(&NavSatFix { status: NavSatStatus { status: -1, service: 1 }, ..fix(5, 1.0) }), Err(PoseRejected::NoFix(-1)));
+        assert_eq!(
+            b.push_navsat(&NavSatFix { status: NavSatStatus { status: -1, service: 1 }, ..fix(5, 1.0) }),
+            Err(PoseRejected::NoFix(-1))
+        );
         assert!(matches!(b.push_navsat(&fix(5, f64::NAN)), Err(PoseRejected::BadPosition { .. })));
         let mut bad = imu(5, 0.0);
         bad.orientation.w = 3.0;

@@ -327,8 +327,13 @@ impl Stats {
         } else {
             format!("running; {dropped} frames dropped, {total_bad} bad inputs so far")
         };
-        let mut status =
-            vec![DiagnosticStatus { level, name: format!("{node}: pipeline"), message, hardware_id: node.into(), values }];
+        let mut status = vec![DiagnosticStatus {
+            level,
+            name: format!("{node}: pipeline"),
+            message,
+            hardware_id: node.into(),
+            values,
+        }];
         let pose = self.pose.lock().unwrap_or_else(|e| e.into_inner());
         if pose.enabled {
             status.push(pose.status(node));

@@ -18,8 +18,8 @@ use smoke_seg_msgs::RosMessage;
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::locate::{pose_topics, PoseBuffer, PoseKind};
-use crate::pipeline::PoseStats;
 use crate::params::NodeConfig;
+use crate::pipeline::PoseStats;
 
 /// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
 pub fn is_image_type(type_name: &str) -> bool {
@@ -322,8 +322,7 @@ impl Replayer<'_> {
         if let Some(p) = self.summary.pose.as_mut() {
             p.count(&pose);
         }
-        let done =
-            self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
+        let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
         let log_time = m.log_time + shift;
         if let Some(b) = &done.messages.bearings {
             self.out.write_msg(&self.topics.bearings, log_time, b)?;

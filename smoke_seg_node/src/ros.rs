@@ -17,9 +17,9 @@ use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, B
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
 use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
-use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::geometry_msgs::{PoseStamped, QuaternionStamped};
 use smoke_seg_msgs::nav_msgs::Odometry;
+use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::sensor_msgs::{Imu, NavSatFix};
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocation};
 use smoke_seg_msgs::std_msgs::Header;
@@ -27,8 +27,8 @@ use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
 use crate::dds::{input_qos, now_stamp, output_qos, publisher, readers_of, subscription, POLL};
 use crate::frame::{FrameProcessor, PoseAt};
-use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::live_params::LiveParams;
+use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::{camera_info_topic, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 

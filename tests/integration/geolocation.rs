@@ -56,7 +56,8 @@ fn orbit_pose(fire: &EnuFrame, i: usize) -> (Geodetic, UnitQuaternion<f64>) {
     let pose = Pose { position: Vector3::zeros(), attitude: turn * in_fire_frame };
     let to_fire = here.to_enu(fire.datum);
     let (_, el) = pose.bearing_to(&Mount::default(), &to_fire);
-    let pitch = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), el - base_elevation());
+    // a turn of a about body y (left) lowers every direction by a
+    let pitch = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), base_elevation() - el);
     (position, turn * in_fire_frame * pitch)
 }
 
@@ -96,7 +97,8 @@ fn write_flight_bag(dir: &std::path::Path, fire: &EnuFrame) -> Result<Option<Vec
                     altitude: g.alt_m,
                     ..Default::default()
                 };
-                let imu = Imu { header: header(t + dt, "base_link"), orientation: quaternion(&q), ..Default::default() };
+                let imu =
+                    Imu { header: header(t + dt, "base_link"), orientation: quaternion(&q), ..Default::default() };
                 out.write_msg("/fix", (t - 25_000_000 + dt / 10) as u64, &fix)?;
                 out.write_msg("/imu/data", (t - 24_000_000 + dt / 10) as u64, &imu)?;
             }
@@ -158,7 +160,12 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
         assert_eq!(l["frame_id"], "wgs84");
         assert_eq!(l["bearings"].as_u64(), Some(n as u64 + 1), "{l}");
         assert_eq!(l["triangulated"], n > 0, "{l}");
-        let e = error_m(&fire, l["latitude"].as_f64().unwrap(), l["longitude"].as_f64().unwrap(), l["altitude"].as_f64().unwrap());
+        let e = error_m(
+            &fire,
+            l["latitude"].as_f64().unwrap(),
+            l["longitude"].as_f64().unwrap(),
+            l["altitude"].as_f64().unwrap(),
+        );
         assert!(e < 2.0, "location {n} is {e:.2} m from the fire: {l}");
         let c = l["position_covariance"].as_array().unwrap();
         assert!(c[0].as_f64().unwrap() > 0.0 && c[4].as_f64().unwrap() > 0.0, "{l}");
@@ -169,7 +176,11 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     }
     let pose = &r["pose_status"];
     assert_eq!(pose["level"], 1, "WARN: the last image had no pose: {pose}");
-    assert!(pose["message"].as_str().unwrap_or_default().contains("orientation is") || pose["message"].as_str().unwrap_or_default().contains("position is"), "{pose}");
+    assert!(
+        pose["message"].as_str().unwrap_or_default().contains("orientation is")
+            || pose["message"].as_str().unwrap_or_default().contains("position is"),
+        "{pose}"
+    );
     assert_eq!(pose["values"]["images_pose_stale"], "1", "{pose}");
     assert_eq!(pose["values"]["images_with_pose"], (FRAMES - 1).to_string(), "{pose}");
     assert_eq!(pose["values"]["pose_messages_rejected"], "1", "the NavSatFix without a fix: {pose}");
@@ -308,7 +319,10 @@ fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> R
     }
     messages.sort_by_key(|m| m["t"].as_i64());
     let input = dir.join("bearings.json");
-    std::fs::write(&input, serde_json::to_vec(&serde_json::json!({ "messages": messages, "expect_bearings": FIRES * 30 }))?)?;
+    std::fs::write(
+        &input,
+        serde_json::to_vec(&serde_json::json!({ "messages": messages, "expect_bearings": FIRES * 30 }))?,
+    )?;
     let fuse = cargo_bin("smoke_seg_fuse")?;
     let log = dir.join("fuse.log");
     let fuse_args = "-p bearing_topics:=[/uav1/smoke_seg_node/bearings,/uav2/smoke_seg_node/bearings,/uav3/smoke_seg_node/bearings] -p gate:=1000.0 -p publish_period:=0.5";

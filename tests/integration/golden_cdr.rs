@@ -356,7 +356,10 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
         case(
             d,
             "quaternion_stamped",
-            QuaternionStamped { header: header(7, 2, "base_link"), quaternion: Quaternion { x: 0.0, y: 0.6, z: 0.0, w: 0.8 } },
+            QuaternionStamped {
+                header: header(7, 2, "base_link"),
+                quaternion: Quaternion { x: 0.0, y: 0.6, z: 0.0, w: 0.8 },
+            },
         )?,
     ];
 

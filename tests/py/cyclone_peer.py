@@ -152,6 +152,21 @@ def main():
         detections: sequence[SmokeDetection]
 
     @dataclass
+    class SmokeLocation(IdlStruct, typename="smoke_seg_msgs::msg::dds_::SmokeLocation_"):
+        header: Header
+        track_id: uint32
+        latitude: float64
+        longitude: float64
+        altitude: float64
+        position_covariance: array[float64, 9]
+        triangulated: bool
+        bearings: uint32
+        rejected: uint32
+        baseline: float64
+        rms_miss: float64
+        range: float64
+
+    @dataclass
     class SmokeAlert(IdlStruct, typename="smoke_seg_msgs::msg::dds_::SmokeAlert_"):
         header: Header
         active: bool
@@ -163,6 +178,8 @@ def main():
         track_id: uint32
         area_fraction: float32
         start_area_fraction: float32
+        located: bool
+        location: SmokeLocation
 
     jazzy = get_typestore(Stores.ROS2_JAZZY)
     frames = [jazzy.deserialize_cdr(raw, msgtype) for _topic, msgtype, raw in bag_messages(a.bag, a.max_frames)]

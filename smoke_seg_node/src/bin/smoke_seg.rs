@@ -43,6 +43,10 @@ enum Command {
         /// The node's parameters (same file as the node's --params-file).
         #[arg(long)]
         params_file: Option<PathBuf>,
+        /// A node parameter, NAME:=VALUE (as `--ros-args -p`), after the file; repeatable
+        /// (e.g. `-p pose_source:=navsat_imu` to locate the fires from the bag's pose topics).
+        #[arg(short = 'p', long = "param")]
+        params: Vec<String>,
         /// Also write ~/overlay/compressed (JPEG) into the output bag.
         #[arg(long)]
         overlay: bool,
@@ -173,6 +177,7 @@ fn run(cli: Cli) -> Result<()> {
             precision,
             topics,
             params_file,
+            params,
             overlay,
             timeline,
             frames,
@@ -181,7 +186,7 @@ fn run(cli: Cli) -> Result<()> {
             loops,
             quiet,
         } => {
-            let cfg = node_config(params_file, model, precision, &[])?;
+            let cfg = node_config(params_file, model, precision, &params)?;
             let opts = smoke_seg_node::replay::ReplayOptions {
                 input,
                 out: out.clone(),
