@@ -13,6 +13,7 @@
 //! | `compressed_bytes` | PNG or JPEG bytes, the format named or sniffed |
 //! | `params_yaml` | the node's `--params-file` |
 //! | `bag` | a rosbag2 bag: its `.mcap` file, alone or with a `metadata.yaml`, replayed as `smoke_seg replay` reads it |
+//! | `pose_cdr` | a pose message (the first byte picks which: `sensor_msgs/NavSatFix`, `Imu`, `geometry_msgs/QuaternionStamped`, `nav_msgs/Odometry`, `geometry_msgs/PoseStamped`) into the pose buffer and an image's lookup, or a `smoke_seg_msgs/SmokeBearingArray` into the fuse node's fuser |
 //! | `service_requests_cdr` | a request to one of the node's services (the first byte picks which: the six `rcl_interfaces` parameter services, `lifecycle_msgs` ChangeState, GetState), CDR as RustDDS decodes it; a `set_parameters` request's values then go through the parameter table's checks |
 
 use std::path::PathBuf;
@@ -36,7 +37,7 @@ pub const LIMITS: InputLimits = InputLimits { max_pixels: 1 << 20, max_bytes: 8 
 pub type Target = (&'static str, fn(&[u8]));
 
 /// Every target, by the name `make fuzz` and `fuzz/fuzz_targets/` use.
-pub const TARGETS: [Target; 8] = [
+pub const TARGETS: [Target; 9] = [
     ("image_cdr", image_cdr),
     ("compressed_cdr", compressed_cdr),
     ("camera_info_cdr", camera_info_cdr),
@@ -45,6 +46,7 @@ pub const TARGETS: [Target; 8] = [
     ("params_yaml", params_yaml),
     ("bag", bag),
     ("service_requests_cdr", service_requests_cdr),
+    ("pose_cdr", pose_cdr),
 ];
 
 /// The pixels decoded, carried through pre-processing and the overlay's copy, as the node does.
@@ -297,6 +299,37 @@ impl Mutator {
                 v.drain(at..end);
             }
             _ => v.push(self.next() as u8),
+        }
+    }
+}
+
+/// The pose kinds `pose_cdr`'s first byte picks (then, past them, a bearings message).
+pub const POSE_KINDS: [smoke_seg_node::locate::PoseKind; 5] = {
+    use smoke_seg_node::locate::PoseKind::*;
+    [NavSatFix, Imu, QuaternionStamped, Odometry, PoseStamped]
+};
+
+pub fn pose_cdr(data: &[u8]) {
+    let Some((&which, rest)) = data.split_first() else { return };
+    let datum = smoke_seg_geo::Geodetic { lat_deg: 38.0, lon_deg: -120.0, alt_m: 100.0 };
+    match POSE_KINDS.get(usize::from(which % 6)) {
+        Some(kind) => {
+            let mut poses = smoke_seg_node::locate::PoseBuffer::default();
+            if poses.push_cdr(*kind, rest, datum).is_ok() {
+                for t in [0, 1, i64::MAX, i64::MIN] {
+                    let _ = poses.at(t, 0.1);
+                }
+            }
+        }
+        None => {
+            if let Ok(m) = smoke_seg_msgs::decode::<smoke_seg_msgs::smoke_seg_msgs::SmokeBearingArray>(rest) {
+                let cfg = smoke_seg_node::fuse::FuseConfig::default();
+                let mut f = smoke_seg_node::fuse::Fuser::default();
+                f.add(0, &m, &cfg);
+                f.add(1, &m, &cfg);
+                let fires = f.fires(&cfg);
+                assert!(fires.locations.iter().all(|l| l.latitude.is_finite()), "a fire at a non-finite place");
+            }
         }
     }
 }

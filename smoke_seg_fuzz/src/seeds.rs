@@ -16,6 +16,7 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
         "params_yaml" => params(),
         "bag" => bags(),
         "service_requests_cdr" => service_requests(),
+        "pose_cdr" => poses(),
         _ => Vec::new(),
     }
 }
@@ -215,4 +216,51 @@ fn service_requests() -> Vec<Vec<u8>> {
             &smoke_seg_msgs::encode(&smoke_seg_msgs::lifecycle_msgs::EmptyRequest::default()).unwrap_or_default(),
         ),
     ]
+}
+
+/// One message of each pose kind (`pose_cdr`'s first byte), and a bearings message (byte 5).
+fn poses() -> Vec<Vec<u8>> {
+    use smoke_seg_msgs::builtin_interfaces::Time;
+    use smoke_seg_msgs::geometry_msgs::{Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, QuaternionStamped};
+    use smoke_seg_msgs::sensor_msgs::{Imu, NavSatFix};
+    use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray};
+    use smoke_seg_msgs::std_msgs::Header;
+    let header = Header { stamp: Time { sec: 1, nanosec: 0 }, frame_id: "base_link".into() };
+    let q = Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 };
+    let pose = Pose { position: Point { x: 10.0, y: -20.0, z: 400.0 }, orientation: q };
+    let fix =
+        NavSatFix { header: header.clone(), latitude: 38.0, longitude: -120.0, altitude: 500.0, ..Default::default() };
+    let bearings = SmokeBearingArray {
+        header: header.clone(),
+        bearings: (0..3)
+            .map(|i| SmokeBearing {
+                track_id: i % 2,
+                confirmed: true,
+                latitude: 38.0 + f64::from(i) * 0.001,
+                longitude: -120.0,
+                altitude: 500.0,
+                azimuth: 0.1 * f64::from(i),
+                elevation: -0.1,
+                sigma: 0.002,
+            })
+            .collect(),
+    };
+    let odometry = smoke_seg_msgs::nav_msgs::Odometry {
+        header: header.clone(),
+        child_frame_id: "base_link".into(),
+        pose: PoseWithCovariance { pose, ..Default::default() },
+        ..Default::default()
+    };
+    [
+        smoke_seg_msgs::encode(&fix).map(|b| prefixed(0, &b)),
+        smoke_seg_msgs::encode(&Imu { header: header.clone(), orientation: q, ..Default::default() })
+            .map(|b| prefixed(1, &b)),
+        smoke_seg_msgs::encode(&QuaternionStamped { header: header.clone(), quaternion: q }).map(|b| prefixed(2, &b)),
+        smoke_seg_msgs::encode(&odometry).map(|b| prefixed(3, &b)),
+        smoke_seg_msgs::encode(&PoseStamped { header, pose }).map(|b| prefixed(4, &b)),
+        smoke_seg_msgs::encode(&bearings).map(|b| prefixed(5, &b)),
+    ]
+    .into_iter()
+    .filter_map(Result::ok)
+    .collect()
 }

@@ -80,6 +80,11 @@ fn camera_info_cdr() {
 }
 
 #[test]
+fn pose_cdr() {
+    slice("pose_cdr");
+}
+
+#[test]
 fn raw_image() {
     slice("raw_image");
 }

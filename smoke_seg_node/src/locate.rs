@@ -100,12 +100,12 @@ impl<T: Copy> Stream<T> {
         let i = self.samples.partition_point(|(s, _)| *s <= t);
         let before = i.checked_sub(1).and_then(|k| self.samples.get(k)).copied();
         let after = self.samples.get(i).copied();
-        let near = |s: &Option<(i64, T)>| s.filter(|(ts, _)| (ts - t).abs() <= tol);
+        let near = |s: &Option<(i64, T)>| s.filter(|(ts, _)| ts.abs_diff(t) <= tol.unsigned_abs());
         match (near(&before), near(&after)) {
             (Some(b), Some(a)) => Ok((b, a)),
             (Some(x), None) | (None, Some(x)) => Ok((x, x)),
             (None, None) => {
-                let age = [before, after].iter().flatten().map(|(s, _)| (s - t).abs()).min();
+                let age = [before, after].iter().flatten().map(|(s, _)| s.abs_diff(t)).min();
                 match age {
                     None => Err(PoseMissing::Never(what)),
                     Some(age) => {
@@ -121,7 +121,7 @@ fn fraction(t0: i64, t1: i64, t: i64) -> f64 {
     if t1 == t0 {
         0.0
     } else {
-        ((t - t0) as f64 / (t1 - t0) as f64).clamp(0.0, 1.0)
+        ((i128::from(t) - i128::from(t0)) as f64 / (i128::from(t1) - i128::from(t0)) as f64).clamp(0.0, 1.0)
     }
 }
 
