@@ -268,6 +268,7 @@ fn replay_records(cfg: &NodeConfig, bag: &Path) -> Result<(Vec<TimelineRecord>, 
         progress: false,
         contact_sheet: None,
         ignition: None,
+        map: None,
     };
     let result = replay_with_timeline(cfg, &opts);
     let _ = std::fs::remove_dir_all(&scratch);

@@ -11,7 +11,7 @@ use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{History, WhenFull};
 use ros2_client::{NodeOptions, QosProfile, Subscription};
 use serde_yaml::Value;
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearingArray, SmokeLocationArray};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocationArray};
 
 use crate::dds::{start_node, subscription, POLL};
 use crate::fuse::{FuseConfig, Fuser};
@@ -26,7 +26,11 @@ pub const FUSE_PARAMETERS: &[(&str, &str, &str)] = &[
     ("window", "600.0", "seconds of bearings (by stamps, behind the newest) fused"),
     ("gate", "500.0", "tracks located closer than this (metres) are one fire"),
     ("publish_period", "1.0", "seconds between /fire_locations messages"),
+    ("map_path", "''", "a map picture (PNG) of the vehicles' tracks, bearings and the fires, rewritten with each /fire_locations; '' = none"),
 ];
+
+/// Bearings kept per source for the map (the newest).
+const MAP_BEARINGS: usize = 5000;
 
 /// The validated configuration of the fuse node.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +40,7 @@ pub struct FuseNodeConfig {
     pub bearing_topics: Vec<String>,
     pub fuse: FuseConfig,
     pub publish_period: f64,
+    pub map_path: Option<std::path::PathBuf>,
 }
 
 fn number(name: &str, v: &Value, min: f64, max: f64) -> Result<f64> {
@@ -84,7 +89,28 @@ impl FuseNodeConfig {
             ..FuseConfig::default()
         };
         let publish_period = number("publish_period", &values["publish_period"], 0.05, 3600.0)?;
-        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period })
+        let map_path = values["map_path"].as_str().context("parameter 'map_path' must be a string")?.to_string();
+        let map_path = (!map_path.is_empty()).then(|| std::path::PathBuf::from(map_path));
+        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period, map_path })
+    }
+}
+
+/// The map picture, or a warning of why it was not written.
+fn write_map(
+    path: &std::path::Path,
+    topics: &[String],
+    bearings: &[std::collections::VecDeque<SmokeBearing>],
+    fires: &[smoke_seg_msgs::smoke_seg_msgs::SmokeLocation],
+) {
+    let input = crate::map::MapInput {
+        title: "smoke_seg_fuse: bearings and fires",
+        sources: topics.iter().cloned().zip(bearings.iter().map(|b| b.iter().cloned().collect())).collect(),
+        fires: fires.to_vec(),
+    };
+    if let Some(img) = crate::map::map_picture(&input) {
+        if let Err(e) = img.save(path) {
+            tracing::warn!("cannot write the map {}: {e}", path.display());
+        }
     }
 }
 
@@ -105,6 +131,7 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
         poll.registry().register(s, Token(i), Interest::READABLE).context("polling a bearings topic")?;
     }
     let mut fuser = Fuser::default();
+    let mut for_map: Vec<std::collections::VecDeque<SmokeBearing>> = vec![Default::default(); subs.len()];
     let mut events = Events::with_capacity(8);
     let period = Duration::from_secs_f64(cfg.publish_period);
     let (mut next, mut fresh, mut refused) = (Instant::now() + period, false, 0usize);
@@ -114,6 +141,12 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
             while let Ok(Some((m, _))) = s.take() {
                 refused += fuser.add(i, &m, &cfg.fuse);
                 fresh = true;
+                if cfg.map_path.is_some() {
+                    for_map[i].extend(m.bearings.into_iter().filter(|b| b.confirmed));
+                    while for_map[i].len() > MAP_BEARINGS {
+                        for_map[i].pop_front();
+                    }
+                }
             }
         }
         if Instant::now() >= next {
@@ -121,6 +154,9 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
             if fresh {
                 let fires = fuser.fires(&cfg.fuse);
                 tracing::debug!(fires = fires.locations.len(), refused, "fused");
+                if let Some(path) = &cfg.map_path {
+                    write_map(path, &cfg.bearing_topics, &for_map, &fires.locations);
+                }
                 let _ = out.publish(fires);
                 fresh = false;
             }

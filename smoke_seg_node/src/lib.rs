@@ -32,6 +32,7 @@ pub mod live_params;
 pub mod locate;
 pub mod logging;
 pub mod managed;
+pub mod map;
 pub mod messages;
 pub mod node;
 pub mod param_services;

@@ -42,6 +42,9 @@ pub struct ReplayOptions {
     /// `ignition` (stamp, seconds) when given.
     pub contact_sheet: Option<PathBuf>,
     pub ignition: Option<f64>,
+    /// A map picture (PNG) of the bearings, the camera's track and the fires located (with a
+    /// `pose_source`).
+    pub map: Option<PathBuf>,
 }
 
 /// Frames on a contact sheet: the first frames with detections, and the ignition strip.
@@ -245,6 +248,8 @@ struct Replayer<'a> {
     poses: PoseBuffer,
     /// The newest location of each track.
     locations: BTreeMap<(usize, u32), smoke_seg_msgs::smoke_seg_msgs::SmokeLocation>,
+    /// Every confirmed world bearing, by input (for the map).
+    world_bearings: Vec<Vec<smoke_seg_msgs::smoke_seg_msgs::SmokeBearing>>,
     topics: OutputTopics,
     sheet: SheetTiles,
     timeline: Vec<TimelineRecord>,
@@ -326,6 +331,9 @@ impl Replayer<'_> {
         let log_time = m.log_time + shift;
         if let Some(b) = &done.messages.bearings {
             self.out.write_msg(&self.topics.bearings, log_time, b)?;
+            if self.opts.map.is_some() {
+                self.world_bearings[input].extend(b.bearings.iter().filter(|b| b.confirmed).cloned());
+            }
         }
         for l in &done.messages.locations {
             self.out.write_msg(&self.topics.fire_location, log_time, l)?;
@@ -439,6 +447,17 @@ impl Replayer<'_> {
         }
         self.summary.output_counts = self.out.finish()?;
         self.summary.locations = std::mem::take(&mut self.locations).into_values().collect();
+        if let Some(path) = &self.opts.map {
+            let input = crate::map::MapInput {
+                title: "smoke_seg replay: bearings and fires",
+                sources: self.image_topics.iter().cloned().zip(std::mem::take(&mut self.world_bearings)).collect(),
+                fires: self.summary.locations.clone(),
+            };
+            match crate::map::map_picture(&input) {
+                Some(img) => img.save(path).with_context(|| format!("writing {}", path.display()))?,
+                None => tracing::warn!("no bearings or fires to map: {} not written", path.display()),
+            }
+        }
         if let Some(path) = &self.opts.contact_sheet {
             std::mem::take(&mut self.sheet).write(path)?;
         }
@@ -496,6 +515,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         * opts.loops.max(1) as u64;
     let frames = FrameProcessor::new(cfg, model.info.threshold, model.info.display_name(), image_topics.len());
     let pose_topics = choose_pose_topics(cfg, &types, &mut summary);
+    let image_topics_len = image_topics.len();
     let poses = read_poses(&mut source, &pose_topics, cfg, &mut summary)?;
     let mut r = Replayer {
         cfg,
@@ -509,6 +529,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         pose_topics,
         poses,
         locations: BTreeMap::new(),
+        world_bearings: vec![Vec::new(); image_topics_len],
         topics: OutputTopics::new(cfg),
         sheet: SheetTiles::default(),
         timeline: Vec::new(),

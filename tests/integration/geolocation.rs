@@ -190,7 +190,8 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     let smoke_seg = cargo_bin("smoke_seg")?;
     let mut cmd = std::process::Command::new(&smoke_seg);
     cmd.args(["replay", bag.to_str().context("p")?, "--out", replayed.to_str().context("p")?, "--quiet"]);
-    cmd.args(["--model", model.to_str().context("p")?]);
+    let map = dir.join("map.png");
+    cmd.args(["--model", model.to_str().context("p")?, "--map", map.to_str().context("p")?]);
     for p in params.split_whitespace().filter(|p| *p != "-p") {
         cmd.args(["-p", p]);
     }
@@ -212,6 +213,8 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
         assert!((a.longitude - b["longitude"].as_f64().unwrap()).abs() < 1e-10, "{a:?} vs live {b}");
         assert_eq!(u64::from(a.bearings), b["bearings"].as_u64().unwrap());
     }
+    let picture = image::open(&map).context("the replay's map")?.to_rgb8();
+    assert_eq!(picture.dimensions(), (900, 900));
     Ok(())
 }
 
@@ -325,12 +328,16 @@ fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> R
     )?;
     let fuse = cargo_bin("smoke_seg_fuse")?;
     let log = dir.join("fuse.log");
-    let fuse_args = "-p bearing_topics:=[/uav1/smoke_seg_node/bearings,/uav2/smoke_seg_node/bearings,/uav3/smoke_seg_node/bearings] -p gate:=1000.0 -p publish_period:=0.5";
+    let map = dir.join("map.png");
+    let fuse_args = format!(
+        "-p bearing_topics:=[/uav1/smoke_seg_node/bearings,/uav2/smoke_seg_node/bearings,/uav3/smoke_seg_node/bearings] -p gate:=1000.0 -p publish_period:=0.5 -p map_path:={}",
+        map.display()
+    );
     let args = [
         "--fuse",
         fuse.to_str().context("p")?,
         "--fuse-args",
-        fuse_args,
+        &fuse_args,
         "--input",
         input.to_str().context("p")?,
         "--log",
@@ -356,5 +363,6 @@ fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> R
     let best = alone.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(fused_median < best, "fused {fused_median:.1} m against the best single vehicle's {best:.1} m");
     assert!(fused.iter().all(|e| *e < 50.0), "{fused:.1?}");
+    assert_eq!(image::open(&map).context("the fuse node's map")?.to_rgb8().dimensions(), (900, 900));
     Ok(())
 }

@@ -60,6 +60,10 @@ enum Command {
         /// --ignition-stamp) the frames from 3 minutes before to 12 minutes after ignition.
         #[arg(long)]
         contact_sheet: Option<PathBuf>,
+        /// With a pose_source (-p): write a map picture (PNG) of the camera's track, its
+        /// bearings and the fires located here.
+        #[arg(long)]
+        map: Option<PathBuf>,
         /// Ignition time (stamp, seconds) for the contact sheet's strip.
         #[arg(long)]
         ignition_stamp: Option<f64>,
@@ -182,6 +186,7 @@ fn run(cli: Cli) -> Result<()> {
             timeline,
             frames,
             contact_sheet,
+            map,
             ignition_stamp,
             loops,
             quiet,
@@ -198,6 +203,7 @@ fn run(cli: Cli) -> Result<()> {
                 progress: !quiet,
                 contact_sheet,
                 ignition: ignition_stamp,
+                map,
             };
             let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
             smoke_seg_node::replay::print_summary(&summary, &out);
