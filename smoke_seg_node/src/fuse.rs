@@ -59,25 +59,32 @@ pub fn ray_of(b: &SmokeBearing, frame: &EnuFrame) -> Ray {
     let at = Geodetic { lat_deg: b.latitude, lon_deg: b.longitude, alt_m: b.altitude };
     let local =
         Vector3::new(b.azimuth.sin() * b.elevation.cos(), b.azimuth.cos() * b.elevation.cos(), b.elevation.sin());
-    let dir = frame.rotation().transpose() * (EnuFrame::new(at).rotation() * local);
+    let dir = frame.rotation() * (EnuFrame::new(at).rotation().transpose() * local);
     Ray { origin: frame.to_enu(at), dir: dir.normalize() }
 }
 
-fn finite(b: &SmokeBearing) -> bool {
-    [b.latitude, b.longitude, b.altitude, b.azimuth, b.elevation, b.sigma].iter().all(|v| v.is_finite())
+/// A bearing the fuser can use: finite, on the Earth, the camera below 100 km, the angles and
+/// the standard deviation in range.
+fn plausible(b: &SmokeBearing) -> bool {
+    let finite = [b.latitude, b.longitude, b.altitude, b.azimuth, b.elevation, b.sigma].iter().all(|v| v.is_finite());
+    finite
         && b.latitude.abs() <= 90.0
         && b.longitude.abs() <= 180.0
-        && b.sigma > 0.0
+        && b.altitude.abs() <= 1e5
+        && b.azimuth.abs() <= 4.0 * std::f64::consts::PI
+        && b.elevation.abs() <= std::f64::consts::FRAC_PI_2
+        && b.sigma > 1e-9
+        && b.sigma <= std::f64::consts::PI
 }
 
 impl Fuser {
-    /// Takes one bearings message of source `source`; returns how many of its bearings were
-    /// refused (not finite, out of range).
+    /// Takes one bearings message of source `source`; returns how many of its confirmed bearings
+    /// were refused (not finite, out of range).
     pub fn add(&mut self, source: usize, m: &SmokeBearingArray, cfg: &FuseConfig) -> usize {
         let t = m.header.stamp.as_nanos();
         let mut refused = 0;
         for b in m.bearings.iter().filter(|b| b.confirmed) {
-            if !finite(b) {
+            if !plausible(b) {
                 refused += 1;
                 continue;
             }
@@ -222,7 +229,7 @@ mod tests {
     /// A noiseless bearing from camera `cam` (ENU in `frame`) to `target`.
     fn bearing(frame: &EnuFrame, cam: Vector3<f64>, target: Vector3<f64>, track_id: u32) -> SmokeBearing {
         let g = frame.to_geodetic(cam);
-        let dir = EnuFrame::new(g).rotation().transpose() * frame.rotation() * (target - cam).normalize();
+        let dir = EnuFrame::new(g).rotation() * frame.rotation().transpose() * (target - cam).normalize();
         SmokeBearing {
             track_id,
             confirmed: true,

@@ -185,7 +185,7 @@ impl PoseBuffer {
         self.push_position(t, local.to_geodetic(enu));
         // the attitude is in the datum's ENU; at the vehicle's position ENU turns with the Earth
         let g = local.to_geodetic(enu);
-        let turn = UnitQuaternion::from_matrix(&(EnuFrame::new(g).rotation().transpose() * local.rotation()));
+        let turn = UnitQuaternion::from_matrix(&(EnuFrame::new(g).rotation() * local.rotation().transpose()));
         self.attitudes.push(t, turn * q);
         Ok(())
     }
@@ -351,7 +351,7 @@ pub struct Locator {
 
 /// ENU covariance at `from`'s origin rotated to ENU at `to`'s.
 fn rotate_covariance(c: &Matrix3<f64>, from: &EnuFrame, to: &EnuFrame) -> Matrix3<f64> {
-    let r = to.rotation().transpose() * from.rotation();
+    let r = to.rotation() * from.rotation().transpose();
     r * c * r.transpose()
 }
 
@@ -360,7 +360,7 @@ impl Locator {
     fn local_pose(&mut self, v: &VehiclePose) -> (EnuFrame, Pose) {
         let frame = *self.frame.get_or_insert_with(|| EnuFrame::new(v.position));
         let here = EnuFrame::new(v.position);
-        let turn = UnitQuaternion::from_matrix(&(frame.rotation().transpose() * here.rotation()));
+        let turn = UnitQuaternion::from_matrix(&(frame.rotation() * here.rotation().transpose()));
         (frame, Pose { position: frame.to_enu(v.position), attitude: turn * v.attitude })
     }
 
@@ -562,6 +562,23 @@ mod tests {
     }
 
     #[test]
+    fn an_attitude_turns_from_the_vehicles_enu_into_the_locators_by_the_earths_curve() {
+        // 100 km north-east of the locator's origin, the vehicle's up and north are not the origin's
+        let origin = Geodetic { lat_deg: 38.0, lon_deg: -120.0, alt_m: 0.0 };
+        let mut loc = Locator::default();
+        let level = UnitQuaternion::identity();
+        loc.local_pose(&VehiclePose { position: origin, attitude: level });
+        let far = Geodetic { lat_deg: 38.7, lon_deg: -119.1, alt_m: 500.0 };
+        let (frame, pose) = loc.local_pose(&VehiclePose { position: far, attitude: level });
+        let above = Geodetic { alt_m: 1500.0, ..far };
+        let up = (frame.to_enu(above) - frame.to_enu(far)).normalize();
+        assert!((pose.attitude * Vector3::z() - up).norm() < 1e-9, "{} vs {up}", pose.attitude * Vector3::z());
+        let north = Geodetic { lat_deg: far.lat_deg + 1e-4, ..far };
+        let n = (frame.to_enu(north) - frame.to_enu(far)).normalize();
+        assert!((pose.attitude * Vector3::y() - n).norm() < 1e-6, "{} vs {n}", pose.attitude * Vector3::y());
+    }
+
+    #[test]
     fn a_local_pose_and_its_geodetic_twin_agree() {
         let datum = Geodetic { lat_deg: 38.0, lon_deg: -120.0, alt_m: 100.0 };
         let mut b = PoseBuffer::default();
@@ -605,7 +622,7 @@ mod tests {
             let position = enu.to_geodetic(Vector3::new(x, 0.0, 400.0));
             // heading north where the vehicle is: in the datum's frame, turned by the meridians'
             // convergence (6e-5 rad at 500 m east, 3 m of range at 5 km if ignored)
-            let turn = UnitQuaternion::from_matrix(&(enu.rotation().transpose() * EnuFrame::new(position).rotation()));
+            let turn = UnitQuaternion::from_matrix(&(enu.rotation() * EnuFrame::new(position).rotation().transpose()));
             let pose = Pose { position: Vector3::new(x, 0.0, 400.0), attitude: turn * north };
             let (az, el) = pose.bearing_to(&cfg.mount, &fire);
             WorldBearing {

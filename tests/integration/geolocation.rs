@@ -51,7 +51,7 @@ fn orbit_pose(fire: &EnuFrame, i: usize) -> (Geodetic, UnitQuaternion<f64>) {
     let in_fire_frame = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
     let position = fire.to_geodetic(at);
     let here = EnuFrame::new(position);
-    let turn = UnitQuaternion::from_matrix(&(here.rotation().transpose() * fire.rotation()));
+    let turn = UnitQuaternion::from_matrix(&(here.rotation() * fire.rotation().transpose()));
     // the camera's bearing through the fire exactly: pitch the body by what the Earth's curve adds
     let pose = Pose { position: Vector3::zeros(), attitude: turn * in_fire_frame };
     let to_fire = here.to_enu(fire.datum);
@@ -166,10 +166,10 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
             l["longitude"].as_f64().unwrap(),
             l["altitude"].as_f64().unwrap(),
         );
-        assert!(e < 2.0, "location {n} is {e:.2} m from the fire: {l}");
+        assert!(e < 0.05, "location {n} is {e:.3} m from the fire: {l}");
         let c = l["position_covariance"].as_array().unwrap();
         assert!(c[0].as_f64().unwrap() > 0.0 && c[4].as_f64().unwrap() > 0.0, "{l}");
-        println!("live location {n}: {e:.3} m off, {} bearings, baseline {:.0} m", l["bearings"], l["baseline"]);
+        println!("live location {n}: {e:.4} m off, {} bearings, baseline {:.0} m", l["bearings"], l["baseline"]);
         let a = &r["alert"][key(stamps[n + 2])];
         assert_eq!(a["located"], true, "the alert carries the estimate: {a}");
         assert_eq!(a["location"]["latitude"], l["latitude"], "{a}");
@@ -247,7 +247,7 @@ fn fleet(frame: &EnuFrame, rng: &mut rand::rngs::StdRng) -> (Vec<Vector3<f64>>, 
                 let measured = cam + Vector3::new(gauss(1.0), gauss(1.0), gauss(2.0));
                 let g = frame.to_geodetic(measured);
                 let here = EnuFrame::new(g);
-                let dir = here.rotation().transpose() * frame.rotation() * (fire - cam).normalize();
+                let dir = here.rotation() * frame.rotation().transpose() * (fire - cam).normalize();
                 let (az, el) = (dir.x.atan2(dir.y) + gauss(sigma), dir.z.asin() + gauss(sigma));
                 let t = 1_700_000_000_000_000_000 + (f * 10 + j) as i64 * 1_000_000_000;
                 uav.push(SmokeBearingArray {
