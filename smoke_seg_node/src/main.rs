@@ -15,7 +15,8 @@ USAGE:
 Subscribes to camera images (image_topics: sensor_msgs/Image; compressed_topics:
 sensor_msgs/CompressedImage), publishes ~/mask (mono8), ~/detections (vision_msgs/Detection2DArray),
 ~/smoke_detections, ~/alert (smoke_seg_msgs), ~/overlay (rgb8, while subscribed), ~/label_info and
-/diagnostics.
+/diagnostics; with a pose_source (NavSatFix + Imu/QuaternionStamped, or Odometry/PoseStamped),
+~/bearings and ~/fire_location (smoke_seg_msgs).
 
 OPTIONS:
     --print-params    print the validated parameters as JSON and exit
