@@ -95,12 +95,13 @@ impl FuseNodeConfig {
     }
 }
 
-/// The map picture, or a warning of why it was not written.
+/// The map picture; the reason it could not be written, logged once until it is written again.
 fn write_map(
     path: &std::path::Path,
     topics: &[String],
     bearings: &[std::collections::VecDeque<SmokeBearing>],
     fires: &[smoke_seg_msgs::smoke_seg_msgs::SmokeLocation],
+    failing: &mut bool,
 ) {
     let input = crate::map::MapInput {
         title: "smoke_seg_fuse: bearings and fires",
@@ -108,8 +109,13 @@ fn write_map(
         fires: fires.to_vec(),
     };
     if let Some(img) = crate::map::map_picture(&input) {
-        if let Err(e) = img.save(path) {
-            tracing::warn!("cannot write the map {}: {e}", path.display());
+        match img.save(path) {
+            Err(e) if !*failing => {
+                tracing::warn!("cannot write the map {} (fix the path or -p map_path:=''): {e}", path.display());
+                *failing = true;
+            }
+            Err(_) => {}
+            Ok(()) => *failing = false,
         }
     }
 }
@@ -134,7 +140,7 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
     let mut for_map: Vec<std::collections::VecDeque<SmokeBearing>> = vec![Default::default(); subs.len()];
     let mut events = Events::with_capacity(8);
     let period = Duration::from_secs_f64(cfg.publish_period);
-    let (mut next, mut fresh, mut refused) = (Instant::now() + period, false, 0usize);
+    let (mut next, mut fresh, mut refused, mut map_failing) = (Instant::now() + period, false, 0usize, false);
     while !stop.load(Ordering::Relaxed) {
         let _ = poll.poll(&mut events, Some(POLL.min(period)));
         for (i, s) in subs.iter().enumerate() {
@@ -155,7 +161,7 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
                 let fires = fuser.fires(&cfg.fuse);
                 tracing::debug!(fires = fires.locations.len(), refused, "fused");
                 if let Some(path) = &cfg.map_path {
-                    write_map(path, &cfg.bearing_topics, &for_map, &fires.locations);
+                    write_map(path, &cfg.bearing_topics, &for_map, &fires.locations, &mut map_failing);
                 }
                 let _ = out.publish(fires);
                 fresh = false;
