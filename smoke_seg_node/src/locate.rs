@@ -590,6 +590,20 @@ mod tests {
         let v = b.at(7, 0.01).unwrap();
         let back = EnuFrame::new(datum).to_enu(v.position);
         assert!((back - Vector3::new(1000.0, 2000.0, 400.0)).norm() < 1e-6, "{back}");
+        // 100 km east, a body level in the datum's frame is tilted in the vehicle's own: its up
+        // is the datum's up seen from there
+        let far = smoke_seg_msgs::geometry_msgs::Pose {
+            position: smoke_seg_msgs::geometry_msgs::Point { x: 100_000.0, y: 0.0, z: 0.0 },
+            orientation: Quaternion::default(),
+        };
+        b.push_pose_stamped(&PoseStamped { header: header(9), pose: far }, datum).unwrap();
+        let v = b.at(9, 0.001).unwrap();
+        let here = EnuFrame::new(v.position);
+        let datum_up =
+            (here.to_enu(Geodetic { alt_m: datum.alt_m + 1000.0, ..datum }) - here.to_enu(datum)).normalize();
+        let body_up = v.attitude * Vector3::z();
+        assert!((body_up - datum_up).norm() < 1e-9, "{body_up} vs {datum_up}");
+        assert!(datum_up.x < -0.01, "tilted west by the Earth's curve: {datum_up}");
     }
 
     #[test]
