@@ -243,6 +243,10 @@ struct TrainArgs {
     /// seeds can be scored on the same validation views.
     #[arg(long)]
     split_seed: Option<u64>,
+    /// Hold this many of the validation views back from selection (best epoch, threshold):
+    /// they are listed in split.json and scored once at the end with `eval --holdout`.
+    #[arg(long, default_value_t = 0)]
+    holdout_views: usize,
     /// Human masks for validation (a folder with masks/ or of PNGs); picks the best epoch.
     #[arg(long)]
     human_masks: Option<PathBuf>,
@@ -388,6 +392,7 @@ impl TrainArgs {
             val_fraction: self.val_fraction,
             seed: self.seed,
             split_seed: self.split_seed,
+            holdout_views: self.holdout_views,
             human_masks: self.human_masks,
             init: self.init,
             max_train: self.max_train,

@@ -106,4 +106,34 @@ fn eval_reports_hand_computed_metrics() {
     assert!(close(&r["precision"], 0.0) && close(&r["recall"], 0.0) && close(&r["f1"], 0.0), "{r}");
     assert!(close(&r["fp_rate"], 0.0), "{r}");
     assert!(close(&r["per_source"]["x"]["miou"], 0.5), "{r}");
+
+    // A run's split (train --holdout-views): --split scores its selection views, --holdout the
+    // views it held back. Every pixel smoke: view 1 is a (IoU 0.25), view 3 is c (IoU 0.5).
+    let split = dir.join("split.json");
+    std::fs::write(&split, r#"{"val_views": ["1"], "holdout_views": ["3"]}"#).expect("split");
+    let model = constant_model(&dir, "4");
+    let scored = |holdout: bool| -> serde_json::Value {
+        let mut args = vec![
+            "eval".to_string(),
+            "--model".into(),
+            p(&model),
+            "--images".into(),
+            p(&images),
+            "--masks".into(),
+            p(&masks),
+            "--split".into(),
+            p(&split),
+            "--views".into(),
+            p(&dir.join("index.csv")),
+            "--size".into(),
+            "16x16".into(),
+        ];
+        if holdout {
+            args.push("--holdout".into());
+        }
+        serde_json::from_str(&ok(train(&args.iter().map(String::as_str).collect::<Vec<_>>()))).expect("json")
+    };
+    let (selection, held) = (scored(false), scored(true));
+    assert_eq!((selection["n_images"].as_u64(), held["n_images"].as_u64()), (Some(1), Some(1)), "{selection} {held}");
+    assert!(close(&selection["miou"], 0.25) && close(&held["miou"], 0.5), "{selection} {held}");
 }

@@ -23,6 +23,10 @@ pub struct EvalArgs {
     split: Option<PathBuf>,
     #[arg(long)]
     views: Option<PathBuf>,
+    /// With --split: the views the run held back from selection (`train --holdout-views`)
+    /// instead of its validation views.
+    #[arg(long, requires = "split")]
+    holdout: bool,
     /// A folder of smokeless images (repeatable).
     #[arg(long)]
     smokeless: Vec<PathBuf>,
@@ -61,6 +65,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         index,
         split,
         views,
+        holdout,
         smokeless,
         smokeless_figlib,
         size,
@@ -74,7 +79,9 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     } = args;
     let (h, w) = super::parse_size(&size)?;
     let only = match (&split, &views) {
-        (Some(s), Some(v)) => Some(crate::teach::validation_names(s, v)?),
+        (Some(s), Some(v)) => {
+            Some(crate::teach::split_view_names(s, v, if holdout { "holdout_views" } else { "val_views" })?)
+        }
         _ => None,
     };
     let cfg = crate::eval::EvalConfig {

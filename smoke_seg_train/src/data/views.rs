@@ -81,9 +81,38 @@ pub fn split_by_view(names: &[String], views: &BTreeMap<String, String>, val_fra
     Split { train, val, val_views }
 }
 
+/// `k` of `val_views` held back from selection, drawn by `seed` (another stream than the
+/// split's); an error unless at least one view stays for selection.
+pub fn hold_out(val_views: &BTreeSet<String>, k: usize, seed: u64) -> Result<BTreeSet<String>, String> {
+    if k == 0 {
+        return Ok(BTreeSet::new());
+    }
+    if k >= val_views.len() {
+        return Err(format!(
+            "--holdout-views {k}: the split has {} validation views; hold back fewer (at least one must stay for selection)",
+            val_views.len()
+        ));
+    }
+    let mut ids: Vec<&String> = val_views.iter().collect();
+    ids.shuffle(&mut rand::rngs::StdRng::seed_from_u64(seed ^ 0x4F1D_BAC4));
+    Ok(ids.into_iter().take(k).cloned().collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn held_out_views_are_validation_views_reproducibly_and_some_stay() {
+        let v: BTreeSet<String> = (0..14).map(|i| format!("v{i}")).collect();
+        let a = hold_out(&v, 3, 0).unwrap();
+        assert_eq!(a.len(), 3);
+        assert!(a.is_subset(&v));
+        assert_eq!(a, hold_out(&v, 3, 0).unwrap());
+        assert_ne!(a, hold_out(&v, 3, 1).unwrap(), "another seed, other views (14 choose 3)");
+        assert!(hold_out(&v, 0, 0).unwrap().is_empty());
+        assert!(hold_out(&v, 14, 0).is_err());
+    }
 
     #[test]
     fn splits_never_share_a_view_and_are_reproducible() {

@@ -185,13 +185,21 @@ pub fn report_gallery(
 /// The validation images of a training run's `split.json` (`val_views` against `views.csv`,
 /// so images outside the run's own list count too).
 pub fn validation_names(split_json: &Path, views_csv: &Path) -> Result<std::collections::BTreeSet<String>> {
+    split_view_names(split_json, views_csv, "val_views")
+}
+
+/// The images of the views a run's `split.json` lists under `key` (`val_views`, the selection
+/// views; `holdout_views`, those held back from selection), by `views.csv`.
+pub fn split_view_names(split_json: &Path, views_csv: &Path, key: &str) -> Result<std::collections::BTreeSet<String>> {
     let text = std::fs::read_to_string(split_json)
         .with_context(|| format!("reading {} (written by `smoke_seg_train train`)", split_json.display()))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", split_json.display()))?;
-    let val_views: std::collections::BTreeSet<String> = v["val_views"]
+    let val_views: std::collections::BTreeSet<String> = v[key]
         .as_array()
-        .with_context(|| format!("{} has no val_views list", split_json.display()))?
+        .with_context(|| {
+            format!("{} has no {key} list (a run trained with --holdout-views writes one)", split_json.display())
+        })?
         .iter()
         .filter_map(|x| x.as_str().map(String::from))
         .collect();

@@ -113,6 +113,10 @@ pub struct TrainConfig {
     /// The first epochs mimic an ImageNet encoder's feature maps ([`mimic`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mimic: Option<mimic::MimicConfig>,
+    /// Validation views held back from selection (the best epoch, the threshold) and scored
+    /// once at the end (`eval --split run/split.json --holdout`): how much selection flatters.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub holdout_views: usize,
 }
 
 fn is_zero(n: &usize) -> bool {

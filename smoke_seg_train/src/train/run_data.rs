@@ -55,12 +55,12 @@ pub(super) fn draw_item<'a>(train: &'a [Item], negatives: &'a [Item], i: usize) 
 /// Reads and splits the data a config names.
 pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
     let views = crate::data::views::read_views(&cfg.views)?;
-    let (train_items, val_items, mut skipped, names_train, names_val, val_views);
+    let (train_items, val_items, mut skipped, names_train, names_val, val_views, held);
     match &cfg.target {
         Target::Boxes(dir) => {
             let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
             let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
-            (names_train, names_val, val_views) = split_names(cfg, &names, &views);
+            (names_train, names_val, val_views, held) = split_names(cfg, &names, &views)?;
             let by_name: BTreeMap<&str, &crate::data::Labelled> =
                 labelled.iter().map(|l| (l.name.as_str(), l)).collect();
             let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
@@ -88,7 +88,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
                     dir.display()
                 );
             }
-            (names_train, names_val, val_views) = split_names(cfg, &names, &views);
+            (names_train, names_val, val_views, held) = split_names(cfg, &names, &views)?;
             let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir, soft);
             let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir, false);
             (train_items, val_items) = (t, v);
@@ -102,6 +102,8 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
         "train_images": names_train,
         "val_images": names_val,
         "val_views": val_views,
+        "holdout_views": held.views,
+        "holdout_images": held.names,
     });
     std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
     write_atomic(&cfg.out.join("split.json"), &serde_json::to_string_pretty(&split_file)?)?;
@@ -138,10 +140,23 @@ fn split_names(
     cfg: &TrainConfig,
     names: &[String],
     views: &BTreeMap<String, String>,
-) -> (Vec<String>, Vec<String>, BTreeSet<String>) {
-    let split = crate::data::views::split_by_view(names, views, cfg.val_fraction, cfg.split_seed.unwrap_or(cfg.seed));
+) -> Result<(Vec<String>, Vec<String>, BTreeSet<String>, HeldOut)> {
+    let split_seed = cfg.split_seed.unwrap_or(cfg.seed);
+    let mut split = crate::data::views::split_by_view(names, views, cfg.val_fraction, split_seed);
+    let held_views =
+        crate::data::views::hold_out(&split.val_views, cfg.holdout_views, split_seed).map_err(anyhow::Error::msg)?;
+    let is_held = |n: &String| views.get(n).is_some_and(|v| held_views.contains(v));
+    let held_names: Vec<String> = split.val.iter().filter(|n| is_held(n)).cloned().collect();
+    split.val.retain(|n| !is_held(n));
+    split.val_views.retain(|v| !held_views.contains(v));
     let val = limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val);
-    (limit(split.train, cfg.max_train), val, split.val_views)
+    Ok((limit(split.train, cfg.max_train), val, split.val_views, HeldOut { views: held_views, names: held_names }))
+}
+
+/// Validation views held back from selection, and their images.
+struct HeldOut {
+    views: BTreeSet<String>,
+    names: Vec<String>,
 }
 
 fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
