@@ -60,7 +60,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
         Target::Boxes(dir) => {
             let (labelled, sk) = crate::data::boxes::read_voc_dir(dir, &cfg.images, "smoke")?;
             let names: Vec<String> = labelled.iter().map(|l| l.name.clone()).collect();
-            (names_train, names_val, val_views, held) = split_names(cfg, &names, &views)?;
+            SplitNames { train: names_train, val: names_val, val_views, held } = split_names(cfg, &names, &views)?;
             let by_name: BTreeMap<&str, &crate::data::Labelled> =
                 labelled.iter().map(|l| (l.name.as_str(), l)).collect();
             let pick = |ns: &[String]| ns.iter().filter_map(|n| by_name.get(n.as_str()).copied()).collect::<Vec<_>>();
@@ -88,7 +88,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
                     dir.display()
                 );
             }
-            (names_train, names_val, val_views, held) = split_names(cfg, &names, &views)?;
+            SplitNames { train: names_train, val: names_val, val_views, held } = split_names(cfg, &names, &views)?;
             let (t, s1) = samples::load_distillation(&names_train, &cfg.images, dir, soft);
             let (v, s2) = samples::load_distillation(&names_val, &cfg.images, dir, false);
             (train_items, val_items) = (t, v);
@@ -136,11 +136,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
 /// holds the images the best epoch is chosen on).
 /// The run's training and validation names (split by view with the split seed, each limited as
 /// the configuration says, human-masked validation images first) and the validation views.
-fn split_names(
-    cfg: &TrainConfig,
-    names: &[String],
-    views: &BTreeMap<String, String>,
-) -> Result<(Vec<String>, Vec<String>, BTreeSet<String>, HeldOut)> {
+fn split_names(cfg: &TrainConfig, names: &[String], views: &BTreeMap<String, String>) -> Result<SplitNames> {
     let split_seed = cfg.split_seed.unwrap_or(cfg.seed);
     let mut split = crate::data::views::split_by_view(names, views, cfg.val_fraction, split_seed);
     let held_views =
@@ -150,7 +146,20 @@ fn split_names(
     split.val.retain(|n| !is_held(n));
     split.val_views.retain(|v| !held_views.contains(v));
     let val = limit(human_first(split.val, cfg.human_masks.as_deref()), cfg.max_val);
-    Ok((limit(split.train, cfg.max_train), val, split.val_views, HeldOut { views: held_views, names: held_names }))
+    Ok(SplitNames {
+        train: limit(split.train, cfg.max_train),
+        val,
+        val_views: split.val_views,
+        held: HeldOut { views: held_views, names: held_names },
+    })
+}
+
+/// A run's names: training, validation (selection) and its views, and those held out.
+struct SplitNames {
+    train: Vec<String>,
+    val: Vec<String>,
+    val_views: BTreeSet<String>,
+    held: HeldOut,
 }
 
 /// Validation views held back from selection, and their images.
