@@ -218,6 +218,17 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
     }
 }
 
+/// A program's start: its ROS command line parsed and the logging it asks for installed (the
+/// node's name, else `default_node`, names the node's own logger); the message to print before
+/// exiting with status 2 otherwise.
+pub fn start(args: impl IntoIterator<Item = String>, default_node: &str) -> Result<crate::ros_args::RosArgs, String> {
+    let args = crate::ros_args::parse(args).map_err(|e| e.to_string())?;
+    let directives = filter_directives(&args.log_levels, args.node_name.as_deref().unwrap_or(default_node))
+        .map_err(|e| e.to_string())?;
+    init(&directives);
+    Ok(args)
+}
+
 /// Installs the stderr subscriber: `RUST_LOG` when set, else `directives`.
 pub fn init(directives: &str) {
     use std::io::IsTerminal as _;

@@ -30,21 +30,13 @@ the node's name). RUST_LOG, when set, replaces both.
 PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
 
 pub fn main() -> ExitCode {
-    let args = match smoke_seg_node::ros_args::parse(std::env::args().skip(1)) {
+    let args = match logging::start(std::env::args().skip(1), "smoke_seg_node") {
         Ok(a) => a,
         Err(e) => {
             eprintln!("smoke_seg_node: {e}");
             return ExitCode::from(2);
         }
     };
-    let node_name = args.node_name.as_deref().unwrap_or("smoke_seg_node");
-    match logging::filter_directives(&args.log_levels, node_name) {
-        Ok(d) => logging::init(&d),
-        Err(e) => {
-            eprintln!("smoke_seg_node: {e}");
-            return ExitCode::from(2);
-        }
-    }
     if args.help {
         println!("{HELP}");
         for (name, default, doc) in parameter_table() {

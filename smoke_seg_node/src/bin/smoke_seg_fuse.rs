@@ -19,21 +19,13 @@ Subscribes to each of bearing_topics (smoke_seg_msgs/SmokeBearingArray, a smoke_
 PARAMETERS (-p name:=value):";
 
 fn main() -> ExitCode {
-    let args = match smoke_seg_node::ros_args::parse(std::env::args().skip(1)) {
+    let args = match logging::start(std::env::args().skip(1), "smoke_seg_fuse") {
         Ok(a) => a,
         Err(e) => {
             eprintln!("smoke_seg_fuse: {e}");
             return ExitCode::from(2);
         }
     };
-    let name = args.node_name.as_deref().unwrap_or("smoke_seg_fuse");
-    match logging::filter_directives(&args.log_levels, name) {
-        Ok(d) => logging::init(&d),
-        Err(e) => {
-            eprintln!("smoke_seg_fuse: {e}");
-            return ExitCode::from(2);
-        }
-    }
     if args.help {
         println!("{HELP}");
         for (name, default, doc) in FUSE_PARAMETERS {
