@@ -7,6 +7,7 @@ use smoke_seg_infer::decode::Pixels;
 use smoke_seg_infer::postprocess::{segment, PostConfig, Segmentation};
 use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, TrackState};
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
+use smoke_seg_msgs::smoke_seg_msgs::SmokeDetection;
 use smoke_seg_msgs::std_msgs::Header;
 
 use crate::locate::{locate_config, LocateConfig, Locator, PoseBuffer, PoseMissing, VehiclePose, WorldBearing};
@@ -133,38 +134,35 @@ impl FrameProcessor {
         let input = input.min(self.filters.len() - 1);
         let (tracks, alert) = self.filters[input].update(header.stamp.as_nanos(), &segmentation.regions);
         let bearing = self.bearing_source(camera_info, w, h);
+        let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
         let located = match pose {
-            Some(Ok(pose)) => Some(self.locate(input, header, &segmentation, &tracks, &bearing, pose)),
+            Some(Ok(pose)) => Some(self.locate(input, header, &messages.smoke_detections.detections, &bearing, pose)),
             _ => None,
         };
         let alert_location = self.locators[input].location_of(alert.track_id).filter(|_| alert.active).cloned();
-        let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name)
-            .with_location(located, alert_location);
+        let messages = messages.with_location(located, alert_location);
         ProcessedFrame { segmentation, tracks, alert, messages }
     }
 
-    /// The regions' world bearings and the confirmed tracks' locations.
+    /// The detections' world bearings (from the plume-base bearings their messages carry) and
+    /// the confirmed tracks' locations.
     fn locate(
         &mut self,
         input: usize,
         header: &Header,
-        seg: &Segmentation,
-        tracks: &[TrackState],
+        detections: &[SmokeDetection],
         bearing: &BearingSource,
         pose: &VehiclePose,
     ) -> Located {
         let sigma = self.locate.pixel_sigma;
-        let world: Vec<WorldBearing> = seg
-            .regions
+        let world: Vec<WorldBearing> = detections
             .iter()
-            .zip(tracks)
-            .map(|(r, t)| {
-                let (u, v) = (f64::from(r.base.0), f64::from(r.base.1));
-                let (az, el) = bearing.camera.bearing(u, v);
+            .map(|d| {
+                let (u, v, az, el) = (f64::from(d.base_x), f64::from(d.base_y), d.base_azimuth, d.base_elevation);
                 let (az_u, _) = bearing.camera.bearing(u + sigma, v);
                 let (_, el_v) = bearing.camera.bearing(u, v + sigma);
                 let pixel_sigma_rad = ((az_u - az).abs() + (el_v - el).abs()) / 2.0;
-                WorldBearing { track_id: t.track_id, confirmed: t.confirmed, pose: *pose, az, el, pixel_sigma_rad }
+                WorldBearing { track_id: d.track_id, confirmed: d.confirmed, pose: *pose, az, el, pixel_sigma_rad }
             })
             .collect();
         let locator = &mut self.locators[input];

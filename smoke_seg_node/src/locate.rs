@@ -182,9 +182,9 @@ impl PoseBuffer {
             return Err(PoseRejected::BadPosition { lat: enu.x, lon: enu.y, alt: enu.z });
         }
         let local = EnuFrame::new(datum);
-        self.push_position(t, local.to_geodetic(enu));
-        // the attitude is in the datum's ENU; at the vehicle's position ENU turns with the Earth
         let g = local.to_geodetic(enu);
+        self.push_position(t, g);
+        // the attitude is in the datum's ENU; at the vehicle's position ENU turns with the Earth
         let turn = UnitQuaternion::from_matrix(&(EnuFrame::new(g).rotation() * local.rotation().transpose()));
         self.attitudes.push(t, turn * q);
         Ok(())
