@@ -3,7 +3,9 @@
 # Idempotent: a second run finds everything in place and downloads nothing.
 #
 #   .cache/dl/           downloaded wheels (kept, so a re-unpack needs no network)
-#   .cache/libtorch/     libtorch CPU for tch 0.26 (from the PyPI torch 2.13.0 wheel)
+#   .cache/libtorch/     libtorch CPU for tch 0.26 (from the PyPI torch 2.13.0 wheel); with
+#                        SMOKE_SEG_CUDA=1 also its CUDA libraries, and .cache/nvidia/ NVIDIA's
+#                        runtime wheels (`--device cuda`, about 3 GB)
 #   .cache/onnxruntime/  libonnxruntime.so.1.31.1 (from the PyPI onnxruntime 1.31.1 wheel)
 #   .cache/venv/         Python with the real ROS 2 peers used by the interop tests
 #   .cache/colcon-venv/, .cache/colcon/
@@ -104,6 +106,54 @@ for whl, lib in ((rt_whl, "libcudart.so.13"), (cupti_whl, "libcupti.so.13")):
 PYEOF
   touch "$lt.tmp/.complete-$TORCH_VERSION"
   mv "$lt.tmp" "$lt"
+fi
+
+# --- libtorch's CUDA libraries (only with SMOKE_SEG_CUDA=1) --------------------------------------
+# `train/teach/bench-train --device cuda` need them: libtorch_cuda.so and its companions from the
+# same torch wheel into .cache/libtorch/lib, and NVIDIA's runtime wheels at the versions that
+# wheel pins (its METADATA) into .cache/nvidia/, where libtorch's rpath ($ORIGIN/../../nvidia/...)
+# looks. About 3 GB; smoke_seg_train's build.rs then links libtorch_cuda.so. Without them
+# `--device cuda` is refused with this fix.
+if [ "$MODE" = all ] && [ "${SMOKE_SEG_CUDA:-0}" = 1 ] && [ ! -f "$lt/.complete-cuda-$TORCH_VERSION" ]; then
+  whl="$(fetch_wheel torch "$TORCH_VERSION")"
+  mapfile -t cuda_reqs < <("$PY" - "$whl" <<'PYEOF'
+import sys, zipfile, re
+z = zipfile.ZipFile(sys.argv[1])
+meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+for line in z.read(meta).decode().splitlines():
+    m = re.match(r"Requires-Dist: ((?:cuda-toolkit|nvidia-)[^;]*);.*Linux", line)
+    if m:
+        print(m.group(1).strip())
+PYEOF
+)
+  [ "${#cuda_reqs[@]}" -gt 0 ] || { log "$whl names no CUDA wheels: is it a CUDA build of torch?"; exit 1; }
+  log "downloading NVIDIA's CUDA wheels (about 3 GB): ${cuda_reqs[*]}"
+  mkdir -p "$dl/cuda"
+  "$PY" -m pip download --quiet --only-binary=:all: -d "$dl/cuda" "${cuda_reqs[@]}"
+  log "unpacking libtorch's CUDA libraries into $lt/lib and NVIDIA's into $cache/nvidia"
+  rm -rf "$cache/nvidia.tmp"; mkdir -p "$cache/nvidia.tmp"
+  "$PY" - "$whl" "$lt/lib" "$cache/nvidia.tmp" "$dl/cuda" <<'PYEOF'
+import sys, zipfile, os, re, shutil, glob
+torch_whl, lib, nv, wheels = sys.argv[1:]
+cuda_lib = re.compile(r"^torch/lib/(lib[^/]*(cuda|nvrtc|nvshmem)[^/]*\.so[^/]*)$")
+def copy(z, name, dst):
+    os.makedirs(os.path.dirname(dst), exist_ok=True)
+    with z.open(name) as src, open(dst + ".part", "wb") as f:
+        shutil.copyfileobj(src, f)
+    os.replace(dst + ".part", dst)
+with zipfile.ZipFile(torch_whl) as z:
+    for n in z.namelist():
+        m = cuda_lib.match(n)
+        if m:
+            copy(z, n, os.path.join(lib, m.group(1)))
+for w in sorted(glob.glob(os.path.join(wheels, "nvidia_*.whl"))):
+    with zipfile.ZipFile(w) as z:
+        for n in z.namelist():
+            if n.startswith("nvidia/") and "/lib/" in n and ".so" in os.path.basename(n):
+                copy(z, n, os.path.join(nv, n[len("nvidia/"):]))
+PYEOF
+  rm -rf "$cache/nvidia"; mv "$cache/nvidia.tmp" "$cache/nvidia"
+  touch "$lt/.complete-cuda-$TORCH_VERSION"
 fi
 
 # --- ONNX Runtime --------------------------------------------------------------------------------

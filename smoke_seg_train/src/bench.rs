@@ -98,6 +98,7 @@ pub struct StepOptions {
     pub precision: crate::train::TrainPrecision,
     pub channels_last: bool,
     pub freeze_to_stride: i64,
+    pub device: Device,
 }
 
 /// Median seconds of one training step of `arch` (PIDNet with auxiliary heads) at batch `b`
@@ -112,14 +113,14 @@ pub fn train_step(
 ) -> anyhow::Result<(f64, f64)> {
     use crate::train::{loss, optim::AdamW};
     tch::manual_seed(0);
-    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let vs = tch::nn::VarStore::new(opts.device);
     let mut net = crate::net::Net::new(&vs.root(), arch, true);
     net.freeze_to_stride(opts.freeze_to_stride);
     crate::layers::set_bf16_convolutions(opts.precision == crate::train::TrainPrecision::Bf16);
     crate::layers::set_channels_last(opts.channels_last);
     let mut opt = AdamW::new(&vs, 1e-4, 1e-2);
-    let x = crate::train::random_batch(b, h, w);
-    let masks = tch::Tensor::rand([b, 1, h, w], (tch::Kind::Float, tch::Device::Cpu)).gt(0.9).to_kind(tch::Kind::Float);
+    let x = crate::train::random_batch(b, h, w).to_device(opts.device);
+    let masks = Tensor::rand([b, 1, h, w], (Kind::Float, opts.device)).gt(0.9).to_kind(Kind::Float);
     let weights = loss::DistillWeights::default();
     let mut times = Vec::new();
     for i in 0..=iterations {
@@ -129,6 +130,7 @@ pub fn train_step(
         opt.zero_grad();
         l.total.backward();
         opt.step();
+        crate::device::synchronize(opts.device);
         if i > 0 {
             times.push(t0.elapsed().as_secs_f64());
         }

@@ -38,6 +38,8 @@ pub struct EvalConfig {
     pub threshold: Option<f32>,
     pub min_area_fraction: f32,
     pub threads: usize,
+    /// ONNX Runtime's execution provider (`--device`).
+    pub provider: smoke_seg_infer::ExecutionProvider,
     pub ort_path: Option<PathBuf>,
     /// Contact sheet of the first images with overlays.
     pub gallery: Option<PathBuf>,
@@ -150,7 +152,7 @@ impl Predictor {
 
     /// `model` at `threshold` (default: its metadata's) with the rest of `cfg`'s settings.
     fn of(model: &Path, threshold: Option<f32>, cfg: &EvalConfig) -> Result<Self> {
-        let session = SessionConfig { threads: cfg.threads, ..Default::default() };
+        let session = SessionConfig { threads: cfg.threads, provider: cfg.provider, ..Default::default() };
         let model = SmokeModel::load(model, cfg.ort_path.as_deref(), &session)?;
         model.info.check_input_size(cfg.size.0, cfg.size.1)?;
         let threshold = threshold.unwrap_or(model.info.threshold);

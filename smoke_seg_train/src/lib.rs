@@ -15,12 +15,14 @@
 //! * [`teach`]: teachers that turn boxes into pseudo-masks.
 //! * [`train`]: the training loop (distillation and box supervision), losses, augmentation.
 //! * [`pictures`]: curves, overlays and galleries as PNG.
+//! * [`device`]: `--device auto|cpu|cuda`, resolved to a tch device or an ONNX Runtime provider.
 //! * [`commands`]: the `smoke_seg_train` subcommands, over the modules above.
 
 pub mod bench;
 pub mod checkpoint;
 pub mod commands;
 pub mod data;
+pub mod device;
 pub mod effnet;
 pub mod eval;
 pub mod graph;

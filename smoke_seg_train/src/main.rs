@@ -264,6 +264,10 @@ struct TrainArgs {
     /// libtorch threads (default: libtorch's choice).
     #[arg(long)]
     threads: Option<usize>,
+    /// Where to train: a CUDA GPU when libtorch sees one (auto), the CPU, or CUDA (refused,
+    /// with the fix, where there is none).
+    #[arg(long, value_enum, default_value_t)]
+    device: smoke_seg_train::device::DeviceChoice,
     /// Training batches over which BatchNorm statistics are re-estimated before each
     /// validation (PreciseBN; 0 keeps the running averages).
     #[arg(long, default_value_t = 8)]
@@ -280,7 +284,8 @@ struct TrainArgs {
     #[arg(long, value_enum, default_value = "prior")]
     head_init: smoke_seg_train::train::HeadInit,
     /// Convolutions in bf16 (mixed precision; fp32 weights, BatchNorm, optimiser and losses) or
-    /// fp32. Default: bf16 where the CPU has native bf16 (AVX-512 BF16 or AMX), else fp32.
+    /// fp32. Default: bf16 on a CUDA device and where the CPU has native bf16 (AVX-512 BF16 or
+    /// AMX), else fp32.
     #[arg(long, value_enum)]
     precision: Option<TrainPrecision>,
     /// EfficientNet-Lite variants: the encoder's ImageNet weights (safetensors of
@@ -346,7 +351,8 @@ impl TrainArgs {
             .iter()
             .map(|e| parse_crop_stage(e).with_context(|| format!("--crop-schedule {e}")))
             .collect::<Result<Vec<_>>>()?;
-        let precision = self.precision.unwrap_or_else(smoke_seg_train::train::TrainPrecision::best_available);
+        let device = self.device.resolve()?;
+        let precision = self.precision.unwrap_or_else(|| smoke_seg_train::train::TrainPrecision::best_on(device));
         let (pretrained, mimic) = match self.mimic {
             None => (self.pretrained, None),
             Some(teacher) => {
@@ -415,6 +421,7 @@ impl TrainArgs {
             prefetch: self.prefetch,
             val_batch: self.val_batch,
             mimic,
+            device: smoke_seg_train::device::DeviceChoice::of(device),
         };
         cfg.validate()?;
         Ok((cfg, self.resume, self.show_augment))

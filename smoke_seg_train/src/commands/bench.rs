@@ -32,6 +32,9 @@ pub struct BenchTrainArgs {
     iterations: usize,
     #[arg(long)]
     threads: Option<usize>,
+    /// Where the steps run (auto: a CUDA GPU when libtorch sees one).
+    #[arg(long, value_enum, default_value_t)]
+    device: crate::device::DeviceChoice,
 }
 
 #[derive(clap::Args)]
@@ -54,22 +57,33 @@ pub struct BenchArgs {
 }
 
 pub fn bench_train(args: BenchTrainArgs) -> Result<()> {
-    let BenchTrainArgs { variant, precision, channels_last, freeze_to_stride, batch, sizes, iterations, threads } =
-        args;
+    let BenchTrainArgs {
+        variant,
+        precision,
+        channels_last,
+        freeze_to_stride,
+        batch,
+        sizes,
+        iterations,
+        threads,
+        device,
+    } = args;
+    let device = device.resolve()?;
     if let Some(t) = threads {
         tch::set_num_threads(t as i32);
     }
     let sizes = sizes.iter().map(|s| super::parse_size(s)).collect::<Result<Vec<_>>>()?;
     println!(
-        "{} training step (forward, loss, backward, AdamW), batch {batch}, {} threads:",
+        "{} training step (forward, loss, backward, AdamW), batch {batch}, on {}, {} threads:",
         variant.title(),
+        crate::device::describe(device),
         tch::get_num_threads()
     );
     for (h, w) in sizes {
         let mut first = None;
         for &p in &precision {
             let channels_last = channels_last.unwrap_or_else(|| crate::train::default_channels_last(variant, p));
-            let opts = crate::bench::StepOptions { precision: p, channels_last, freeze_to_stride };
+            let opts = crate::bench::StepOptions { precision: p, channels_last, freeze_to_stride, device };
             let (secs, ips) = crate::bench::train_step(variant, opts, batch, (h, w), iterations.max(1))?;
             let speedup = ips / *first.get_or_insert(ips);
             let layout = if channels_last && p == TrainPrecision::Bf16 { ", channels-last" } else { "" };

@@ -44,6 +44,11 @@ pub struct EvalArgs {
     min_area: f32,
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Where ONNX Runtime runs the model: cuda takes its CUDA provider (a build with
+    /// `--features cuda` and a GPU libonnxruntime in --ort-path); auto takes it there when a GPU
+    /// is visible, else the CPU.
+    #[arg(long, value_enum, default_value_t)]
+    device: crate::device::DeviceChoice,
     #[arg(long)]
     ort_path: Option<PathBuf>,
     #[arg(long)]
@@ -72,11 +77,13 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         threshold,
         min_area,
         threads,
+        device,
         ort_path,
         json,
         gallery,
         compare_to,
     } = args;
+    let provider = device.execution_provider()?;
     let (h, w) = super::parse_size(&size)?;
     let only = match (&split, &views) {
         (Some(s), Some(v)) => {
@@ -96,6 +103,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         threshold,
         min_area_fraction: min_area,
         threads,
+        provider,
         ort_path,
         gallery: gallery.clone(),
         compare_to,

@@ -53,6 +53,9 @@ pub struct TeachArgs {
     /// `train --soft-targets`).
     #[arg(long)]
     soft: bool,
+    /// boxsup: where the network runs (sam runs in ONNX Runtime on the CPU).
+    #[arg(long, value_enum, default_value_t)]
+    device: crate::device::DeviceChoice,
 }
 
 #[derive(clap::Args)]
@@ -94,6 +97,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         jitter,
         ort_path,
         soft,
+        device,
     } = args;
     if soft && teacher != "boxsup" {
         anyhow::bail!("--soft writes a network's probabilities: it takes --teacher boxsup, not {teacher}");
@@ -112,6 +116,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             let t = teach::boxsup::BoxSupTeacher::load(
                 &ck,
                 teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
+                device.resolve()?,
             )?;
             teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?
         }

@@ -35,7 +35,7 @@ impl Default for BoxSupConfig {
 
 /// A loaded boxsup teacher.
 pub struct BoxSupTeacher {
-    _vs: VarStore,
+    vs: VarStore,
     net: Net,
     pub cfg: BoxSupConfig,
 }
@@ -55,14 +55,15 @@ pub fn window_around(b: &BBox, width: u32, height: u32, min: u32) -> (u32, u32, 
 }
 
 impl BoxSupTeacher {
-    pub fn load(checkpoint: &Path, cfg: BoxSupConfig) -> Result<Self> {
+    /// The teacher of `checkpoint` on `device`.
+    pub fn load(checkpoint: &Path, cfg: BoxSupConfig, device: Device) -> Result<Self> {
         let ck = Checkpoint::read(checkpoint)?;
         let arch = ck.arch()?;
         let aux = ck.tensors.keys().any(|k| k.starts_with("seghead_p."));
-        let vs = VarStore::new(Device::Cpu);
+        let vs = VarStore::new(device);
         let net = Net::new(&vs.root(), arch, aux);
         ck.load_into(&vs, false)?;
-        Ok(BoxSupTeacher { _vs: vs, net, cfg })
+        Ok(BoxSupTeacher { vs, net, cfg })
     }
 
     /// Smoke probability of an RGB window (`w` x `h`, row-major RGB bytes).
@@ -70,8 +71,8 @@ impl BoxSupTeacher {
         let crop = image::imageops::crop_imm(rgb, x0, y0, w, h).to_image();
         let mut buf = Vec::with_capacity(3 * (w * h) as usize);
         smoke_seg_infer::preprocess::normalise_rgb_into(crop.as_raw(), w as usize, h as usize, &mut buf);
-        let x = Tensor::from_slice(&buf).view([1, 3, h as i64, w as i64]);
-        let prob = self.net.smoke_prob(&x).to_kind(Kind::Float).flatten(0, -1);
+        let x = Tensor::from_slice(&buf).view([1, 3, h as i64, w as i64]).to_device(self.vs.device());
+        let prob = self.net.smoke_prob(&x).to_kind(Kind::Float).flatten(0, -1).to_device(Device::Cpu);
         Vec::<f32>::try_from(&prob).unwrap_or_default()
     }
 

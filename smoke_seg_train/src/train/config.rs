@@ -117,6 +117,10 @@ pub struct TrainConfig {
     /// once at the end (`eval --split run/split.json --holdout`): how much selection flatters.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub holdout_views: usize,
+    /// Where the run trains (`--device`, resolved: cpu or cuda). It changes the speed and the
+    /// last digits, not the recipe: a run may resume on another device.
+    #[serde(default)]
+    pub device: crate::device::DeviceChoice,
 }
 
 fn is_zero(n: &usize) -> bool {
@@ -154,9 +158,11 @@ impl TrainPrecision {
         TrainPrecision::Fp32
     }
 
-    /// bf16 where this CPU computes it natively (AVX-512 BF16 or AMX), else fp32.
-    pub fn best_available() -> Self {
-        if cpu_has_bf16() {
+    /// The default on `device`: bf16 on a CUDA GPU (tensor cores; bf16 needs Ampere or later,
+    /// older GPUs take `--precision fp32`) and where this CPU computes it natively (AVX-512 BF16
+    /// or AMX), else fp32.
+    pub fn best_on(device: tch::Device) -> Self {
+        if device.is_cuda() || cpu_has_bf16() {
             TrainPrecision::Bf16
         } else {
             TrainPrecision::Fp32
@@ -244,6 +250,7 @@ impl TrainConfig {
         c.stop_after = None;
         c.prefetch = 0;
         c.val_batch = 0;
+        c.device = crate::device::DeviceChoice::Auto;
         // The head initialisation only acts on a fresh start: a resumed run loads its state.
         c.head_init = HeadInit::Prior;
         serde_json::to_string(&c).unwrap_or_default()

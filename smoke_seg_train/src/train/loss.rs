@@ -122,7 +122,7 @@ pub fn segmentation_targets(masks: &Tensor, soft: Option<&Tensor>, w: f64) -> Te
 /// `[B, 1, H, W]` at the input's size.
 pub fn distillation_loss(out: &PidNetOutput, masks: &Tensor, boundaries: &Tensor, w: &DistillWeights) -> LossTerms {
     let main = up(&out.logit, masks);
-    let zero = || Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+    let zero = || Tensor::zeros([], (Kind::Float, masks.device()));
     let l0 = match &out.p_logit {
         Some(p) if w.lambda[0] != 0.0 => bce(&up(p, masks), masks, w.pos_weight),
         _ => zero(),
@@ -210,8 +210,8 @@ fn pairs(x: &Tensor, dy: i64, dx: i64) -> (Tensor, Tensor) {
 /// BoxInst's pairwise loss: for neighbour pairs inside a box whose Lab colours are similar
 /// (exp(-|Δlab| / 2) >= threshold), the negative log-probability that both take the same label.
 pub fn pairwise_loss(logit_up: &Tensor, lab: &Tensor, boxes: &Tensor, w: &BoxSupWeights) -> Tensor {
-    let mut sum = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
-    let mut count = Tensor::zeros([], (Kind::Float, tch::Device::Cpu));
+    let mut sum = Tensor::zeros([], (Kind::Float, logit_up.device()));
+    let mut count = Tensor::zeros([], (Kind::Float, logit_up.device()));
     let log_fg = logit_up.log_sigmoid();
     let log_bg = (-logit_up).log_sigmoid();
     for (dy, dx) in offsets(w.dilation) {
@@ -241,7 +241,7 @@ pub fn boxsup_loss(
     let proj = projection_loss(&main, boxes);
     let proj_p = match &out.p_logit {
         Some(p) => projection_loss(&up(p, boxes), boxes),
-        None => Tensor::zeros([], (Kind::Float, tch::Device::Cpu)),
+        None => Tensor::zeros([], (Kind::Float, boxes.device())),
     };
     let pair = pairwise_loss(&main, lab, boxes, w);
     let mut total = (&proj + &proj_p * 0.4) * w.projection + &pair * (w.pairwise * pairwise_ramp);

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use tch::nn::VarStore;
-use tch::{Device, Kind, Tensor};
+use tch::{Kind, Tensor};
 
 use crate::effnet::{EfficientNet, CLASSIFIER_KEYS};
 use crate::layers::Conv2d;
@@ -60,7 +60,7 @@ impl Mimic {
                 student.arch()
             )
         };
-        let mut teacher_vs = VarStore::new(Device::Cpu);
+        let mut teacher_vs = VarStore::new(vs.device());
         let teacher = EfficientNet::new(&teacher_vs.root(), variant, false);
         let report = crate::checkpoint::load_prefixed(&teacher_vs, &cfg.weights, "", &CLASSIFIER_KEYS)
             .with_context(|| format!("loading the --mimic teacher's weights {}", cfg.weights.display()))?;
@@ -85,7 +85,7 @@ impl Mimic {
     pub fn loss(&self, student: &Net, images: &Tensor) -> LossTerms {
         let targets = tch::no_grad(|| self.teacher.features(images, false, &STRIDES));
         let features = student.mimic_features(images).unwrap_or_default();
-        let mut total = Tensor::zeros([], (Kind::Float, Device::Cpu));
+        let mut total = Tensor::zeros([], (Kind::Float, images.device()));
         let mut terms = Vec::new();
         for ((f, t), (a, name)) in features.iter().zip(&targets).zip(self.adapters.iter().zip(TERMS)) {
             let t = t.to_kind(Kind::Float);

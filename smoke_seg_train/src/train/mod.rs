@@ -186,6 +186,8 @@ pub struct Trainer {
     pub best: Option<(usize, f64)>,
     /// `--mimic`: the teacher encoder and the adapters.
     pub mimic: Option<mimic::Mimic>,
+    /// Where the network and each batch live (`cfg.device`, resolved).
+    pub device: Device,
 }
 
 impl Trainer {
@@ -193,7 +195,8 @@ impl Trainer {
     /// `resume`.
     pub fn new(cfg: TrainConfig, resume: bool) -> Result<Self> {
         tch::manual_seed(cfg.seed as i64);
-        let vs = VarStore::new(Device::Cpu);
+        let device = cfg.device.resolve()?;
+        let vs = VarStore::new(device);
         let mut net = Net::new(&vs.root(), cfg.variant, true);
         net.freeze_to_stride(cfg.freeze_stride);
         let mimic = cfg.mimic.as_ref().map(|m| mimic::Mimic::new(m, &vs, &net)).transpose()?;
@@ -274,7 +277,7 @@ impl Trainer {
                 (None, _) => {}
             }
         }
-        Ok(Trainer { cfg, vs, net, opt, rows, best, mimic })
+        Ok(Trainer { cfg, vs, net, opt, rows, best, mimic, device })
     }
 
     /// The learning rate of optimiser step `step` (0-based) of a run of `total` steps.
@@ -427,6 +430,7 @@ impl Trainer {
 
     /// One optimiser step on one batch: its loss and terms (the mimic loss in mimic epochs).
     fn train_step(&mut self, b: &samples::Batch, epoch: usize, total_steps: usize) -> (f64, Vec<(&'static str, f64)>) {
+        let b = &b.to_device(self.device);
         let terms = match self.mimic.as_ref().filter(|m| m.active(epoch)) {
             Some(m) => m.loss(&self.net, &b.images),
             None => self.loss(&self.net.forward(&b.images, true), b),
@@ -473,7 +477,7 @@ impl Trainer {
                     continue;
                 }
                 let old: Vec<Tensor> = stats.iter().map(|(_, t)| t.copy()).collect();
-                let _ = self.net.forward(&batch(&group, false).images, true);
+                let _ = self.net.forward(&batch(&group, false).images.to_device(self.device), true);
                 // new = (1 - m) old + m batch, m = 0.1: recover the batch statistic.
                 for ((a, (_, t)), o) in avg.iter_mut().zip(&stats).zip(&old) {
                     let b = (t - o * 0.9) / 0.1;
@@ -500,12 +504,17 @@ impl Trainer {
             for range in same_size_runs(&data.val, self.cfg.val_batch.max(1)) {
                 let group: Vec<_> = data.val[range.clone()].iter().map(|it| it.sample.clone()).collect();
                 let b = batch(&group, boxsup);
-                let out = self.net.forward(&b.images, false);
-                loss_sum += self.loss(&out, &b).total.double_value(&[]) * group.len() as f64;
+                let on_device = b.to_device(self.device);
+                let out = self.net.forward(&on_device.images, false);
+                loss_sum += self.loss(&out, &on_device).total.double_value(&[]) * group.len() as f64;
                 n += group.len();
                 let size = b.images.size();
-                let pred =
-                    out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).gt(0.0).to_kind(Kind::Float);
+                let pred = out
+                    .logit
+                    .upsample_bilinear2d([size[2], size[3]], false, None, None)
+                    .gt(0.0)
+                    .to_kind(Kind::Float)
+                    .to_device(Device::Cpu);
                 for (k, i) in range.enumerate() {
                     let p = pred.narrow(0, k as i64, 1);
                     teacher.add(&counts(&p, &b.masks.narrow(0, k as i64, 1)));
@@ -679,14 +688,15 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
         eprintln!("warning: {s}");
     }
     eprintln!(
-        "{} training and {} validation images{} ({} skipped), {} negatives; {}, {}",
+        "{} training and {} validation images{} ({} skipped), {} negatives; {}, {}, on {}",
         data.train.len(),
         data.val.len(),
         if data.val_on_train { " (validation on the training images: --val-fraction 0 or no other view)" } else { "" },
         data.skipped.len(),
         data.negatives.len(),
         cfg.variant.title(),
-        if cfg.is_boxsup() { "box supervision" } else { "distillation" }
+        if cfg.is_boxsup() { "box supervision" } else { "distillation" },
+        crate::device::describe(cfg.device.resolve()?)
     );
     write_atomic(&cfg.out.join("config.json"), &serde_json::to_string_pretty(&cfg)?)?;
     let mut t = Trainer::new(cfg, resume)?;

@@ -278,6 +278,19 @@ pub struct Batch {
     pub soft: Option<Tensor>,
 }
 
+impl Batch {
+    /// The batch on `device` (the same tensors on the CPU).
+    pub fn to_device(&self, device: tch::Device) -> Batch {
+        Batch {
+            images: self.images.to_device(device),
+            masks: self.masks.to_device(device),
+            boundaries: self.boundaries.to_device(device),
+            lab: self.lab.to_device(device),
+            soft: self.soft.as_ref().map(|t| t.to_device(device)),
+        }
+    }
+}
+
 /// Stacks samples of one size into a [`Batch`].
 pub fn batch(samples: &[Sample], with_lab: bool) -> Batch {
     let n = samples.len() as i64;
