@@ -117,7 +117,10 @@ fi
 #     smoke images, round-robin over the views of split.json's training images, and 8 smokeless
 #     wc frames), min/max, (c) the same frames, each image's central 99.99 %; each scored on the
 #     validation views beside the fp32 model (and the FIgLib frames with human masks, apart) and
-#     its masks compared with the fp32 model's; (d), (e): (a) and (b) with 7-bit weights. Only with MODEL=lite0 STAGE=int8_study (not part of a plain run).
+#     its masks compared with the fp32 model's; (d), (e): (a) and (b) with 7-bit weights; (f)-(h):
+#     7-bit weights with (c)'s percentile and with the entropy rule on (a) and (b)'s frames; each
+#     build's false-positive rate on the rm scene's smokeless frames. Only with MODEL=lite0
+#     STAGE=int8_study (not part of a plain run).
 if [[ $STAGE == int8_study ]]; then
   S="$RUNS/int8_study"; C="$S/calibration_training_views"
   SPLIT=${SPLIT:-$RUNS/lite0_boxsup/split.json}
@@ -155,7 +158,19 @@ PY
     --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range
   [[ -f $S/int8_views48_r7.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
     --out "$S/int8_views48_r7.onnx" --calibration "$C" --calibration-images 48 --reduce-range
-  for m in fp32:models/lite0_fpn_smoke.onnx shipped_int8:models/lite0_fpn_smoke.int8.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx wc24_r7:$S/int8_wc24_r7.onnx views48_r7:$S/int8_views48_r7.onnx; do
+  # (f)-(h), 20 December 2026: 7-bit weights with clipped ranges, the central 99.99 % of the
+  # training-view frames, and the entropy (KL) rule on them and on the wc frames.
+  [[ -f $S/int8_views48_r7_p9999.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
+    --out "$S/int8_views48_r7_p9999.onnx" --calibration "$C" --calibration-images 48 --reduce-range --calibration-percentile 99.99
+  [[ -f $S/int8_views48_r7_kl.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx \
+    --out "$S/int8_views48_r7_kl.onnx" --calibration "$C" --calibration-images 48 --reduce-range --calibration-entropy
+  [[ -f $S/int8_wc24_r7_kl.onnx ]] || $BIN quantize --model models/lite0_fpn_smoke.onnx --out "$S/int8_wc24_r7_kl.onnx" \
+    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --calibration-entropy
+  builds=(fp32:models/lite0_fpn_smoke.onnx shipped_int8:models/lite0_fpn_smoke.int8.onnx wc24:$S/int8_wc24.onnx
+    views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx wc24_r7:$S/int8_wc24_r7.onnx
+    views48_r7:$S/int8_views48_r7.onnx views48_r7_p9999:$S/int8_views48_r7_p9999.onnx
+    views48_r7_kl:$S/int8_views48_r7_kl.onnx wc24_r7_kl:$S/int8_wc24_r7_kl.onnx)
+  for m in "${builds[@]}"; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
     [[ -f $S/eval_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" \
       --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" \
@@ -164,11 +179,18 @@ PY
   done
   # The FIgLib frames with human masks (12, scenes never trained on), apart.
   { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$S/index_figlib.csv"
-  for m in fp32:models/lite0_fpn_smoke.onnx shipped_int8:models/lite0_fpn_smoke.int8.onnx wc24:$S/int8_wc24.onnx views48:$S/int8_views48.onnx views48_p9999:$S/int8_views48_p9999.onnx wc24_r7:$S/int8_wc24_r7.onnx views48_r7:$S/int8_views48_r7.onnx; do
+  for m in "${builds[@]}"; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
     [[ -f $S/eval_figlib_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$DATA/masks/images" \
       --masks "$DATA/masks/masks" --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib_${m%%:*}.json" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'FIgLib mIoU', round(r['miou'],4), r['n_images'], 'images, agreement', a.get('mean_iou'))" "$S/eval_figlib_${m%%:*}.json" "${m%%:*}"
+  done
+  # The rm scene's smokeless frames (40, never trained on): the false-positive rate of each build.
+  mkdir -p "$RUNS/no_masks"
+  for m in "${builds[@]}"; do
+    [[ -f $S/eval_rm_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
+      --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --size 576x864 --json "$S/eval_rm_${m%%:*}.json" > /dev/null
+    python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(sys.argv[2], 'rm smokeless false-positive rate', r['fp_rate'], 'of', r['n_smokeless'])" "$S/eval_rm_${m%%:*}.json" "${m%%:*}"
   done
 fi
 

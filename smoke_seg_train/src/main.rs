@@ -123,8 +123,13 @@ struct CalibrationArgs {
     calibration_size: String,
     /// Each image's range of an activation is the central P percent of its values (for example
     /// 99.99) instead of its minimum and maximum.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "calibration_entropy")]
     calibration_percentile: Option<f32>,
+    /// Each activation's min/max range with its longer side clipped where the KL divergence
+    /// between its histogram over the images and the uint8 grid is least (TensorRT's entropy
+    /// calibration).
+    #[arg(long)]
+    calibration_entropy: bool,
     /// 7-bit weights (-63..63): what ONNX Runtime's int8 kernels need on x86 CPUs without
     /// AVX-512 VNNI, where full-range weights can saturate (see the model card).
     #[arg(long)]
@@ -152,7 +157,11 @@ impl CalibrationArgs {
             images: self.calibration_images,
             size,
             ort_path: self.ort_path,
-            percentile: self.calibration_percentile,
+            rule: match (self.calibration_percentile, self.calibration_entropy) {
+                (Some(p), _) => smoke_seg_train::onnx::calibrate::RangeRule::Percentile(p),
+                (None, true) => smoke_seg_train::onnx::calibrate::RangeRule::Entropy,
+                (None, false) => smoke_seg_train::onnx::calibrate::RangeRule::MinMax,
+            },
             levels: if self.reduce_range {
                 smoke_seg_train::onnx::quantize::WeightLevels::Reduced
             } else {

@@ -458,7 +458,22 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let (h, w) = (224, 288);
     let images: Vec<Array4<f32>> = generated_images(h, w).iter().map(to_array).collect();
     let plan = quantize::plan(&fp32).expect("plan");
-    let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, None).expect("calibration");
+    let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, calibrate::RangeRule::MinMax)
+        .expect("calibration");
+    // The entropy rule's ranges lie inside min/max's, hold 0, and clip some activations.
+    let entropy = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, calibrate::RangeRule::Entropy)
+        .expect("entropy calibration");
+    let mut clipped = 0;
+    for (name, r) in &ranges {
+        let e = &entropy[name];
+        let (lo, hi) = (r.min.min(0.0), r.max.max(0.0));
+        assert!(
+            e.min >= lo - 1e-6 && e.max <= hi + 1e-6 && e.min <= 0.0 && e.max >= 0.0,
+            "{name}: {e:?} against {r:?}"
+        );
+        clipped += usize::from(e.max < hi - (hi - lo) * 1e-3 || e.min > lo + (hi - lo) * 1e-3);
+    }
+    assert!(clipped > 0, "no activation of {} was clipped", ranges.len());
     let int8 = quantize::quantize(&fp32, &plan, &ranges, quantize::WeightLevels::Full).expect("quantize");
     let dir = scratch("int8");
     let (f32_path, i8_path) = (dir.join("lite0_fp32.onnx"), dir.join("lite0_int8.onnx"));

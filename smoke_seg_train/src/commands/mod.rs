@@ -86,14 +86,14 @@ pub enum ExportPrecision {
 
 /// Where an int8 export's activation ranges come from: `images` images of `dirs` (evenly spaced
 /// over the sorted files of all of them), pre-processed as the node does at `size` (H, W); each
-/// image's range of a tensor its min/max or (`percentile`) its central percent.
+/// ranges drawn by `rule`.
 #[derive(Clone, Debug)]
 pub struct Calibration {
     pub dirs: Vec<PathBuf>,
     pub images: usize,
     pub size: (i64, i64),
     pub ort_path: Option<PathBuf>,
-    pub percentile: Option<f32>,
+    pub rule: calibrate::RangeRule,
     /// Full int8 weights, or 7-bit ones for x86 CPUs without AVX-512 VNNI.
     pub levels: quantize::WeightLevels,
 }
@@ -174,14 +174,11 @@ pub fn quantize_int8(
 ) -> Result<(onnx_protobuf::ModelProto, String)> {
     let plan = quantize::plan(model)?;
     let images = calibration_images(cal)?;
-    let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.percentile)
+    let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.rule)
         .with_context(|| format!("calibrating on {}", cal.dirs_text()))?;
     let mut q = quantize::quantize(model, &plan, &ranges, cal.levels)?;
     let (h, w) = cal.size;
-    let rule = match cal.percentile {
-        None => "min/max".to_string(),
-        Some(p) => format!("the central {p} % of each image's values"),
-    };
+    let rule = cal.rule.describe();
     let weights = match cal.levels {
         quantize::WeightLevels::Full => "int8",
         quantize::WeightLevels::Reduced => "7-bit (reduced-range) int8",

@@ -99,6 +99,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         soft,
         device,
     } = args;
+    let device = device.resolve()?;
     if soft && teacher != "boxsup" {
         anyhow::bail!("--soft writes a network's probabilities: it takes --teacher boxsup, not {teacher}");
     }
@@ -116,7 +117,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             let t = teach::boxsup::BoxSupTeacher::load(
                 &ck,
                 teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
-                device.resolve()?,
+                device,
             )?;
             teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?
         }
