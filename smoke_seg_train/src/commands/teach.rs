@@ -53,6 +53,10 @@ pub struct TeachArgs {
     /// `train --soft-targets`).
     #[arg(long)]
     soft: bool,
+    /// boxsup: test-time augmentation, the mean probability over the window, its mirror image
+    /// and both at 1.5 times the size (four passes).
+    #[arg(long)]
+    tta: bool,
     /// boxsup: where the network runs (sam runs in ONNX Runtime on the CPU).
     #[arg(long, value_enum, default_value_t)]
     device: crate::device::DeviceChoice,
@@ -97,6 +101,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         jitter,
         ort_path,
         soft,
+        tta,
         device,
     } = args;
     let device = device.resolve()?;
@@ -116,7 +121,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             )?;
             let t = teach::boxsup::BoxSupTeacher::load(
                 &ck,
-                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window },
+                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window, tta },
                 device,
             )?;
             teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?

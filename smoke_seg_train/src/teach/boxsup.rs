@@ -25,11 +25,17 @@ pub struct BoxSupConfig {
     pub min_fill: f32,
     /// Smallest window side (the training crop size is a good choice).
     pub min_window: u32,
+    /// Test-time augmentation: the probability is the mean over the window as it is, mirrored
+    /// left to right, and both again at [`TTA_SCALE`] times the size.
+    pub tta: bool,
 }
+
+/// The second scale of test-time augmentation.
+pub const TTA_SCALE: f64 = 1.5;
 
 impl Default for BoxSupConfig {
     fn default() -> Self {
-        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192 }
+        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192, tta: false }
     }
 }
 
@@ -72,8 +78,35 @@ impl BoxSupTeacher {
         let mut buf = Vec::with_capacity(3 * (w * h) as usize);
         smoke_seg_infer::preprocess::normalise_rgb_into(crop.as_raw(), w as usize, h as usize, &mut buf);
         let x = Tensor::from_slice(&buf).view([1, 3, h as i64, w as i64]).to_device(self.vs.device());
-        let prob = self.net.smoke_prob(&x).to_kind(Kind::Float).flatten(0, -1).to_device(Device::Cpu);
-        Vec::<f32>::try_from(&prob).unwrap_or_default()
+        let prob = if self.cfg.tta { self.tta_prob(&x) } else { self.net.smoke_prob(&x).to_kind(Kind::Float) };
+        Vec::<f32>::try_from(&prob.flatten(0, -1).to_device(Device::Cpu)).unwrap_or_default()
+    }
+
+    /// The mean probability over the window at scales 1 and [`TTA_SCALE`] (sides rounded to
+    /// multiples of 32), each as it is and mirrored, mapped back to the window's pixels.
+    fn tta_prob(&self, x: &Tensor) -> Tensor {
+        let (h, w) = (x.size()[2], x.size()[3]);
+        let round32 = |v: i64| ((v as f64 * TTA_SCALE / 32.0).round() as i64).max(1) * 32;
+        let mut sum = Tensor::zeros([1, 1, h, w], (Kind::Float, x.device()));
+        for scaled in [false, true] {
+            let xs = if scaled {
+                x.upsample_bilinear2d([round32(h), round32(w)], false, None, None)
+            } else {
+                x.shallow_clone()
+            };
+            for mirrored in [false, true] {
+                let input = if mirrored { xs.flip([3]) } else { xs.shallow_clone() };
+                let mut p = self.net.smoke_prob(&input).to_kind(Kind::Float);
+                if mirrored {
+                    p = p.flip([3]);
+                }
+                if scaled {
+                    p = p.upsample_bilinear2d([h, w], false, None, None);
+                }
+                sum += p;
+            }
+        }
+        sum / 4.0
     }
 
     /// The teacher's mask and its probability map (x 255): the network's probability inside the
@@ -121,6 +154,31 @@ impl BoxSupTeacher {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn test_time_augmentation_makes_the_teacher_mirror_symmetric() {
+        // A random PIDNet-S is not symmetric left to right; averaged with its mirror pass, the
+        // teacher's probability of a mirrored window is the mirror of the window's.
+        tch::manual_seed(3);
+        let vs = VarStore::new(Device::Cpu);
+        let arch: crate::net::Arch = "s".parse().expect("arch");
+        let net = Net::new(&vs.root(), arch, false);
+        crate::checkpoint::randomize_batchnorm_with(|x, t| net.forward(x, t), &vs, 3);
+        let x = Tensor::rand([1, 3, 64, 96], (Kind::Float, Device::Cpu));
+        let mut t = BoxSupTeacher { vs, net, cfg: BoxSupConfig::default() };
+        let asymmetry = |t: &BoxSupTeacher| {
+            let prob = |x: &Tensor| if t.cfg.tta { t.tta_prob(x) } else { t.net.smoke_prob(x) };
+            (prob(&x.flip([3])) - prob(&x).flip([3])).abs().max().double_value(&[])
+        };
+        let plain = asymmetry(&t);
+        t.cfg.tta = true;
+        let tta = asymmetry(&t);
+        assert!(plain > 1e-3, "the random network is already symmetric ({plain})");
+        assert!(tta < 1e-5, "test-time augmentation left {tta}");
+        let p = t.tta_prob(&x);
+        assert_eq!(p.size(), [1, 1, 64, 96]);
+        assert!(p.min().double_value(&[]) >= 0.0 && p.max().double_value(&[]) <= 1.0);
+    }
 
     #[test]
     fn windows_hold_their_box_and_fit_the_image() {
