@@ -57,6 +57,10 @@ pub struct TeachArgs {
     /// and both at 1.5 times the size (four passes).
     #[arg(long)]
     tta: bool,
+    /// boxsup: weight of a colour model per box (smoke and background colour histograms of the
+    /// window) added to the network's log-odds inside the box; 0 turns it off.
+    #[arg(long, default_value_t = 0.0)]
+    colour: f32,
     /// boxsup: where the network runs (sam runs in ONNX Runtime on the CPU).
     #[arg(long, value_enum, default_value_t)]
     device: crate::device::DeviceChoice,
@@ -102,6 +106,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         ort_path,
         soft,
         tta,
+        colour,
         device,
     } = args;
     let device = device.resolve()?;
@@ -121,7 +126,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             )?;
             let t = teach::boxsup::BoxSupTeacher::load(
                 &ck,
-                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window, tta },
+                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window, tta, colour },
                 device,
             )?;
             teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?

@@ -28,6 +28,10 @@ pub struct BoxSupConfig {
     /// Test-time augmentation: the probability is the mean over the window as it is, mirrored
     /// left to right, and both again at [`TTA_SCALE`] times the size.
     pub tta: bool,
+    /// Weight of the colour model inside each box (0: off): the network's log-odds plus this
+    /// times the log ratio of the pixel's colour under the box's smoke and background colour
+    /// histograms ([`colour_refined`]).
+    pub colour: f32,
 }
 
 /// The second scale of test-time augmentation.
@@ -35,7 +39,7 @@ pub const TTA_SCALE: f64 = 1.5;
 
 impl Default for BoxSupConfig {
     fn default() -> Self {
-        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192, tta: false }
+        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192, tta: false, colour: 0.0 }
     }
 }
 
@@ -120,7 +124,10 @@ impl BoxSupTeacher {
         let mut soft = image::GrayImage::new(w, h);
         for b in &l.boxes {
             let win = window_around(b, w, h, self.cfg.min_window);
-            let prob = self.window_prob(&rgb, win);
+            let mut prob = self.window_prob(&rgb, win);
+            if self.cfg.colour > 0.0 {
+                prob = colour_refined(&rgb, win, b, &prob, self.cfg.threshold, self.cfg.colour);
+            }
             let (bx0, by0) = (b.x0.floor().max(0.0) as u32, b.y0.floor().max(0.0) as u32);
             let (bx1, by1) = ((b.x1.ceil() as u32).min(w), (b.y1.ceil() as u32).min(h));
             let prob_at = |x: u32, y: u32| -> f32 {
@@ -151,9 +158,103 @@ impl BoxSupTeacher {
     }
 }
 
+/// Bins per colour channel of [`colour_refined`]'s histograms (16: 4096 bins).
+const COLOUR_BINS: usize = 16;
+
+/// The window's probabilities with those inside box `b` moved by a colour model of the box:
+/// a histogram of the colours the network calls smoke inside the box (probability above
+/// `threshold`) and one of the window's pixels outside the box (background), both with one
+/// count added to every bin; each pixel inside the box gets sigmoid(logit(p) + `weight` ·
+/// ln(P(colour | smoke) / P(colour | background))). Pixels outside the box keep theirs. Without
+/// smoke or background pixels to learn from, nothing changes.
+pub fn colour_refined(
+    rgb: &image::RgbImage,
+    (x0, y0, w, h): (u32, u32, u32, u32),
+    b: &BBox,
+    prob: &[f32],
+    threshold: f32,
+    weight: f32,
+) -> Vec<f32> {
+    let bin = |p: &image::Rgb<u8>| -> usize {
+        let q = |c: u8| c as usize * COLOUR_BINS / 256;
+        (q(p.0[0]) * COLOUR_BINS + q(p.0[1])) * COLOUR_BINS + q(p.0[2])
+    };
+    let inside = |x: u32, y: u32| {
+        (x as f32) >= b.x0.floor() && (x as f32) < b.x1.ceil() && (y as f32) >= b.y0.floor() && (y as f32) < b.y1.ceil()
+    };
+    let n = COLOUR_BINS * COLOUR_BINS * COLOUR_BINS;
+    let (mut fg, mut bg) = (vec![1.0f64; n], vec![1.0f64; n]);
+    let (mut n_fg, mut n_bg) = (0usize, 0usize);
+    let pixels = (0..h).flat_map(|dy| (0..w).map(move |dx| (dx, dy)));
+    for (dx, dy) in pixels.clone() {
+        let (x, y) = (x0 + dx, y0 + dy);
+        let c = bin(rgb.get_pixel(x, y));
+        if !inside(x, y) {
+            bg[c] += 1.0;
+            n_bg += 1;
+        } else if prob[(dy * w + dx) as usize] > threshold {
+            fg[c] += 1.0;
+            n_fg += 1;
+        }
+    }
+    let mut out = prob.to_vec();
+    if n_fg == 0 || n_bg == 0 {
+        return out;
+    }
+    let (sum_fg, sum_bg) = ((n_fg + n) as f64, (n_bg + n) as f64);
+    for (dx, dy) in pixels {
+        let (x, y) = (x0 + dx, y0 + dy);
+        if !inside(x, y) {
+            continue;
+        }
+        let c = bin(rgb.get_pixel(x, y));
+        let llr = ((fg[c] / sum_fg) / (bg[c] / sum_bg)).ln();
+        let i = (dy * w + dx) as usize;
+        let p = f64::from(out[i].clamp(1e-6, 1.0 - 1e-6));
+        let logit = (p / (1.0 - p)).ln() + f64::from(weight) * llr;
+        out[i] = (1.0 / (1.0 + (-logit).exp())) as f32;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_colour_model_takes_the_smoke_colour_inside_the_box_and_drops_the_background_one() {
+        // A 64x64 window, the box its middle 32x32; grey smoke (160) where the network is sure,
+        // sky blue outside the box. Inside the box, pixels the network is unsure of (0.4):
+        // grey ones are pulled up to smoke, blue ones (the background's colour) pushed down.
+        let mut rgb = image::RgbImage::from_pixel(64, 64, image::Rgb([90, 140, 220]));
+        let b = BBox { x0: 16.0, y0: 16.0, x1: 48.0, y1: 48.0 };
+        let mut prob = vec![0.05f32; 64 * 64];
+        for y in 16..48u32 {
+            for x in 16..48u32 {
+                let i = (y * 64 + x) as usize;
+                match (x < 32, y < 32) {
+                    (true, _) => {
+                        rgb.put_pixel(x, y, image::Rgb([160, 160, 160]));
+                        prob[i] = if y < 40 { 0.9 } else { 0.4 };
+                    }
+                    (false, true) => prob[i] = 0.4,
+                    (false, false) => {
+                        rgb.put_pixel(x, y, image::Rgb([160, 160, 160]));
+                        prob[i] = 0.4;
+                    }
+                }
+            }
+        }
+        let out = colour_refined(&rgb, (0, 0, 64, 64), &b, &prob, 0.5, 1.0);
+        let at = |x: u32, y: u32| out[(y * 64 + x) as usize];
+        assert!(at(20, 44) > 0.5, "an unsure grey pixel became smoke: {}", at(20, 44));
+        assert!(at(40, 44) > 0.5, "so did one on the other side: {}", at(40, 44));
+        assert!(at(40, 20) < 0.1, "an unsure blue pixel became background: {}", at(40, 20));
+        assert_eq!(at(2, 2), 0.05, "outside the box nothing moves");
+        // No background to learn from (the box fills the window): nothing changes.
+        let whole = BBox { x0: 0.0, y0: 0.0, x1: 64.0, y1: 64.0 };
+        assert_eq!(colour_refined(&rgb, (0, 0, 64, 64), &whole, &prob, 0.5, 1.0), prob);
+    }
 
     #[test]
     fn test_time_augmentation_makes_the_teacher_mirror_symmetric() {
