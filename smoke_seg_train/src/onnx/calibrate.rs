@@ -149,6 +149,11 @@ pub fn calibrate(
     Ok(hists.into_iter().map(|(n, h)| (n, h.entropy_range())).collect())
 }
 
+/// Whether a range of this width can be binned (finite and above 0).
+fn spans(width: f32) -> bool {
+    width.is_finite() && width > 0.0
+}
+
 /// A tensor's values counted in [`BINS`] bins over its range widened to hold 0 (the uint8
 /// grid's range), so that 0 sits on a bin edge.
 struct Histogram {
@@ -164,7 +169,7 @@ impl Histogram {
 
     fn add(&mut self, values: &mut dyn Iterator<Item = f32>) {
         let width = self.hi - self.lo;
-        if !(width > 0.0) || !width.is_finite() {
+        if !spans(width) {
             return;
         }
         let scale = BINS as f32 / width;
@@ -177,7 +182,7 @@ impl Histogram {
     /// The range with its longer side (from 0) clipped at the KL-optimal edge.
     fn entropy_range(&self) -> Range {
         let width = self.hi - self.lo;
-        if !(width > 0.0) || !width.is_finite() || self.counts.iter().all(|&c| c == 0) {
+        if !spans(width) || self.counts.iter().all(|&c| c == 0) {
             return Range { min: self.lo, max: self.hi };
         }
         let bin = width / BINS as f32;
