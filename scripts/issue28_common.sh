@@ -1,0 +1,20 @@
+# Sourced by the issue 28 run scripts (scripts/ablate_outside_weight.sh,
+# scripts/holdout_selection.sh): the paths, and the shipped Lite0 + FPN recipe as those runs
+# train it (scripts/train_default_model.sh, stage lite0, but fp32: this project's 2-core AMD
+# machine has no native bf16, which the shipped recipe used; a 3-epoch schedule; two threads;
+# split seed 0, the shipped split).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+BIN=${BIN:-target/debug/smoke_seg_train}
+DATA=../shared/data
+AFM=$DATA/afm
+SEEDS=${SEEDS:-0}
+# lite0_recipe OUTSIDE_WEIGHT SEED: sets RECIPE to the train command (without --out).
+lite0_recipe() {
+  RECIPE=(train --variant lite0 --pretrained .cache/pretrained/efficientnet-lite0.safetensors
+    --boxes "$AFM/boxes" --images "$AFM/images" --views "$AFM/views.csv" --human-masks "$DATA/masks"
+    --batch-size 8 --lr 1e-3 --crop 320x416 --anchored 0.75
+    --negatives "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --negative-share 0.15 --outside-weight "$1"
+    --best-by detector --freeze-to-stride 4 --precision fp32 --precise-bn 4 --max-val 221 --threads 2
+    --seed "$2" --split-seed 0 --epochs 3)
+}
