@@ -10,7 +10,7 @@ RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_outside}
 mkdir -p "$RUNS"
 arm() {
   local out=$RUNS/outside_$1_seed$2
-  lite0_recipe "$1" "$2"
+  lite_recipe lite0 "$1" "$2"
   "$BIN" "${RECIPE[@]}" --out "$out" --resume > "$out.log" 2>&1
 }
 for seed in $SEEDS; do

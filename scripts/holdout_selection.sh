@@ -11,7 +11,7 @@ RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_holdout}
 mkdir -p "$RUNS"
 for seed in $SEEDS; do
   out=$RUNS/holdout3_seed$seed
-  lite0_recipe 1.0 "$seed"
+  lite_recipe lite0 1.0 "$seed"
   [[ -f $out/model.onnx ]] || "$BIN" "${RECIPE[@]}" --holdout-views 3 --out "$out" --resume > "$out.log" 2>&1
   for which in selection holdout; do
     flag=(); [[ $which == holdout ]] && flag=(--holdout)
