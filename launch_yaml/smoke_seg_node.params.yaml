@@ -11,10 +11,14 @@
     # A lifecycle (managed) node: starts unconfigured; configure loads the model, activate starts
     # publishing (lifecycle_msgs services ~/change_state, ~/get_state, ...; ~/transition_event).
     managed: false
-    # Exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision).
+    # Exported smoke_seg ONNX model; '' = a model embedded in the binary (see model and precision).
     model_path: ''
-    # The embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx, the
-    # default: about 1.8x the speed, same accuracy) or fp32 (models/lite0_fpn_smoke.onnx).
+    # The embedded network run when model_path is '': lite0_fpn (the default, EfficientNet-Lite0 +
+    # FPN, models/lite0_fpn_smoke*.onnx) or pidnet_s (the method's PIDNet-S,
+    # models/pidnet_s_smoke.onnx: weaker, see models/pidnet_s_smoke.md; fp32 only).
+    model: lite0_fpn
+    # The build of the embedded network: int8 (models/lite0_fpn_smoke.int8.onnx, the default:
+    # static int8, 7-bit weights, the same accuracy) or fp32 (models/<model>_smoke.onnx).
     precision: int8
     # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.
     onnxruntime_path: ''

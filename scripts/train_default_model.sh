@@ -240,6 +240,21 @@ if run_stage ship; then
   cp "$RUNS/student_s/model_calibrated.onnx" models/pidnet_s_smoke.onnx
 fi
 
+# 4b. An int8 build of it, quantized as the default's is (L3: 7-bit weights, 24 wc frames,
+#     min/max), and its evaluation beside the fp32 model. Not copied into models/: made so from
+#     models/pidnet_s_smoke.onnx on 20 December 2026 (the checkpoint is not in the repository) it
+#     scored validation mIoU 0.001 against fp32's 0.187 (masks agreeing 0.005; 48 frames across
+#     the training views: 0.004 with min/max, 0.004 with 99.99 % ranges), so the node runs
+#     PIDNet-S in fp32 (its card).
+if run_stage ship; then
+  Q="$RUNS/pidnet_s_int8"; mkdir -p "$Q"
+  $BIN quantize --model "$RUNS/student_s/model_calibrated.onnx" --out "$Q/model_int8.onnx" \
+    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range
+  $BIN eval --model "$Q/model_int8.onnx" --compare-to "$RUNS/student_s/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
+    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
+    --size 480x640 --json "$Q/eval_int8.json"
+fi
+
 # 5. Reproducibility: the student's first epoch again (same seed, same schedule) into another
 #    folder; its metrics.csv row must equal the recorded one (to 1e-6).
 if run_stage reproduce; then

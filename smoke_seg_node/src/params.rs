@@ -45,7 +45,15 @@ pub enum InputQos {
     Reliable,
 }
 
-/// The two builds of the shipped model embedded in the binary.
+/// The networks embedded in the binary (`model`): the shipped default and the method's PIDNet-S.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EmbeddedModel {
+    Lite0Fpn,
+    PidnetS,
+}
+
+/// The two builds of each embedded network (`precision`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EmbeddedPrecision {
@@ -196,6 +204,7 @@ macro_rules! choices {
 choices!(Provider { "cpu" => Cpu, "cuda" => Cuda, "tensorrt" => Tensorrt });
 // `best_effort` is another name of `sensor_data`.
 choices!(InputQos { "sensor_data" => SensorData, "reliable" => Reliable, "best_effort" => SensorData });
+choices!(EmbeddedModel { "lite0_fpn" => Lite0Fpn, "pidnet_s" => PidnetS });
 choices!(EmbeddedPrecision { "int8" => Int8, "fp32" => Fp32 });
 choices!(PoseSource {
     "none" => None,
@@ -342,8 +351,9 @@ parameters! {
     /// named as it is.
     pub struct Startup, STARTUP_DEFS {
         managed: bool = (Kind::Bool, "false", "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown"),
-        model_path: Option<PathBuf> = (Kind::Str, "''", "exported smoke_seg ONNX model; '' = the shipped model embedded in the binary (see precision)"),
-        precision: EmbeddedPrecision = (Kind::Choice(EmbeddedPrecision::NAMES), "int8", "the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/lite0_fpn_smoke.onnx); a model_path file carries its own"),
+        model_path: Option<PathBuf> = (Kind::Str, "''", "exported smoke_seg ONNX model; '' = a model embedded in the binary (see model and precision)"),
+        model: EmbeddedModel = (Kind::Choice(EmbeddedModel::NAMES), "lite0_fpn", "the embedded network run when model_path is '': lite0_fpn (the default, models/lite0_fpn_smoke*.onnx) or pidnet_s (the method's PIDNet-S, models/pidnet_s_smoke.onnx, weaker: see its card; fp32 only)"),
+        precision: EmbeddedPrecision = (Kind::Choice(EmbeddedPrecision::NAMES), "int8", "the build of the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/<model>_smoke.onnx; pidnet_s has no int8 build and runs fp32); a model_path file carries its own"),
         onnxruntime_path: Option<PathBuf> = (Kind::Str, "''", "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy"),
         execution_provider: Provider = (Kind::Choice(Provider::NAMES), "cpu", "cpu, cuda or tensorrt (the last two need the cargo features of the same name)"),
         threads: usize = (Kind::Int { min: 1, max: 256 }, "2", "ONNX Runtime intra-op threads"),
@@ -654,6 +664,10 @@ mod tests {
         assert_eq!(InputQos::from_param(&read("best_effort")), InputQos::SensorData);
         assert_eq!(InputQos::from_param(&read("reliable")), InputQos::Reliable);
         assert_eq!(EmbeddedPrecision::from_param(&read("fp32")), EmbeddedPrecision::Fp32);
+        assert_eq!(EmbeddedModel::from_param(&read("pidnet_s")), EmbeddedModel::PidnetS);
+        assert_eq!(config("").expect("defaults").startup.model, EmbeddedModel::Lite0Fpn);
+        let c = config("--ros-args -p model:=pidnet_s").expect("model");
+        assert_eq!((c.startup.model, c.startup.precision), (EmbeddedModel::PidnetS, EmbeddedPrecision::Int8));
         let c = config("--ros-args -p output_qos:=best_effort -p precision:=fp32").expect("config");
         assert_eq!((c.startup.output_qos, c.startup.precision), (InputQos::SensorData, EmbeddedPrecision::Fp32));
     }
@@ -691,6 +705,9 @@ mod tests {
         let e = config("--ros-args -p execution_provider:=gpu").expect_err("provider").to_string();
         assert!(e.contains("'execution_provider'") && e.contains("\"gpu\" is not one of cpu, cuda, tensorrt"), "{e}");
         assert_eq!(spec("precision").map(|s| s.choices), Some(&["int8", "fp32"][..]));
+        assert_eq!(spec("model").map(|s| s.choices), Some(&["lite0_fpn", "pidnet_s"][..]));
+        let e = config("--ros-args -p model:=pidnet").expect_err("model").to_string();
+        assert!(e.contains("'model'") && e.contains("\"pidnet\" is not one of lite0_fpn, pidnet_s"), "{e}");
         assert!(spec("threads").is_some_and(|s| s.choices.is_empty()));
         let c = config("--ros-args -p execution_provider:=tensorrt -p precision:=fp32 -p input_qos:=best_effort")
             .expect("choices");

@@ -491,7 +491,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let mut source = BagSource::open(&opts.input)?;
     let model = crate::default_model::open_model(
         cfg.startup.model_path.as_deref(),
-        cfg.startup.precision,
+        (cfg.startup.model, cfg.startup.precision),
         cfg.startup.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.startup.threads, spinning: false, ..Default::default() },
     )?;

@@ -526,7 +526,7 @@ pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
     };
     let model = crate::default_model::open_model(
         cfg.startup.model_path.as_deref(),
-        cfg.startup.precision,
+        (cfg.startup.model, cfg.startup.precision),
         cfg.startup.onnxruntime_path.as_deref(),
         &SessionConfig { threads: cfg.startup.threads, provider, spinning: true },
     )?;

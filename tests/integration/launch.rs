@@ -63,8 +63,8 @@ fn the_launch_file_passes_each_argument() -> Result<()> {
         &r,
         &["running node=/uav1/smoke_seg_node", "input topic=/cam0/image", "model=pidnet_s_untrained", "threshold=0.7"],
     );
-    // a namespace given with its leading slash is the same namespace
-    let r = launch("launch_args_slash", &["namespace:=/uav2".to_string()])?;
-    assert_started(&r, &["running node=/uav2/smoke_seg_node"]);
+    // a namespace given with its leading slash is the same namespace; the other embedded network
+    let r = launch("launch_args_slash", &["namespace:=/uav2".to_string(), "model:=pidnet_s".into()])?;
+    assert_started(&r, &["running node=/uav2/smoke_seg_node", "model=pidnet_s_smoke.onnx"]);
     Ok(())
 }

@@ -33,8 +33,8 @@ enum Command {
         /// Exported model (default: the node's model_path parameter).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Which embedded model runs without --model: int8 (the default) or fp32 (the node's
-        /// precision parameter).
+        /// Which build of the embedded model runs without --model: int8 (the default) or fp32
+        /// (the node's precision parameter; `-p model:=pidnet_s` picks the embedded network).
         #[arg(long)]
         precision: Option<String>,
         /// Image topics to run (default: every Image and CompressedImage topic).
@@ -87,7 +87,8 @@ enum Command {
         /// Exported model for bag inputs (default: the embedded one, see --precision).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Which embedded model runs without --model: int8 (the default) or fp32.
+        /// Which build of the embedded model runs without --model: int8 (the default) or fp32
+        /// (`-p model:=pidnet_s` picks the embedded network).
         #[arg(long)]
         precision: Option<String>,
         /// The node's parameters (same file as the node's --params-file).
