@@ -319,6 +319,14 @@ struct TrainArgs {
     /// ImageNet weights (2, 4, 8, 16; 0 trains everything).
     #[arg(long, default_value_t = 0)]
     freeze_to_stride: i64,
+    /// EfficientNet-Lite: from this epoch on (1-based) the whole encoder trains, the freeze of
+    /// --freeze-to-stride lifted, at --encoder-lr-scale times the learning rate (with
+    /// --crop-schedule EPOCH:full: the encoder unfrozen at whole frames).
+    #[arg(long)]
+    unfreeze_from: Option<usize>,
+    /// The encoder's share of the learning rate from --unfreeze-from on, in (0, 1].
+    #[arg(long, default_value_t = 1.0)]
+    encoder_lr_scale: f64,
     /// bf16 convolutions on channels-last tensors (default: on for PIDNet with bf16, 1.4x faster
     /// here; off for Lite, whose depthwise backward is slower so).
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
@@ -421,6 +429,8 @@ impl TrainArgs {
             pretrained,
             negative_share: if self.negatives.is_empty() { 0.0 } else { self.negative_share },
             freeze_stride: self.freeze_to_stride,
+            unfreeze_from: self.unfreeze_from,
+            encoder_lr_scale: self.encoder_lr_scale,
             channels_last: self
                 .channels_last
                 .unwrap_or_else(|| smoke_seg_train::train::default_channels_last(self.variant, precision)),

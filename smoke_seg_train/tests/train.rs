@@ -524,3 +524,85 @@ fn a_mimic_start_learns_the_encoders_features_then_distils() {
     refused("s", &["--mimic", "lite0", "--mimic-epochs", "4", "--pretrained", w], "leaves none of --epochs 4");
     refused("lite0", &["--mimic", "lite0", "--pretrained", w], "has ImageNet weights of its own");
 }
+
+#[test]
+fn an_unfrozen_encoder_trains_from_its_epoch_on() {
+    let Some(shared) = shared_dir("unfreeze test") else { return };
+    let dir = scratch_dir("train_unfreeze").expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let afm = shared.join("data/afm");
+    let weights = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
+    assert!(weights.is_file(), "{} is missing: run `make setup`", weights.display());
+    let run = dir.join("unfreeze");
+    let mut a: Vec<String> = [
+        "train",
+        "--variant",
+        "lite0",
+        "--pretrained",
+        s(&weights),
+        "--images",
+        s(&afm.join("images")),
+        "--masks",
+        s(&masks),
+        "--views",
+        s(&afm.join("views.csv")),
+        "--out",
+        s(&run),
+        "--max-train",
+        "8",
+        "--max-val",
+        "2",
+        "--batch-size",
+        "4",
+        "--crop",
+        "128x128",
+        "--threads",
+        "2",
+        "--no-export",
+        "--epochs",
+        "2",
+        "--freeze-to-stride",
+        "4",
+        "--unfreeze-from",
+        "2",
+        "--encoder-lr-scale",
+        "0.1",
+    ]
+    .iter()
+    .map(|x| x.to_string())
+    .collect();
+    let imagenet = smoke_seg_train::checkpoint::Checkpoint::read(&weights).expect("weights");
+    // The stem (stride 2, frozen to stride 4) and the last block (stride 32, always trained)
+    // against their ImageNet weights after each epoch.
+    let moved = |key: &str| -> bool {
+        let state = smoke_seg_train::checkpoint::Checkpoint::read(&run.join("state.safetensors")).expect("state");
+        let now = &state.tensors[&format!("encoder.{key}")];
+        let diff = (now - &imagenet.tensors[key]).abs().max().double_value(&[]);
+        diff > 0.0
+    };
+    let (stem, last) = ("_conv_stem.weight", "_blocks.15._project_conv.weight");
+    let mut first = a.clone();
+    first.extend(["--stop-after", "1"].map(String::from));
+    ok(bin().args(&first).output().expect("train"));
+    assert!(!moved(stem) && moved(last), "epoch 1: the stem frozen, the last block trained");
+    a.push("--resume".into());
+    let log = ok(bin().args(&a).output().expect("resume"));
+    assert!(log.contains("epoch 2: the whole encoder trains from now on, at 0.1 x the learning rate"), "{log}");
+    assert!(moved(stem), "epoch 2: the stem trains");
+
+    let refused = |extra: &[&str], why: &str| {
+        let mut b = a.clone();
+        b.retain(|x| x != "--resume");
+        let out = b.iter().position(|x| x == "--out").expect("out") + 1;
+        b[out] = s(&dir.join("refused")).to_string();
+        let (i, j) = (b.iter().position(|x| x == "--unfreeze-from").expect("flag"), b.len());
+        b.drain(i..j);
+        b.extend(extra.iter().map(|x| x.to_string()));
+        let o = bin().args(&b).output().expect("train");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(why), "{extra:?}: {err}");
+    };
+    refused(&["--encoder-lr-scale", "0.1"], "applies from --unfreeze-from on");
+    refused(&["--unfreeze-from", "3"], "must be an epoch of the run (1 to --epochs 2)");
+    refused(&["--unfreeze-from", "1", "--encoder-lr-scale", "2"], "must be in (0, 1]");
+}

@@ -23,6 +23,10 @@ pub const STRIDES: [i64; 4] = [4, 8, 16, 32];
 /// Output stride of the logit.
 pub const OUTPUT_STRIDE: i64 = 4;
 
+/// The names of the encoder's parameters begin so (`encoder.stem...`, `encoder.blocks...`), the
+/// names of the ImageNet weights `--pretrained` loads into it.
+pub const ENCODER_PREFIX: &str = "encoder.";
+
 #[derive(Debug)]
 pub struct LiteSeg {
     pub variant: LiteVariant,
@@ -34,7 +38,7 @@ pub struct LiteSeg {
 
 impl LiteSeg {
     pub fn new(p: &Path, variant: LiteVariant) -> Self {
-        let encoder = EfficientNet::new(&(p / "encoder"), variant, false);
+        let encoder = EfficientNet::new(&(p / ENCODER_PREFIX.trim_end_matches('.')), variant, false);
         let d = p / "decoder";
         let lateral = encoder
             .channels_for(&STRIDES)

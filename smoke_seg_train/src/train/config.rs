@@ -91,6 +91,13 @@ pub struct TrainConfig {
     /// EfficientNet-Lite: the stem and the stages up to this output stride stay frozen (0: none).
     #[serde(default)]
     pub freeze_stride: i64,
+    /// EfficientNet-Lite: from this epoch (1-based) on, the whole encoder trains (the freeze
+    /// of `freeze_stride` lifted) at `encoder_lr_scale` times the learning rate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unfreeze_from: Option<usize>,
+    /// The encoder's share of the learning rate from `unfreeze_from` on.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub encoder_lr_scale: f64,
     /// bf16 convolutions on channels-last (NHWC) tensors.
     #[serde(default)]
     pub channels_last: bool,
@@ -125,6 +132,14 @@ pub struct TrainConfig {
 
 fn is_zero(n: &usize) -> bool {
     *n == 0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 /// One step of the resolution schedule: from epoch `from_epoch` on, draws are `crop`
@@ -204,6 +219,11 @@ impl TrainConfig {
         matches!(self.target, Target::Boxes(_))
     }
 
+    /// Whether the whole encoder trains in `epoch` (1-based): from `unfreeze_from` on.
+    pub fn unfrozen_at(&self, epoch: usize) -> bool {
+        self.unfreeze_from.is_some_and(|e| epoch >= e)
+    }
+
     /// The crop of `epoch` (1-based): the last schedule stage begun by then, else `crop`.
     pub fn crop_at(&self, epoch: usize) -> Option<(u32, u32)> {
         self.crop_schedule
@@ -235,6 +255,22 @@ impl TrainConfig {
         }
         if self.distill.soft > 0.0 && matches!(self.target, Target::Boxes(_)) {
             bail!("--soft-targets distils a teacher's probabilities: it takes --masks, not --boxes");
+        }
+        if let Some(e) = self.unfreeze_from {
+            if !matches!(self.variant, crate::net::Arch::Lite(_)) {
+                bail!(
+                    "--unfreeze-from lifts an EfficientNet-Lite encoder's freeze: it takes --variant lite0|lite1|lite2"
+                );
+            }
+            if e == 0 || e > self.epochs {
+                bail!("--unfreeze-from {e} must be an epoch of the run (1 to --epochs {})", self.epochs);
+            }
+        }
+        if !(self.encoder_lr_scale > 0.0 && self.encoder_lr_scale <= 1.0) {
+            bail!("--encoder-lr-scale {} must be in (0, 1]", self.encoder_lr_scale);
+        }
+        if self.encoder_lr_scale != 1.0 && self.unfreeze_from.is_none() {
+            bail!("--encoder-lr-scale applies from --unfreeze-from on: give --unfreeze-from EPOCH");
         }
         if let Some(m) = self.mimic.as_ref().filter(|m| m.epochs >= self.epochs) {
             bail!("--mimic-epochs {} leaves none of --epochs {} to train", m.epochs, self.epochs);

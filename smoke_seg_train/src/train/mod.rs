@@ -36,6 +36,7 @@ use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{self, Checkpoint, META_VARIANT};
+use crate::effnet::seg::ENCODER_PREFIX;
 use crate::metrics::{Counts, MetricsAcc};
 use crate::net::{Arch, Net};
 use crate::pictures::{line_chart, save_png, Series};
@@ -262,7 +263,7 @@ impl Trainer {
             }
             match (&cfg.pretrained, cfg.variant) {
                 (Some(p), Arch::Lite(_)) => {
-                    let report = checkpoint::load_prefixed(&vs, p, "encoder.", &crate::effnet::CLASSIFIER_KEYS)?;
+                    let report = checkpoint::load_prefixed(&vs, p, ENCODER_PREFIX, &crate::effnet::CLASSIFIER_KEYS)?;
                     eprintln!("ImageNet encoder weights from {}: {report}", p.display());
                 }
                 (Some(_), Arch::Pid(_)) => {
@@ -626,6 +627,21 @@ impl Trainer {
         save_png(&sheet, &self.cfg.out.join("curves.png"))
     }
 
+    /// `--unfreeze-from`: from that epoch on (also when a run resumes past it) the whole
+    /// encoder trains, at `encoder_lr_scale` times the learning rate.
+    fn encoder_schedule(&mut self, epoch: usize) {
+        if self.cfg.unfrozen_at(epoch) {
+            if self.cfg.unfreeze_from == Some(epoch) {
+                eprintln!(
+                    "epoch {epoch}: the whole encoder trains from now on, at {} x the learning rate",
+                    self.cfg.encoder_lr_scale
+                );
+            }
+            self.net.freeze_to_stride(0);
+            self.opt.scale_lr(ENCODER_PREFIX, self.cfg.encoder_lr_scale);
+        }
+    }
+
     /// Trains up to `cfg.epochs`, validating, checkpointing and reporting after each epoch.
     pub fn run(&mut self, data: &RunData) -> Result<()> {
         let start = self.rows.len() + 1;
@@ -635,6 +651,7 @@ impl Trainer {
         crate::layers::set_channels_last(self.cfg.channels_last);
         for epoch in start..=last {
             let t0 = Instant::now();
+            self.encoder_schedule(epoch);
             let (train_loss, train_terms) = self.train_epoch(data, epoch, total_steps)?;
             let train_terms = self.all_terms(train_terms);
             let train_secs = t0.elapsed().as_secs_f64();
