@@ -10,12 +10,13 @@ DATA=../shared/data
 AFM=$DATA/afm
 SEEDS=${SEEDS:-0}
 # lite_recipe VARIANT OUTSIDE_WEIGHT SEED: sets RECIPE to the train command (without --out) for
-# EfficientNet-VARIANT (lite0, the shipped encoder; lite1, lite2) + FPN.
+# EfficientNet-VARIANT (lite0, the shipped encoder; lite1, lite2) + FPN; EPOCHS (default 3) the
+# schedule's length.
 lite_recipe() {
   RECIPE=(train --variant "$1" --pretrained ".cache/pretrained/efficientnet-$1.safetensors"
     --boxes "$AFM/boxes" --images "$AFM/images" --views "$AFM/views.csv" --human-masks "$DATA/masks"
     --batch-size 8 --lr 1e-3 --crop 320x416 --anchored 0.75
     --negatives "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --negative-share 0.15 --outside-weight "$2"
     --best-by detector --freeze-to-stride 4 --precision fp32 --precise-bn 4 --max-val 221 --threads 2
-    --seed "$3" --split-seed 0 --epochs 3)
+    --seed "$3" --split-seed 0 --epochs "${EPOCHS:-3}")
 }
