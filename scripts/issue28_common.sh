@@ -20,3 +20,12 @@ lite_recipe() {
     --best-by detector --freeze-to-stride 4 --precision fp32 --precise-bn 4 --max-val 221 --threads 2
     --seed "$3" --split-seed 0 --epochs "${EPOCHS:-3}")
 }
+# set_flag FLAG VALUE: replaces the value after FLAG in RECIPE (an arm that changes one setting).
+set_flag() {
+  local i
+  for i in "${!RECIPE[@]}"; do
+    if [[ ${RECIPE[$i]} == "$1" ]]; then RECIPE[i + 1]=$2; return 0; fi
+  done
+  echo "set_flag: $1 is not in the recipe" >&2
+  return 1
+}

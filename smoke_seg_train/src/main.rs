@@ -240,6 +240,10 @@ struct TrainArgs {
     /// Box supervision: weight of the pairwise colour-affinity term, and the steps it ramps in over.
     #[arg(long, default_value_t = 1.0)]
     pairwise_weight: f64,
+    /// Box supervision: the colour similarity (exp(-|Δlab| / 2)) above which a neighbour pair
+    /// enters the pairwise term (BoxInst's 0.3; higher: fewer, more alike pairs), in (0, 1).
+    #[arg(long, default_value_t = 0.3)]
+    pairwise_threshold: f64,
     #[arg(long, default_value_t = 100)]
     pairwise_warmup: usize,
     /// Share of images (whole camera views) held out for validation; 0 validates on the training images.
@@ -408,6 +412,7 @@ impl TrainArgs {
             },
             boxsup: loss::BoxSupWeights {
                 pairwise: self.pairwise_weight,
+                affinity_threshold: self.pairwise_threshold,
                 outside: self.outside_weight,
                 ..Default::default()
             },

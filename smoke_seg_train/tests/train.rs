@@ -605,4 +605,5 @@ fn an_unfrozen_encoder_trains_from_its_epoch_on() {
     refused(&["--encoder-lr-scale", "0.1"], "applies from --unfreeze-from on");
     refused(&["--unfreeze-from", "3"], "must be an epoch of the run (1 to --epochs 2)");
     refused(&["--unfreeze-from", "1", "--encoder-lr-scale", "2"], "must be in (0, 1]");
+    refused(&["--pairwise-threshold", "1.5"], "--pairwise-threshold 1.5 must be in (0, 1)");
 }

@@ -250,6 +250,9 @@ impl TrainConfig {
         if self.stop_after == Some(0) {
             bail!("--stop-after must be at least 1 (it is the last epoch to train)");
         }
+        if !(self.boxsup.affinity_threshold > 0.0 && self.boxsup.affinity_threshold < 1.0) {
+            bail!("--pairwise-threshold {} must be in (0, 1)", self.boxsup.affinity_threshold);
+        }
         if !(0.0..=1.0).contains(&self.distill.soft) {
             bail!("--soft-targets {} must be in [0, 1]", self.distill.soft);
         }

@@ -295,6 +295,25 @@ mod tests {
         assert!(u < 0.02 && m > 1.0, "uniform {u}, mixed {m}");
     }
 
+    #[test]
+    fn the_pairwise_threshold_decides_which_colour_edges_may_split_labels() {
+        // Left half Lab (0, 0, 0) marked smoke, right half (3, 0, 0) marked background: the pairs
+        // across the edge are exp(-3 / 2) = 0.22 alike, outside the term at BoxInst's 0.3 and
+        // inside it at 0.2, where the split labels cost.
+        let dev = tch::Device::Cpu;
+        let boxes = Tensor::ones([1, 1, 8, 8], (Kind::Float, dev));
+        let right = Tensor::from_slice(&(0..64).map(|i| if i % 8 >= 4 { 1.0f32 } else { 0.0 }).collect::<Vec<_>>())
+            .view([1, 1, 8, 8]);
+        let lab = Tensor::cat(&[&right * 3.0, right.zeros_like(), right.zeros_like()], 1);
+        let logit = (&right * -2.0 + 1.0) * 5.0;
+        let at = |t: f64| {
+            let w = BoxSupWeights { affinity_threshold: t, ..Default::default() };
+            pairwise_loss(&logit, &lab, &boxes, &w).double_value(&[])
+        };
+        let (boxinst, lower) = (at(0.3), at(0.2));
+        assert!(boxinst < 0.02 && lower > 0.5, "threshold 0.3: {boxinst}, 0.2: {lower}");
+    }
+
     /// The four terms on a 1x4 "image", computed by hand: logits and labels chosen so each term
     /// has a closed form (softplus(x) = ln(1 + e^x); BCE(x, 1) = pw·softplus(-x), BCE(x, 0) = softplus(x)).
     #[test]
