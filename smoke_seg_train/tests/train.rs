@@ -48,6 +48,25 @@ fn box_masks(shared: &Path, dir: &Path) -> PathBuf {
     out
 }
 
+/// What the Lite0 tests start from: their scratch folder, the box masks of the whole set, the AI
+/// For Mankind folder and the ImageNet Lite0 encoder weights `make setup` converts (`None`, with
+/// the SKIPPED line, without the shared data).
+fn lite0_fixture(test: &str, scratch: &str) -> Option<(PathBuf, PathBuf, PathBuf, PathBuf)> {
+    let shared = shared_dir(test)?;
+    let dir = scratch_dir(scratch).expect("scratch");
+    let masks = box_masks(&shared, &dir);
+    let w = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
+    assert!(w.is_file(), "{} is missing: run `make setup`", w.display());
+    Some((dir, masks, shared.join("data/afm"), w))
+}
+
+/// `train` with `args` fails, and its error says `why`.
+fn assert_refused(args: &[String], why: &str) {
+    let o = bin().args(args).output().expect("train");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains(why), "{args:?}: {err}");
+}
+
 /// metrics.csv as rows of numbers (empty cells as NaN).
 fn metrics(run: &Path) -> Vec<Vec<f64>> {
     let text = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
@@ -450,12 +469,7 @@ fn soft_targets_distil_and_need_their_maps(afm: &Path, dir: &Path, masks: &Path)
 /// checkpoint, which loads into a plain PIDNet-S; the flag's misuses are refused with the fix.
 #[test]
 fn a_mimic_start_learns_the_encoders_features_then_distils() {
-    let Some(shared) = shared_dir("mimic test") else { return };
-    let dir = scratch_dir("train_mimic").expect("scratch");
-    let masks = box_masks(&shared, &dir);
-    let afm = shared.join("data/afm");
-    let weights = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
-    assert!(weights.is_file(), "{} is missing: run `make setup`", weights.display());
+    let Some((dir, masks, afm, weights)) = lite0_fixture("mimic test", "train_mimic") else { return };
     let run = dir.join("mimic");
     let base = |run: &Path| -> Vec<String> {
         [
@@ -515,9 +529,7 @@ fn a_mimic_start_learns_the_encoders_features_then_distils() {
         let v = a.iter().position(|x| x == "--variant").expect("variant flag") + 1;
         a[v] = variant.to_string();
         a.extend(extra.iter().map(|x| x.to_string()));
-        let o = bin().args(&a).output().expect("train");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success() && err.contains(why), "{extra:?}: {err}");
+        assert_refused(&a, why);
     };
     refused("s", &["--mimic", "lite0"], "--mimic needs the encoder's ImageNet weights");
     let w = s(&weights);
@@ -525,14 +537,12 @@ fn a_mimic_start_learns_the_encoders_features_then_distils() {
     refused("lite0", &["--mimic", "lite0", "--pretrained", w], "has ImageNet weights of its own");
 }
 
+/// `--unfreeze-from`: before its epoch the frozen stem keeps its ImageNet weights while the last
+/// block trains; from it on the stem trains too (the log says so, with the rate's share); the
+/// flag's misuses, and a pairwise threshold out of range, are refused with the reason.
 #[test]
 fn an_unfrozen_encoder_trains_from_its_epoch_on() {
-    let Some(shared) = shared_dir("unfreeze test") else { return };
-    let dir = scratch_dir("train_unfreeze").expect("scratch");
-    let masks = box_masks(&shared, &dir);
-    let afm = shared.join("data/afm");
-    let weights = smoke_seg_tests::repo_root().join(".cache/pretrained/efficientnet-lite0.safetensors");
-    assert!(weights.is_file(), "{} is missing: run `make setup`", weights.display());
+    let Some((dir, masks, afm, weights)) = lite0_fixture("unfreeze test", "train_unfreeze") else { return };
     let run = dir.join("unfreeze");
     let mut a: Vec<String> = [
         "train",
@@ -598,9 +608,7 @@ fn an_unfrozen_encoder_trains_from_its_epoch_on() {
         let (i, j) = (b.iter().position(|x| x == "--unfreeze-from").expect("flag"), b.len());
         b.drain(i..j);
         b.extend(extra.iter().map(|x| x.to_string()));
-        let o = bin().args(&b).output().expect("train");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success() && err.contains(why), "{extra:?}: {err}");
+        assert_refused(&b, why);
     };
     refused(&["--encoder-lr-scale", "0.1"], "applies from --unfreeze-from on");
     refused(&["--unfreeze-from", "3"], "must be an epoch of the run (1 to --epochs 2)");
