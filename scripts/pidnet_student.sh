@@ -21,7 +21,7 @@
 source "$(dirname "${BASH_SOURCE[0]}")/issue28_common.sh"
 RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_pidnet}
 TEACHER_RUN=${TEACHER_RUN:-$HOME/smoke_seg_runs/issue28_outside/outside_1.0_seed1}
-STUDENT_EPOCHS=${STUDENT_EPOCHS:-30}
+STUDENT_EPOCHS=${STUDENT_EPOCHS:-26}
 mkdir -p "$RUNS"
 
 if [[ ! -f $TEACHER_RUN/model.onnx ]]; then
