@@ -23,8 +23,8 @@ pub const STRIDES: [i64; 4] = [4, 8, 16, 32];
 /// Output stride of the logit.
 pub const OUTPUT_STRIDE: i64 = 4;
 
-/// The names of the encoder's parameters begin so (`encoder.stem...`, `encoder.blocks...`), the
-/// names of the ImageNet weights `--pretrained` loads into it.
+/// The names of the encoder's parameters begin so (`encoder._conv_stem.weight`,
+/// `encoder._blocks.0...`): the ImageNet weights' names behind this prefix (`--pretrained`).
 pub const ENCODER_PREFIX: &str = "encoder.";
 
 #[derive(Debug)]
