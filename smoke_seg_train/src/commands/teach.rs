@@ -61,6 +61,10 @@ pub struct TeachArgs {
     /// window) added to the network's log-odds inside the box; 0 turns it off.
     #[arg(long, default_value_t = 0.0)]
     colour: f32,
+    /// boxsup: weight of a local CRF per box (mean-field steps tying like-coloured neighbours'
+    /// labels) on the network's log-odds inside the box, after --colour; 0 turns it off.
+    #[arg(long, default_value_t = 0.0)]
+    crf: f32,
     /// boxsup: where the network runs (sam runs in ONNX Runtime on the CPU).
     #[arg(long, value_enum, default_value_t)]
     device: crate::device::DeviceChoice,
@@ -107,6 +111,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         soft,
         tta,
         colour,
+        crf,
         device,
     } = args;
     let device = device.resolve()?;
@@ -126,7 +131,14 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             )?;
             let t = teach::boxsup::BoxSupTeacher::load(
                 &ck,
-                teach::boxsup::BoxSupConfig { min_fill, threshold: boxsup_threshold, min_window: window, tta, colour },
+                teach::boxsup::BoxSupConfig {
+                    min_fill,
+                    threshold: boxsup_threshold,
+                    min_window: window,
+                    tta,
+                    colour,
+                    crf,
+                },
                 device,
             )?;
             teach::teach(&labelled, &out, |l| t.mask_and_probs(l), soft, true)?

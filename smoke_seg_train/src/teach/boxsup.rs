@@ -32,6 +32,9 @@ pub struct BoxSupConfig {
     /// times the log ratio of the pixel's colour under the box's smoke and background colour
     /// histograms ([`colour_refined`]).
     pub colour: f32,
+    /// Weight of a local CRF inside each box (0: off): mean-field steps that pull each pixel
+    /// towards the label of its like-coloured neighbours ([`crf_refined`]).
+    pub crf: f32,
 }
 
 /// The second scale of test-time augmentation.
@@ -39,7 +42,7 @@ pub const TTA_SCALE: f64 = 1.5;
 
 impl Default for BoxSupConfig {
     fn default() -> Self {
-        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192, tta: false, colour: 0.0 }
+        BoxSupConfig { threshold: 0.5, min_fill: 0.3, min_window: 192, tta: false, colour: 0.0, crf: 0.0 }
     }
 }
 
@@ -127,6 +130,9 @@ impl BoxSupTeacher {
             let mut prob = self.window_prob(&rgb, win);
             if self.cfg.colour > 0.0 {
                 prob = colour_refined(&rgb, win, b, &prob, self.cfg.threshold, self.cfg.colour);
+            }
+            if self.cfg.crf > 0.0 {
+                prob = crf_refined(&rgb, win, b, &prob, self.cfg.crf);
             }
             let (bx0, by0) = (b.x0.floor().max(0.0) as u32, b.y0.floor().max(0.0) as u32);
             let (bx1, by1) = ((b.x1.ceil() as u32).min(w), (b.y1.ceil() as u32).min(h));
@@ -217,9 +223,92 @@ pub fn colour_refined(
     out
 }
 
+/// Mean-field steps of [`crf_refined`].
+const CRF_STEPS: usize = 5;
+/// Colour scale of [`crf_refined`]'s affinities (RGB units): neighbours this far apart in colour
+/// are tied at exp(-1/2).
+const CRF_SIGMA: f32 = 12.0;
+
+/// The window's probabilities with those inside box `b` refined by a local CRF: [`CRF_STEPS`]
+/// mean-field steps of a Potts model on the 8-neighbourhood, each pixel's log-odds its network
+/// log-odds plus `weight` times the sum over its neighbours of their affinity
+/// (exp(-|Δrgb|² / 2σ²), σ = [`CRF_SIGMA`]) times their current (2q - 1). Pixels outside the box
+/// keep theirs (and pull on the box's edge as fixed neighbours).
+pub fn crf_refined(
+    rgb: &image::RgbImage,
+    (x0, y0, w, h): (u32, u32, u32, u32),
+    b: &BBox,
+    prob: &[f32],
+    weight: f32,
+) -> Vec<f32> {
+    let (w, h) = (w as i64, h as i64);
+    let inside = |dx: i64, dy: i64| {
+        let (x, y) = ((x0 as i64 + dx) as f32, (y0 as i64 + dy) as f32);
+        x >= b.x0.floor() && x < b.x1.ceil() && y >= b.y0.floor() && y < b.y1.ceil()
+    };
+    let colour = |dx: i64, dy: i64| rgb.get_pixel((x0 as i64 + dx) as u32, (y0 as i64 + dy) as u32).0.map(f32::from);
+    let unary: Vec<f32> = prob.iter().map(|p| p.clamp(1e-6, 1.0 - 1e-6)).map(|p| (p / (1.0 - p)).ln()).collect();
+    let mut q = prob.to_vec();
+    for _ in 0..CRF_STEPS {
+        let mut next = q.clone();
+        for dy in 0..h {
+            for dx in 0..w {
+                if !inside(dx, dy) {
+                    continue;
+                }
+                let c = colour(dx, dy);
+                let mut message = 0.0f32;
+                for (ny, nx) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)] {
+                    let (ux, uy) = (dx + nx, dy + ny);
+                    if ux < 0 || uy < 0 || ux >= w || uy >= h {
+                        continue;
+                    }
+                    let n = colour(ux, uy);
+                    let d2: f32 = (0..3).map(|k| (c[k] - n[k]).powi(2)).sum();
+                    let affinity = (-d2 / (2.0 * CRF_SIGMA * CRF_SIGMA)).exp();
+                    message += affinity * (2.0 * q[(uy * w + ux) as usize] - 1.0);
+                }
+                let i = (dy * w + dx) as usize;
+                next[i] = 1.0 / (1.0 + (-(unary[i] + weight * message)).exp());
+            }
+        }
+        q = next;
+    }
+    q
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_crf_follows_the_colour_edge_where_the_network_is_unsure() {
+        // A 32x32 window, all of it the box: left half grey (smoke), right half blue. The
+        // network is sure of smoke on columns 10-11 and of background on 30-31, unsure (0.5)
+        // elsewhere: the CRF carries each label across its own colour, and not over the edge.
+        let rgb = image::RgbImage::from_fn(32, 32, |x, _| {
+            if x < 16 {
+                image::Rgb([200, 200, 200])
+            } else {
+                image::Rgb([40, 90, 200])
+            }
+        });
+        let prob: Vec<f32> = (0..32 * 32)
+            .map(|i| match i % 32 {
+                10 | 11 => 0.95,
+                30 | 31 => 0.05,
+                _ => 0.5,
+            })
+            .collect();
+        let b = BBox { x0: 0.0, y0: 0.0, x1: 32.0, y1: 32.0 };
+        let out = crf_refined(&rgb, (0, 0, 32, 32), &b, &prob, 1.0);
+        let at = |x: usize| out[16 * 32 + x];
+        assert!(at(15) > 0.6 && at(6) > 0.6, "the grey side leans smoke: {} {}", at(15), at(6));
+        assert!((at(16) - 0.5).abs() < 0.01, "nothing crosses the colour edge: {}", at(16));
+        assert!(at(27) < 0.4, "the blue side leans background: {}", at(27));
+        let unchanged = crf_refined(&rgb, (0, 0, 32, 32), &b, &prob, 0.0);
+        assert!(unchanged.iter().zip(&prob).all(|(a, p)| (a - p).abs() < 1e-5), "weight 0 keeps the network's");
+    }
 
     #[test]
     fn the_colour_model_takes_the_smoke_colour_inside_the_box_and_drops_the_background_one() {
