@@ -164,6 +164,13 @@ impl BoxSupTeacher {
     }
 }
 
+/// Whether pixel (x, y) lies in box `b` (its pixels: from the floor of its top left corner to
+/// the ceiling of its bottom right one, exclusive).
+fn box_holds(b: &BBox, x: u32, y: u32) -> bool {
+    let (x, y) = (x as f32, y as f32);
+    x >= b.x0.floor() && x < b.x1.ceil() && y >= b.y0.floor() && y < b.y1.ceil()
+}
+
 /// Bins per colour channel of [`colour_refined`]'s histograms (16: 4096 bins).
 const COLOUR_BINS: usize = 16;
 
@@ -185,9 +192,7 @@ pub fn colour_refined(
         let q = |c: u8| c as usize * COLOUR_BINS / 256;
         (q(p.0[0]) * COLOUR_BINS + q(p.0[1])) * COLOUR_BINS + q(p.0[2])
     };
-    let inside = |x: u32, y: u32| {
-        (x as f32) >= b.x0.floor() && (x as f32) < b.x1.ceil() && (y as f32) >= b.y0.floor() && (y as f32) < b.y1.ceil()
-    };
+    let inside = |x: u32, y: u32| box_holds(b, x, y);
     let n = COLOUR_BINS * COLOUR_BINS * COLOUR_BINS;
     let (mut fg, mut bg) = (vec![1.0f64; n], vec![1.0f64; n]);
     let (mut n_fg, mut n_bg) = (0usize, 0usize);
@@ -242,10 +247,7 @@ pub fn crf_refined(
     weight: f32,
 ) -> Vec<f32> {
     let (w, h) = (w as i64, h as i64);
-    let inside = |dx: i64, dy: i64| {
-        let (x, y) = ((x0 as i64 + dx) as f32, (y0 as i64 + dy) as f32);
-        x >= b.x0.floor() && x < b.x1.ceil() && y >= b.y0.floor() && y < b.y1.ceil()
-    };
+    let inside = |dx: i64, dy: i64| box_holds(b, (x0 as i64 + dx) as u32, (y0 as i64 + dy) as u32);
     let colour = |dx: i64, dy: i64| rgb.get_pixel((x0 as i64 + dx) as u32, (y0 as i64 + dy) as u32).0.map(f32::from);
     let unary: Vec<f32> = prob.iter().map(|p| p.clamp(1e-6, 1.0 - 1e-6)).map(|p| (p / (1.0 - p)).ln()).collect();
     let mut q = prob.to_vec();
