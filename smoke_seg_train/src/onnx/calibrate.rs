@@ -213,13 +213,13 @@ pub fn entropy_clip(hist: &[u64]) -> usize {
     let mut best = (f64::INFINITY, n);
     let mut p = Vec::with_capacity(n);
     let mut q = Vec::with_capacity(n);
-    // tail[k]: the counts from bin k on, folded into the last kept bin.
-    let mut tail = vec![0u64; n + 1];
+    // suffix[k]: the counts from bin k on, folded into the last kept bin.
+    let mut suffix = vec![0u64; n + 1];
     for k in (0..n).rev() {
-        tail[k] = tail[k + 1] + hist[k];
+        suffix[k] = suffix[k + 1] + hist[k];
     }
     for k in (LEVELS..n).step_by(STEP).chain(std::iter::once(n)) {
-        let tail = tail[k];
+        let tail = suffix[k];
         p.clear();
         p.extend(hist[..k].iter().map(|&c| c as f64));
         p[k - 1] += tail as f64;

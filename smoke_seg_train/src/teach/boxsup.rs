@@ -250,29 +250,34 @@ pub fn crf_refined(
     let inside = |dx: i64, dy: i64| box_holds(b, (x0 as i64 + dx) as u32, (y0 as i64 + dy) as u32);
     let colour = |dx: i64, dy: i64| rgb.get_pixel((x0 as i64 + dx) as u32, (y0 as i64 + dy) as u32).0.map(f32::from);
     let unary: Vec<f32> = prob.iter().map(|p| p.clamp(1e-6, 1.0 - 1e-6)).map(|p| (p / (1.0 - p)).ln()).collect();
+    // Each pixel of the box with its neighbours' indices and affinities: colours do not change
+    // between the steps, so they are computed once.
+    let mut edges: Vec<(usize, Vec<(usize, f32)>)> = Vec::new();
+    for dy in 0..h {
+        for dx in 0..w {
+            if !inside(dx, dy) {
+                continue;
+            }
+            let c = colour(dx, dy);
+            let mut around = Vec::with_capacity(8);
+            for (ny, nx) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)] {
+                let (ux, uy) = (dx + nx, dy + ny);
+                if ux < 0 || uy < 0 || ux >= w || uy >= h {
+                    continue;
+                }
+                let n = colour(ux, uy);
+                let d2: f32 = (0..3).map(|k| (c[k] - n[k]).powi(2)).sum();
+                around.push(((uy * w + ux) as usize, (-d2 / (2.0 * CRF_SIGMA * CRF_SIGMA)).exp()));
+            }
+            edges.push(((dy * w + dx) as usize, around));
+        }
+    }
     let mut q = prob.to_vec();
     for _ in 0..CRF_STEPS {
         let mut next = q.clone();
-        for dy in 0..h {
-            for dx in 0..w {
-                if !inside(dx, dy) {
-                    continue;
-                }
-                let c = colour(dx, dy);
-                let mut message = 0.0f32;
-                for (ny, nx) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)] {
-                    let (ux, uy) = (dx + nx, dy + ny);
-                    if ux < 0 || uy < 0 || ux >= w || uy >= h {
-                        continue;
-                    }
-                    let n = colour(ux, uy);
-                    let d2: f32 = (0..3).map(|k| (c[k] - n[k]).powi(2)).sum();
-                    let affinity = (-d2 / (2.0 * CRF_SIGMA * CRF_SIGMA)).exp();
-                    message += affinity * (2.0 * q[(uy * w + ux) as usize] - 1.0);
-                }
-                let i = (dy * w + dx) as usize;
-                next[i] = 1.0 / (1.0 + (-(unary[i] + weight * message)).exp());
-            }
+        for (i, around) in &edges {
+            let message: f32 = around.iter().map(|&(j, affinity)| affinity * (2.0 * q[j] - 1.0)).sum();
+            next[*i] = 1.0 / (1.0 + (-(unary[*i] + weight * message)).exp());
         }
         q = next;
     }
