@@ -350,6 +350,11 @@ struct TrainArgs {
     /// images one by one, 22.8 s in batches of 8).
     #[arg(long, default_value_t = 1)]
     val_batch: usize,
+    /// Also checkpoint the run's state within an epoch every N minutes (0: at epoch ends
+    /// only), so that a run cut short loses at most N minutes; `--resume` continues after the
+    /// last batch saved, with the numbers of an unbroken run.
+    #[arg(long, default_value_t = 10.0)]
+    checkpoint_minutes: f64,
     /// A PIDNet's first --mimic-epochs train its backbone to reproduce this ImageNet encoder's
     /// feature maps at strides 8 and 16 (lite0, lite1, lite2; --pretrained gives its weights),
     /// then the run goes on with its own loss.
@@ -444,6 +449,7 @@ impl TrainArgs {
             crop_schedule,
             prefetch: self.prefetch,
             val_batch: self.val_batch,
+            checkpoint_minutes: self.checkpoint_minutes,
             mimic,
             device: smoke_seg_train::device::DeviceChoice::of(device),
         };

@@ -1,5 +1,5 @@
 //! `train` on tiny real subsets of the AI For Mankind set: it learns (overfits 16 images),
-//! a killed run resumes to the same numbers as an unbroken one, box supervision trains a
+//! a run killed within an epoch resumes to the same numbers as an unbroken one, box supervision trains a
 //! boxsup teacher that writes a mask (and a probability map) for every image, soft targets
 //! train from those maps.
 
@@ -256,27 +256,35 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let unbroken = dir.join("unbroken");
     ok(bin().args(args(&unbroken)).output().expect("train"));
 
+    // Killed within an epoch after the first (two batches an epoch; a checkpoint after every
+    // batch), as a session's end kills a run: it resumes after the last batch saved.
     let broken = dir.join("broken");
+    let mut a_broken = args(&broken);
+    a_broken.extend(["--checkpoint-minutes".into(), "0.00001".into()]);
     let mut child = bin()
-        .args(args(&broken))
+        .args(&a_broken)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("spawn");
     let t0 = Instant::now();
-    while metrics_rows(&broken) < 2 {
-        assert!(t0.elapsed() < Duration::from_secs(600), "no second epoch after 10 minutes");
+    let (epoch, batches) = loop {
+        if let Some(p) = epoch_in_progress(&broken).filter(|p| p.0 >= 2) {
+            break p;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(600), "no checkpoint within epoch 2 or later after 10 minutes");
         assert!(child.try_wait().expect("wait").is_none(), "the run ended before it could be killed");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+        std::thread::sleep(Duration::from_millis(5));
+    };
     child.kill().expect("kill");
     let _ = child.wait();
-    let done = metrics_rows(&broken);
-    assert!(done < 4, "killed after the last epoch ({done} rows): the test needs a mid-run kill");
+    assert!(epoch < 5 && batches == 1, "epoch {epoch}, batch {batches}: two batches an epoch, four epochs");
     let mut resume = args(&broken);
     resume.push("--resume".into());
     let log = ok(bin().args(&resume).output().expect("resume"));
-    assert!(log.contains(&format!("resuming {} after epoch {done}", broken.display())), "{log}");
+    let expected = format!("resuming {} in epoch {epoch} after batch 1", broken.display());
+    assert!(log.contains(&expected), "{log}");
+    assert_eq!(epoch_in_progress(&broken), None, "the finished run's state is an epoch end's");
 
     let (a, b) = (metrics(&unbroken), metrics(&broken));
     assert_eq!(a.len(), 4);
@@ -341,6 +349,11 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
         String::from_utf8_lossy(&o.stderr)
     );
 
+    // So is a checkpoint interval below 0 (before any work).
+    let mut bad = args(&dir.join("bad_interval"));
+    bad.push("--checkpoint-minutes=-1".into());
+    assert_refused(&bad, "--checkpoint-minutes -1 must be 0 (at epoch ends only) or more");
+
     // The augmentation grid.
     let mut show = args(&dir.join("augment"));
     show.extend(["--show-augment".into(), "12".into()]);
@@ -349,8 +362,19 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     assert!(grid.width() > 600 && grid.height() > 200);
 }
 
-fn metrics_rows(run: &Path) -> usize {
-    std::fs::read_to_string(run.join("metrics.csv")).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0)
+/// The epoch in progress and its batches done recorded in a run's `state.safetensors` (a
+/// checkpoint within an epoch), read from the file's header alone.
+fn epoch_in_progress(run: &Path) -> Option<(usize, usize)> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(run.join("state.safetensors")).ok()?;
+    let mut len = [0u8; 8];
+    f.read_exact(&mut len).ok()?;
+    let mut header = vec![0u8; usize::try_from(u64::from_le_bytes(len)).ok()?];
+    f.read_exact(&mut header).ok()?;
+    let header: serde_json::Value = serde_json::from_slice(&header).ok()?;
+    let partial: serde_json::Value =
+        serde_json::from_str(header["__metadata__"]["smoke_seg.partial"].as_str()?).ok()?;
+    Some((partial["epoch"].as_u64()? as usize, partial["batches_done"].as_u64()? as usize))
 }
 
 #[test]

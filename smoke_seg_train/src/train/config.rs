@@ -128,10 +128,19 @@ pub struct TrainConfig {
     /// last digits, not the recipe: a run may resume on another device.
     #[serde(default)]
     pub device: crate::device::DeviceChoice,
+    /// Minutes between checkpoints within an epoch (0: at epoch ends only): a run cut short
+    /// loses at most this much work, and `--resume` continues after the last batch saved with
+    /// the numbers of an unbroken run. It changes where the state is saved, never the numbers.
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub checkpoint_minutes: f64,
 }
 
 fn is_zero(n: &usize) -> bool {
     *n == 0
+}
+
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn one() -> f64 {
@@ -247,6 +256,9 @@ impl TrainConfig {
         if !(0.0..=4.0).contains(&self.negative_share) {
             bail!("--negative-share {} must be in [0, 4]", self.negative_share);
         }
+        if !(self.checkpoint_minutes.is_finite() && self.checkpoint_minutes >= 0.0) {
+            bail!("--checkpoint-minutes {} must be 0 (at epoch ends only) or more", self.checkpoint_minutes);
+        }
         if self.stop_after == Some(0) {
             bail!("--stop-after must be at least 1 (it is the last epoch to train)");
         }
@@ -289,6 +301,7 @@ impl TrainConfig {
         c.stop_after = None;
         c.prefetch = 0;
         c.val_batch = 0;
+        c.checkpoint_minutes = 0.0;
         c.device = crate::device::DeviceChoice::Auto;
         // The head initialisation only acts on a fresh start: a resumed run loads its state.
         c.head_init = HeadInit::Prior;

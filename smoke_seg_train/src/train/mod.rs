@@ -12,7 +12,8 @@
 //! * [`mimic`]: a PIDNet backbone's start from an ImageNet encoder's feature maps (`--mimic`).
 //!
 //! A run directory holds `state.safetensors` (model + optimiser, written atomically after every
-//! epoch; `--resume` continues from it and gives the same numbers as an unbroken run),
+//! epoch and every `--checkpoint-minutes` within one, where it also records the epoch's place
+//! ([`PartialEpoch`]); `--resume` continues from it and gives the same numbers as an unbroken run),
 //! `best.safetensors` (the best epoch by validation mIoU), `metrics.csv` (deterministic: same
 //! seed, same file), `timing.csv`, `curves.png`, `config.json` and, at the end, `model.onnx`.
 
@@ -123,6 +124,25 @@ impl BatchPrep<'_> {
     }
 }
 
+/// Where an epoch stood when a checkpoint within it was written: enough for `--resume` to
+/// continue after its last batch with the numbers of an unbroken run (the model and optimiser
+/// are in the same file; the epoch's random stream is replayed through the batches done).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PartialEpoch {
+    pub epoch: usize,
+    /// Batches (chunks of the epoch's draws) trained.
+    pub batches_done: usize,
+    /// The running sums of the epoch's loss and terms, weighted by images, and the images.
+    pub loss_sum: f64,
+    pub terms: Vec<(String, f64)>,
+    pub images: usize,
+    /// Training seconds of the epoch so far (the work a cut lost after the save not counted).
+    pub seconds: f64,
+}
+
+/// Metadata key of [`PartialEpoch`] in `state.safetensors`.
+const META_PARTIAL: &str = "smoke_seg.partial";
+
 /// An epoch's running loss and its progress display (a bar, or without a terminal a line
 /// every tenth of the epoch).
 struct EpochProgress {
@@ -133,16 +153,52 @@ struct EpochProgress {
     sum: f64,
     n: usize,
     terms: Vec<(String, f64)>,
+    /// When this process began the epoch, and the seconds an earlier one spent on it.
+    started: Instant,
+    earlier_seconds: f64,
 }
 
 impl EpochProgress {
-    fn new(epoch: usize, epochs: usize, batches: usize) -> Self {
+    /// A new epoch, or (`resumed`) one continued from a checkpoint within it.
+    fn new(epoch: usize, epochs: usize, batches: usize, resumed: Option<&PartialEpoch>) -> Self {
         let bar = indicatif::ProgressBar::new(batches as u64).with_style(
             indicatif::ProgressStyle::with_template("epoch {prefix} [{bar:30}] {pos}/{len} batches, {msg}, eta {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         bar.set_prefix(format!("{epoch}/{epochs}"));
-        EpochProgress { bar, epoch, epochs, batches, sum: 0.0, n: 0, terms: Vec::new() }
+        let mut p = EpochProgress {
+            bar,
+            epoch,
+            epochs,
+            batches,
+            sum: 0.0,
+            n: 0,
+            terms: Vec::new(),
+            started: Instant::now(),
+            earlier_seconds: 0.0,
+        };
+        if let Some(r) = resumed {
+            p.bar.set_position(r.batches_done as u64);
+            p.bar.reset_eta();
+            (p.sum, p.n, p.terms, p.earlier_seconds) = (r.loss_sum, r.images, r.terms.clone(), r.seconds);
+        }
+        p
+    }
+
+    fn seconds(&self) -> f64 {
+        self.earlier_seconds + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Where the epoch stands, for a checkpoint within it.
+    fn snapshot(&self) -> PartialEpoch {
+        PartialEpoch {
+            epoch: self.epoch,
+            batches_done: self.bar.position() as usize,
+            loss_sum: self.sum,
+            terms: self.terms.clone(),
+            images: self.n,
+            seconds: self.seconds(),
+        }
     }
 
     fn add(&mut self, loss: f64, terms: &[(&str, f64)], images: usize) {
@@ -169,12 +225,21 @@ impl EpochProgress {
         }
     }
 
-    /// The epoch's mean loss and mean terms.
-    fn finish(self) -> (f64, Vec<(String, f64)>) {
+    /// The epoch's mean loss, mean terms and training seconds.
+    fn finish(self) -> EpochTrained {
         self.bar.finish_and_clear();
+        let seconds = self.seconds();
         let n = self.n.max(1) as f64;
-        (self.sum / n, self.terms.into_iter().map(|(k, v)| (k, v / n)).collect())
+        EpochTrained { loss: self.sum / n, terms: self.terms.into_iter().map(|(k, v)| (k, v / n)).collect(), seconds }
     }
+}
+
+/// What an epoch's training gave: its mean loss and terms, and its training seconds (in all
+/// the processes that trained it).
+pub struct EpochTrained {
+    pub loss: f64,
+    pub terms: Vec<(String, f64)>,
+    pub seconds: f64,
 }
 
 /// A run in progress: the network, its optimiser and where it stands.
@@ -189,6 +254,67 @@ pub struct Trainer {
     pub mimic: Option<mimic::Mimic>,
     /// Where the network and each batch live (`cfg.device`, resolved).
     pub device: Device,
+    /// A resumed run whose state was saved within an epoch: where that epoch stood.
+    pub partial: Option<PartialEpoch>,
+}
+
+/// What a run's state holds besides the weights: the finished epochs' rows, the best epoch
+/// and score, and the epoch in progress when it was saved within one.
+type RunState = (Vec<EpochRow>, Option<(usize, f64)>, Option<PartialEpoch>);
+
+/// Loads a run's `state.safetensors` into `vs` and `opt` (refused when other settings wrote
+/// it) and says where the run resumes.
+fn read_state(cfg: &TrainConfig, state: &Path, vs: &VarStore, opt: &mut optim::AdamW) -> Result<RunState> {
+    let ck = Checkpoint::read(state)?;
+    let stored = ck
+        .metadata
+        .get("smoke_seg.run_config")
+        .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
+        .map(|c| c.fingerprint());
+    if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
+        bail!(
+            "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
+            state.display(),
+            cfg.out.join("config.json").display()
+        );
+    }
+    let model: BTreeMap<String, Tensor> = ck
+        .tensors
+        .iter()
+        .filter(|(k, _)| !k.starts_with("adamw."))
+        .map(|(k, v)| (k.clone(), v.shallow_clone()))
+        .collect();
+    Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(vs, false)?;
+    let step = ck.metadata.get("smoke_seg.step").and_then(|s| s.parse().ok()).unwrap_or(0);
+    opt.load_state(&ck.tensors, step);
+    let json = |key: &str| ck.metadata.get(key).map(String::as_str);
+    let rows: Vec<EpochRow> = json("smoke_seg.rows")
+        .map(serde_json::from_str)
+        .transpose()
+        .context("reading the rows of the run's state")?
+        .unwrap_or_default();
+    let best: Option<(usize, f64)> =
+        json("smoke_seg.best").map(serde_json::from_str).transpose().context("reading the best epoch")?.flatten();
+    let partial: Option<PartialEpoch> = json(META_PARTIAL)
+        .map(serde_json::from_str)
+        .transpose()
+        .context("reading the epoch in progress of the run's state")?;
+    match &partial {
+        Some(p) if p.epoch == rows.len() + 1 => eprintln!(
+            "resuming {} in epoch {} after batch {} (its state saved within the epoch)",
+            cfg.out.display(),
+            p.epoch,
+            p.batches_done
+        ),
+        Some(p) => bail!(
+            "{} holds epoch {} in progress after {} finished epochs; the file is inconsistent: use another --out",
+            state.display(),
+            p.epoch,
+            rows.len()
+        ),
+        None => eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len()),
+    }
+    Ok((rows, best, partial))
 }
 
 impl Trainer {
@@ -202,47 +328,10 @@ impl Trainer {
         net.freeze_to_stride(cfg.freeze_stride);
         let mimic = cfg.mimic.as_ref().map(|m| mimic::Mimic::new(m, &vs, &net)).transpose()?;
         let mut opt = optim::AdamW::new(&vs, cfg.lr, cfg.weight_decay);
-        let mut rows = Vec::new();
-        let mut best = None;
+        let (mut rows, mut best, mut partial) = (Vec::new(), None, None);
         let state = cfg.out.join("state.safetensors");
         if resume && state.is_file() {
-            let ck = Checkpoint::read(&state)?;
-            let stored = ck
-                .metadata
-                .get("smoke_seg.run_config")
-                .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
-                .map(|c| c.fingerprint());
-            if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
-                bail!(
-                    "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
-                    state.display(),
-                    cfg.out.join("config.json").display()
-                );
-            }
-            let model: BTreeMap<String, Tensor> = ck
-                .tensors
-                .iter()
-                .filter(|(k, _)| !k.starts_with("adamw."))
-                .map(|(k, v)| (k.clone(), v.shallow_clone()))
-                .collect();
-            Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(&vs, false)?;
-            let step = ck.metadata.get("smoke_seg.step").and_then(|s| s.parse().ok()).unwrap_or(0);
-            opt.load_state(&ck.tensors, step);
-            rows = ck
-                .metadata
-                .get("smoke_seg.rows")
-                .map(|r| serde_json::from_str(r))
-                .transpose()
-                .context("reading the rows of the run's state")?
-                .unwrap_or_default();
-            best = ck
-                .metadata
-                .get("smoke_seg.best")
-                .map(|r| serde_json::from_str(r))
-                .transpose()
-                .context("reading the best epoch")?
-                .flatten();
-            eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len());
+            (rows, best, partial) = read_state(&cfg, &state, &vs, &mut opt)?;
         } else {
             if state.is_file() {
                 bail!(
@@ -278,7 +367,7 @@ impl Trainer {
                 (None, _) => {}
             }
         }
-        Ok(Trainer { cfg, vs, net, opt, rows, best, mimic, device })
+        Ok(Trainer { cfg, vs, net, opt, rows, best, mimic, device, partial })
     }
 
     /// The learning rate of optimiser step `step` (0-based) of a run of `total` steps.
@@ -375,16 +464,20 @@ impl Trainer {
         }
     }
 
-    /// One epoch of training; returns the mean loss and mean terms. With `prefetch`, a second
-    /// thread draws, augments and stacks the next batches while this one trains on the current
-    /// batch; it takes the same random stream in the same order, so the numbers do not change.
+    /// One epoch of training (with `resumed`, its rest after the batches done): its mean loss,
+    /// mean terms and seconds. With `prefetch`, a second thread draws, augments and stacks the
+    /// next batches while this one trains on the current batch; it takes the same random stream
+    /// in the same order, so the numbers do not change. Every `checkpoint_minutes` the state is
+    /// saved with the epoch's place; a resumed epoch first replays the draws of the batches
+    /// done (cheap beside their training) to bring the stream where it was.
     pub fn train_epoch(
         &mut self,
         data: &RunData,
         epoch: usize,
         total_steps: usize,
-    ) -> Result<(f64, Vec<(String, f64)>)> {
-        let (order, rng) = self.epoch_order(data, epoch);
+        resumed: Option<&PartialEpoch>,
+    ) -> Result<EpochTrained> {
+        let (order, mut rng) = self.epoch_order(data, epoch);
         let prep = BatchPrep {
             train: &data.train,
             negatives: &data.negatives,
@@ -396,16 +489,22 @@ impl Trainer {
         let bs = self.cfg.batch_size.max(1);
         let depth = self.cfg.prefetch;
         let chunks: Vec<Vec<usize>> = order.chunks(bs).map(<[usize]>::to_vec).collect();
-        let mut progress = EpochProgress::new(epoch, self.cfg.epochs, chunks.len());
+        let n_chunks = chunks.len();
+        let mut progress = EpochProgress::new(epoch, self.cfg.epochs, n_chunks, resumed);
+        let done = resumed.map_or(0, |r| r.batches_done).min(n_chunks);
+        for c in &chunks[..done] {
+            let _ = prep.prepare(c, &mut rng);
+        }
+        let todo = chunks.into_iter().skip(done);
+        let every = std::time::Duration::from_secs_f64(self.cfg.checkpoint_minutes * 60.0);
+        let mut last_save = Instant::now();
         std::thread::scope(|scope| -> Result<()> {
             let prepared: Box<dyn Iterator<Item = Vec<samples::Batch>>> = if depth == 0 {
-                let mut rng = rng;
-                Box::new(chunks.into_iter().map(move |c| prep.prepare(&c, &mut rng)))
+                Box::new(todo.map(move |c| prep.prepare(&c, &mut rng)))
             } else {
                 let (tx, rx) = std::sync::mpsc::sync_channel(depth);
                 scope.spawn(move || {
-                    let mut rng = rng;
-                    for c in chunks {
+                    for c in todo {
                         // The receiver is gone only when the epoch failed: stop drawing.
                         if tx.send(prep.prepare(&c, &mut rng)).is_err() {
                             break;
@@ -423,6 +522,11 @@ impl Trainer {
                     progress.add(v, &terms, b.images.size()[0] as usize);
                 }
                 progress.batch_done();
+                let within = (progress.bar.position() as usize) < n_chunks;
+                if within && !every.is_zero() && last_save.elapsed() >= every {
+                    self.save(self.rows.len(), false, Some(&progress.snapshot()))?;
+                    last_save = Instant::now();
+                }
             }
             Ok(())
         })?;
@@ -563,8 +667,9 @@ impl Trainer {
         m
     }
 
-    /// Saves the run's state after `epoch` (atomic), and `best.safetensors` when it improved.
-    fn save(&self, epoch: usize, improved: bool) -> Result<()> {
+    /// Saves the run's state after `epoch` (atomic), with the place of the epoch in progress
+    /// when saved within one, and `best.safetensors` when it improved.
+    fn save(&self, epoch: usize, improved: bool, partial: Option<&PartialEpoch>) -> Result<()> {
         let mut meta = self.metadata(epoch);
         if improved {
             // The network alone: the mimic adapters are training scaffolding.
@@ -575,6 +680,9 @@ impl Trainer {
         meta.insert("smoke_seg.step".into(), self.opt.step.to_string());
         meta.insert("smoke_seg.rows".into(), serde_json::to_string(&self.rows)?);
         meta.insert("smoke_seg.best".into(), serde_json::to_string(&self.best)?);
+        if let Some(p) = partial {
+            meta.insert(META_PARTIAL.into(), serde_json::to_string(p)?);
+        }
         let tensors = self.vs.variables().into_iter().chain(self.opt.state());
         checkpoint::save_tensors(tensors, &meta, &self.cfg.out.join("state.safetensors"))?;
         Ok(())
@@ -652,9 +760,10 @@ impl Trainer {
         for epoch in start..=last {
             let t0 = Instant::now();
             self.encoder_schedule(epoch);
-            let (train_loss, train_terms) = self.train_epoch(data, epoch, total_steps)?;
-            let train_terms = self.all_terms(train_terms);
-            let train_secs = t0.elapsed().as_secs_f64();
+            let resumed = self.partial.take().filter(|p| p.epoch == epoch);
+            let trained = self.train_epoch(data, epoch, total_steps, resumed.as_ref())?;
+            let (train_loss, train_terms) = (trained.loss, self.all_terms(trained.terms));
+            let earlier_secs = resumed.as_ref().map_or(0.0, |p| p.seconds);
             self.precise_bn(data, epoch, self.cfg.precise_bn);
             let v = self.validate(data);
             let row = EpochRow {
@@ -685,9 +794,9 @@ impl Trainer {
                 if improved { ", best so far" } else { "" }
             );
             self.rows.push(row);
-            self.save(epoch, improved)?;
-            let ips = (data.train.len() + self.negative_draws(data)) as f64 / train_secs.max(1e-9);
-            self.write_reports(&[(epoch, t0.elapsed().as_secs_f64(), ips)])?;
+            self.save(epoch, improved, None)?;
+            let ips = (data.train.len() + self.negative_draws(data)) as f64 / trained.seconds.max(1e-9);
+            self.write_reports(&[(epoch, earlier_secs + t0.elapsed().as_secs_f64(), ips)])?;
         }
         Ok(())
     }
