@@ -15,7 +15,8 @@
 #      validation images, fp32, and a long schedule (STUDENT_EPOCHS, poly over all of them);
 #   4. its hours curve (validation mIoU against cumulative training hours).
 #
-# Resumable at each stage (each epoch is checkpointed): run it again. Run folder: $RUNS (default
+# Resumable at each stage (the student's state is saved every 10 minutes within an epoch, `train
+# --checkpoint-minutes`): run it again. Run folder: $RUNS (default
 # $HOME/smoke_seg_runs/issue28_pidnet), outside the work tree; in the background:
 # `nohup nice -n 19 bash scripts/pidnet_student.sh &`.
 source "$(dirname "${BASH_SOURCE[0]}")/issue28_common.sh"
