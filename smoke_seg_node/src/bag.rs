@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufReader, BufWriter, Read};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -131,13 +131,16 @@ impl BagSource {
         }
     }
 
-    /// Calls `f` for every message in file order. A damaged file stops at the damage (recorded
-    /// in `self.damage`); reading goes on with the next file. `f` returning an error stops all.
+    /// Calls `f` for every message in file order, streaming each file (a record at a time, not
+    /// the whole file in memory). A damaged file stops at the damage (recorded in
+    /// `self.damage`); reading goes on with the next file. `f` returning an error stops all.
     pub fn for_each<E>(&mut self, mut f: impl FnMut(BagMessage) -> Result<(), E>) -> Result<Result<(), E>, BagError> {
         for file in self.files.clone() {
-            let bytes =
-                std::fs::read(&file).map_err(|e| BagError::Read { path: file.clone(), message: e.to_string() })?;
-            let (n, outcome) = read_messages(&bytes, self.record_limit, &mut f);
+            let read_err = |e: std::io::Error| BagError::Read { path: file.clone(), message: e.to_string() };
+            let handle = File::open(&file).map_err(read_err)?;
+            let len = handle.metadata().map_err(read_err)?.len();
+            let src = BufReader::with_capacity(READ_BUFFER_BYTES, handle);
+            let (n, outcome) = read_messages(src, len, self.record_limit, &mut f);
             match outcome {
                 Ok(Ok(())) => {}
                 Ok(Err(e)) => return Ok(Err(e)),
@@ -147,6 +150,9 @@ impl BagSource {
         Ok(Ok(()))
     }
 }
+
+/// The read buffer of a bag file: the reader asks for a record header, then its body.
+const READ_BUFFER_BYTES: usize = 1 << 20;
 
 /// The longest record read, chunks and the records inside them included: rosbag2 writes chunks
 /// of a few MiB, and one image message (at most the node's `max_message_bytes`, 64 MiB by
@@ -185,10 +191,13 @@ fn fields_fit(opcode: u8, body: &[u8]) -> bool {
     }
 }
 
-/// Every message of one MCAP file's bytes, in order, through `f`: how many, and `Err` with the
-/// damage that stopped the reading (the messages before it were delivered).
+/// Every message of one MCAP file (`len` bytes read from `src`), in order, through `f`: how
+/// many, and `Err` with the damage that stopped the reading (the messages before it were
+/// delivered). No read asks for more than the file has left, so a record claiming more is
+/// found short, not allocated.
 fn read_messages<E>(
-    bytes: &[u8],
+    mut src: impl Read,
+    len: u64,
     record_limit: usize,
     f: &mut impl FnMut(BagMessage) -> Result<(), E>,
 ) -> (u64, Result<Result<(), E>, String>) {
@@ -199,15 +208,19 @@ fn read_messages<E>(
     );
     let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
     let mut channels: BTreeMap<u16, (String, u16)> = BTreeMap::new();
-    let (mut pos, mut n) = (0usize, 0u64);
+    let (mut pos, mut n) = (0u64, 0u64);
     while let Some(event) = reader.next_event() {
         let record = match event {
             Err(e) => return (n, Err(e.to_string())),
             Ok(LinearReadEvent::ReadRequest(want)) => {
-                let take = want.min(bytes.len() - pos);
-                reader.insert(take).copy_from_slice(&bytes[pos..pos + take]);
-                reader.notify_read(take);
-                pos += take;
+                let left = usize::try_from(len.saturating_sub(pos)).unwrap_or(usize::MAX);
+                let got = match read_some(&mut src, reader.insert(want.min(left))) {
+                    Ok(got) => got,
+                    Err(e) => return (n, Err(format!("reading failed after {pos} bytes: {e}"))),
+                };
+                // 0 tells the reader the file ended
+                reader.notify_read(got);
+                pos += got as u64;
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
@@ -254,6 +267,16 @@ fn read_messages<E>(
         }
     }
     (n, Ok(Ok(())))
+}
+
+/// One read into `buf` (fewer bytes than asked is fine; 0: the end), retried when interrupted.
+fn read_some(src: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    loop {
+        match src.read(buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            other => return other,
+        }
+    }
 }
 
 /// What [`BagSource::scan`] found: topic -> (type, message count), and the log-time span.
@@ -448,10 +471,11 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let count = |bytes: &[u8]| {
             let mut seen = 0;
-            let (n, outcome) = read_messages(bytes, MAX_RECORD_BYTES, &mut |_m: BagMessage| -> Result<(), ()> {
-                seen += 1;
-                Ok(())
-            });
+            let (n, outcome) =
+                read_messages(bytes, bytes.len() as u64, MAX_RECORD_BYTES, &mut |_m: BagMessage| -> Result<(), ()> {
+                    seen += 1;
+                    Ok(())
+                });
             (n, seen, outcome.map(|r| r.is_ok()))
         };
         assert_eq!(count(&good), (3, 3, Ok(true)));
@@ -474,6 +498,56 @@ mod tests {
         big[at + 9 + 16..at + 9 + 24].copy_from_slice(&(1u64 << 30).to_le_bytes());
         let (_, _, outcome) = count(&big);
         assert!(outcome.is_err(), "{outcome:?}");
+    }
+
+    /// A file read a few bytes at a time, interrupted every other call, failing after `fail_at`
+    /// bytes: what a slow, signalled or failing disk gives.
+    struct Trickle<'a> {
+        bytes: &'a [u8],
+        pos: usize,
+        calls: usize,
+        fail_at: usize,
+    }
+
+    impl std::io::Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.calls += 1;
+            if self.calls.is_multiple_of(2) {
+                return Err(std::io::ErrorKind::Interrupted.into());
+            }
+            if self.pos >= self.fail_at {
+                return Err(std::io::Error::other("disk gone"));
+            }
+            let n = buf.len().min(5).min(self.bytes.len() - self.pos);
+            buf[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
+            self.pos += n;
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn a_file_read_in_short_interrupted_pieces_gives_every_message_and_a_failing_read_is_damage() {
+        let dir = std::env::temp_dir().join(format!("smoke_seg_bag_trickle_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let good = mcap_bytes(&dir, 4);
+        let _ = std::fs::remove_dir_all(&dir);
+        let read = |src: &mut dyn std::io::Read| {
+            let mut seen = Vec::new();
+            let (n, outcome) = read_messages(src, good.len() as u64, MAX_RECORD_BYTES, &mut |m: BagMessage| {
+                seen.push((m.topic, m.log_time, m.data));
+                Ok::<(), ()>(())
+            });
+            (n, seen, outcome.map(|r| r.is_ok()))
+        };
+        let whole = read(&mut &good[..]);
+        assert_eq!((whole.0, whole.1.len(), whole.2.clone()), (4, 4, Ok(true)));
+        let mut slow = Trickle { bytes: &good, pos: 0, calls: 0, fail_at: usize::MAX };
+        assert_eq!(read(&mut slow), whole, "the same messages, a few bytes a read");
+        // failing inside the header record, before the chunk that holds the messages
+        let mut failing = Trickle { bytes: &good, pos: 0, calls: 0, fail_at: 20 };
+        let (n, seen, outcome) = read(&mut failing);
+        assert!(n == 0 && seen.is_empty(), "{n} messages before the failure");
+        assert!(outcome.as_ref().is_err_and(|e| e.contains("disk gone")), "{outcome:?}");
     }
 
     #[test]
