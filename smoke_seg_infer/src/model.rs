@@ -42,6 +42,12 @@ fn below(v: usize, m: usize) -> usize {
     ((v / m) * m).max(m)
 }
 
+/// Metadata key of an int8 model's weight levels: [`INT8_WEIGHTS_FULL`] (-127..127) or
+/// [`INT8_WEIGHTS_7BIT`] (-63..63, what x86 CPUs without VNNI need).
+pub const META_INT8_WEIGHTS: &str = "smoke_seg.int8_weights";
+pub const INT8_WEIGHTS_FULL: &str = "full";
+pub const INT8_WEIGHTS_7BIT: &str = "7-bit";
+
 /// What the model file says about itself (its `smoke_seg.*` metadata).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelInfo {
@@ -56,6 +62,8 @@ pub struct ModelInfo {
     /// Input heights and widths must be multiples of this (`smoke_seg.size_multiple`; 8 when
     /// the file does not say: PIDNet's stride).
     pub size_multiple: usize,
+    /// An int8 model's weight levels ([`META_INT8_WEIGHTS`]; `None` in older files).
+    pub int8_weights: Option<String>,
 }
 
 impl ModelInfo {
@@ -66,6 +74,21 @@ impl ModelInfo {
             return Ok(());
         }
         Err(ModelError::InputSize { path: self.path.clone(), height, width, multiple: m })
+    }
+
+    /// The warning for an int8 model with full-range weights where ONNX Runtime's int8 kernels
+    /// can saturate on them (`saturating`: the CPU provider on an x86 CPU without VNNI, see
+    /// [`crate::runtime::cpu_int8_saturates`]); `None` otherwise.
+    pub fn int8_saturation_warning(&self, saturating: bool) -> Option<String> {
+        let full = self.precision == "int8" && self.int8_weights.as_deref() == Some(INT8_WEIGHTS_FULL);
+        (saturating && full).then(|| {
+            format!(
+                "{} has full-range int8 weights and this x86 CPU has no VNNI: ONNX Runtime's int8 kernels \
+                 can saturate on them here (such a build of the shipped model lost half its mIoU); \
+                 quantize with --reduce-range for CPUs like this one, or run the fp32 build",
+                self.display_name()
+            )
+        })
     }
 
     /// A short name for messages: file name and variant.
@@ -82,6 +105,7 @@ impl ModelInfo {
 pub struct SmokeModel {
     session: Session,
     pub info: ModelInfo,
+    provider: ExecutionProvider,
 }
 
 /// Registers the execution provider; CPU needs nothing.
@@ -176,9 +200,16 @@ impl SmokeModel {
             training_data: get("training_data").unwrap_or_default(),
             trained: get("trained").unwrap_or_default(),
             size_multiple: get("size_multiple").and_then(|m| m.parse().ok()).filter(|&m| m > 0).unwrap_or(8),
+            int8_weights: meta.custom(META_INT8_WEIGHTS),
         };
         drop(meta);
-        Ok(SmokeModel { session, info })
+        Ok(SmokeModel { session, info, provider: config.provider })
+    }
+
+    /// [`ModelInfo::int8_saturation_warning`] for where this session runs.
+    pub fn int8_warning(&self) -> Option<String> {
+        self.info
+            .int8_saturation_warning(self.provider == ExecutionProvider::Cpu && crate::runtime::cpu_int8_saturates())
     }
 
     /// Runs the model on a normalised NCHW batch and returns `smoke_prob` (N x 1 x H x W).
@@ -205,6 +236,7 @@ mod tests {
             training_data: String::new(),
             trained: String::new(),
             size_multiple: 32,
+            int8_weights: None,
         };
         assert!(info.check_input_size(576, 1024).is_ok());
         let e = info.check_input_size(584, 1024).expect_err("584 is not a multiple of 32").to_string();
@@ -214,5 +246,28 @@ mod tests {
         );
         let e = info.check_input_size(600, 1000).expect_err("neither").to_string();
         assert!(e.contains("input_height:=608") && e.contains("input_width:=992") && e.contains("576 x 992"), "{e}");
+    }
+
+    #[test]
+    fn only_a_full_range_int8_model_on_saturating_kernels_is_warned_about() {
+        let info = |precision: &str, weights: Option<&str>| super::ModelInfo {
+            path: "m.onnx".into(),
+            variant: "lite0".into(),
+            mean: [0.0; 3],
+            std: [1.0; 3],
+            threshold: 0.5,
+            precision: precision.into(),
+            training_data: String::new(),
+            trained: String::new(),
+            size_multiple: 32,
+            int8_weights: weights.map(str::to_string),
+        };
+        let full = info("int8", Some(super::INT8_WEIGHTS_FULL));
+        let w = full.int8_saturation_warning(true).expect("full-range int8 on saturating kernels");
+        assert!(w.contains("m.onnx") && w.contains("--reduce-range"), "{w}");
+        assert_eq!(full.int8_saturation_warning(false), None, "VNNI: no saturation");
+        assert_eq!(info("int8", Some(super::INT8_WEIGHTS_7BIT)).int8_saturation_warning(true), None);
+        assert_eq!(info("int8", None).int8_saturation_warning(true), None, "unknown levels: no claim");
+        assert_eq!(info("fp32", None).int8_saturation_warning(true), None);
     }
 }

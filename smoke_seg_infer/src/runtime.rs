@@ -34,6 +34,21 @@ pub enum ExecutionProvider {
     TensorRt,
 }
 
+/// Whether ONNX Runtime's int8 CPU kernels can saturate on full-range int8 weights here: on
+/// x86 without VNNI (AVX2 alone) a uint8 activation times an int8 weight is summed in pairs
+/// into 16 bits (255 * 127 * 2 > 32767). VNNI (AVX-512 or AVX) sums in 32 bits; other CPUs
+/// take other kernels.
+pub fn cpu_int8_saturates() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        !(std::arch::is_x86_feature_detected!("avx512vnni") || std::arch::is_x86_feature_detected!("avxvnni"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Execution settings for a session.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SessionConfig {

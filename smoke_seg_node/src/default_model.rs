@@ -30,15 +30,16 @@ pub fn embedded(model: EmbeddedModel, precision: EmbeddedPrecision) -> (&'static
     (bytes, Path::new("<embedded>").join(file))
 }
 
-/// Opens `path`, or the embedded `model` in `precision` when there is none.
+/// Opens `path`, or the embedded `model` in `precision` when there is none; warns of an int8
+/// model whose weights this CPU's int8 kernels saturate on.
 pub fn open_model(
     path: Option<&Path>,
     (model, precision): (EmbeddedModel, EmbeddedPrecision),
     ort_path: Option<&Path>,
     config: &SessionConfig,
 ) -> Result<SmokeModel, ModelError> {
-    match path {
-        Some(p) => SmokeModel::load(p, ort_path, config),
+    let m = match path {
+        Some(p) => SmokeModel::load(p, ort_path, config)?,
         None => {
             if (model, precision) == (EmbeddedModel::PidnetS, EmbeddedPrecision::Int8) {
                 tracing::warn!(
@@ -46,9 +47,13 @@ pub fn open_model(
                 );
             }
             let (bytes, name) = embedded(model, precision);
-            SmokeModel::load_bytes(&name, bytes, ort_path, config)
+            SmokeModel::load_bytes(&name, bytes, ort_path, config)?
         }
+    };
+    if let Some(w) = m.int8_warning() {
+        tracing::warn!("{w}");
     }
+    Ok(m)
 }
 
 #[cfg(test)]

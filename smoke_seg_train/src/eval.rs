@@ -154,6 +154,9 @@ impl Predictor {
     fn of(model: &Path, threshold: Option<f32>, cfg: &EvalConfig) -> Result<Self> {
         let session = SessionConfig { threads: cfg.threads, provider: cfg.provider, ..Default::default() };
         let model = SmokeModel::load(model, cfg.ort_path.as_deref(), &session)?;
+        if let Some(w) = model.int8_warning() {
+            eprintln!("warning: {w}");
+        }
         model.info.check_input_size(cfg.size.0, cfg.size.1)?;
         let threshold = threshold.unwrap_or(model.info.threshold);
         Ok(Predictor {

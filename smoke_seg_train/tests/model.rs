@@ -526,6 +526,10 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let mut a = smoke_seg_infer::SmokeModel::load(&f32_path, None, &Default::default()).expect("fp32 loads");
     let mut b = smoke_seg_infer::SmokeModel::load(&i8_path, None, &Default::default()).expect("int8 loads");
     assert_eq!((a.info.precision.as_str(), b.info.precision.as_str()), ("fp32", "int8"));
+    // Full-range weights, said so in the metadata; warned about only where the kernels saturate.
+    assert_eq!(b.info.int8_weights.as_deref(), Some(smoke_seg_infer::model::INT8_WEIGHTS_FULL));
+    assert_eq!(b.int8_warning().is_some(), smoke_seg_infer::runtime::cpu_int8_saturates());
+    assert_eq!(a.int8_warning(), None, "fp32");
     let (pa, pb) = (a.run(images[3].view()).expect("fp32 run"), b.run(images[3].view()).expect("int8 run"));
     let diffs: Vec<f32> = pa.iter().zip(pb.iter()).map(|(x, y)| (x - y).abs()).collect();
     let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;

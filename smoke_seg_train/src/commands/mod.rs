@@ -177,6 +177,13 @@ pub fn quantize_int8(
     let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.rule)
         .with_context(|| format!("calibrating on {}", cal.dirs_text()))?;
     let mut q = quantize::quantize(model, &plan, &ranges, cal.levels)?;
+    if cal.levels == quantize::WeightLevels::Full && smoke_seg_infer::runtime::cpu_int8_saturates() {
+        eprintln!(
+            "note: full-range int8 weights, and this x86 CPU has no VNNI: ONNX Runtime's int8 kernels saturate \
+             on them here (so would any measurement of this build on this machine); --reduce-range makes a \
+             build for such CPUs"
+        );
+    }
     let (h, w) = cal.size;
     let rule = cal.rule.describe();
     let weights = match cal.levels {

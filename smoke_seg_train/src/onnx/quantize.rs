@@ -218,6 +218,14 @@ pub enum WeightLevels {
 }
 
 impl WeightLevels {
+    /// What the int8 model's [`smoke_seg_infer::model::META_INT8_WEIGHTS`] says of them.
+    pub fn metadata_value(self) -> &'static str {
+        match self {
+            WeightLevels::Full => smoke_seg_infer::model::INT8_WEIGHTS_FULL,
+            WeightLevels::Reduced => smoke_seg_infer::model::INT8_WEIGHTS_7BIT,
+        }
+    }
+
     fn top(self) -> f32 {
         match self {
             WeightLevels::Full => 127.0,
@@ -309,7 +317,8 @@ fn le_bytes(v: &[f32]) -> Vec<u8> {
 }
 
 /// Rewrites `model` by `plan` with the calibrated `ranges` of every planned activation. The
-/// metadata's `smoke_seg.precision` becomes `int8`.
+/// metadata's `smoke_seg.precision` becomes `int8`, and `smoke_seg.int8_weights` names the
+/// weight levels (the node warns of full-range weights on CPUs whose kernels saturate on them).
 pub fn quantize(
     model: &ModelProto,
     plan: &QuantPlan,
@@ -364,6 +373,7 @@ pub fn quantize(
     let mut out = model.clone();
     out.graph = protobuf::MessageField::some(graph);
     set_metadata(&mut out, "smoke_seg.precision", "int8");
+    set_metadata(&mut out, smoke_seg_infer::model::META_INT8_WEIGHTS, levels.metadata_value());
     Ok(out)
 }
 
