@@ -147,15 +147,13 @@ const META_PARTIAL: &str = "smoke_seg.partial";
 /// every tenth of the epoch).
 struct EpochProgress {
     bar: indicatif::ProgressBar,
-    epoch: usize,
     epochs: usize,
     batches: usize,
-    sum: f64,
-    n: usize,
-    terms: Vec<(String, f64)>,
-    /// When this process began the epoch, and the seconds an earlier one spent on it.
+    /// The running sums and batches done; its `seconds` are those earlier processes spent on
+    /// the epoch (0 for a new one).
+    so_far: PartialEpoch,
+    /// When this process began the epoch.
     started: Instant,
-    earlier_seconds: f64,
 }
 
 impl EpochProgress {
@@ -166,62 +164,56 @@ impl EpochProgress {
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         bar.set_prefix(format!("{epoch}/{epochs}"));
-        let mut p = EpochProgress {
-            bar,
+        let so_far = resumed.cloned().unwrap_or(PartialEpoch {
             epoch,
-            epochs,
-            batches,
-            sum: 0.0,
-            n: 0,
+            batches_done: 0,
+            loss_sum: 0.0,
             terms: Vec::new(),
-            started: Instant::now(),
-            earlier_seconds: 0.0,
-        };
-        if let Some(r) = resumed {
-            p.bar.set_position(r.batches_done as u64);
-            p.bar.reset_eta();
-            (p.sum, p.n, p.terms, p.earlier_seconds) = (r.loss_sum, r.images, r.terms.clone(), r.seconds);
-        }
-        p
+            images: 0,
+            seconds: 0.0,
+        });
+        bar.set_position(so_far.batches_done as u64);
+        bar.reset_eta();
+        EpochProgress { bar, epochs, batches, so_far, started: Instant::now() }
     }
 
     fn seconds(&self) -> f64 {
-        self.earlier_seconds + self.started.elapsed().as_secs_f64()
+        self.so_far.seconds + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Whether batches of the epoch are left.
+    fn within(&self) -> bool {
+        self.so_far.batches_done < self.batches
     }
 
     /// Where the epoch stands, for a checkpoint within it.
     fn snapshot(&self) -> PartialEpoch {
-        PartialEpoch {
-            epoch: self.epoch,
-            batches_done: self.bar.position() as usize,
-            loss_sum: self.sum,
-            terms: self.terms.clone(),
-            images: self.n,
-            seconds: self.seconds(),
-        }
+        PartialEpoch { seconds: self.seconds(), ..self.so_far.clone() }
     }
 
     fn add(&mut self, loss: f64, terms: &[(&str, f64)], images: usize) {
-        self.sum += loss * images as f64;
-        self.n += images;
+        let s = &mut self.so_far;
+        s.loss_sum += loss * images as f64;
+        s.images += images;
         for (i, (name, x)) in terms.iter().enumerate() {
-            if self.terms.len() <= i {
-                self.terms.push((name.to_string(), 0.0));
+            if s.terms.len() <= i {
+                s.terms.push((name.to_string(), 0.0));
             }
-            self.terms[i].1 += x * images as f64;
+            s.terms[i].1 += x * images as f64;
         }
     }
 
     fn mean(&self) -> f64 {
-        self.sum / self.n.max(1) as f64
+        self.so_far.loss_sum / self.so_far.images.max(1) as f64
     }
 
     fn batch_done(&mut self) {
+        self.so_far.batches_done += 1;
         self.bar.set_message(format!("loss {:.4}", self.mean()));
         self.bar.inc(1);
-        let done = self.bar.position() as usize;
+        let (done, epoch) = (self.so_far.batches_done, self.so_far.epoch);
         if self.bar.is_hidden() && (done.is_multiple_of(self.batches.div_ceil(10).max(1)) || done == self.batches) {
-            eprintln!("epoch {}/{}: batch {done}/{}, loss {:.4}", self.epoch, self.epochs, self.batches, self.mean());
+            eprintln!("epoch {epoch}/{}: batch {done}/{}, loss {:.4}", self.epochs, self.batches, self.mean());
         }
     }
 
@@ -229,8 +221,9 @@ impl EpochProgress {
     fn finish(self) -> EpochTrained {
         self.bar.finish_and_clear();
         let seconds = self.seconds();
-        let n = self.n.max(1) as f64;
-        EpochTrained { loss: self.sum / n, terms: self.terms.into_iter().map(|(k, v)| (k, v / n)).collect(), seconds }
+        let n = self.so_far.images.max(1) as f64;
+        let terms = self.so_far.terms.into_iter().map(|(k, v)| (k, v / n)).collect();
+        EpochTrained { loss: self.so_far.loss_sum / n, terms, seconds }
     }
 }
 
@@ -522,8 +515,7 @@ impl Trainer {
                     progress.add(v, &terms, b.images.size()[0] as usize);
                 }
                 progress.batch_done();
-                let within = (progress.bar.position() as usize) < n_chunks;
-                if within && !every.is_zero() && last_save.elapsed() >= every {
+                if progress.within() && !every.is_zero() && last_save.elapsed() >= every {
                     self.save(self.rows.len(), false, Some(&progress.snapshot()))?;
                     last_save = Instant::now();
                 }
