@@ -440,9 +440,12 @@ impl BagWriter {
 mod tests {
     use super::*;
 
-    /// A bag of `frames` small Images written by [`BagWriter`], as bytes of its .mcap.
-    fn mcap_bytes(dir: &Path, frames: u64) -> Vec<u8> {
-        let mut w = BagWriter::create(dir).expect("create");
+    /// A bag of `frames` small Images written by [`BagWriter`] into a scratch folder named for
+    /// `test` (removed again), as bytes of its .mcap.
+    fn mcap_bytes(test: &str, frames: u64) -> Vec<u8> {
+        let dir = std::env::temp_dir().join(format!("smoke_seg_bag_{test}_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut w = BagWriter::create(&dir).expect("create");
         for t in 0..frames {
             let img = smoke_seg_msgs::sensor_msgs::Image {
                 width: 2,
@@ -455,20 +458,19 @@ mod tests {
             w.write_msg("/cam/image_raw", t + 1, &img).expect("write");
         }
         w.finish().expect("finish");
-        let file = std::fs::read_dir(dir)
+        let file = std::fs::read_dir(&dir)
             .expect("dir")
             .filter_map(Result::ok)
             .map(|e| e.path())
             .find(|p| p.extension().is_some_and(|x| x == "mcap"));
-        std::fs::read(file.expect("mcap")).expect("read")
+        let bytes = std::fs::read(file.expect("mcap")).expect("read");
+        let _ = std::fs::remove_dir_all(&dir);
+        bytes
     }
 
     #[test]
     fn a_record_claiming_more_than_the_limit_is_damage_found_before_any_allocation() {
-        let dir = std::env::temp_dir().join(format!("smoke_seg_bag_limit_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let good = mcap_bytes(&dir, 3);
-        let _ = std::fs::remove_dir_all(&dir);
+        let good = mcap_bytes("limit", 3);
         let count = |bytes: &[u8]| {
             let mut seen = 0;
             let (n, outcome) =
@@ -527,10 +529,7 @@ mod tests {
 
     #[test]
     fn a_file_read_in_short_interrupted_pieces_gives_every_message_and_a_failing_read_is_damage() {
-        let dir = std::env::temp_dir().join(format!("smoke_seg_bag_trickle_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let good = mcap_bytes(&dir, 4);
-        let _ = std::fs::remove_dir_all(&dir);
+        let good = mcap_bytes("trickle", 4);
         let read = |src: &mut dyn std::io::Read| {
             let mut seen = Vec::new();
             let (n, outcome) = read_messages(src, good.len() as u64, MAX_RECORD_BYTES, &mut |m: BagMessage| {
