@@ -11,8 +11,10 @@ use std::path::{Path, PathBuf};
 
 use ndarray::Array4;
 use smoke_seg_train::checkpoint::{self, Checkpoint, CheckpointError};
+use smoke_seg_train::commands::load_network;
 use smoke_seg_train::onnx::{export_pidnet, write_model, ExportOptions, Precision};
 use smoke_seg_train::pidnet::{PidNet, Variant};
+use smoke_seg_train::train::META_RUN_CONFIG;
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
@@ -168,6 +170,35 @@ fn partial_and_mismatched_checkpoints_are_refused_by_name() {
     write_safetensors(&path, &wrong, None);
     let msg = Checkpoint::read(&path).expect("read").load_into(&vs, false).expect_err("mismatch").to_string();
     assert!(msg.contains("final_layer.conv2.weight: model [1, 128, 1, 1], file [19, 128, 1, 1]"), "{msg}");
+}
+
+#[test]
+fn a_runs_state_loads_as_its_network_without_allow_partial() {
+    let _rng = seeded(0);
+    let dir = scratch("run_state");
+    // A state.safetensors: the network, the optimiser's moments, a mimic adapter, the run's settings.
+    let mut state = reference_state_dict();
+    let moments: Vec<(String, Vec<i64>)> = state
+        .iter()
+        .take(3)
+        .flat_map(|(n, s)| [(format!("adamw.exp_avg.{n}"), s.clone()), (format!("adamw.exp_avg_sq.{n}"), s.clone())])
+        .collect();
+    state.extend(moments);
+    state.push(("mimic.adapter.0.weight".into(), vec![8, 32, 1, 1]));
+    let path = dir.join("state.safetensors");
+    write_safetensors(&path, &state, Some((META_RUN_CONFIG, "{}")));
+    let (vs, _net, ckpt) = load_network(&path, None, false).expect("a run's state loads as its network");
+    assert_eq!(vs.variables().len(), 479);
+    let file = Checkpoint::read(&path).expect("read");
+    assert!(vs.variables()["conv1.0.weight"].allclose(&file.tensors["conv1.0.weight"], 0.0, 0.0, false));
+    assert!(ckpt.tensors.keys().all(|k| !k.starts_with("adamw.") && !k.starts_with("mimic.")));
+
+    // The same tensors in a file that is not a run's state are unexpected, by name.
+    let other = dir.join("other.safetensors");
+    write_safetensors(&other, &state, None);
+    let Err(err) = load_network(&other, None, false) else { panic!("a file that is not a run's state was loaded") };
+    let msg = format!("{err:#}");
+    assert!(msg.contains("adamw.exp_avg") && msg.contains("mimic.adapter.0.weight"), "{msg}");
 }
 
 #[test]

@@ -60,8 +60,13 @@ pub fn init(
 }
 
 /// Builds the network a checkpoint holds (with auxiliary heads if the file has them) and loads it.
+/// A run's `state.safetensors` loads as its network: the training scaffolding it also holds
+/// (optimiser moments, mimic adapters) is set aside, not reported as unexpected.
 pub fn load_network(path: &Path, arch: Option<Arch>, allow_partial: bool) -> Result<(VarStore, Net, Checkpoint)> {
-    let ckpt = Checkpoint::read(path)?;
+    let mut ckpt = Checkpoint::read(path)?;
+    if ckpt.metadata.contains_key(crate::train::META_RUN_CONFIG) {
+        ckpt.tensors.retain(|name, _| !crate::train::is_scaffolding(name));
+    }
     let arch = match arch {
         Some(a) => a,
         None => ckpt.arch()?,

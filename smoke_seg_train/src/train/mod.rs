@@ -143,6 +143,15 @@ pub struct PartialEpoch {
 /// Metadata key of [`PartialEpoch`] in `state.safetensors`.
 const META_PARTIAL: &str = "smoke_seg.partial";
 
+/// Metadata key of the run's settings in `state.safetensors` (what marks a file as a run's state).
+pub const META_RUN_CONFIG: &str = "smoke_seg.run_config";
+
+/// Whether a tensor of a run's `state.safetensors` is training scaffolding (the optimiser's
+/// moments, the mimic adapters), not part of the network.
+pub fn is_scaffolding(name: &str) -> bool {
+    name.starts_with(optim::M_PREFIX) || name.starts_with(optim::V_PREFIX) || name.starts_with(mimic::PREFIX)
+}
+
 /// An epoch's running loss and its progress display (a bar, or without a terminal a line
 /// every tenth of the epoch).
 struct EpochProgress {
@@ -261,7 +270,7 @@ fn read_state(cfg: &TrainConfig, state: &Path, vs: &VarStore, opt: &mut optim::A
     let ck = Checkpoint::read(state)?;
     let stored = ck
         .metadata
-        .get("smoke_seg.run_config")
+        .get(META_RUN_CONFIG)
         .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
         .map(|c| c.fingerprint());
     if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
@@ -665,10 +674,10 @@ impl Trainer {
         let mut meta = self.metadata(epoch);
         if improved {
             // The network alone: the mimic adapters are training scaffolding.
-            let net = self.vs.variables().into_iter().filter(|(n, _)| !n.starts_with(mimic::PREFIX));
+            let net = self.vs.variables().into_iter().filter(|(n, _)| !is_scaffolding(n));
             checkpoint::save_tensors(net, &meta, &self.cfg.out.join("best.safetensors"))?;
         }
-        meta.insert("smoke_seg.run_config".into(), self.cfg.fingerprint());
+        meta.insert(META_RUN_CONFIG.into(), self.cfg.fingerprint());
         meta.insert("smoke_seg.step".into(), self.opt.step.to_string());
         meta.insert("smoke_seg.rows".into(), serde_json::to_string(&self.rows)?);
         meta.insert("smoke_seg.best".into(), serde_json::to_string(&self.best)?);
