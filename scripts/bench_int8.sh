@@ -3,7 +3,8 @@
 # shipped Lite0+FPN model (models/lite0_fpn_smoke.onnx and .int8.onnx) and a PIDNet-S (random
 # weights, exported both ways, int8 calibrated on the wc scene's frames) at 576x1024 and
 # 1080x1920. The two precisions alternate, ROUNDS rounds of ITERATIONS frames each; the figure
-# is the median frame time over all rounds. Writes out/bench/int8.json.
+# is the median frame time over all rounds. Writes out/bench/int8.json. MODELS=lite0 measures the
+# shipped model alone (no PIDNet-S export, so no release build of smoke_seg_train).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -11,18 +12,23 @@ ROUNDS=${ROUNDS:-3}
 ITERATIONS=${ITERATIONS:-8}
 cal=../shared/data/figlib/20190925_FIRE_wc-s-mobo-c
 [ -d "$cal" ] || { echo "bench_int8: $cal is absent (see README, Data)"; exit 1; }
-cargo build --release -p smoke_seg_train
+MODELS=${MODELS:-lite0 pidnet_s}
 cargo build --release -p smoke_seg_infer --example infer_bench
 mkdir -p out/bench
-train=./target/release/smoke_seg_train
-$train init --variant s --random-bn --seed 1 --no-aux --out out/bench/pidnet_s_random.safetensors >/dev/null
-$train export --checkpoint out/bench/pidnet_s_random.safetensors --out out/bench/pidnet_s_fp32.onnx >/dev/null
-$train export --checkpoint out/bench/pidnet_s_random.safetensors --out out/bench/pidnet_s_int8.onnx \
-  --precision int8 --calibration "$cal" >/dev/null
+pairs=("lite0:models/lite0_fpn_smoke.onnx:models/lite0_fpn_smoke.int8.onnx")
+if [[ " $MODELS " == *" pidnet_s "* ]]; then
+  cargo build --release -p smoke_seg_train
+  train=./target/release/smoke_seg_train
+  $train init --variant s --random-bn --seed 1 --no-aux --out out/bench/pidnet_s_random.safetensors >/dev/null
+  $train export --checkpoint out/bench/pidnet_s_random.safetensors --out out/bench/pidnet_s_fp32.onnx >/dev/null
+  $train export --checkpoint out/bench/pidnet_s_random.safetensors --out out/bench/pidnet_s_int8.onnx \
+    --precision int8 --calibration "$cal" >/dev/null
+  pairs+=("pidnet_s:out/bench/pidnet_s_fp32.onnx:out/bench/pidnet_s_int8.onnx")
+fi
+[[ " $MODELS " == *" lite0 "* ]] || pairs=("${pairs[@]:1}")
 py=.cache/venv/bin/python
 lines=()
-for pair in "lite0:models/lite0_fpn_smoke.onnx:models/lite0_fpn_smoke.int8.onnx" \
-            "pidnet_s:out/bench/pidnet_s_fp32.onnx:out/bench/pidnet_s_int8.onnx"; do
+for pair in "${pairs[@]}"; do
   IFS=: read -r name fp32 int8 <<<"$pair"
   for size in 576x1024 1080x1920; do
     h=${size%x*}; w=${size#*x}
