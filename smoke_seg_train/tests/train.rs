@@ -211,6 +211,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let dir = scratch_dir("train_resume").expect("scratch");
     let masks = box_masks(&shared, &dir);
     let afm = shared.join("data/afm");
+    let human = shared.join("data/masks");
     let args = |run: &Path| -> Vec<String> {
         let mut a: Vec<String> = [
             "train",
@@ -220,6 +221,8 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
             s(&masks),
             "--views",
             s(&afm.join("views.csv")),
+            "--human-masks",
+            s(&human),
             "--out",
             s(run),
         ]
@@ -294,6 +297,36 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
             assert!((x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6, "unbroken {ra:?}\nresumed  {rb:?}");
         }
     }
+
+    // Validated against the human masks, the whole prediction is also scored at each swept
+    // threshold: thresholds.csv holds the sweep, its 0.5 the selection's figure, and metrics.csv
+    // its best (never below the 0.5 figure) and that threshold.
+    let sweep = std::fs::read_to_string(unbroken.join("thresholds.csv")).expect("thresholds.csv");
+    let at_half: Vec<f64> = sweep
+        .lines()
+        .filter(|l| l.split(',').nth(1) == Some("0.5"))
+        .map(|l| l.rsplit(',').next().expect("miou").parse().expect("number"))
+        .collect();
+    assert_eq!(sweep.lines().count(), 1 + 4 * 5, "{sweep}");
+    let (human_miou, best) = (column(&unbroken, "val_miou_human"), column(&unbroken, "val_miou_whole_best"));
+    for e in 0..4 {
+        assert!(
+            (at_half[e] - human_miou[e]).abs() <= 1e-6,
+            "epoch {}: sweep at 0.5 {} against {}",
+            e + 1,
+            at_half[e],
+            human_miou[e]
+        );
+        assert!(
+            best[e] >= human_miou[e] - 1e-9,
+            "epoch {}: best {} below the 0.5 figure {}",
+            e + 1,
+            best[e],
+            human_miou[e]
+        );
+    }
+    let thresholds = column(&unbroken, "val_threshold_whole_best");
+    assert!(thresholds.iter().all(|t| [0.1, 0.2, 0.3, 0.4, 0.5].contains(t)), "{thresholds:?}");
 
     // A rerun of the first epoch alone (the schedule still spans 4 epochs) reproduces its row,
     // also when it is started with --resume on an empty folder (a fresh start all the same).

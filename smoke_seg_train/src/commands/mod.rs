@@ -266,8 +266,9 @@ pub fn scratch_dir() -> PathBuf {
     std::env::temp_dir().join(format!("smoke_seg_bench_{}", std::process::id()))
 }
 
-/// One column of a training run's CSV file (`metrics.csv`, `timing.csv`) by header name.
-fn csv_column(path: &Path, column: &str) -> Result<Vec<f64>> {
+/// One column of a training run's CSV file (`metrics.csv`, `timing.csv`) by header name, an
+/// empty cell as `None` (a row written before the column existed).
+fn csv_column(path: &Path, column: &str) -> Result<Vec<Option<f64>>> {
     let mut r = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     let headers = r.headers().with_context(|| format!("reading {}", path.display()))?.clone();
     let i = headers
@@ -277,7 +278,11 @@ fn csv_column(path: &Path, column: &str) -> Result<Vec<f64>> {
     r.records()
         .map(|rec| {
             let rec = rec.with_context(|| format!("reading {}", path.display()))?;
-            rec.get(i).unwrap_or_default().parse::<f64>().with_context(|| format!("{}: {column}", path.display()))
+            let cell = rec.get(i).unwrap_or_default();
+            if cell.is_empty() {
+                return Ok(None);
+            }
+            cell.parse::<f64>().map(Some).with_context(|| format!("{}: {column}", path.display()))
         })
         .collect()
 }
@@ -286,18 +291,19 @@ fn csv_column(path: &Path, column: &str) -> Result<Vec<f64>> {
 pub type HoursLine = (String, Vec<(f64, f64)>);
 
 /// `hours-curve`: the validation mIoU (a column of metrics.csv: the run's own, else `column`) of
-/// each run against its cumulative training hours (timing.csv), one line per run, as a PNG;
-/// returns the points.
+/// each run against its cumulative training hours (timing.csv), one line per run, as a PNG
+/// (epochs with an empty cell are no point); returns the points.
 pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out: &Path) -> Result<Vec<HoursLine>> {
     let mut lines = Vec::new();
     for (label, dir, own) in runs {
         let miou = csv_column(&dir.join("metrics.csv"), own.as_deref().unwrap_or(column))?;
         let seconds = csv_column(&dir.join("timing.csv"), "seconds")?;
         let hours = seconds.iter().scan(0.0, |t, s| {
-            *t += s / 3600.0;
+            *t += s.unwrap_or(0.0) / 3600.0;
             Some(*t)
         });
-        lines.push((label.clone(), hours.zip(miou).collect::<Vec<_>>()));
+        let points = hours.zip(miou).filter_map(|(h, m)| Some((h, m?))).collect::<Vec<_>>();
+        lines.push((label.clone(), points));
     }
     let series: Vec<crate::pictures::Series<'_>> =
         lines.iter().map(|(name, points)| crate::pictures::Series { name, points: points.clone() }).collect();
@@ -316,7 +322,7 @@ mod hours_curve_tests {
     fn points_are_cumulative_hours_against_the_named_column() {
         let dir = std::env::temp_dir().join(format!("smoke_seg_hours_{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
-        std::fs::write(dir.join("metrics.csv"), "epoch,val_miou_detector,val_miou_human\n1,0.2,0.3\n2,0.25,0.35\n")
+        std::fs::write(dir.join("metrics.csv"), "epoch,val_miou_detector,val_miou_human\n1,0.2,\n2,0.25,0.35\n")
             .expect("metrics");
         std::fs::write(dir.join("timing.csv"), "epoch,seconds\n1,1800\n2,3600\n").expect("timing");
         let out = dir.join("curve.png");
@@ -324,7 +330,8 @@ mod hours_curve_tests {
             [("a".to_string(), dir.clone(), None), ("b".to_string(), dir.clone(), Some("val_miou_human".into()))];
         let lines = super::hours_curve(&runs, "val_miou_detector", &out).expect("curve");
         assert_eq!(lines[0].1, vec![(0.5, 0.2), (1.5, 0.25)]);
-        assert_eq!(lines[1].1, vec![(0.5, 0.3), (1.5, 0.35)]);
+        // an empty cell (a row from before the column) is no point; the hours still count
+        assert_eq!(lines[1].1, vec![(1.5, 0.35)]);
         assert!(image::open(&out).is_ok(), "a PNG");
         let e = super::hours_curve(&runs[..1], "nope", &out).expect_err("no such column").to_string();
         assert!(e.contains("no column \"nope\""), "{e}");

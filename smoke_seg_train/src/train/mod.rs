@@ -15,7 +15,9 @@
 //! epoch and every `--checkpoint-minutes` within one, where it also records the epoch's place
 //! ([`PartialEpoch`]); `--resume` continues from it and gives the same numbers as an unbroken run),
 //! `best.safetensors` (the best epoch by validation mIoU), `metrics.csv` (deterministic: same
-//! seed, same file), `timing.csv`, `curves.png`, `config.json` and, at the end, `model.onnx`.
+//! seed, same file; with human masks also the best mIoU over [`SWEEP_THRESHOLDS`] and its
+//! threshold), `per_view.csv`, `thresholds.csv` (the sweep), `timing.csv`, `curves.png`,
+//! `config.json` and, at the end, `model.onnx`.
 
 pub mod augment;
 mod config;
@@ -48,7 +50,7 @@ pub use config::{
     cpu_has_bf16, default_channels_last, BestBy, CropStage, HeadInit, LrSchedule, Target, TrainConfig, TrainPrecision,
 };
 pub use rows::EpochRow;
-use rows::{csv_header, csv_line, per_view_csv, write_atomic};
+use rows::{csv_header, csv_line, has_sweep, per_view_csv, thresholds_csv, write_atomic};
 use run_data::{draw_item, same_size_runs};
 pub use run_data::{load_data, RunData};
 
@@ -98,7 +100,13 @@ pub struct Validation {
     pub detector: Option<crate::metrics::Metrics>,
     /// The selection score (detector for box supervision, else human) per validation view.
     pub by_view: BTreeMap<String, f64>,
+    /// The whole prediction's mIoU against the human masks at each of [`SWEEP_THRESHOLDS`].
+    pub whole_by_threshold: Vec<(f64, f64)>,
 }
+
+/// The probability thresholds validation also scores the whole prediction at (beside 0.5, the
+/// selection's): a network trained from scratch places smoke below 0.5 for its first hours.
+pub const SWEEP_THRESHOLDS: [f64; 5] = [0.1, 0.2, 0.3, 0.4, 0.5];
 
 /// What turns a chunk of draws into batches: crop, augmentation and stacking (one batch per
 /// image size in the chunk). Shared read-only with the prefetch thread.
@@ -596,13 +604,15 @@ impl Trainer {
         });
     }
 
-    /// Validation loss and metrics at full image size (threshold 0.5), in batches of
-    /// `val_batch` consecutive images of one size; the metrics are still per image.
+    /// Validation loss and metrics at full image size (threshold 0.5; the whole prediction also
+    /// at each of [`SWEEP_THRESHOLDS`]), in batches of `val_batch` consecutive images of one size;
+    /// the metrics are still per image.
     pub fn validate(&self, data: &RunData) -> Validation {
         let mut teacher = MetricsAcc::default();
         let mut human = MetricsAcc::default();
         let mut detector = MetricsAcc::default();
         let mut by_view = crate::metrics::ByView::default();
+        let mut sweep = vec![MetricsAcc::default(); SWEEP_THRESHOLDS.len()];
         let mut any_human = false;
         let (mut loss_sum, mut n) = (0.0, 0usize);
         let boxsup = self.cfg.is_boxsup();
@@ -615,12 +625,10 @@ impl Trainer {
                 loss_sum += self.loss(&out, &on_device).total.double_value(&[]) * group.len() as f64;
                 n += group.len();
                 let size = b.images.size();
-                let pred = out
-                    .logit
-                    .upsample_bilinear2d([size[2], size[3]], false, None, None)
-                    .gt(0.0)
-                    .to_kind(Kind::Float)
-                    .to_device(Device::Cpu);
+                let logit = out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).to_device(Device::Cpu);
+                let above = |t: f64| logit.gt((t / (1.0 - t)).ln()).to_kind(Kind::Float);
+                let pred = above(0.5);
+                let swept: Vec<Tensor> = SWEEP_THRESHOLDS.iter().map(|&t| above(t)).collect();
                 for (k, i) in range.enumerate() {
                     let p = pred.narrow(0, k as i64, 1);
                     teacher.add(&counts(&p, &b.masks.narrow(0, k as i64, 1)));
@@ -635,6 +643,9 @@ impl Trainer {
                             human.add(&whole);
                         }
                         by_view.add(&data.val_view[i], &whole);
+                        for (acc, p_t) in sweep.iter_mut().zip(&swept) {
+                            acc.add(&counts(&p_t.narrow(0, k as i64, 1), h));
+                        }
                         any_human = true;
                     }
                 }
@@ -646,6 +657,11 @@ impl Trainer {
             human: any_human.then(|| human.metrics()),
             detector: (any_human && boxsup).then(|| detector.metrics()),
             by_view: by_view.mious(),
+            whole_by_threshold: if any_human {
+                SWEEP_THRESHOLDS.iter().zip(&sweep).map(|(&t, acc)| (t, acc.metrics().miou)).collect()
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -691,12 +707,16 @@ impl Trainer {
 
     fn write_reports(&self, timing: &[(usize, f64, f64)]) -> Result<()> {
         let Some(first) = self.rows.first() else { return Ok(()) };
-        let mut text = csv_header(first) + "\n";
+        let sweep = has_sweep(&self.rows);
+        let mut text = csv_header(first, sweep) + "\n";
         for r in &self.rows {
-            text += &(csv_line(r) + "\n");
+            text += &(csv_line(r, sweep) + "\n");
         }
         write_atomic(&self.cfg.out.join("metrics.csv"), &text)?;
         write_atomic(&self.cfg.out.join("per_view.csv"), &per_view_csv(&self.rows))?;
+        if sweep {
+            write_atomic(&self.cfg.out.join("thresholds.csv"), &thresholds_csv(&self.rows))?;
+        }
         let timing_path = self.cfg.out.join("timing.csv");
         let mut t = if timing_path.is_file() {
             std::fs::read_to_string(&timing_path).unwrap_or_default()
@@ -776,6 +796,7 @@ impl Trainer {
                 val_human: v.human,
                 val_detector: v.detector,
                 val_by_view: v.by_view,
+                val_whole_by_threshold: v.whole_by_threshold,
             };
             let score = row.score(self.cfg.best_by);
             let improved = self.best.is_none_or(|(_, s)| score > s);

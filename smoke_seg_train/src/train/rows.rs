@@ -24,6 +24,10 @@ pub struct EpochRow {
     /// The selection score's mIoU on each validation view (`per_view.csv`).
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub val_by_view: std::collections::BTreeMap<String, f64>,
+    /// The whole prediction's mIoU against the human masks at each swept threshold
+    /// (`super::SWEEP_THRESHOLDS`); empty without human masks and in rows written before the sweep.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub val_whole_by_threshold: Vec<(f64, f64)>,
 }
 
 /// Loss terms as stored in a run's state: a null value (JSON has no NaN) reads back as NaN.
@@ -33,6 +37,14 @@ fn terms_with_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<(String,
 }
 
 impl EpochRow {
+    /// The best (threshold, mIoU) of the threshold sweep (the lowest threshold among equals).
+    pub fn best_swept(&self) -> Option<(f64, f64)> {
+        self.val_whole_by_threshold.iter().copied().fold(None, |best, (t, m)| match best {
+            Some((_, bm)) if bm >= m => best,
+            _ => Some((t, m)),
+        })
+    }
+
     /// The validation score that picks the best epoch: mIoU against human masks when given
     /// (for a box-supervised run, of the mask inside the boxes or of the whole prediction, as
     /// `best_by` says), else against the teacher's.
@@ -59,7 +71,25 @@ pub(super) fn per_view_csv(rows: &[EpochRow]) -> String {
     text
 }
 
-pub(super) fn csv_header(row: &EpochRow) -> String {
+/// `thresholds.csv`: each epoch's whole-prediction mIoU against the human masks at each swept
+/// threshold (`metrics.csv` holds the best of them and its threshold).
+pub(super) fn thresholds_csv(rows: &[EpochRow]) -> String {
+    let mut text = String::from("epoch,threshold,miou\n");
+    for r in rows {
+        for (t, miou) in &r.val_whole_by_threshold {
+            text += &format!("{},{t},{miou:.6}\n", r.epoch);
+        }
+    }
+    text
+}
+
+/// Whether `metrics.csv` has the sweep's columns: when any row has a sweep (a run resumed across
+/// the sweep's introduction leaves its earlier rows' cells empty).
+pub(super) fn has_sweep(rows: &[EpochRow]) -> bool {
+    rows.iter().any(|r| !r.val_whole_by_threshold.is_empty())
+}
+
+pub(super) fn csv_header(row: &EpochRow, sweep: bool) -> String {
     let mut h = vec!["epoch".to_string(), "train_loss".into()];
     h.extend(row.train_terms.iter().map(|(n, _)| format!("train_{n}")));
     h.extend(
@@ -70,10 +100,13 @@ pub(super) fn csv_header(row: &EpochRow) -> String {
     if row.val_detector.is_some() {
         h.extend(["val_miou_detector", "val_precision_detector", "val_recall_detector"].map(String::from));
     }
+    if sweep {
+        h.extend(["val_miou_whole_best", "val_threshold_whole_best"].map(String::from));
+    }
     h.join(",")
 }
 
-pub(super) fn csv_line(r: &EpochRow) -> String {
+pub(super) fn csv_line(r: &EpochRow, sweep: bool) -> String {
     let mut v = vec![r.epoch.to_string(), format!("{:.9}", r.train_loss)];
     v.extend(r.train_terms.iter().map(|(_, x)| format!("{x:.9}")));
     let t = &r.val_teacher;
@@ -84,6 +117,12 @@ pub(super) fn csv_line(r: &EpochRow) -> String {
     }
     if let Some(d) = &r.val_detector {
         v.extend([d.miou, d.precision, d.recall].map(|x| format!("{x:.9}")));
+    }
+    if sweep {
+        match r.best_swept() {
+            Some((t, m)) => v.extend([format!("{m:.9}"), format!("{t}")]),
+            None => v.extend([String::new(), String::new()]),
+        }
     }
     v.join(",")
 }
@@ -109,6 +148,7 @@ mod tests {
             val_human: None,
             val_detector: None,
             val_by_view: [("12".to_string(), 0.25), ("7".to_string(), 0.75)].into(),
+            val_whole_by_threshold: vec![],
         };
         assert_eq!(
             per_view_csv(std::slice::from_ref(&row)),
@@ -119,5 +159,44 @@ mod tests {
         json.as_object_mut().expect("object").remove("val_by_view");
         let old: EpochRow = serde_json::from_value(json).expect("old row");
         assert!(old.val_by_view.is_empty());
+    }
+
+    #[test]
+    fn the_threshold_sweep_gives_metrics_csv_its_best_and_old_rows_empty_cells() {
+        let old = EpochRow {
+            epoch: 1,
+            train_loss: 0.5,
+            train_terms: vec![],
+            val_loss: 0.4,
+            val_teacher: crate::metrics::Metrics::default(),
+            val_human: Some(crate::metrics::Metrics::default()),
+            val_detector: None,
+            val_by_view: Default::default(),
+            val_whole_by_threshold: vec![],
+        };
+        let new = EpochRow {
+            epoch: 2,
+            val_whole_by_threshold: vec![(0.1, 0.05), (0.2, 0.12), (0.3, 0.12), (0.5, 0.02)],
+            ..old.clone()
+        };
+        // the best, the lowest threshold among equals
+        assert_eq!(new.best_swept(), Some((0.2, 0.12)));
+        assert_eq!(old.best_swept(), None);
+        let rows = [old.clone(), new.clone()];
+        assert!(has_sweep(&rows) && !has_sweep(std::slice::from_ref(&old)));
+        let header = csv_header(&old, true);
+        assert!(header.ends_with(",val_f1_human,val_miou_whole_best,val_threshold_whole_best"), "{header}");
+        assert!(csv_line(&old, true).ends_with(",,"));
+        assert!(csv_line(&new, true).ends_with(",0.120000000,0.2"), "{}", csv_line(&new, true));
+        assert_eq!(csv_line(&new, false).split(',').count(), csv_header(&old, false).split(',').count());
+        assert_eq!(
+            thresholds_csv(&rows),
+            "epoch,threshold,miou\n2,0.1,0.050000\n2,0.2,0.120000\n2,0.3,0.120000\n2,0.5,0.020000\n"
+        );
+        // a run state written before the sweep resumes
+        let mut json = serde_json::to_value(&new).expect("json");
+        json.as_object_mut().expect("object").remove("val_whole_by_threshold");
+        let read: EpochRow = serde_json::from_value(json).expect("old row");
+        assert!(read.val_whole_by_threshold.is_empty());
     }
 }
