@@ -297,9 +297,14 @@ pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out
     let mut lines = Vec::new();
     for (label, dir, own) in runs {
         let miou = csv_column(&dir.join("metrics.csv"), own.as_deref().unwrap_or(column))?;
-        let seconds = csv_column(&dir.join("timing.csv"), "seconds")?;
+        // Every epoch has its seconds: an empty cell there is a damaged file, not a missing point.
+        let timing = dir.join("timing.csv");
+        let seconds = csv_column(&timing, "seconds")?
+            .into_iter()
+            .map(|s| s.with_context(|| format!("{}: an epoch without seconds", timing.display())))
+            .collect::<Result<Vec<f64>>>()?;
         let hours = seconds.iter().scan(0.0, |t, s| {
-            *t += s.unwrap_or(0.0) / 3600.0;
+            *t += s / 3600.0;
             Some(*t)
         });
         let points = hours.zip(miou).filter_map(|(h, m)| Some((h, m?))).collect::<Vec<_>>();
@@ -335,5 +340,8 @@ mod hours_curve_tests {
         assert!(image::open(&out).is_ok(), "a PNG");
         let e = super::hours_curve(&runs[..1], "nope", &out).expect_err("no such column").to_string();
         assert!(e.contains("no column \"nope\""), "{e}");
+        std::fs::write(dir.join("timing.csv"), "epoch,seconds\n1,\n2,3600\n").expect("timing");
+        let e = format!("{:#}", super::hours_curve(&runs[..1], "val_miou_detector", &out).expect_err("no seconds"));
+        assert!(e.contains("an epoch without seconds"), "{e}");
     }
 }
