@@ -58,7 +58,9 @@ fi
 #    (scripts/calibrate.sh: the card's evaluation and gallery), then the card's other figures: the
 #    false-positive rate on the rm scene's smokeless frames (never trained on: the wc scene's were
 #    the negatives), the FIgLib frames with human masks (scenes never trained on), and an int8
-#    build made as the default's is (7-bit weights, 24 wc frames, min/max) beside fp32. COPY=1
+#    build made as the default's is (7-bit weights, 24 wc frames, min/max) with the last 8
+#    convolutions in fp32 (the head, whose ranges one uint8 scale cannot hold: docs/ablations.md,
+#    "PIDNet-S in int8") beside fp32. COPY=1
 #    copies the fp32 build and the metrics into models/ (the int8 build too when it is within
 #    0.01 validation mIoU of fp32).
 if [[ $STAGE == ship ]]; then
@@ -74,7 +76,7 @@ if [[ $STAGE == ship ]]; then
   "$BIN" eval --model "$S/model_calibrated.onnx" --images "$DATA/masks/images" --masks "$DATA/masks/masks" \
     --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib.json" > /dev/null
   "$BIN" quantize --model "$S/model_calibrated.onnx" --out "$S/model_int8.onnx" \
-    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range
+    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --fp32-tail 8
   "$BIN" eval --model "$S/model_int8.onnx" --compare-to "$S/model_calibrated.onnx" --images "$AFM/images" \
     --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$S/split.json" \
     --views "$AFM/views.csv" --size 480x640 --json "$S/eval_int8.json" > /dev/null
@@ -86,7 +88,7 @@ e, rm, fl, q = j("eval.json"), j("eval_rm_smokeless.json"), j("eval_figlib.json"
 print(f"threshold {e['threshold']}: validation mIoU {e['miou']:.4f} (P {e['precision']:.3f} R {e['recall']:.3f} F1 {e['f1']:.3f}) on {e['n_images']} images")
 print(f"rm smokeless false-positive rate {rm['fp_rate']:.3f} ({len(rm['fp_images'])} of {rm['n_smokeless']})")
 print(f"FIgLib with human masks: mIoU {fl['miou']:.4f} on {fl['n_images']} images")
-print(f"int8 (7-bit, 24 wc frames): validation mIoU {q['miou']:.4f}, agreement with fp32 {(q.get('agreement') or {}).get('mean_iou')}")
+print(f"int8 (7-bit, 24 wc frames, last 8 convolutions fp32): validation mIoU {q['miou']:.4f}, agreement with fp32 {(q.get('agreement') or {}).get('mean_iou')}")
 PY
   if [[ ${COPY:-0} == 1 ]]; then
     cp "$S/model_calibrated.onnx" models/pidnet_s_smoke.onnx

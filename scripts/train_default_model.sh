@@ -222,19 +222,24 @@ if run_stage ship; then
   cp "$RUNS/student_s/model_calibrated.onnx" models/pidnet_s_smoke.onnx
 fi
 
-# 4b. An int8 build of it, quantized as the default's is (L3: 7-bit weights, 24 wc frames,
-#     min/max), and its evaluation beside the fp32 model. Not copied into models/: made so from
-#     models/pidnet_s_smoke.onnx on 20 December 2026 (the checkpoint is not in the repository) it
-#     scored validation mIoU 0.001 against fp32's 0.187 (masks agreeing 0.005; 48 frames across
-#     the training views: 0.004 with min/max, 0.004 with 99.99 % ranges), so the node runs
+# 4b. int8 builds of it, quantized as the default's is (L3: 7-bit weights, 24 wc frames,
+#     min/max) with the last N convolutions kept in fp32 (`--fp32-tail N`, N = 0 4 8 12 20), each
+#     evaluated beside the fp32 model. Not copied into models/: made so from
+#     models/pidnet_s_smoke.onnx on 21 December 2026 (the checkpoint is not in the repository;
+#     that file is this step's model_calibrated.onnx) they scored validation mIoU 0.001, 0.068,
+#     0.159, 0.164, 0.150 against fp32's 0.187 (masks agreeing 0.005, 0.57, 0.81, 0.82, 0.79):
+#     the head's activations span hundreds on haze and smoke, beyond one uint8 scale; with it in
+#     fp32 the rest still loses 0.03 (docs/ablations.md, "PIDNet-S in int8"), so the node runs
 #     PIDNet-S in fp32 (its card).
 if run_stage ship; then
   Q="$RUNS/pidnet_s_int8"; mkdir -p "$Q"
-  $BIN quantize --model "$RUNS/student_s/model_calibrated.onnx" --out "$Q/model_int8.onnx" \
-    --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range
-  $BIN eval --model "$Q/model_int8.onnx" --compare-to "$RUNS/student_s/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
-    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" \
-    --size 480x640 --json "$Q/eval_int8.json"
+  for tail in 0 4 8 12 20; do
+    $BIN quantize --model "$RUNS/student_s/model_calibrated.onnx" --out "$Q/model_int8_tail$tail.onnx" \
+      --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --fp32-tail "$tail"
+    $BIN eval --model "$Q/model_int8_tail$tail.onnx" --compare-to "$RUNS/student_s/model_calibrated.onnx" \
+      --images "$AFM/images" --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" \
+      --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" --size 480x640 --json "$Q/eval_int8_tail$tail.json"
+  done
 fi
 
 # 5. Reproducibility: the student's first epoch again (same seed, same schedule) into another

@@ -134,6 +134,11 @@ struct CalibrationArgs {
     /// AVX-512 VNNI, where full-range weights can saturate (see the model card).
     #[arg(long)]
     reduce_range: bool,
+    /// The last N convolutions in graph order stay fp32 (a head whose activations one uint8
+    /// scale cannot hold: 4 for a from-scratch PIDNet-S, its Bag and segmentation head); the
+    /// single-channel logit convolution always does.
+    #[arg(long, default_value_t = 0)]
+    fp32_tail: usize,
     /// libonnxruntime for calibration (default: as the node finds it).
     #[arg(long)]
     ort_path: Option<PathBuf>,
@@ -167,6 +172,7 @@ impl CalibrationArgs {
             } else {
                 smoke_seg_train::onnx::quantize::WeightLevels::Full
             },
+            fp32_tail: self.fp32_tail,
         }))
     }
 }

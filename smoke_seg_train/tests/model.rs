@@ -488,7 +488,7 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     let fp32 = smoke_seg_train::onnx::export_net(&net, &ExportOptions::default()).expect("export");
     let (h, w) = (224, 288);
     let images: Vec<Array4<f32>> = generated_images(h, w).iter().map(to_array).collect();
-    let plan = quantize::plan(&fp32).expect("plan");
+    let plan = quantize::plan(&fp32, 0).expect("plan");
     let ranges = calibrate::calibrate(&fp32, &plan.activations, &images[..3], None, 2, calibrate::RangeRule::MinMax)
         .expect("calibration");
     // The entropy rule's ranges lie inside min/max's, hold 0, and clip some activations.

@@ -101,6 +101,8 @@ pub struct Calibration {
     pub rule: calibrate::RangeRule,
     /// Full int8 weights, or 7-bit ones for x86 CPUs without AVX-512 VNNI.
     pub levels: quantize::WeightLevels,
+    /// The last convolutions (in graph order) that stay fp32 ([`quantize::plan`]).
+    pub fp32_tail: usize,
 }
 
 impl Calibration {
@@ -177,7 +179,7 @@ pub fn quantize_int8(
     model: &onnx_protobuf::ModelProto,
     cal: &Calibration,
 ) -> Result<(onnx_protobuf::ModelProto, String)> {
-    let plan = quantize::plan(model)?;
+    let plan = quantize::plan(model, cal.fp32_tail)?;
     let images = calibration_images(cal)?;
     let ranges = calibrate::calibrate(model, &plan.activations, &images, cal.ort_path.as_deref(), 2, cal.rule)
         .with_context(|| format!("calibrating on {}", cal.dirs_text()))?;
@@ -196,10 +198,11 @@ pub fn quantize_int8(
         quantize::WeightLevels::Reduced => "7-bit (reduced-range) int8",
     };
     let note = format!(
-        "static QDQ: per-channel symmetric {weights} weights, uint8 activations ({rule} over {} images of {} at {h}x{w}); fp32: {} single-channel convolution(s) and the non-convolution operators",
+        "static QDQ: per-channel symmetric {weights} weights, uint8 activations ({rule} over {} images of {} at {h}x{w}); fp32: {} convolution(s) (single-channel ones and the last {}) and the non-convolution operators",
         images.len(),
         cal.dirs_text(),
-        plan.kept_fp32.len()
+        plan.kept_fp32.len(),
+        cal.fp32_tail
     );
     quantize::set_metadata(&mut q, "smoke_seg.calibration", &note);
     let summary = format!(

@@ -13,8 +13,9 @@
 //!   scale and zero point); an `Add` of two quantized tensors gets its own pair (`QLinearAdd`).
 //!   A `Shape` reads the uint8 tensor, so no tensor is dequantized just for its size.
 //! - **Kept in fp32**: convolutions with a single output channel (the logit of a one-class
-//!   model: int8 rounding there moves probabilities across the threshold), and every other
-//!   operator (they read and write fp32 between the pairs). The stem, which reads the image,
+//!   model: int8 rounding there moves probabilities across the threshold), the last N
+//!   convolutions when asked (`plan`'s `fp32_tail`: a head whose activations one scale cannot
+//!   hold), and every other operator (they read and write fp32 between the pairs). The stem, which reads the image,
 //!   is quantized: in fp32 it is faster alone (3.7 against 6.3 ms for Lite0 at 576x1024 here)
 //!   but the layout change and quantization after it cost more than the difference.
 
@@ -105,11 +106,22 @@ fn readers(g: &GraphProto) -> HashMap<&str, Vec<usize>> {
 /// Chooses the convolutions to quantize and the activations around them; then, in graph order,
 /// the outputs of `Resize` nodes that read a quantized tensor (sharing its scale, so ONNX Runtime
 /// resizes the uint8 values) and of `Add` nodes whose two inputs are quantized (`QLinearAdd`).
-pub fn plan(model: &ModelProto) -> OnnxResult<QuantPlan> {
+///
+/// The last `fp32_tail` convolutions in graph order (a network's head) stay fp32 with the
+/// single-channel ones. A from-scratch PIDNet-S needs it: its head's activations reach hundreds
+/// on haze and smoke while most pixels sit within +-10, so one uint8 scale leaves those few levels
+/// (docs/ablations.md, "PIDNet-S in int8").
+pub fn plan(model: &ModelProto, fp32_tail: usize) -> OnnxResult<QuantPlan> {
     let g = graph_of(model)?;
     let readers = readers(g);
     let mut plan = QuantPlan::default();
-    for (i, node) in g.node.iter().enumerate().filter(|(_, n)| n.op_type == "Conv") {
+    let conv_count = g.node.iter().filter(|n| n.op_type == "Conv").count();
+    if fp32_tail > conv_count {
+        return Err(OnnxError::Invalid(format!(
+            "{fp32_tail} convolutions to keep in fp32, but the graph has {conv_count}"
+        )));
+    }
+    for (k, (i, node)) in g.node.iter().enumerate().filter(|(_, n)| n.op_type == "Conv").enumerate() {
         let weight = node.input.get(1).and_then(|w| initializer(g, w));
         let Some(weight) = weight.filter(|w| w.dims.len() == 4 && w.data_type == DataType::FLOAT as i32) else {
             return Err(OnnxError::Invalid(format!(
@@ -117,7 +129,7 @@ pub fn plan(model: &ModelProto) -> OnnxResult<QuantPlan> {
                 node.name
             )));
         };
-        if weight.dims[0] == 1 {
+        if weight.dims[0] == 1 || k >= conv_count - fp32_tail {
             plan.kept_fp32.push(node.output[0].clone());
             continue;
         }
@@ -447,9 +459,50 @@ mod tests {
         }
     }
 
+    /// `x -> a -> relu -> b -> c -> y`: three 2-channel 1x1 convolutions with fp32 weights.
+    fn three_convs() -> ModelProto {
+        let conv = |name: &str, x: &str, y: &str| NodeProto {
+            op_type: "Conv".into(),
+            name: name.into(),
+            input: vec![x.into(), format!("{name}.w")],
+            output: vec![y.into()],
+            ..Default::default()
+        };
+        let relu = NodeProto {
+            op_type: "Relu".into(),
+            input: vec!["a_out".into()],
+            output: vec!["relu".into()],
+            ..Default::default()
+        };
+        let weight = |name: &str| tensor(format!("{name}.w"), vec![2, 2, 1, 1], DataType::FLOAT, le_bytes(&[0.5; 4]));
+        let graph = GraphProto {
+            node: vec![conv("a", "x", "a_out"), relu, conv("b", "relu", "b_out"), conv("c", "b_out", "y")],
+            initializer: vec![weight("a"), weight("b"), weight("c")],
+            ..Default::default()
+        };
+        ModelProto { graph: protobuf::MessageField::some(graph), ..Default::default() }
+    }
+
+    #[test]
+    fn the_last_convolutions_stay_fp32_when_asked() {
+        let model = three_convs();
+        let all = plan(&model, 0).expect("plan");
+        assert_eq!(all.convs, vec![0, 2, 3]);
+        assert!(all.kept_fp32.is_empty());
+        assert_eq!(all.activations, vec!["x", "relu", "b_out", "y"]);
+        let tail = plan(&model, 1).expect("plan");
+        assert_eq!(tail.convs, vec![0, 2], "c, the last, is left out");
+        assert_eq!(tail.kept_fp32, vec!["y"]);
+        assert_eq!(tail.activations, vec!["x", "relu", "b_out"], "c's output is not quantized; its input is b's");
+        let two = plan(&model, 2).expect("plan");
+        assert_eq!((two.convs, two.kept_fp32), (vec![0], vec!["b_out".to_string(), "y".to_string()]));
+        let e = plan(&model, 4).expect_err("more than the graph has").to_string();
+        assert!(e.contains("4 convolutions") && e.contains("has 3"), "{e}");
+    }
+
     #[test]
     fn a_model_without_a_graph_or_with_foreign_convolutions_is_refused() {
-        assert!(plan(&ModelProto::default()).is_err());
+        assert!(plan(&ModelProto::default(), 0).is_err());
         let conv = NodeProto {
             op_type: "Conv".into(),
             name: "c".into(),
@@ -461,7 +514,7 @@ mod tests {
             graph: protobuf::MessageField::some(GraphProto { node: vec![conv], ..Default::default() }),
             ..Default::default()
         };
-        let e = plan(&model).expect_err("refused").to_string();
+        let e = plan(&model, 0).expect_err("refused").to_string();
         assert!(e.contains("convolution c") && e.contains("fp32 exports"), "{e}");
     }
 }
