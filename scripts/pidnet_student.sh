@@ -65,21 +65,16 @@ fi
 #    0.01 validation mIoU of fp32).
 if [[ $STAGE == ship ]]; then
   S=$RUNS/ship
-  mkdir -p "$S" "$RUNS/no_masks"
+  mkdir -p "$S"
   cp "${CKPT:-$student/best.safetensors}" "$S/best.safetensors"
   cp "$student/split.json" "$student/metrics.csv" "$student/timing.csv" "$S/"
   "$BIN" export --checkpoint "$S/best.safetensors" --out "$S/model.onnx"
   calibrate "$S" 0.5 0.4 0.3 0.2 0.15 0.1
-  "$BIN" eval --model "$S/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
-    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --size 576x864 --json "$S/eval_rm_smokeless.json" > /dev/null
-  { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$S/index_figlib.csv"
-  "$BIN" eval --model "$S/model_calibrated.onnx" --images "$DATA/masks/images" --masks "$DATA/masks/masks" \
-    --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib.json" > /dev/null
+  eval_rm_smokeless "$S/model_calibrated.onnx" "$S/eval_rm_smokeless.json" > /dev/null
+  eval_figlib "$S/model_calibrated.onnx" "$S/eval_figlib.json" "$S" > /dev/null
   "$BIN" quantize --model "$S/model_calibrated.onnx" --out "$S/model_int8.onnx" \
     --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --fp32-tail 8
-  "$BIN" eval --model "$S/model_int8.onnx" --compare-to "$S/model_calibrated.onnx" --images "$AFM/images" \
-    --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$S/split.json" \
-    --views "$AFM/views.csv" --size 480x640 --json "$S/eval_int8.json" > /dev/null
+  eval_validation "$S/model_int8.onnx" "$S/split.json" "$S/eval_int8.json" --compare-to "$S/model_calibrated.onnx" > /dev/null
   python3 - "$S" <<'PY' | tee "$S/summary.txt"
 import json, sys
 s = sys.argv[1]

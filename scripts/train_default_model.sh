@@ -68,10 +68,7 @@ fi
 if run_stage ship_lite0; then
   L="$RUNS/lite0_boxsup"
   calibrate "$L" 0.7 0.6 0.5 0.4 0.3 0.2
-  mkdir -p "$RUNS/no_masks"
-  $BIN eval --model "$L/model_calibrated.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
-    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" \
-    --size 576x864 --json "$L/eval_rm_smokeless.json"
+  eval_rm_smokeless "$L/model_calibrated.onnx" "$L/eval_rm_smokeless.json"
   # L3. The int8 build (the node's default): static QDQ with 7-bit weights (--reduce-range: x86
   #     CPUs without VNNI saturate with full-range ones), activation ranges from 24 frames of the
   #     wc scene (trained on as negatives, never scored), then the same evaluation, with the
@@ -81,12 +78,8 @@ if run_stage ship_lite0; then
   $BIN export --checkpoint "$L/best.safetensors" --threshold "$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['threshold'])" "$L/eval.json")" \
     --precision int8 --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range \
     --out "$L/model_int8.onnx"
-  $BIN eval --model "$L/model_int8.onnx" --compare-to "$L/model_calibrated.onnx" --images "$AFM/images" --images "$DATA/masks/images" \
-    --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$L/split.json" --views "$AFM/views.csv" \
-    --size 480x640 --json "$L/eval_int8.json"
-  $BIN eval --model "$L/model_int8.onnx" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
-    --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" \
-    --size 576x864 --json "$L/eval_rm_smokeless_int8.json"
+  eval_validation "$L/model_int8.onnx" "$L/split.json" "$L/eval_int8.json" --compare-to "$L/model_calibrated.onnx"
+  eval_rm_smokeless "$L/model_int8.onnx" "$L/eval_rm_smokeless_int8.json"
   mkdir -p models
   cp "$L/model_calibrated.onnx" models/lite0_fpn_smoke.onnx
   cp "$L/model_int8.onnx" models/lite0_fpn_smoke.int8.onnx
@@ -154,24 +147,18 @@ PY
     views48_r7_kl:$S/int8_views48_r7_kl.onnx wc24_r7_kl:$S/int8_wc24_r7_kl.onnx)
   for m in "${builds[@]}"; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
-    [[ -f $S/eval_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$AFM/images" \
-      --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" --split "$SPLIT" \
-      --views "$AFM/views.csv" --size 480x640 --json "$S/eval_${m%%:*}.json" > /dev/null
+    [[ -f $S/eval_${m%%:*}.json ]] || eval_validation "${m#*:}" "$SPLIT" "$S/eval_${m%%:*}.json" "${compare[@]}" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'mIoU', round(r['miou'],4), {k: round(v['miou'],4) for k,v in r['per_source'].items()}, 'agreement', a.get('mean_iou'))" "$S/eval_${m%%:*}.json" "${m%%:*}"
   done
   # The FIgLib frames with human masks (12, scenes never trained on), apart.
-  { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$S/index_figlib.csv"
   for m in "${builds[@]}"; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
-    [[ -f $S/eval_figlib_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" "${compare[@]}" --images "$DATA/masks/images" \
-      --masks "$DATA/masks/masks" --index "$S/index_figlib.csv" --size 480x640 --json "$S/eval_figlib_${m%%:*}.json" > /dev/null
+    [[ -f $S/eval_figlib_${m%%:*}.json ]] || eval_figlib "${m#*:}" "$S/eval_figlib_${m%%:*}.json" "$S" "${compare[@]}" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'FIgLib mIoU', round(r['miou'],4), r['n_images'], 'images, agreement', a.get('mean_iou'))" "$S/eval_figlib_${m%%:*}.json" "${m%%:*}"
   done
   # The rm scene's smokeless frames (40, never trained on): the false-positive rate of each build.
-  mkdir -p "$RUNS/no_masks"
   for m in "${builds[@]}"; do
-    [[ -f $S/eval_rm_${m%%:*}.json ]] || $BIN eval --model "${m#*:}" --images "$DATA/figlib" --masks "$RUNS/no_masks" \
-      --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --size 576x864 --json "$S/eval_rm_${m%%:*}.json" > /dev/null
+    [[ -f $S/eval_rm_${m%%:*}.json ]] || eval_rm_smokeless "${m#*:}" "$S/eval_rm_${m%%:*}.json" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(sys.argv[2], 'rm smokeless false-positive rate', r['fp_rate'], 'of', r['n_smokeless'])" "$S/eval_rm_${m%%:*}.json" "${m%%:*}"
   done
 fi
@@ -236,9 +223,8 @@ if run_stage ship; then
   for tail in 0 4 8 12 20; do
     $BIN quantize --model "$RUNS/student_s/model_calibrated.onnx" --out "$Q/model_int8_tail$tail.onnx" \
       --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --fp32-tail "$tail"
-    $BIN eval --model "$Q/model_int8_tail$tail.onnx" --compare-to "$RUNS/student_s/model_calibrated.onnx" \
-      --images "$AFM/images" --images "$DATA/masks/images" --masks "$DATA/masks/masks" --index "$DATA/masks/index.csv" \
-      --split "$RUNS/student_s/split.json" --views "$AFM/views.csv" --size 480x640 --json "$Q/eval_int8_tail$tail.json"
+    eval_validation "$Q/model_int8_tail$tail.onnx" "$RUNS/student_s/split.json" "$Q/eval_int8_tail$tail.json" \
+      --compare-to "$RUNS/student_s/model_calibrated.onnx"
   done
 fi
 
