@@ -103,6 +103,10 @@ enum Command {
         /// The metrics.csv column to plot.
         #[arg(long, default_value = "val_miou_detector")]
         column: String,
+        /// LABEL=VALUE: a flat line at VALUE across the runs' hours (a figure to beat, a goal;
+        /// repeat the flag).
+        #[arg(long = "level")]
+        levels: Vec<String>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -522,7 +526,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => commands::eval(args),
         Command::BenchTrain(args) => commands::bench_train(args),
         Command::Bench(args) => commands::bench(args),
-        Command::HoursCurve { runs, column, out } => {
+        Command::HoursCurve { runs, column, levels, out } => {
             let runs = runs
                 .iter()
                 .map(|r| match r.split_once('=') {
@@ -536,7 +540,14 @@ fn run(cli: Cli) -> Result<()> {
                     None => anyhow::bail!("--run {r}: expected LABEL=RUN_DIR[@COLUMN]"),
                 })
                 .collect::<Result<Vec<_>>>()?;
-            for (label, points) in commands::hours_curve(&runs, &column, &out)? {
+            let levels = levels
+                .iter()
+                .map(|l| match l.split_once('=').map(|(label, v)| (label, v.parse::<f64>())) {
+                    Some((label, Ok(v))) if v.is_finite() => Ok((label.to_string(), v)),
+                    _ => anyhow::bail!("--level {l}: expected LABEL=VALUE, for example \"goal=0.3\""),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            for (label, points) in commands::hours_curve(&runs, &column, &levels, &out)? {
                 let text: Vec<String> = points.iter().map(|(h, m)| format!("{h:.2} h {m:.3}")).collect();
                 println!("{label}: {}", text.join(", "));
             }

@@ -295,8 +295,14 @@ pub type HoursLine = (String, Vec<(f64, f64)>);
 
 /// `hours-curve`: the validation mIoU (a column of metrics.csv: the run's own, else `column`) of
 /// each run against its cumulative training hours (timing.csv), one line per run, as a PNG
-/// (epochs with an empty cell are no point); returns the points.
-pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out: &Path) -> Result<Vec<HoursLine>> {
+/// (epochs with an empty cell are no point), and a flat line across the runs' hours for each of
+/// `levels` (a figure to beat, a goal); returns the lines, the levels' last.
+pub fn hours_curve(
+    runs: &[(String, PathBuf, Option<String>)],
+    column: &str,
+    levels: &[(String, f64)],
+    out: &Path,
+) -> Result<Vec<HoursLine>> {
     let mut lines = Vec::new();
     for (label, dir, own) in runs {
         let miou = csv_column(&dir.join("metrics.csv"), own.as_deref().unwrap_or(column))?;
@@ -313,6 +319,10 @@ pub fn hours_curve(runs: &[(String, PathBuf, Option<String>)], column: &str, out
         let points = hours.zip(miou).filter_map(|(h, m)| Some((h, m?))).collect::<Vec<_>>();
         lines.push((label.clone(), points));
     }
+    let hours = lines.iter().flat_map(|(_, p)| p.iter().map(|&(h, _)| h));
+    let (first, last) = hours.fold((f64::INFINITY, 0.0f64), |(a, b), h| (a.min(h), b.max(h)));
+    let first = if first.is_finite() { first } else { 0.0 };
+    lines.extend(levels.iter().map(|(label, v)| (label.clone(), vec![(first, *v), (last.max(first), *v)])));
     let series: Vec<crate::pictures::Series<'_>> =
         lines.iter().map(|(name, points)| crate::pictures::Series { name, points: points.clone() }).collect();
     // The title names the column the lines show: one for all, else "validation mIoU".
@@ -336,15 +346,18 @@ mod hours_curve_tests {
         let out = dir.join("curve.png");
         let runs =
             [("a".to_string(), dir.clone(), None), ("b".to_string(), dir.clone(), Some("val_miou_human".into()))];
-        let lines = super::hours_curve(&runs, "val_miou_detector", &out).expect("curve");
+        let levels = [("goal".to_string(), 0.3)];
+        let lines = super::hours_curve(&runs, "val_miou_detector", &levels, &out).expect("curve");
         assert_eq!(lines[0].1, vec![(0.5, 0.2), (1.5, 0.25)]);
         // an empty cell (a row from before the column) is no point; the hours still count
         assert_eq!(lines[1].1, vec![(1.5, 0.35)]);
+        assert_eq!(lines[2], ("goal".to_string(), vec![(0.5, 0.3), (1.5, 0.3)]), "a level spans the runs' hours");
         assert!(image::open(&out).is_ok(), "a PNG");
-        let e = super::hours_curve(&runs[..1], "nope", &out).expect_err("no such column").to_string();
+        let e = super::hours_curve(&runs[..1], "nope", &[], &out).expect_err("no such column").to_string();
         assert!(e.contains("no column \"nope\""), "{e}");
         std::fs::write(dir.join("timing.csv"), "epoch,seconds\n1,\n2,3600\n").expect("timing");
-        let e = format!("{:#}", super::hours_curve(&runs[..1], "val_miou_detector", &out).expect_err("no seconds"));
+        let e =
+            format!("{:#}", super::hours_curve(&runs[..1], "val_miou_detector", &[], &out).expect_err("no seconds"));
         assert!(e.contains("an epoch without seconds"), "{e}");
     }
 }
