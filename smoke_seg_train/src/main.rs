@@ -139,8 +139,9 @@ struct CalibrationArgs {
     #[arg(long)]
     reduce_range: bool,
     /// The last N convolutions in graph order stay fp32 (a head whose activations one uint8
-    /// scale cannot hold: 4 for a from-scratch PIDNet-S, its Bag and segmentation head); the
-    /// single-channel logit convolution always does.
+    /// scale cannot hold; 8 for a from-scratch PIDNet-S: the pyramid pooling's last four, the
+    /// last fusion's two, the segmentation head's 3x3 and the logit); the single-channel logit
+    /// convolution always does.
     #[arg(long, default_value_t = 0)]
     fp32_tail: usize,
     /// libonnxruntime for calibration (default: as the node finds it).

@@ -15,9 +15,10 @@
 //! - **Kept in fp32**: convolutions with a single output channel (the logit of a one-class
 //!   model: int8 rounding there moves probabilities across the threshold), the last N
 //!   convolutions when asked (`plan`'s `fp32_tail`: a head whose activations one scale cannot
-//!   hold), and every other operator (they read and write fp32 between the pairs). The stem, which reads the image,
-//!   is quantized: in fp32 it is faster alone (3.7 against 6.3 ms for Lite0 at 576x1024 here)
-//!   but the layout change and quantization after it cost more than the difference.
+//!   hold), and every other operator (they read and write fp32 between the pairs). The stem,
+//!   which reads the image, is quantized: in fp32 it is faster alone (3.7 against 6.3 ms for
+//!   Lite0 at 576x1024 here) but the layout change and quantization after it cost more than the
+//!   difference.
 
 use std::collections::{HashMap, HashSet};
 
