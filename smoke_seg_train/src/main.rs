@@ -326,8 +326,10 @@ struct TrainArgs {
     /// Box supervision: weight of a BCE towards background outside every box (0: off).
     #[arg(long, default_value_t = 0.0)]
     outside_weight: f64,
-    /// Box supervision: pick the best epoch by the mask inside the boxes (teacher) or by the
-    /// whole prediction (detector), both against the human masks.
+    /// Which figure picks the best epoch, against the human masks: for box supervision the mask
+    /// inside the boxes (teacher) or the whole prediction (detector), at threshold 0.5; or
+    /// (swept, any run) the whole prediction's best over the thresholds 0.1-0.5, for a network
+    /// trained from scratch that finds smoke below 0.5 first.
     #[arg(long, value_enum, default_value_t)]
     best_by: smoke_seg_train::train::BestBy,
     /// EfficientNet-Lite: keep the stem and the stages up to this output stride frozen at their

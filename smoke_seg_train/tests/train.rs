@@ -386,6 +386,12 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let mut bad = args(&dir.join("bad_interval"));
     bad.push("--checkpoint-minutes=-1".into());
     assert_refused(&bad, "--checkpoint-minutes -1 must be 0 (at epoch ends only) or more");
+    // And a selection by the threshold sweep without the human masks it scores against.
+    let mut unswept = args(&dir.join("bad_best_by"));
+    let h = unswept.iter().position(|x| x == "--human-masks").expect("human masks flag");
+    unswept.drain(h..h + 2);
+    unswept.extend(["--best-by".into(), "swept".into()]);
+    assert_refused(&unswept, "--best-by swept scores the whole prediction against human masks: give --human-masks DIR");
 
     // The augmentation grid.
     let mut show = args(&dir.join("augment"));

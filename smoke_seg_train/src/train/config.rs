@@ -167,6 +167,10 @@ pub enum BestBy {
     Teacher,
     /// The whole prediction against the human masks (a detector's quality, no boxes given).
     Detector,
+    /// The whole prediction's best mIoU over the validation threshold sweep (`SWEEP_THRESHOLDS`,
+    /// needs `--human-masks`): for a network trained from scratch, which finds smoke below 0.5
+    /// for hours. `per_view.csv` then holds each view at the epoch's best threshold.
+    Swept,
 }
 
 /// The arithmetic of a training step's convolutions.
@@ -283,6 +287,9 @@ impl TrainConfig {
         }
         if !(self.encoder_lr_scale > 0.0 && self.encoder_lr_scale <= 1.0) {
             bail!("--encoder-lr-scale {} must be in (0, 1]", self.encoder_lr_scale);
+        }
+        if self.best_by == BestBy::Swept && self.human_masks.is_none() {
+            bail!("--best-by swept scores the whole prediction against human masks: give --human-masks DIR");
         }
         if self.encoder_lr_scale != 1.0 && self.unfreeze_from.is_none() {
             bail!("--encoder-lr-scale applies from --unfreeze-from on: give --unfreeze-from EPOCH");

@@ -613,6 +613,7 @@ impl Trainer {
         let mut detector = MetricsAcc::default();
         let mut by_view = crate::metrics::ByView::default();
         let mut sweep = vec![MetricsAcc::default(); SWEEP_THRESHOLDS.len()];
+        let mut sweep_by_view = vec![crate::metrics::ByView::default(); SWEEP_THRESHOLDS.len()];
         let mut any_human = false;
         let (mut loss_sum, mut n) = (0.0, 0usize);
         let boxsup = self.cfg.is_boxsup();
@@ -643,25 +644,33 @@ impl Trainer {
                             human.add(&whole);
                         }
                         by_view.add(&data.val_view[i], &whole);
-                        for (acc, p_t) in sweep.iter_mut().zip(&swept) {
-                            acc.add(&counts(&p_t.narrow(0, k as i64, 1), h));
+                        for ((acc, views), p_t) in sweep.iter_mut().zip(&mut sweep_by_view).zip(&swept) {
+                            let c = counts(&p_t.narrow(0, k as i64, 1), h);
+                            acc.add(&c);
+                            views.add(&data.val_view[i], &c);
                         }
                         any_human = true;
                     }
                 }
             }
         });
+        let whole_by_threshold: Vec<(f64, f64)> = if any_human {
+            SWEEP_THRESHOLDS.iter().zip(&sweep).map(|(&t, acc)| (t, acc.metrics().miou)).collect()
+        } else {
+            Vec::new()
+        };
+        // The views at the selection's threshold: 0.5, or the sweep's best with `--best-by swept`.
+        let by_view = match (self.cfg.best_by, rows::best_of_sweep(&whole_by_threshold)) {
+            (BestBy::Swept, Some(i)) => sweep_by_view[i].mious(),
+            _ => by_view.mious(),
+        };
         Validation {
             loss: loss_sum / n.max(1) as f64,
             teacher: teacher.metrics(),
             human: any_human.then(|| human.metrics()),
             detector: (any_human && boxsup).then(|| detector.metrics()),
-            by_view: by_view.mious(),
-            whole_by_threshold: if any_human {
-                SWEEP_THRESHOLDS.iter().zip(&sweep).map(|(&t, acc)| (t, acc.metrics().miou)).collect()
-            } else {
-                Vec::new()
-            },
+            by_view,
+            whole_by_threshold,
         }
     }
 

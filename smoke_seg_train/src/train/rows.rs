@@ -39,22 +39,30 @@ fn terms_with_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<(String,
 impl EpochRow {
     /// The best (threshold, mIoU) of the threshold sweep (the lowest threshold among equals).
     pub fn best_swept(&self) -> Option<(f64, f64)> {
-        self.val_whole_by_threshold.iter().copied().fold(None, |best, (t, m)| match best {
-            Some((_, bm)) if bm >= m => best,
-            _ => Some((t, m)),
-        })
+        best_of_sweep(&self.val_whole_by_threshold).map(|i| self.val_whole_by_threshold[i])
     }
 
     /// The validation score that picks the best epoch: mIoU against human masks when given
     /// (for a box-supervised run, of the mask inside the boxes or of the whole prediction, as
-    /// `best_by` says), else against the teacher's.
+    /// `best_by` says; the sweep's best with `Swept`), else against the teacher's.
     pub fn score(&self, best_by: BestBy) -> f64 {
+        let whole = || self.val_detector.as_ref().or(self.val_human.as_ref()).map(|m| m.miou);
         let human = match best_by {
-            BestBy::Detector => self.val_detector.as_ref().or(self.val_human.as_ref()),
-            BestBy::Teacher => self.val_human.as_ref(),
+            BestBy::Detector => whole(),
+            BestBy::Teacher => self.val_human.as_ref().map(|m| m.miou),
+            BestBy::Swept => self.best_swept().map(|(_, m)| m).or_else(whole),
         };
-        human.map(|m| m.miou).unwrap_or(self.val_teacher.miou)
+        human.unwrap_or(self.val_teacher.miou)
     }
+}
+
+/// The index of the best mIoU in a sweep of (threshold, mIoU), the first (lowest threshold) among
+/// equals.
+pub(super) fn best_of_sweep(sweep: &[(f64, f64)]) -> Option<usize> {
+    (0..sweep.len()).fold(None, |best, i| match best {
+        Some(b) if sweep[b].1 >= sweep[i].1 => best,
+        _ => Some(i),
+    })
 }
 
 /// `per_view.csv`: each epoch's selection mIoU on each validation view, then the views' mean and
@@ -182,6 +190,16 @@ mod tests {
         // the best, the lowest threshold among equals
         assert_eq!(new.best_swept(), Some((0.2, 0.12)));
         assert_eq!(old.best_swept(), None);
+        // what picks the best epoch: the sweep's best with Swept, the 0.5 figure otherwise, and
+        // the 0.5 figure for a row without a sweep
+        let at_half = crate::metrics::Metrics { miou: 0.02, ..Default::default() };
+        let new = EpochRow { val_human: Some(at_half.clone()), ..new };
+        assert_eq!(
+            (new.score(BestBy::Swept), new.score(BestBy::Teacher), new.score(BestBy::Detector)),
+            (0.12, 0.02, 0.02)
+        );
+        let old_half = EpochRow { val_human: Some(at_half), ..old.clone() };
+        assert_eq!(old_half.score(BestBy::Swept), 0.02);
         let rows = [old.clone(), new.clone()];
         assert!(has_sweep(&rows) && !has_sweep(std::slice::from_ref(&old)));
         let header = csv_header(&old, true);
