@@ -108,6 +108,11 @@ pub struct Validation {
 /// selection's): a network trained from scratch places smoke below 0.5 for its first hours.
 pub const SWEEP_THRESHOLDS: [f64; 5] = [0.1, 0.2, 0.3, 0.4, 0.5];
 
+/// Where the selection's threshold, 0.5, sits in [`SWEEP_THRESHOLDS`]: its mask and counts are
+/// the sweep's, computed once.
+const SELECTION: usize = SWEEP_THRESHOLDS.len() - 1;
+const _: () = assert!(SWEEP_THRESHOLDS[SELECTION] == 0.5, "the sweep ends at the selection's 0.5");
+
 /// What turns a chunk of draws into batches: crop, augmentation and stacking (one batch per
 /// image size in the chunk). Shared read-only with the prefetch thread.
 #[derive(Clone, Copy)]
@@ -611,7 +616,6 @@ impl Trainer {
         let mut teacher = MetricsAcc::default();
         let mut human = MetricsAcc::default();
         let mut detector = MetricsAcc::default();
-        let mut by_view = crate::metrics::ByView::default();
         let mut sweep = vec![MetricsAcc::default(); SWEEP_THRESHOLDS.len()];
         let mut sweep_by_view = vec![crate::metrics::ByView::default(); SWEEP_THRESHOLDS.len()];
         let mut any_human = false;
@@ -628,26 +632,25 @@ impl Trainer {
                 let size = b.images.size();
                 let logit = out.logit.upsample_bilinear2d([size[2], size[3]], false, None, None).to_device(Device::Cpu);
                 let above = |t: f64| logit.gt((t / (1.0 - t)).ln()).to_kind(Kind::Float);
-                let pred = above(0.5);
                 let swept: Vec<Tensor> = SWEEP_THRESHOLDS.iter().map(|&t| above(t)).collect();
                 for (k, i) in range.enumerate() {
-                    let p = pred.narrow(0, k as i64, 1);
+                    let p = swept[SELECTION].narrow(0, k as i64, 1);
                     teacher.add(&counts(&p, &b.masks.narrow(0, k as i64, 1)));
                     // A box-supervised network is a teacher: what counts is its mask inside the
                     // boxes (and, as a detector, its whole prediction).
                     if let Some(h) = &data.val_human[i] {
-                        let whole = counts(&p, h);
+                        let by_threshold: Vec<Counts> =
+                            swept.iter().map(|p_t| counts(&p_t.narrow(0, k as i64, 1), h)).collect();
+                        let whole = by_threshold[SELECTION];
                         if boxsup {
                             detector.add(&whole);
                             human.add(&counts(&(&p * b.masks.narrow(0, k as i64, 1)), h));
                         } else {
                             human.add(&whole);
                         }
-                        by_view.add(&data.val_view[i], &whole);
-                        for ((acc, views), p_t) in sweep.iter_mut().zip(&mut sweep_by_view).zip(&swept) {
-                            let c = counts(&p_t.narrow(0, k as i64, 1), h);
-                            acc.add(&c);
-                            views.add(&data.val_view[i], &c);
+                        for ((acc, views), c) in sweep.iter_mut().zip(&mut sweep_by_view).zip(&by_threshold) {
+                            acc.add(c);
+                            views.add(&data.val_view[i], c);
                         }
                         any_human = true;
                     }
@@ -660,16 +663,16 @@ impl Trainer {
             Vec::new()
         };
         // The views at the selection's threshold: 0.5, or the sweep's best with `--best-by swept`.
-        let by_view = match (self.cfg.best_by, rows::best_of_sweep(&whole_by_threshold)) {
-            (BestBy::Swept, Some(i)) => sweep_by_view[i].mious(),
-            _ => by_view.mious(),
+        let at = match (self.cfg.best_by, rows::best_of_sweep(&whole_by_threshold)) {
+            (BestBy::Swept, Some(i)) => i,
+            _ => SELECTION,
         };
         Validation {
             loss: loss_sum / n.max(1) as f64,
             teacher: teacher.metrics(),
             human: any_human.then(|| human.metrics()),
             detector: (any_human && boxsup).then(|| detector.metrics()),
-            by_view,
+            by_view: sweep_by_view[at].mious(),
             whole_by_threshold,
         }
     }
