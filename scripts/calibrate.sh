@@ -38,11 +38,15 @@ eval_rm_smokeless() {
     --smokeless-figlib "$DATA/figlib/20180728_FIRE_rm-w-mobo-c" --size 576x864 --json "$2"
 }
 
-# eval_figlib MODEL JSON DIR [FLAGS...]: MODEL on the FIgLib frames with human masks (12, scenes
-# never trained on; their index written to DIR/index_figlib.csv), 480x640, into JSON.
+# figlib_index FILE: the masks set's index cut to its FIgLib frames (12, scenes never trained on).
+figlib_index() {
+  { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$1"
+}
+
+# eval_figlib MODEL JSON INDEX [FLAGS...]: MODEL on the frames of INDEX (figlib_index's) with their
+# human masks, 480x640, into JSON.
 eval_figlib() {
-  local model="$1" json="$2" dir="$3"; shift 3
-  { head -n 1 "$DATA/masks/index.csv"; grep ',figlib,' "$DATA/masks/index.csv"; } > "$dir/index_figlib.csv"
+  local model="$1" json="$2" index="$3"; shift 3
   $BIN eval --model "$model" "$@" --images "$DATA/masks/images" --masks "$DATA/masks/masks" \
-    --index "$dir/index_figlib.csv" --size 480x640 --json "$json"
+    --index "$index" --size 480x640 --json "$json"
 }

@@ -71,7 +71,8 @@ if [[ $STAGE == ship ]]; then
   "$BIN" export --checkpoint "$S/best.safetensors" --out "$S/model.onnx"
   calibrate "$S" 0.5 0.4 0.3 0.2 0.15 0.1
   eval_rm_smokeless "$S/model_calibrated.onnx" "$S/eval_rm_smokeless.json" > /dev/null
-  eval_figlib "$S/model_calibrated.onnx" "$S/eval_figlib.json" "$S" > /dev/null
+  figlib_index "$S/index_figlib.csv"
+  eval_figlib "$S/model_calibrated.onnx" "$S/eval_figlib.json" "$S/index_figlib.csv" > /dev/null
   "$BIN" quantize --model "$S/model_calibrated.onnx" --out "$S/model_int8.onnx" \
     --calibration "$DATA/figlib/20190925_FIRE_wc-s-mobo-c" --calibration-images 24 --reduce-range --fp32-tail 8
   eval_validation "$S/model_int8.onnx" "$S/split.json" "$S/eval_int8.json" --compare-to "$S/model_calibrated.onnx" > /dev/null

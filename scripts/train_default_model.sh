@@ -151,9 +151,10 @@ PY
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'mIoU', round(r['miou'],4), {k: round(v['miou'],4) for k,v in r['per_source'].items()}, 'agreement', a.get('mean_iou'))" "$S/eval_${m%%:*}.json" "${m%%:*}"
   done
   # The FIgLib frames with human masks (12, scenes never trained on), apart.
+  figlib_index "$S/index_figlib.csv"
   for m in "${builds[@]}"; do
     compare=(); [[ ${m%%:*} == fp32 ]] || compare=(--compare-to models/lite0_fpn_smoke.onnx)
-    [[ -f $S/eval_figlib_${m%%:*}.json ]] || eval_figlib "${m#*:}" "$S/eval_figlib_${m%%:*}.json" "$S" "${compare[@]}" > /dev/null
+    [[ -f $S/eval_figlib_${m%%:*}.json ]] || eval_figlib "${m#*:}" "$S/eval_figlib_${m%%:*}.json" "$S/index_figlib.csv" "${compare[@]}" > /dev/null
     python3 -c "import json,sys; r=json.load(open(sys.argv[1])); a=r.get('agreement') or {}; print(sys.argv[2], 'FIgLib mIoU', round(r['miou'],4), r['n_images'], 'images, agreement', a.get('mean_iou'))" "$S/eval_figlib_${m%%:*}.json" "${m%%:*}"
   done
   # The rm scene's smokeless frames (40, never trained on): the false-positive rate of each build.
