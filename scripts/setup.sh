@@ -19,12 +19,18 @@
 # network-namespace DDS tests) when they are missing.
 #
 #   scripts/setup.sh        everything (make test, training)
+#   scripts/setup.sh native what the build needs (Debian packages, libtorch, ONNX Runtime);
+#                           `peers` is the rest (the Python environments, the ImageNet weights,
+#                           the colcon build), which `make test` runs beside the cargo build
 #   scripts/setup.sh demo   only what `make demo` needs: cmake and nasm (the node's build) and
 #                           ONNX Runtime; `tools` is the first half, `ort` the second (the demo
 #                           downloads ONNX Runtime while cargo compiles)
 set -euo pipefail
 MODE="${1:-all}"
-case "$MODE" in all|demo|tools|ort) ;; *) echo "setup.sh: unknown mode '$MODE' (all, demo, tools or ort)" >&2; exit 2 ;; esac
+case "$MODE" in all|native|peers|demo|tools|ort) ;; *) echo "setup.sh: unknown mode '$MODE' (all, native, peers, demo, tools or ort)" >&2; exit 2 ;; esac
+# all = native + peers; native: the test build's Debian packages and libtorch beside the demo's
+full_native=0
+case "$MODE" in all|native) full_native=1 ;; esac
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cache="$root/.cache"
 dl="$cache/dl"
@@ -51,7 +57,7 @@ fetch_wheel() {
 
 # --- Debian packages -------------------------------------------------------------------------
 need_apt=()
-if [ "$MODE" = all ]; then
+if [ "$full_native" = 1 ]; then
   command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
   command -v unshare >/dev/null 2>&1 || need_apt+=(util-linux)
   # DDS-Security (cargo feature `security`, built by the tests): OpenSSL's headers, and openssl
@@ -62,7 +68,7 @@ if [ "$MODE" = all ]; then
 fi
 # libjpeg-turbo (scaled JPEG decoding in smoke_seg_infer) is built from the turbojpeg-sys crate's
 # bundled source: cmake, and nasm for its SIMD code
-if [ "$MODE" != ort ]; then
+if [ "$MODE" != ort ] && [ "$MODE" != peers ]; then
   command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
   command -v nasm >/dev/null 2>&1 || need_apt+=(nasm)
 fi
@@ -75,7 +81,7 @@ fi
 
 # --- libtorch ----------------------------------------------------------------------------------
 lt="$cache/libtorch"
-if [ "$MODE" = all ] && [ ! -f "$lt/.complete-$TORCH_VERSION" ]; then
+if [ "$full_native" = 1 ] && [ ! -f "$lt/.complete-$TORCH_VERSION" ]; then
   whl="$(fetch_wheel torch "$TORCH_VERSION")"
   rt="$(fetch_wheel nvidia-cuda-runtime "$CUDA_RUNTIME_VERSION")"
   cupti="$(fetch_wheel nvidia-cuda-cupti "$CUDA_CUPTI_VERSION")"
@@ -114,7 +120,7 @@ fi
 # wheel pins (its METADATA) into .cache/nvidia/, where libtorch's rpath ($ORIGIN/../../nvidia/...)
 # looks. About 3 GB; smoke_seg_train's build.rs then links libtorch_cuda.so. Without them
 # `--device cuda` is refused with this fix.
-if [ "$MODE" = all ] && [ "${SMOKE_SEG_CUDA:-0}" = 1 ] && [ ! -f "$lt/.complete-cuda-$TORCH_VERSION" ]; then
+if [ "$full_native" = 1 ] && [ "${SMOKE_SEG_CUDA:-0}" = 1 ] && [ ! -f "$lt/.complete-cuda-$TORCH_VERSION" ]; then
   whl="$(fetch_wheel torch "$TORCH_VERSION")"
   mapfile -t cuda_reqs < <("$PY" - "$whl" <<'PYEOF'
 import sys, zipfile, re
@@ -158,7 +164,7 @@ fi
 
 # --- ONNX Runtime --------------------------------------------------------------------------------
 ort="$cache/onnxruntime"
-if [ ! -f "$ort/libonnxruntime.so.$ORT_VERSION" ]; then
+if [ "$MODE" != peers ] && [ ! -f "$ort/libonnxruntime.so.$ORT_VERSION" ]; then
   whl="$(fetch_wheel onnxruntime "$ORT_VERSION")"
   log "unpacking libonnxruntime.so.$ORT_VERSION into $ort"
   mkdir -p "$ort"
@@ -173,7 +179,10 @@ os.replace(os.path.join(out, ".tmp.so"), os.path.join(out, f"libonnxruntime.so.{
 PYEOF
 fi
 
-if [ "$MODE" != all ]; then
+if [ "$MODE" = native ]; then
+  log "ready to build: LIBTORCH=$lt, ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION"
+  exit 0
+elif [ "$MODE" != all ] && [ "$MODE" != peers ]; then
   log "ready for the demo: ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION"
   exit 0
 fi
@@ -211,4 +220,8 @@ done
 # --- Interface packages, colcon-built (smoke_seg_msgs; a test-only vision_msgs) ------------------
 PYTHON="$PY" "$root/scripts/build_interfaces.sh"
 
-log "ready: LIBTORCH=$lt, ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION, Python=$venv/bin/python"
+if [ "$MODE" = peers ]; then
+  log "ready: Python=$venv/bin/python, the ImageNet weights and the colcon build"
+else
+  log "ready: LIBTORCH=$lt, ONNX Runtime=$ort/libonnxruntime.so.$ORT_VERSION, Python=$venv/bin/python"
+fi

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # `make test`'s last step: every test, then a table of the slowest tests and their seconds.
 # The binaries the tests run were built by `make test-build` (the same feature set as this
-# `cargo test`), so cargo compiles nothing here: the log's "Compiling" count is printed to show it.
+# `cargo test`, and the same RUSTC_WORKSPACE_WRAPPER, the Makefile's linting compiler), so cargo
+# compiles nothing here: the log's "Compiling" count is printed to show it. Run alone, without
+# that variable, cargo first recompiles the workspace's crates.
 # Per-test seconds come from libtest's --report-time, which stable Rust gives only to a test
 # binary that runs with RUSTC_BOOTSTRAP=1: it is set through cargo's runner for the test
 # executables alone, so the compiler and cargo's fingerprints never see it.
@@ -15,6 +17,7 @@ host="$(rustc -vV | sed -n 's/^host: //p')"
 runner_var="CARGO_TARGET_$(echo "$host" | tr 'a-z-' 'A-Z_')_RUNNER"
 export "$runner_var"="env RUSTC_BOOTSTRAP=1"
 started=$(date +%s)
+[ -n "${RUSTC_WORKSPACE_WRAPPER:-}" ] || echo "test.sh: RUSTC_WORKSPACE_WRAPPER is unset (make test sets it): the workspace's crates are compiled again" >&2
 run_tests() {
   local rc=0
   "$CARGO" test --workspace --no-fail-fast --lib --bins --tests -- -Z unstable-options --report-time || rc=1

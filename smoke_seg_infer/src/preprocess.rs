@@ -101,13 +101,8 @@ fn enlarge(px: &Pixels<'_>, height: usize, width: usize, scale: [f32; 3], shift:
 /// convolution with its bilinear filter, which widens with the reduction), then the
 /// normalisation. Padded rows are packed first.
 fn reduce(px: &Pixels<'_>, height: usize, width: usize, scale: [f32; 3], shift: [f32; 3]) -> Array4<f32> {
-    use fast_image_resize::{images::Image, images::ImageRef, FilterType, PixelType, ResizeAlg, ResizeOptions};
+    use fast_image_resize::pixels;
     let bpp = px.format.bytes_per_pixel();
-    let pixel_type = match bpp {
-        1 => PixelType::U8,
-        3 => PixelType::U8x3,
-        _ => PixelType::U8x4,
-    };
     let row = px.width * bpp;
     let packed;
     let data: &[u8] = if px.stride == row {
@@ -118,25 +113,52 @@ fn reduce(px: &Pixels<'_>, height: usize, width: usize, scale: [f32; 3], shift: 
             .collect::<Vec<u8>>();
         &packed
     };
-    let mut dst = Image::new(width as u32, height as u32, pixel_type);
-    let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear)).use_alpha(false);
-    let resized = ImageRef::new(px.width as u32, px.height as u32, data, pixel_type)
-        .map_err(|e| e.to_string())
-        .and_then(|src| fast_image_resize::Resizer::new().resize(&src, &mut dst, &options).map_err(|e| e.to_string()));
-    if resized.is_err() {
+    let (from, to) = ((px.width as u32, px.height as u32), (width as u32, height as u32));
+    let resized = match bpp {
+        1 => resize_as::<pixels::U8>(data, from, to),
+        3 => resize_as::<pixels::U8x3>(data, from, to),
+        _ => resize_as::<pixels::U8x4>(data, from, to),
+    };
+    let Ok(resized) = resized else {
         // Decoding guarantees a non-empty buffer of the stated layout, so this does not
         // happen; if it did, the bilinear path still gives the model an input.
         return enlarge(px, height, width, scale, shift);
-    }
+    };
     let small = Pixels {
         width,
         height,
         stride: width * bpp,
         format: px.format,
-        data: std::borrow::Cow::Owned(dst.into_vec()),
+        data: std::borrow::Cow::Owned(resized),
         frame_size: (width, height),
     };
     normalise(&small, scale, shift)
+}
+
+/// `data` (`from` = width x height pixels of type `P`, packed rows) resampled to `to` by
+/// fast_image_resize's convolution with its bilinear filter, for the one pixel type `P`. Its
+/// untyped `Resizer::resize` dispatches over all thirteen pixel types, and their SIMD
+/// convolutions, monomorphised here, made most of this crate's build time (1.47 M LLVM lines,
+/// 59 % of them in the resizer's functions).
+fn resize_as<P: fast_image_resize::PixelTrait>(
+    data: &[u8],
+    from: (u32, u32),
+    to: (u32, u32),
+) -> Result<Vec<u8>, String> {
+    use fast_image_resize::images::{Image, ImageRef};
+    use fast_image_resize::{FilterType, IntoImageView, IntoImageViewMut, ResizeAlg, ResizeOptions};
+    let src = ImageRef::new(from.0, from.1, data, P::pixel_type()).map_err(|e| e.to_string())?;
+    let mut dst = Image::new(to.0, to.1, P::pixel_type());
+    let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::Bilinear)).use_alpha(false);
+    {
+        let (Some(src_view), Some(mut dst_view)) = (src.image_view::<P>(), dst.image_view_mut::<P>()) else {
+            return Err("the source and destination pixel types differ".to_string());
+        };
+        fast_image_resize::Resizer::new()
+            .resize_typed(&src_view, &mut dst_view, &options)
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(dst.into_vec())
 }
 
 /// An RGB image (row-major `width` x `height` x 3 bytes) normalised with the ImageNet mean and

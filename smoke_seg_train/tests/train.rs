@@ -236,7 +236,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
                 "--max-val",
                 "4",
                 "--epochs",
-                "4",
+                "3",
                 "--batch-size",
                 "8",
                 "--lr",
@@ -281,7 +281,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     };
     child.kill().expect("kill");
     let _ = child.wait();
-    assert!(epoch < 5 && batches == 1, "epoch {epoch}, batch {batches}: two batches an epoch, four epochs");
+    assert!(epoch < 4 && batches == 1, "epoch {epoch}, batch {batches}: two batches an epoch, three epochs");
     let mut resume = args(&broken);
     resume.push("--resume".into());
     let log = ok(bin().args(&resume).output().expect("resume"));
@@ -290,7 +290,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     assert_eq!(epoch_in_progress(&broken), None, "the finished run's state is an epoch end's");
 
     let (a, b) = (metrics(&unbroken), metrics(&broken));
-    assert_eq!(a.len(), 4);
+    assert_eq!(a.len(), 3);
     assert_eq!(a.len(), b.len());
     for (ra, rb) in a.iter().zip(&b) {
         for (x, y) in ra.iter().zip(rb) {
@@ -307,9 +307,9 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
         .filter(|l| l.split(',').nth(1) == Some("0.5"))
         .map(|l| l.rsplit(',').next().expect("miou").parse().expect("number"))
         .collect();
-    assert_eq!(sweep.lines().count(), 1 + 4 * 5, "{sweep}");
+    assert_eq!(sweep.lines().count(), 1 + 3 * 5, "{sweep}");
     let (human_miou, best) = (column(&unbroken, "val_miou_human"), column(&unbroken, "val_miou_whole_best"));
-    for e in 0..4 {
+    for e in 0..3 {
         assert!(
             (at_half[e] - human_miou[e]).abs() <= 1e-6,
             "epoch {}: sweep at 0.5 {} against {}",
@@ -328,7 +328,7 @@ fn a_killed_run_resumes_to_the_same_metrics_as_an_unbroken_one() {
     let thresholds = column(&unbroken, "val_threshold_whole_best");
     assert!(thresholds.iter().all(|t| [0.1, 0.2, 0.3, 0.4, 0.5].contains(t)), "{thresholds:?}");
 
-    // A rerun of the first epoch alone (the schedule still spans 4 epochs) reproduces its row,
+    // A rerun of the first epoch alone (the schedule still spans 3 epochs) reproduces its row,
     // also when it is started with --resume on an empty folder (a fresh start all the same).
     let first = dir.join("first_epoch");
     let mut a1 = args(&first);

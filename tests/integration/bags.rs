@@ -293,16 +293,24 @@ fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Op
     Ok(Some((report, std::fs::read_to_string(&log).context("node log")?)))
 }
 
+/// The node is latest-wins (a frame that arrives while the previous one waits replaces it), so
+/// the bag is played at a pace the node keeps on a loaded CI machine: its 8 frames, a minute
+/// apart, 3 s apart at rate 20. At rate 60 (1 s apart), a CI run with a neighbouring test busy
+/// on both cores answered 6 of 8 (the node was still on the frame before).
 #[test]
 fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
     let model = untrained_model()?;
     let node_args = format!("-p model_path:={} -p input_qos:=reliable -p input_depth:=10", model.display());
-    let Some((report, _)) = play_session("play_live", "figlib_rm_raw_bgr8", &node_args, "60")? else {
+    let Some((report, log)) = play_session("play_live", "figlib_rm_raw_bgr8", &node_args, "20")? else {
         return Ok(());
     };
     assert_eq!(report["play_exit"], 0, "{report}");
     assert!(report["play_output"].as_str().unwrap_or_default().contains("published 8 messages"), "{report}");
-    assert_eq!(report["masks"].as_array().map(Vec::len), Some(8), "the node answered every played frame: {report}");
+    assert_eq!(
+        report["masks"].as_array().map(Vec::len),
+        Some(8),
+        "the node answered every played frame: {report}\nnode log:\n{log}"
+    );
     Ok(())
 }
 

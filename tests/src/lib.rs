@@ -82,36 +82,36 @@ pub fn scratch_dir(name: &str) -> Result<PathBuf> {
     Ok(dir)
 }
 
-/// The command that builds every binary the integration tests run, with the feature set
-/// `cargo test --workspace` uses (`--tests`: the dev-dependencies' features too), so that the
-/// dependencies are compiled once for both. `make test` runs it before `cargo test`.
-pub const BUILD_BINS: &str = "cargo build --workspace --bins --tests --examples";
-
-/// The command that builds the DDS-Security twins (`make test` runs it too).
-pub const BUILD_SECURED: &str =
-    "cargo build --workspace --features smoke_seg_node/security --bin smoke_seg_node_secured --bin smoke_seg_secured";
+/// The command that builds every binary the tests run, with the feature set `cargo test
+/// --workspace` uses (the dev-dependencies' features too), so that the dependencies are compiled
+/// once for both, and the DDS-Security twins; with the Makefile's linting compiler, which
+/// `cargo test` must have too (`make test` runs both).
+pub const BUILD_BINS: &str = "make test-build";
 
 /// `target/debug/<bin>`, built beforehand by [`BUILD_BINS`] (the tests build
 /// nothing themselves: a nested `cargo build -p package` unifies features differently from the
 /// workspace build and recompiled dependencies down to libtorch's). Fails with the command when
 /// the binary is missing or older than a source it is built from.
 pub fn cargo_bin(bin: &str) -> Result<PathBuf> {
-    built_bin(bin, BUILD_BINS)
+    built_bin(bin)
 }
 
 /// The DDS-Security twin `<bin>_secured` of `smoke_seg_node` (`--features security`), built
-/// beforehand by [`BUILD_SECURED`] into the workspace's target directory.
+/// beforehand by [`BUILD_BINS`] into the workspace's target directory.
 pub fn secured_bin(bin: &str) -> Result<PathBuf> {
-    built_bin(&format!("{bin}_secured"), BUILD_SECURED)
+    built_bin(&format!("{bin}_secured"))
 }
 
-fn built_bin(bin: &str, build: &str) -> Result<PathBuf> {
+fn built_bin(bin: &str) -> Result<PathBuf> {
     let path = repo_root().join("target/debug").join(bin);
     let built = std::fs::metadata(&path).and_then(|m| m.modified()).map_err(|_| {
-        anyhow::anyhow!("{} is missing: build the test binaries first with `{build}` (make test does)", path.display())
+        anyhow::anyhow!(
+            "{} is missing: build the test binaries first with `{BUILD_BINS}` (make test does)",
+            path.display()
+        )
     })?;
     if let Some(newer) = newer_source(&path, built) {
-        bail!("{} is older than {}: rebuild it with `{build}` (make test does)", path.display(), newer.display());
+        bail!("{} is older than {}: rebuild it with `{BUILD_BINS}` (make test does)", path.display(), newer.display());
     }
     Ok(path)
 }
