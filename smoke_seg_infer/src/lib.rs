@@ -9,7 +9,8 @@
 //! * [`encodings`]: raw image encodings (YUV, Bayer, 16-bit) converted as OpenCV does.
 //! * [`preprocess`]: pixels to the normalised model input.
 //! * [`postprocess`]: probabilities to mask, regions and plume base.
-//! * [`temporal`]: tracks of regions across frames, k-of-n confirmation and the alert.
+//! * [`scenery`]: where a camera's detections habitually are, and when its view moved.
+//! * [`temporal`]: tracks of regions across frames, k-of-n confirmation, novelty and the alert.
 //! * [`overlay`]: the mask tinted over the image, boxes drawn.
 //! * [`sheet`]: contact sheets (tiles with captions) and bitmap text.
 
@@ -22,6 +23,7 @@ pub mod postprocess;
 pub mod preprocess;
 pub mod runtime;
 pub mod sheet;
+pub mod scenery;
 pub mod temporal;
 
 pub use model::{ModelError, ModelInfo, SmokeModel};

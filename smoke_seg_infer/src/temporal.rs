@@ -6,17 +6,25 @@
 //! keeps its track, the parts of a plume that splits continue the same track, and a region that
 //! touches two tracks merges them into the older one.
 //!
-//! A track is *confirmed* once it was seen in at least `k` of the last `n` processed frames. A
-//! confirmed track *raises* the alert when its score (the mean of its regions' peak
-//! probabilities over its last `n` sightings) reaches `min_score` and, with `require_change`,
-//! when it is new: a track that was there from the first `n` frames counts only once it has
-//! grown [`GROWTH`] times or moved by its own size (a fixed camera's scenery does neither).
-//! Once raised, the alert holds while its track is seen and clears only after `clear_after_s`
-//! seconds (of message time) without a detection continuing it.
+//! A track is *confirmed* once it was seen in at least `k` of the last `n` processed frames. Each
+//! sighting is *novel* when at least `min_novelty` of the cells its regions cover lie outside the
+//! habitual places of the camera's [`SceneryMemory`] (the decayed record of where detections
+//! occurred over the last `scenery_window_s` seconds of message time; see [`crate::scenery`]). A
+//! confirmed track *raises* the alert when `k` of its last `n` sightings were novel and its score
+//! (the mean of its regions' peak probabilities over its last `n` sightings) reaches `min_score`.
+//! So scenery that the detector finds again and again on one view, with lapses and jitter, does
+//! not raise it, and neither does what is in view when the memory starts, until it grows out of
+//! its cells; a plume that rises over a habitually hazy place does, its growth being novel cells.
+//! Once raised, the alert holds while its track is seen and still reaches new cells (any
+//! sighting with a cell outside the habitual places); it clears after `clear_after_s` seconds of
+//! message time without a detection continuing its track, or with the track only on habitual
+//! cells (a region that became scenery without growing). `scenery_window_s` 0 turns the memory
+//! off: every sighting is novel.
 
 use std::collections::VecDeque;
 
 use crate::postprocess::Region;
+use crate::scenery::{BBox, FrameGeometry, SceneryMemory};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TemporalConfig {
@@ -27,32 +35,38 @@ pub struct TemporalConfig {
     /// Overlap of the dilated boxes (intersection over the smaller box) for a region to continue
     /// a track.
     pub min_overlap: f32,
-    /// Seconds of message time without a continuing detection after which a raised alert clears.
+    /// Seconds of message time without a continuing detection, or with the alerting track on
+    /// habitual cells only, after which a raised alert clears.
     pub clear_after_s: f64,
     /// A confirmed track raises the alert only when its score reaches this.
     pub min_score: f32,
-    /// Tracks present from the first `n` frames raise the alert only once they grow or move.
-    pub require_change: bool,
+    /// Time constant of the scenery memory, seconds of message time; 0: no memory.
+    pub scenery_window_s: f64,
+    /// Share of the memory's frames from which a cell is habitual.
+    pub habit: f32,
+    /// Share of a sighting's cells outside the habitual places for it to be novel.
+    pub min_novelty: f32,
 }
 
-/// The node's defaults (its parameter table says the same, and a test keeps them equal):
-/// `alert_min_score` 0.85 and `alert_require_change` off are chosen from the sweep in
-/// `docs/alerts.md`.
+/// The node's defaults (its parameter table says the same, and a test keeps them equal); why
+/// these values: `docs/alerts.md`.
 impl Default for TemporalConfig {
     fn default() -> Self {
-        TemporalConfig { k: 3, n: 5, min_overlap: 0.1, clear_after_s: 300.0, min_score: 0.85, require_change: false }
+        TemporalConfig {
+            k: 3,
+            n: 5,
+            min_overlap: 0.1,
+            clear_after_s: 300.0,
+            min_score: 0.85,
+            scenery_window_s: 1800.0,
+            habit: 0.5,
+            min_novelty: 0.5,
+        }
     }
 }
 
 /// Each side of a box is pushed out by this fraction of the box's larger side for association.
 pub const DILATION: f32 = 0.25;
-/// With `require_change`, a track from the first frames is new once its area reaches this
-/// multiple of its area when first seen...
-pub const GROWTH: f32 = 2.0;
-/// ...or its box centre has moved by this multiple of its first box's larger side.
-pub const MOVED: f32 = 1.0;
-
-type BBox = (u32, u32, u32, u32);
 
 /// One followed region (or group of regions: a plume that split).
 #[derive(Clone, Debug, PartialEq)]
@@ -64,6 +78,8 @@ pub struct Track {
     pub last_bbox: BBox,
     /// Bit i set: seen i frames ago (bit 0: this frame).
     pub history: u64,
+    /// Bit i set: seen, and novel, i frames ago.
+    pub novel_history: u64,
     pub frames_seen: u32,
     pub first_seen_ns: i64,
     pub last_seen_ns: i64,
@@ -74,13 +90,13 @@ pub struct Track {
     /// Summed area fraction of its regions when first seen and when last seen.
     pub start_area: f32,
     pub area: f32,
-    pub start_bbox: BBox,
-    /// First seen within the filter's first `n` frames.
-    pub from_start: bool,
-    /// It has grown or moved since (latched).
-    pub changed: bool,
-    /// It raised the alert (latched until the track ends).
+    /// Memory cells its regions covered when last seen, and how many of them were not habitual.
+    pub cells: u32,
+    pub novel_cells: u32,
+    /// It raised the alert (until it clears).
     pub raised: bool,
+    /// When it last reached a cell outside the habitual places (ns; while raised).
+    pub live_ns: i64,
 }
 
 impl Track {
@@ -90,6 +106,15 @@ impl Track {
             0.0
         } else {
             self.peaks.iter().sum::<f32>() / self.peaks.len() as f32
+        }
+    }
+
+    /// Share of the cells its regions covered when last seen that were not habitual.
+    pub fn novelty(&self) -> f32 {
+        if self.cells == 0 {
+            1.0
+        } else {
+            self.novel_cells as f32 / self.cells as f32
         }
     }
 }
@@ -115,9 +140,11 @@ pub struct AlertState {
     pub seconds_since_first_confirmed: f64,
     /// When the active alert was raised (ns); 0 when not active.
     pub since_ns: i64,
-    /// The alerting track: its id, score, area when last seen and when first seen (0 when not active).
+    /// The alerting track: its id, score, novelty when last seen, area when last seen and when
+    /// first seen (0 when not active).
     pub track_id: u32,
     pub confidence: f32,
+    pub novelty: f32,
     pub area_fraction: f32,
     pub start_area_fraction: f32,
 }
@@ -127,8 +154,10 @@ pub struct TemporalFilter {
     cfg: TemporalConfig,
     tracks: Vec<Track>,
     next_id: u32,
-    frames: u64,
     alert_since_ns: Option<i64>,
+    scenery: Option<SceneryMemory>,
+    /// The view's offset in memory cells from where the memory started (from a pose).
+    view_shift: (i32, i32),
 }
 
 fn dilate(b: BBox) -> (f32, f32, f32, f32) {
@@ -154,28 +183,67 @@ fn union(a: BBox, b: BBox) -> BBox {
     (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
 }
 
-fn centre(b: BBox) -> (f32, f32) {
-    ((b.0 + b.2) as f32 / 2.0, (b.1 + b.3) as f32 / 2.0)
-}
-
 impl TemporalFilter {
     pub fn new(cfg: TemporalConfig) -> Self {
-        TemporalFilter { cfg: Self::clamped(cfg), tracks: Vec::new(), next_id: 1, frames: 0, alert_since_ns: None }
+        TemporalFilter {
+            cfg: Self::clamped(cfg),
+            tracks: Vec::new(),
+            next_id: 1,
+            alert_since_ns: None,
+            scenery: None,
+            view_shift: (0, 0),
+        }
     }
 
     fn clamped(cfg: TemporalConfig) -> TemporalConfig {
         let n = cfg.n.clamp(1, 64);
-        TemporalConfig { n, k: cfg.k.clamp(1, n), clear_after_s: cfg.clear_after_s.max(0.0), ..cfg }
+        TemporalConfig {
+            n,
+            k: cfg.k.clamp(1, n),
+            clear_after_s: cfg.clear_after_s.max(0.0),
+            scenery_window_s: cfg.scenery_window_s.max(0.0),
+            ..cfg
+        }
     }
 
-    /// New settings from the next update on; the tracks and their histories carry over.
+    /// New settings from the next update on; the tracks, their histories and the scenery memory
+    /// carry over (a memory turned off is dropped).
     pub fn set_config(&mut self, cfg: TemporalConfig) {
         self.cfg = Self::clamped(cfg);
+        if self.cfg.scenery_window_s == 0.0 {
+            self.scenery = None;
+        }
     }
 
     /// The tracks alive now.
     pub fn tracks(&self) -> &[Track] {
         &self.tracks
+    }
+
+    /// The scenery memory, once a frame has been seen (and the memory is on).
+    pub fn scenery(&self) -> Option<&SceneryMemory> {
+        self.scenery.as_ref()
+    }
+
+    /// The camera moved: the scenery memory starts afresh and the tracks that have not raised
+    /// the alert are dropped (their boxes are of the old view); a raised alert holds until it
+    /// clears as usual.
+    pub fn restart_scenery(&mut self) {
+        self.scenery = None;
+        self.view_shift = (0, 0);
+        self.tracks.retain(|t| t.raised);
+    }
+
+    /// From the next update on, the view is `shift` cells (columns, rows) from the direction
+    /// the scenery memory started in: a camera whose pose is known keeps its memory in world
+    /// directions while it turns.
+    pub fn set_view_shift(&mut self, shift: (i32, i32)) {
+        self.view_shift = shift;
+    }
+
+    /// The view's offset in use.
+    pub fn view_shift(&self) -> (i32, i32) {
+        self.view_shift
     }
 
     fn window(&self) -> u64 {
@@ -208,6 +276,7 @@ impl TemporalFilter {
                 bbox,
                 last_bbox: bbox,
                 history: 0,
+                novel_history: 0,
                 frames_seen: 0,
                 first_seen_ns: stamp_ns,
                 last_seen_ns: stamp_ns,
@@ -215,10 +284,10 @@ impl TemporalFilter {
                 peaks: VecDeque::new(),
                 start_area: 0.0,
                 area: 0.0,
-                start_bbox: bbox,
-                from_start: self.frames < u64::from(self.cfg.n),
-                changed: false,
+                cells: 0,
+                novel_cells: 0,
                 raised: false,
+                live_ns: stamp_ns,
             });
             seen_now.push(false);
             self.next_id = self.next_id.wrapping_add(1).max(1);
@@ -233,45 +302,60 @@ impl TemporalFilter {
             if i < keep {
                 keep -= 1;
             }
-            let t = &mut self.tracks[keep];
-            merged.push((other.id, t.id));
-            t.history |= other.history;
-            t.confirmed |= other.confirmed;
-            t.raised |= other.raised;
-            t.changed |= other.changed;
-            t.from_start &= other.from_start;
-            t.last_seen_ns = t.last_seen_ns.max(other.last_seen_ns);
-            if was_seen {
-                // merged within this frame: its regions so far count as the kept track's
-                let peak = other.peaks.back().copied().unwrap_or_default();
-                if seen_now[keep] {
-                    t.bbox = union(t.bbox, other.bbox);
-                    t.area += other.area;
-                    if let Some(p) = t.peaks.back_mut() {
-                        *p = p.max(peak);
-                    }
-                } else {
-                    (t.bbox, t.area, t.last_seen_ns) = (other.bbox, other.area, stamp_ns);
-                    t.frames_seen += 1;
-                    t.peaks.push_back(peak);
-                    while t.peaks.len() > self.cfg.n as usize {
-                        t.peaks.pop_front();
-                    }
-                }
-                seen_now[keep] = true;
-            }
+            let other_id = other.id;
+            self.absorb(keep, other, was_seen, seen_now[keep], stamp_ns);
+            merged.push((other_id, self.tracks[keep].id));
+            seen_now[keep] |= was_seen;
         }
         keep
     }
 
-    /// Adds one region of this frame to track `i`.
-    fn add_region(&mut self, i: usize, r: &Region, stamp_ns: i64, first_of_frame: bool) {
+    /// Track `keep` takes over `other`'s history; when `other` was seen in this frame, its
+    /// regions so far count as the kept track's.
+    fn absorb(&mut self, keep: usize, other: Track, was_seen: bool, keep_seen: bool, stamp_ns: i64) {
+        let n = self.cfg.n as usize;
+        let t = &mut self.tracks[keep];
+        t.history |= other.history;
+        t.novel_history |= other.novel_history;
+        t.confirmed |= other.confirmed;
+        if other.raised && !t.raised {
+            (t.raised, t.live_ns) = (true, other.live_ns);
+        } else if other.raised {
+            t.live_ns = t.live_ns.max(other.live_ns);
+        }
+        t.last_seen_ns = t.last_seen_ns.max(other.last_seen_ns);
+        if !was_seen {
+            return;
+        }
+        let peak = other.peaks.back().copied().unwrap_or_default();
+        if keep_seen {
+            t.bbox = union(t.bbox, other.bbox);
+            t.area += other.area;
+            t.cells += other.cells;
+            t.novel_cells += other.novel_cells;
+            if let Some(p) = t.peaks.back_mut() {
+                *p = p.max(peak);
+            }
+        } else {
+            (t.bbox, t.area, t.last_seen_ns) = (other.bbox, other.area, stamp_ns);
+            (t.cells, t.novel_cells) = (other.cells, other.novel_cells);
+            t.frames_seen += 1;
+            t.peaks.push_back(peak);
+            while t.peaks.len() > n {
+                t.peaks.pop_front();
+            }
+        }
+    }
+
+    /// Adds one region of this frame to track `i`, with its memory cells (all, not habitual).
+    fn add_region(&mut self, i: usize, r: &Region, cells: (u32, u32), stamp_ns: i64, first_of_frame: bool) {
         let bbox = (r.x0, r.y0, r.x1, r.y1);
         let n = self.cfg.n as usize;
         let t = &mut self.tracks[i];
         if first_of_frame {
             t.bbox = bbox;
             t.area = r.area_fraction;
+            (t.cells, t.novel_cells) = cells;
             t.history |= 1;
             t.frames_seen += 1;
             t.last_seen_ns = stamp_ns;
@@ -282,56 +366,79 @@ impl TemporalFilter {
         } else {
             t.bbox = union(t.bbox, bbox);
             t.area += r.area_fraction;
+            t.cells += cells.0;
+            t.novel_cells += cells.1;
             if let Some(p) = t.peaks.back_mut() {
                 *p = p.max(r.peak);
             }
         }
-        if t.frames_seen == 1 && first_of_frame {
-            t.start_area = r.area_fraction;
-            t.start_bbox = bbox;
-        } else if t.frames_seen == 1 {
+        if t.frames_seen == 1 {
             t.start_area = t.area;
-            t.start_bbox = t.bbox;
         }
     }
 
-    /// After every region of the frame: confirmation, change and the alert rule of each track
+    /// After every region of the frame: confirmation, novelty and the alert rule of each track
     /// seen now.
-    fn judge(&mut self, seen_now: &[bool]) {
+    fn judge(&mut self, seen_now: &[bool], stamp_ns: i64) {
         let window = self.window();
         let cfg = self.cfg;
         for (t, _) in self.tracks.iter_mut().zip(seen_now).filter(|(_, s)| **s) {
             t.confirmed = t.raised || (t.history & window).count_ones() >= cfg.k;
-            let (c0, c1) = (centre(t.start_bbox), centre(t.bbox));
-            let size = (t.start_bbox.2 - t.start_bbox.0).max(t.start_bbox.3 - t.start_bbox.1).max(1) as f32;
-            let moved = (c1.0 - c0.0).hypot(c1.1 - c0.1) >= MOVED * size;
-            t.changed |= (t.start_area > 0.0 && t.area >= GROWTH * t.start_area) || moved;
-            let novel = !cfg.require_change || !t.from_start || t.changed;
-            t.raised |= t.confirmed && t.score() >= cfg.min_score && novel;
+            t.novel_history |= u64::from(t.novelty() >= cfg.min_novelty);
+            if t.raised && t.novelty() > 0.0 {
+                t.live_ns = stamp_ns;
+            }
+            let novel = (t.novel_history & window).count_ones() >= cfg.k;
+            if !t.raised && t.confirmed && novel && t.score() >= cfg.min_score {
+                (t.raised, t.live_ns) = (true, stamp_ns);
+            }
         }
     }
 
-    /// Feeds one processed frame (stamp in nanoseconds, its regions) and returns each region's
-    /// track state (same order) and the alert.
-    pub fn update(&mut self, stamp_ns: i64, regions: &[Region]) -> (Vec<TrackState>, AlertState) {
+    /// Each region's memory cells, all and not habitual (every cell novel without a memory).
+    fn region_cells(&mut self, geometry: FrameGeometry, regions: &[Region]) -> Vec<(u32, u32)> {
+        if self.cfg.scenery_window_s == 0.0 {
+            return vec![(1, 1); regions.len()];
+        }
+        if self.scenery.as_ref().is_some_and(|m| m.geometry() != geometry) {
+            self.restart_scenery();
+        }
+        let memory = self.scenery.get_or_insert_with(|| SceneryMemory::new(geometry));
+        memory.set_shift(self.view_shift);
+        regions.iter().map(|r| memory.novel_cells(&[(r.x0, r.y0, r.x1, r.y1)], self.cfg.habit)).collect()
+    }
+
+    /// Feeds one processed frame (stamp in nanoseconds, its frame and model-input sizes, its
+    /// regions) and returns each region's track state (same order) and the alert.
+    pub fn update(
+        &mut self,
+        stamp_ns: i64,
+        geometry: FrameGeometry,
+        regions: &[Region],
+    ) -> (Vec<TrackState>, AlertState) {
         for t in &mut self.tracks {
             t.history <<= 1;
+            t.novel_history <<= 1;
             t.last_bbox = t.bbox;
         }
+        let cells = self.region_cells(geometry, regions);
         let mut seen_now = vec![false; self.tracks.len()];
         let mut owner = Vec::with_capacity(regions.len());
         let mut merged = Vec::new();
-        for r in regions {
+        for (r, &c) in regions.iter().zip(&cells) {
             let i = self.associate((r.x0, r.y0, r.x1, r.y1), stamp_ns, &mut seen_now, &mut merged);
             let first = !seen_now[i];
-            self.add_region(i, r, stamp_ns, first);
+            self.add_region(i, r, c, stamp_ns, first);
             seen_now[i] = true;
             owner.push(self.tracks[i].id);
         }
-        self.judge(&seen_now);
+        self.judge(&seen_now, stamp_ns);
         let states: Vec<TrackState> = owner.iter().map(|&id| self.state_of(id, &merged, stamp_ns)).collect();
         self.expire(stamp_ns);
-        self.frames += 1;
+        if let Some(memory) = &mut self.scenery {
+            let boxes: Vec<BBox> = regions.iter().map(|r| (r.x0, r.y0, r.x1, r.y1)).collect();
+            memory.observe(stamp_ns, &boxes, self.cfg.scenery_window_s);
+        }
         let alert = self.alert(stamp_ns, regions, &states);
         (states, alert)
     }
@@ -352,11 +459,16 @@ impl TemporalFilter {
         }
     }
 
-    /// Drops the tracks not seen within the window, except raised ones younger than
-    /// `clear_after_s` since last seen.
+    /// Clears the raised tracks that went `clear_after_s` unseen (dropped) or on habitual cells
+    /// only (kept as ordinary tracks), then drops the tracks not seen within the window.
     fn expire(&mut self, stamp_ns: i64) {
         let window = self.window();
         let clear_ns = (self.cfg.clear_after_s * 1e9) as i64;
+        for t in &mut self.tracks {
+            if t.raised && stamp_ns - t.live_ns > clear_ns && stamp_ns - t.last_seen_ns <= clear_ns {
+                t.raised = false;
+            }
+        }
         self.tracks.retain(|t| if t.raised { stamp_ns - t.last_seen_ns <= clear_ns } else { t.history & window != 0 });
     }
 
@@ -376,6 +488,7 @@ impl TemporalFilter {
                 alert.seconds_since_first_confirmed = (stamp_ns - since) as f64 * 1e-9;
                 alert.track_id = t.id;
                 alert.confidence = t.score();
+                alert.novelty = t.novelty();
                 alert.area_fraction = t.area;
                 alert.start_area_fraction = t.start_area;
             }
@@ -390,6 +503,7 @@ mod tests {
     use super::*;
 
     const SEC: i64 = 1_000_000_000;
+    const GEOM: FrameGeometry = FrameGeometry { frame: (1920, 1080), model: (1024, 576) };
 
     fn region_box(x0: u32, y0: u32, w: u32, h: u32, peak: f32) -> Region {
         Region {
@@ -410,8 +524,13 @@ mod tests {
         region_box(x0, y0, 10, 10, 0.9)
     }
 
+    /// The tracking mechanics alone: no scenery memory.
+    fn no_memory() -> TemporalConfig {
+        TemporalConfig { scenery_window_s: 0.0, ..TemporalConfig::default() }
+    }
+
     fn cfg(k: u32, n: u32) -> TemporalConfig {
-        TemporalConfig { k, n, clear_after_s: 0.0, ..TemporalConfig::default() }
+        TemporalConfig { k, n, clear_after_s: 0.0, ..no_memory() }
     }
 
     #[test]
@@ -419,30 +538,30 @@ mod tests {
         let mut f = TemporalFilter::new(cfg(3, 5));
         // frames 0,1: seen; not yet confirmed
         for i in 0..2 {
-            let (s, a) = f.update(i * SEC, &[region(100, 100)]);
+            let (s, a) = f.update(i * SEC, GEOM, &[region(100, 100)]);
             assert!(!s[0].confirmed && !a.active);
         }
         // frame 2: third hit -> confirmed, alert starts
-        let (s, a) = f.update(2 * SEC, &[region(102, 101)]);
+        let (s, a) = f.update(2 * SEC, GEOM, &[region(102, 101)]);
         assert!(s[0].confirmed && a.active && s[0].track_id == 1 && s[0].frames_seen == 3);
         assert_eq!((a.seconds_since_first_confirmed, a.since_ns, a.track_id), (0.0, 2 * SEC, 1));
-        let (_, a) = f.update(3 * SEC, &[region(104, 102)]);
+        let (_, a) = f.update(3 * SEC, GEOM, &[region(104, 102)]);
         assert_eq!(a.seconds_since_first_confirmed, 1.0);
         assert!((a.confidence - 0.9).abs() < 1e-6 && a.area_fraction > 0.0 && a.start_area_fraction > 0.0);
         // a false positive that flickers (every third frame: at most 2 hits in any 5) never confirms
         let mut g = TemporalFilter::new(cfg(3, 5));
         for i in 0..30 {
             let regions = if i % 3 == 0 { vec![region(500, 500)] } else { vec![] };
-            let (_, a) = g.update(i * SEC, &regions);
+            let (_, a) = g.update(i * SEC, GEOM, &regions);
             assert!(!a.active, "frame {i}");
         }
         // with clear_after 0 the alert ends when the confirmed smoke is gone
-        let (_, a) = f.update(4 * SEC, &[]);
+        let (_, a) = f.update(4 * SEC, GEOM, &[]);
         assert!(!a.active && a.seconds_since_first_confirmed == 0.0 && a.since_ns == 0);
         // regions in different places are different tracks
-        let mut h = TemporalFilter::new(TemporalConfig::default());
+        let mut h = TemporalFilter::new(no_memory());
         for i in 0..5 {
-            let (s, a) = h.update(i * SEC, &[region(10 + 100 * i as u32, 10)]);
+            let (s, a) = h.update(i * SEC, GEOM, &[region(10 + 100 * i as u32, 10)]);
             assert!(!a.active && s[0].frames_seen == 1);
         }
     }
@@ -450,10 +569,10 @@ mod tests {
     #[test]
     fn a_new_config_applies_from_the_next_frame_and_keeps_the_tracks() {
         let mut f = TemporalFilter::new(cfg(3, 5));
-        let (s, a) = f.update(0, &[region(100, 100)]);
+        let (s, a) = f.update(0, GEOM, &[region(100, 100)]);
         assert!(!s[0].confirmed && !a.active);
         f.set_config(cfg(1, 5));
-        let (s, a) = f.update(1, &[region(101, 100)]);
+        let (s, a) = f.update(1, GEOM, &[region(101, 100)]);
         assert!(s[0].confirmed && a.active && s[0].track_id == 1 && s[0].frames_seen == 2, "{s:?}");
         // clamped as at construction: k never above n
         f.set_config(TemporalConfig { k: 9, n: 2, ..cfg(1, 5) });
@@ -462,7 +581,7 @@ mod tests {
 
     #[test]
     fn a_plume_that_grows_three_times_a_frame_and_splits_keeps_one_track() {
-        let mut f = TemporalFilter::new(TemporalConfig::default());
+        let mut f = TemporalFilter::new(no_memory());
         // Grows 3x in area each frame around a fixed base, from 12x8 px; at frame 3 it splits into
         // two regions (left and right halves with a gap), at frame 4 it is one again.
         let (mut w, mut h) = (12.0f32, 8.0f32);
@@ -479,7 +598,7 @@ mod tests {
             } else {
                 vec![region_box(x0, y0, w as u32, h as u32, 0.9)]
             };
-            let (s, a) = f.update(i * 60 * SEC, &regions);
+            let (s, a) = f.update(i * 60 * SEC, GEOM, &regions);
             ids.extend(s.iter().map(|s| s.track_id));
             active.push(a.active);
             w *= 3f32.sqrt();
@@ -492,17 +611,17 @@ mod tests {
 
     #[test]
     fn two_tracks_that_one_region_touches_merge_into_the_older() {
-        let mut f = TemporalFilter::new(TemporalConfig::default());
-        f.update(0, &[region(100, 100), region(200, 100)]);
-        let (s, _) = f.update(SEC, &[region(100, 100), region(200, 100)]);
+        let mut f = TemporalFilter::new(no_memory());
+        f.update(0, GEOM, &[region(100, 100), region(200, 100)]);
+        let (s, _) = f.update(SEC, GEOM, &[region(100, 100), region(200, 100)]);
         assert_eq!(s.iter().map(|s| s.track_id).collect::<Vec<_>>(), [1, 2]);
-        let (s, a) = f.update(2 * SEC, &[region_box(100, 100, 110, 10, 0.9)]);
+        let (s, a) = f.update(2 * SEC, GEOM, &[region_box(100, 100, 110, 10, 0.9)]);
         assert_eq!((s[0].track_id, s[0].frames_seen, s[0].confirmed), (1, 3, true));
         assert!(a.active && f.tracks().len() == 1);
         // within one frame: a region continues track 2, then a wider one touches tracks 1 and 2
-        let mut g = TemporalFilter::new(TemporalConfig::default());
-        g.update(0, &[region(100, 100), region(200, 100)]);
-        let (s, _) = g.update(SEC, &[region(200, 100), region_box(100, 100, 110, 10, 0.95)]);
+        let mut g = TemporalFilter::new(no_memory());
+        g.update(0, GEOM, &[region(100, 100), region(200, 100)]);
+        let (s, _) = g.update(SEC, GEOM, &[region(200, 100), region_box(100, 100, 110, 10, 0.95)]);
         let seen: Vec<(u32, u32)> = s.iter().map(|s| (s.track_id, s.frames_seen)).collect();
         assert_eq!(seen, [(1, 2), (1, 2)], "both regions are track 1, seen in two frames");
         let t = &g.tracks()[0];
@@ -512,14 +631,14 @@ mod tests {
 
     #[test]
     fn the_alert_holds_through_a_gap_and_clears_after_clear_after() {
-        let c = TemporalConfig { clear_after_s: 150.0, ..TemporalConfig::default() };
+        let c = TemporalConfig { clear_after_s: 150.0, ..no_memory() };
         let mut f = TemporalFilter::new(c);
         let seen = [true, true, true, false, false, true, false, false, false, false];
         let mut active = Vec::new();
         let mut since = Vec::new();
         for (i, &s) in seen.iter().enumerate() {
             let regions = if s { vec![region(100, 100)] } else { vec![] };
-            let (_, a) = f.update(i as i64 * 60 * SEC, &regions);
+            let (_, a) = f.update(i as i64 * 60 * SEC, GEOM, &regions);
             active.push(a.active);
             since.push(a.since_ns);
         }
@@ -532,17 +651,17 @@ mod tests {
 
     #[test]
     fn a_low_score_track_raises_no_alert() {
-        let c = TemporalConfig { min_score: 0.8, ..TemporalConfig::default() };
+        let c = TemporalConfig { min_score: 0.8, ..no_memory() };
         let mut f = TemporalFilter::new(c);
         for i in 0..10 {
-            let (s, a) = f.update(i * SEC, &[region_box(100, 100, 10, 10, 0.6)]);
+            let (s, a) = f.update(i * SEC, GEOM, &[region_box(100, 100, 10, 10, 0.6)]);
             assert!(!a.active, "frame {i}");
             assert_eq!(s[0].confirmed, i >= 2);
         }
         // the same place scoring higher: the mean of the last n peaks reaches 0.8 after a few frames
         let mut first = None;
         for i in 10..20 {
-            let (_, a) = f.update(i * SEC, &[region_box(100, 100, 10, 10, 1.0)]);
+            let (_, a) = f.update(i * SEC, GEOM, &[region_box(100, 100, 10, 10, 1.0)]);
             if a.active && first.is_none() {
                 first = Some(i);
                 assert!(a.confidence >= 0.8, "{a:?}");
@@ -550,33 +669,103 @@ mod tests {
         }
         // the mean of the last five peaks: 0.68, 0.76, then 0.84 at frame 12
         assert_eq!(first, Some(12));
+    
+    /// A static haze speck (24x12 px at 1920x1080, peak 0.95) with jitter of up to 3 px, every
+    /// `lapse_every` frames a two-frame lapse and every 97th frame on a seven-frame one (its
+    /// track ends and comes back as a new one).
+    fn haze(i: i64) -> Vec<Region> {
+        let lapse = i % 25 >= 23 || i % 97 >= 90;
+        if lapse {
+            return vec![];
+        }
+        let jitter = |s: i64| ((s * 7919 + 13) % 7) as u32; // 0..6, centred on 3
+        vec![region_box(597 + jitter(i), 397 + jitter(i + 5), 24, 12, 0.95)]
     }
 
     #[test]
-    fn static_scenery_from_the_first_frames_raises_no_alert_when_change_is_required() {
-        let c = TemporalConfig { require_change: true, ..TemporalConfig::default() };
-        let mut f = TemporalFilter::new(c);
-        let mut g = TemporalFilter::new(TemporalConfig::default());
-        for i in 0..40 {
-            let (_, a) = f.update(i * SEC, &[region(300, 300)]);
+    fn static_haze_with_lapses_and_jitter_raises_no_alert_over_an_hour() {
+        let mut f = TemporalFilter::new(TemporalConfig::default());
+        let mut g = TemporalFilter::new(no_memory());
+        let mut without_memory = 0;
+        // one frame every 10 s for an hour
+        for i in 0..360 {
+            let (_, a) = f.update(i * 10 * SEC, GEOM, &haze(i));
             assert!(!a.active, "frame {i}");
-            let (_, b) = g.update(i * SEC, &[region(300, 300)]);
-            assert_eq!(b.active, i >= 2, "without the rule, frame {i}");
+            without_memory += usize::from(g.update(i * 10 * SEC, GEOM, &haze(i)).1.active);
         }
-        // a new region later in the stream is not scenery
-        let mut active = false;
-        for i in 40..43 {
-            let (_, a) = f.update(i * SEC, &[region(300, 300), region(900, 500)]);
-            active = a.active;
+        assert!(without_memory > 300, "without the memory the haze alerts: {without_memory} frames");
+        assert!(f.tracks().iter().all(|t| t.novelty() == 0.0), "{:?}", f.tracks());
+    }
+
+    #[test]
+    fn a_plume_rising_out_of_a_habitual_haze_alerts_within_confirm_n_frames_of_its_growth() {
+        let mut f = TemporalFilter::new(TemporalConfig::default());
+        for i in 0..180 {
+            assert!(!f.update(i * 10 * SEC, GEOM, &haze(i)).1.active, "frame {i}");
         }
-        assert!(active);
-        // the scenery region that starts to grow counts once it has doubled
-        let mut h = TemporalFilter::new(c);
-        for i in 0..10 {
-            let (_, a) = h.update(i * SEC, &[region(300, 300)]);
-            assert!(!a.active);
+        // from frame 180 the speck's top rises 60 px (32 model pixels) a frame, its base stays
+        let mut first = None;
+        for j in 0..10i64 {
+            let h = 12 + 60 * j as u32;
+            let r = region_box(597, 409 - h, 24 + 4 * j as u32, h, 0.95);
+            let (_, a) = f.update((180 + j) * 10 * SEC, GEOM, &[r]);
+            if a.active && first.is_none() {
+                first = Some(j);
+                assert!(a.novelty >= 0.5 && a.confidence >= 0.85, "{a:?}");
+            }
         }
-        let (_, a) = h.update(10 * SEC, &[region_box(300, 300, 15, 15, 0.9)]);
-        assert!(a.active && a.start_area_fraction < a.area_fraction);
+        let n = i64::from(TemporalConfig::default().n);
+        assert!(first.is_some_and(|j| j >= 1 && j <= n), "first alert {first:?} frames after the growth began");
+    }
+
+    #[test]
+    fn an_alert_on_a_region_that_stays_habitual_clears() {
+        let mut f = TemporalFilter::new(TemporalConfig::default());
+        for i in 0..20 {
+            f.update(i * 60 * SEC, GEOM, &[]);
+        }
+        // a new region from minute 20 that never grows: novel at first, then scenery
+        let mut active = Vec::new();
+        for i in 20..120 {
+            let (_, a) = f.update(i * 60 * SEC, GEOM, &[region_box(900, 500, 30, 20, 0.95)]);
+            active.push(a.active);
+        }
+        let raised = active.iter().position(|&a| a).expect("it raises the alert while it is new");
+        let cleared = active[raised..].iter().position(|&a| !a).map(|p| p + raised).expect("and clears");
+        assert_eq!(raised, 2, "the third sighting");
+        assert!(cleared > raised + 5 && active[cleared..].iter().all(|&a| !a), "{active:?}");
+        // the same without a memory holds for ever
+        let mut g = TemporalFilter::new(no_memory());
+        let last = (0..100).map(|i| g.update(i * 60 * SEC, GEOM, &[region_box(900, 500, 30, 20, 0.95)]).1.active);
+        assert!(last.last() == Some(true));
+    }
+
+    #[test]
+    fn a_moved_camera_starts_a_fresh_memory() {
+        let run = |restart: bool| {
+            let mut f = TemporalFilter::new(TemporalConfig::default());
+            for i in 0..30 {
+                f.update(i * 60 * SEC, GEOM, &haze(i));
+            }
+            if restart {
+                f.restart_scenery();
+                assert!(f.scenery().is_none() && f.tracks().is_empty());
+            }
+            // the new view: three empty frames, then a plume where the old view's haze was
+            let mut alerts = Vec::new();
+            for i in 30..40 {
+                let regions = if i < 33 { vec![] } else { vec![region_box(600, 400, 24, 12, 0.95)] };
+                alerts.push(f.update(i * 60 * SEC, GEOM, &regions).1.active);
+            }
+            alerts
+        };
+        assert_eq!(run(true).iter().position(|&a| a), Some(5), "the plume's third sighting");
+        assert!(run(false).iter().all(|&a| !a), "without the restart it is the old view's scenery");
+        // a different model-input size is another view too
+        let mut f = TemporalFilter::new(TemporalConfig::default());
+        f.update(0, GEOM, &[region(300, 300)]);
+        let other = FrameGeometry { frame: (1920, 1080), model: (1920, 1088) };
+        f.update(SEC, other, &[region(300, 300)]);
+        assert_eq!(f.scenery().map(|m| (m.geometry(), m.observed())), Some((other, 1.0)));
     }
 }

@@ -14,6 +14,11 @@ builtin_interfaces/Time since
 # The alerting track's score: the mean of its regions' peak smoke probabilities over its last
 # confirm_n sightings (0 when not active).
 float32 confidence
+# The alerting track's novelty when last seen: the share of the cells its regions covered that lie
+# outside the camera's habitual detection places (the scenery memory; 1 without one; 0 when not
+# active). The alert is raised by novel sightings and clears once its track covers habitual
+# cells only for alert_clear_after seconds.
+float32 novelty
 # The alerting track (the detections' track_id); 0 when not active.
 uint32 track_id
 # The alerting track's area (fraction of the image, all its regions) when last seen, and when

@@ -5,6 +5,8 @@
 uint32 track_id
 # Mean smoke probability over the region's pixels, 0..1.
 float32 score
+# Highest smoke probability among the region's pixels, 0..1: the figure the alert's score averages.
+float32 peak
 # Smallest axis-aligned box holding the region (do_rectify is always false).
 sensor_msgs/RegionOfInterest bbox
 # Region size, in pixels and as a fraction of the image (width * height).

@@ -13,6 +13,7 @@ use crate::std_msgs::Header;
 pub struct SmokeDetection {
     pub track_id: u32,
     pub score: f32,
+    pub peak: f32,
     pub bbox: RegionOfInterest,
     pub area_pixels: u32,
     pub area_fraction: f32,
@@ -52,6 +53,7 @@ pub struct SmokeAlert {
     pub seconds_since_first_confirmed: f64,
     pub since: Time,
     pub confidence: f32,
+    pub novelty: f32,
     pub track_id: u32,
     pub area_fraction: f32,
     pub start_area_fraction: f32,

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use smoke_seg_infer::postprocess::Region;
+use smoke_seg_infer::scenery::FrameGeometry;
 use smoke_seg_infer::temporal::{TemporalConfig, TemporalFilter};
 
 use crate::params::NodeConfig;
@@ -117,7 +118,15 @@ pub fn refilter(records: &[TimelineRecord], cfg: TemporalConfig) -> Vec<Timeline
                     peak: d.peak,
                 })
                 .collect();
-            let (states, alert) = filter.update(rec.stamp_ns, &regions);
+            if rec.view_moved {
+                filter.restart_scenery();
+            }
+            filter.set_view_shift((rec.view_shift[0], rec.view_shift[1]));
+            let geometry = FrameGeometry {
+                frame: (rec.frame_size[0], rec.frame_size[1]),
+                model: (rec.model_size[0], rec.model_size[1]),
+            };
+            let (states, alert) = filter.update(rec.stamp_ns, geometry, &regions);
             let mut out = rec.clone();
             for (d, s) in out.detections.iter_mut().zip(&states) {
                 d.track_id = s.track_id;
@@ -133,20 +142,104 @@ pub fn refilter(records: &[TimelineRecord], cfg: TemporalConfig) -> Vec<Timeline
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepRow {
     pub min_score: f32,
-    pub require_change: bool,
+    /// The scenery memory on (`base`'s `scenery_window`) or off (0).
+    pub scenery: bool,
     pub report: AlertReport,
 }
 
-/// `alert_min_score` over `scores`, with `alert_require_change` off and on, the rest as `base`.
+/// `alert_min_score` over `scores`, with the scenery memory off and on, the rest as `base`.
 pub fn sweep(records: &[TimelineRecord], ignition: f64, base: TemporalConfig, scores: &[f32]) -> Vec<SweepRow> {
     let mut rows = Vec::new();
-    for require_change in [false, true] {
+    for scenery in [false, true] {
         for &min_score in scores {
-            let cfg = TemporalConfig { min_score, require_change, ..base };
-            rows.push(SweepRow { min_score, require_change, report: evaluate(&refilter(records, cfg), ignition) });
+            let cfg = TemporalConfig {
+                min_score,
+                scenery_window_s: if scenery { base.scenery_window_s } else { 0.0 },
+                ..base
+            };
+            rows.push(SweepRow { min_score, scenery, report: evaluate(&refilter(records, cfg), ignition) });
         }
     }
     rows
+}
+
+/// What a setting costs over a set of scenes, compared in this order: false alerts, scenes
+/// with no alert after ignition, scenes whose alert after ignition is not one interval to the
+/// end, minutes from ignition to the first alert (summed).
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Serialize)]
+pub struct Cost {
+    pub false_alerts: u64,
+    pub missed: u64,
+    pub broken: u64,
+    pub minutes: f64,
+}
+
+/// The cost of `cfg` over `scenes` (records, ignition).
+pub fn cost(scenes: &[(&[TimelineRecord], f64)], cfg: TemporalConfig) -> Cost {
+    let mut c = Cost { false_alerts: 0, missed: 0, broken: 0, minutes: 0.0 };
+    for (records, ignition) in scenes {
+        let r = evaluate(&refilter(records, cfg), *ignition);
+        c.false_alerts += r.false_alerts;
+        c.missed += u64::from(r.minutes_to_first_alert.is_none());
+        c.broken += u64::from(!r.one_alert_to_the_end);
+        c.minutes += r.minutes_to_first_alert.unwrap_or(0.0);
+    }
+    c
+}
+
+/// One scene left out: the setting chosen on the others, what it cost there, and what it gives
+/// on the scene left out.
+#[derive(Debug, Clone, Serialize)]
+pub struct HeldOut {
+    pub scene: PathBuf,
+    pub chosen: TemporalSettings,
+    pub cost_on_the_others: Cost,
+    pub report: AlertReport,
+}
+
+/// Leave-one-scene-out: for each scene, the setting of `grid` with the least [`Cost`] on the
+/// other scenes (the first in `grid` order among equals), evaluated on the scene left out.
+pub fn leave_one_out(scenes: &[(PathBuf, Vec<TimelineRecord>, f64)], grid: &[TemporalConfig]) -> Vec<HeldOut> {
+    let mut out = Vec::new();
+    for (i, (scene, records, ignition)) in scenes.iter().enumerate() {
+        let others: Vec<(&[TimelineRecord], f64)> =
+            scenes.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, (_, r, ig))| (r.as_slice(), *ig)).collect();
+        let mut best: Option<(TemporalConfig, Cost)> = None;
+        for &cfg in grid {
+            let c = cost(&others, cfg);
+            if best.as_ref().is_none_or(|(_, b)| c < *b) {
+                best = Some((cfg, c));
+            }
+        }
+        if let Some((cfg, c)) = best {
+            out.push(HeldOut {
+                scene: scene.clone(),
+                chosen: cfg.into(),
+                cost_on_the_others: c,
+                report: evaluate(&refilter(records, cfg), *ignition),
+            });
+        }
+    }
+    out
+}
+
+/// The grid of settings: every combination of the values given (`base`'s own where a list is
+/// empty), `base`'s values first.
+pub fn grid(base: TemporalConfig, min_score: &[f32], min_novelty: &[f32], habit: &[f32]) -> Vec<TemporalConfig> {
+    let with_base = |v: &[f32], b: f32| {
+        let mut all = vec![b];
+        all.extend(v.iter().copied().filter(|x| *x != b));
+        all
+    };
+    let mut out = Vec::new();
+    for s in with_base(min_score, base.min_score) {
+        for n in with_base(min_novelty, base.min_novelty) {
+            for h in with_base(habit, base.habit) {
+                out.push(TemporalConfig { min_score: s, min_novelty: n, habit: h, ..base });
+            }
+        }
+    }
+    out
 }
 
 /// Reads a replay's `--timeline` JSON.
@@ -155,6 +248,12 @@ pub fn read_timeline(path: &Path) -> Result<Vec<TimelineRecord>> {
     let records: Vec<TimelineRecord> = serde_json::from_str(&text).with_context(|| {
         format!("{} is not a timeline (write one with `smoke_seg replay BAG --timeline FILE`)", path.display())
     })?;
+    if records.iter().any(|r| r.model_size.contains(&0) || r.frame_size.contains(&0)) {
+        bail!(
+            "{} has no frame and model-input sizes (written before the scenery memory): replay its bag again with `smoke_seg replay BAG --timeline FILE`",
+            path.display()
+        );
+    }
     one_camera(records, path)
 }
 
@@ -174,7 +273,7 @@ pub fn one_camera(records: Vec<TimelineRecord>, source: &Path) -> Result<Vec<Tim
     Ok(records)
 }
 
-/// The sweep's chart, per scene (`alert_require_change` off and on): above, false alerts per
+/// The sweep's chart, per scene (the scenery memory off and on): above, false alerts per
 /// hour before ignition, below, minutes from ignition to the first alert (no point where none
 /// came), both against `alert_min_score`.
 pub fn sweep_chart(scenes: &[(String, Vec<SweepRow>)]) -> image::RgbImage {
@@ -183,11 +282,11 @@ pub fn sweep_chart(scenes: &[(String, Vec<SweepRow>)]) -> image::RgbImage {
         let mut names = Vec::new();
         let mut points = Vec::new();
         for (name, rows) in scenes {
-            for require_change in [false, true] {
-                names.push(format!("{name}{}", if require_change { " + require_change" } else { "" }));
+            for scenery in [false, true] {
+                names.push(format!("{name}{}", if scenery { " + scenery memory" } else { "" }));
                 points.push(
                     rows.iter()
-                        .filter(|r| r.require_change == require_change)
+                        .filter(|r| r.scenery == scenery)
                         .filter_map(|r| figure(&r.report).map(|y| (f64::from(r.min_score), y)))
                         .collect::<Vec<_>>(),
                 );
@@ -215,6 +314,20 @@ pub struct EvalOptions {
     pub curve: Option<PathBuf>,
     /// Folder for each bag input's timeline.
     pub timelines: Option<PathBuf>,
+    /// Leave-one-scene-out over the grid of these values (each list empty: the parameter's own).
+    pub leave_one_out: bool,
+    pub grid_min_score: Vec<f32>,
+    pub grid_min_novelty: Vec<f32>,
+    pub grid_habit: Vec<f32>,
+}
+
+/// What `alert-eval` writes as JSON: each input's report and sweep, and the leave-one-scene-out
+/// rows when asked.
+#[derive(Debug, Serialize)]
+pub struct EvalReport {
+    pub scenes: Vec<SceneReport>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub leave_one_out: Vec<HeldOut>,
 }
 
 /// One input's report and sweep, as the JSON holds them.
@@ -236,7 +349,9 @@ pub struct TemporalSettings {
     pub track_min_overlap: f32,
     pub alert_clear_after: f64,
     pub alert_min_score: f32,
-    pub alert_require_change: bool,
+    pub scenery_window: f64,
+    pub scenery_habit: f32,
+    pub alert_min_novelty: f32,
 }
 
 impl From<TemporalConfig> for TemporalSettings {
@@ -247,7 +362,9 @@ impl From<TemporalConfig> for TemporalSettings {
             track_min_overlap: c.min_overlap,
             alert_clear_after: c.clear_after_s,
             alert_min_score: c.min_score,
-            alert_require_change: c.require_change,
+            scenery_window: c.scenery_window_s,
+            scenery_habit: c.habit,
+            alert_min_novelty: c.min_novelty,
         }
     }
 }
@@ -292,8 +409,12 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
     if let Some(dir) = &opts.timelines {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    if opts.leave_one_out && opts.inputs.len() < 2 {
+        bail!("--leave-one-out needs at least two inputs (one is left out, the others choose)");
+    }
     let base = crate::frame::temporal_config(&cfg.tunables);
     let mut scenes = Vec::new();
+    let mut recorded = Vec::new();
     for (i, input) in opts.inputs.iter().enumerate() {
         let ignition = opts.ignition[i.min(opts.ignition.len() - 1)];
         let (records, model) = if is_timeline(input) {
@@ -317,18 +438,44 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
         };
         for row in &sweep {
             println!(
-                "  alert_min_score {:.2} require_change {:5}: {}",
+                "  alert_min_score {:.2} scenery memory {:3}: {}",
                 row.min_score,
-                row.require_change,
+                if row.scenery { "on" } else { "off" },
                 row.report.summary_line()
             );
         }
         scenes.push(SceneReport { input: input.clone(), model, temporal: base.into(), report, sweep });
+        recorded.push((input.clone(), records, ignition));
     }
+    let held_out = if opts.leave_one_out {
+        let grid = grid(base, &opts.grid_min_score, &opts.grid_min_novelty, &opts.grid_habit);
+        let rows = leave_one_out(&recorded, &grid);
+        for row in &rows {
+            println!(
+                "left out {}: chosen on the others alert_min_score {:.2} alert_min_novelty {:.2} scenery_habit {:.2} ({} false alert(s), {} missed there): {}",
+                row.scene.display(),
+                row.chosen.alert_min_score,
+                row.chosen.alert_min_novelty,
+                row.chosen.scenery_habit,
+                row.cost_on_the_others.false_alerts,
+                row.cost_on_the_others.missed,
+                row.report.summary_line()
+            );
+        }
+        rows
+    } else {
+        Vec::new()
+    };
     if let Some(path) = &opts.json {
-        std::fs::write(path, serde_json::to_vec_pretty(&scenes)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let all = EvalReport { scenes, leave_one_out: held_out };
+        std::fs::write(path, serde_json::to_vec_pretty(&all)?).with_context(|| format!("writing {}", path.display()))?;
+        return chart(opts, &all.scenes);
     }
+    chart(opts, &scenes)
+}
+
+/// The sweep's chart, when asked.
+fn chart(opts: &EvalOptions, scenes: &[SceneReport]) -> Result<()> {
     if let Some(path) = &opts.curve {
         let named: Vec<(String, Vec<SweepRow>)> = scenes
             .iter()
@@ -362,6 +509,10 @@ mod tests {
                 .into_iter()
                 .collect(),
             alert,
+            frame_size: [1920, 1080],
+            model_size: [1024, 576],
+            view_moved: false,
+            view_shift: [0, 0],
         }
     }
 
@@ -397,12 +548,13 @@ mod tests {
         let ignition = records[10].stamp;
         let rows = sweep(&records, ignition, base, &[0.0, 0.8]);
         let by =
-            |s: f32, c: bool| &rows.iter().find(|r| r.min_score == s && r.require_change == c).expect("row").report;
+            |s: f32, c: bool| &rows.iter().find(|r| r.min_score == s && r.scenery == c).expect("row").report;
         assert_eq!(by(0.0, false).false_alerts, 1);
         assert_eq!(by(0.8, false).false_alerts, 0);
         assert_eq!(by(0.8, false).minutes_to_first_alert, Some(2.0));
-        // the speck was there from the first frame and never changed
+        // with the scenery memory: the speck was there from the first frame and never changed
         assert_eq!(by(0.0, true).false_alerts, 0);
+        assert_eq!(by(0.0, true).minutes_to_first_alert, Some(2.0));
         let chart = sweep_chart(&[("scene".into(), rows)]);
         assert_eq!(chart.dimensions(), (900, 800));
     }

@@ -5,6 +5,7 @@ use ndarray::ArrayView2;
 use smoke_seg_infer::camera::{CameraError, CameraModel};
 use smoke_seg_infer::decode::Pixels;
 use smoke_seg_infer::postprocess::{segment, PostConfig, Segmentation};
+use smoke_seg_infer::scenery::{FrameGeometry, ViewChange, ViewMonitor};
 use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, TrackState};
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::smoke_seg_msgs::SmokeDetection;
@@ -20,6 +21,12 @@ pub struct ProcessedFrame {
     pub tracks: Vec<TrackState>,
     pub alert: AlertState,
     pub messages: FrameMessages,
+    /// The frame and model-input sizes (the scenery memory's grid).
+    pub geometry: FrameGeometry,
+    /// The camera moved before this frame: its input's scenery memory started afresh.
+    pub view_moved: bool,
+    /// The view's offset in memory cells (with a pose; (0, 0) without one).
+    pub view_shift: (i32, i32),
 }
 
 impl ProcessedFrame {
@@ -48,7 +55,9 @@ pub fn temporal_config(t: &Tunables) -> TemporalConfig {
         min_overlap: t.track_min_overlap,
         clear_after_s: t.alert_clear_after,
         min_score: t.alert_min_score,
-        require_change: t.alert_require_change,
+        scenery_window_s: t.scenery_window,
+        habit: t.scenery_habit,
+        min_novelty: t.alert_min_novelty,
     }
 }
 
@@ -64,6 +73,11 @@ pub struct FrameProcessor {
     /// The loaded model's recommended threshold: the one in use while `threshold` is unset.
     model_threshold: f32,
     filters: Vec<TemporalFilter>,
+    /// One per input: tells when its camera moved (the scenery memory then starts afresh).
+    views: Vec<ViewMonitor>,
+    /// One per input, with a pose: the world azimuth and elevation (radians) of the optical
+    /// axis the scenery memory is keyed from.
+    view_refs: Vec<Option<(f64, f64)>>,
     nominal_hfov: f64,
     camera_rectified: bool,
     /// The last camera_info refused, logged once until it changes.
@@ -88,6 +102,8 @@ impl FrameProcessor {
             post: post_config(t, model_threshold),
             model_threshold,
             filters: (0..inputs.max(1)).map(|_| TemporalFilter::new(temporal_config(t))).collect(),
+            views: (0..inputs.max(1)).map(|_| ViewMonitor::default()).collect(),
+            view_refs: vec![None; inputs.max(1)],
             nominal_hfov: t.nominal_hfov_deg.to_radians(),
             camera_rectified: t.camera_rectified,
             camera_error: None,
@@ -132,8 +148,14 @@ impl FrameProcessor {
         let (w, h) = pixels.frame_size;
         let segmentation = segment(prob, w, h, &self.post);
         let input = input.min(self.filters.len() - 1);
-        let (tracks, alert) = self.filters[input].update(header.stamp.as_nanos(), &segmentation.regions);
+        let geometry = FrameGeometry { frame: (w as u32, h as u32), model: (prob.ncols() as u32, prob.nrows() as u32) };
         let bearing = self.bearing_source(camera_info, w, h);
+        let view_moved = match pose {
+            Some(Ok(p)) => self.view_from_pose(input, p, &bearing, geometry),
+            _ => self.view_moved(input, pixels),
+        };
+        let view_shift = self.filters[input].view_shift();
+        let (tracks, alert) = self.filters[input].update(header.stamp.as_nanos(), geometry, &segmentation.regions);
         let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
         let located = match pose {
             Some(Ok(pose)) => Some(self.locate(input, header, &messages.smoke_detections.detections, &bearing, pose)),
@@ -141,7 +163,62 @@ impl FrameProcessor {
         };
         let alert_location = self.locators[input].location_of(alert.track_id).filter(|_| alert.active).cloned();
         let messages = messages.with_location(located, alert_location);
-        ProcessedFrame { segmentation, tracks, alert, messages }
+        ProcessedFrame { segmentation, tracks, alert, messages, geometry, view_moved, view_shift }
+    }
+
+    /// With a pose: input `input`'s view offset, in memory cells, from the direction its
+    /// scenery memory is keyed from (the optical axis's world azimuth and elevation through the
+    /// mounting; the cells' angles from the camera model at the image centre). A turn beyond a
+    /// quarter of the view starts the memory afresh from the new direction (returns true).
+    fn view_from_pose(&mut self, input: usize, pose: &VehiclePose, bearing: &BearingSource, g: FrameGeometry) -> bool {
+        let at = smoke_seg_geo::pose::Pose { position: nalgebra::Vector3::zeros(), attitude: pose.attitude };
+        let axis = at.ray(&self.locate.mount, 0.0, 0.0).dir;
+        let (az, el) = (axis.x.atan2(axis.y), axis.z.atan2(axis.x.hypot(axis.y)));
+        let Some((az0, el0)) = self.view_refs[input] else {
+            self.view_refs[input] = Some((az, el));
+            self.filters[input].set_view_shift((0, 0));
+            return false;
+        };
+        let (cx, cy) = (f64::from(g.frame.0) / 2.0, f64::from(g.frame.1) / 2.0);
+        let cell = f64::from(smoke_seg_infer::scenery::CELL_PIXELS) * f64::from(g.frame.0) / f64::from(g.model.0.max(1));
+        let (a0, e0) = bearing.camera.bearing(cx, cy);
+        let (a1, _) = bearing.camera.bearing(cx + cell, cy);
+        let (_, e1) = bearing.camera.bearing(cx, cy + cell);
+        let turned = (az - az0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let shift = ((turned / (a1 - a0).abs().max(1e-9)).round(), (-(el - el0) / (e1 - e0).abs().max(1e-9)).round());
+        let (cols, rows) = (f64::from(g.model.0.div_ceil(smoke_seg_infer::scenery::CELL_PIXELS)), f64::from(g.model.1.div_ceil(smoke_seg_infer::scenery::CELL_PIXELS)));
+        if shift.0.abs() > cols / 4.0 || shift.1.abs() > rows / 4.0 {
+            tracing::info!(
+                "input {input}: the camera turned {:.1} deg in azimuth, {:.1} in elevation; its scenery memory starts afresh",
+                turned.to_degrees(),
+                (el - el0).to_degrees()
+            );
+            self.view_refs[input] = Some((az, el));
+            self.filters[input].restart_scenery();
+            return true;
+        }
+        self.filters[input].set_view_shift((shift.0 as i32, shift.1 as i32));
+        false
+    }
+
+    /// Without a pose: whether input `input`'s camera moved since its previous frame; if so its
+    /// scenery memory starts afresh (logged: a move is an event, not a per-frame state).
+    fn view_moved(&mut self, input: usize, pixels: &Pixels<'_>) -> bool {
+        let Some(change) = self.views[input].moved(pixels) else {
+            return false;
+        };
+        let why = match change {
+            ViewChange::Shifted(dx, dy) => {
+                let (w, _) = pixels.frame_size;
+                let scale = w as f64 / smoke_seg_infer::scenery::THUMB_WIDTH as f64;
+                format!("the image shifted by ({:.0}, {:.0}) px", f64::from(dx) * scale, f64::from(dy) * scale)
+            }
+            ViewChange::Replaced(c) => format!("the picture changed (best correlation {c:.2})"),
+            ViewChange::Resized => "the image size changed".into(),
+        };
+        tracing::info!("input {input}: the camera moved ({why}); its scenery memory starts afresh");
+        self.filters[input].restart_scenery();
+        true
     }
 
     /// The detections' world bearings (from the plume-base bearings their messages carry) and

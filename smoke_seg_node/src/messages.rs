@@ -97,6 +97,7 @@ pub fn frame_messages(
         smoke.push(SmokeDetection {
             track_id: t.track_id,
             score: r.score,
+            peak: r.peak,
             bbox: RegionOfInterest {
                 x_offset: r.x0,
                 y_offset: r.y0,
@@ -136,6 +137,7 @@ pub fn frame_messages(
             seconds_since_first_confirmed: alert.seconds_since_first_confirmed,
             since: Time::from_nanos(alert.since_ns),
             confidence: alert.confidence,
+            novelty: alert.novelty,
             track_id: alert.track_id,
             area_fraction: alert.area_fraction,
             start_area_fraction: alert.start_area_fraction,

@@ -111,6 +111,18 @@ pub struct TimelineRecord {
     pub stamp_ns: i64,
     pub detections: Vec<TimelineDetection>,
     pub alert: bool,
+    /// The camera frame's and the model input's (width, height): the scenery memory's grid
+    /// (zero in timelines written before it).
+    #[serde(default)]
+    pub frame_size: [u32; 2],
+    #[serde(default)]
+    pub model_size: [u32; 2],
+    /// The camera moved before this frame (its scenery memory started afresh).
+    #[serde(default)]
+    pub view_moved: bool,
+    /// The view's offset in memory cells from a pose (columns, rows).
+    #[serde(default)]
+    pub view_shift: [i32; 2],
 }
 
 /// What a replay did.
@@ -122,6 +134,8 @@ pub struct ReplaySummary {
     pub frames: u64,
     pub frames_with_detections: u64,
     pub detections: u64,
+    /// Frames before which the camera moved (that input's scenery memory started afresh).
+    pub view_moves: u64,
     pub bad_inputs: BTreeMap<String, u64>,
     /// Alert intervals by bag time: (first active stamp, last active stamp), seconds.
     pub alert_intervals: Vec<(f64, f64)>,
@@ -398,6 +412,7 @@ impl Replayer<'_> {
         let stamp = header.stamp.as_secs_f64();
         let s = &mut self.summary;
         s.frames += 1;
+        s.view_moves += u64::from(done.view_moved);
         s.detections += n_det;
         s.frames_with_detections += u64::from(n_det > 0);
         if done.alert.active {
@@ -426,6 +441,10 @@ impl Replayer<'_> {
                 stamp_ns: header.stamp.as_nanos(),
                 detections,
                 alert: done.alert.active,
+                frame_size: [done.geometry.frame.0, done.geometry.frame.1],
+                model_size: [done.geometry.model.0, done.geometry.model.1],
+                view_moved: done.view_moved,
+                view_shift: [done.view_shift.0, done.view_shift.1],
             });
         }
         if RSS_MARKS.contains(&s.frames) {
@@ -613,6 +632,9 @@ pub fn print_summary(s: &ReplaySummary, out: &Path) {
     );
     println!("  model: {} at threshold {}", s.model, s.threshold);
     println!("  detections: {} in {} frames", s.detections, s.frames_with_detections);
+    if s.view_moves > 0 {
+        println!("  camera moved before {} frame(s): scenery memory restarted", s.view_moves);
+    }
     if s.alert_intervals.is_empty() {
         println!("  alerts: none");
     }

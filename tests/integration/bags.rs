@@ -154,8 +154,8 @@ fn embedded_model_alerts_after_ignition(shared: &Path, args: &[&str], file: &str
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     eprintln!("embedded {file}: {stdout}");
-    let scenes: Vec<Value> = serde_json::from_slice(&std::fs::read(&json)?)?;
-    let (scene, r) = (&scenes[0], &scenes[0]["report"]);
+    let all: Value = serde_json::from_slice(&std::fs::read(&json)?)?;
+    let (scene, r) = (&all["scenes"][0], &all["scenes"][0]["report"]);
     assert_eq!(scene["model"].as_str(), Some(format!("{file} (EfficientNet-Lite0+FPN)").as_str()), "{args:?}");
     assert!(r["frames_before_ignition"].as_u64() >= Some(30), "the smokeless frames before ignition are there: {r}");
     assert_eq!(r["false_alerts"].as_u64(), Some(0), "no alert before ignition: {stdout}");

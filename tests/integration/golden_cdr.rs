@@ -111,6 +111,7 @@ fn smoke_detection(i: u32) -> SmokeDetection {
     SmokeDetection {
         track_id: i,
         score: 0.25 + i as f32 * 0.125,
+        peak: 0.5 + i as f32 * 0.0625,
         bbox: RegionOfInterest { x_offset: 100 * i, y_offset: 50, height: 40, width: 60 + i, do_rectify: false },
         area_pixels: 1234 + i,
         area_fraction: 0.003,
@@ -267,6 +268,7 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
                 seconds_since_first_confirmed: 120.5,
                 since: Time { sec: 1532815805, nanosec: 500_000_000 },
                 confidence: 0.875,
+                novelty: 0.625,
                 track_id: 7,
                 area_fraction: 0.0125,
                 start_area_fraction: 0.0003,

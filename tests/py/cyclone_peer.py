@@ -129,6 +129,7 @@ def main():
     class SmokeDetection(IdlStruct, typename="smoke_seg_msgs::msg::dds_::SmokeDetection_"):
         track_id: uint32
         score: float32
+        peak: float32
         bbox: RegionOfInterest
         area_pixels: uint32
         area_fraction: float32
@@ -175,6 +176,7 @@ def main():
         seconds_since_first_confirmed: float64
         since: Time
         confidence: float32
+        novelty: float32
         track_id: uint32
         area_fraction: float32
         start_area_fraction: float32

@@ -97,7 +97,7 @@ enum Command {
         /// A node parameter, NAME:=VALUE (as `--ros-args -p`), after the file; repeatable.
         #[arg(short = 'p', long = "param")]
         params: Vec<String>,
-        /// Also evaluate these alert_min_score values (with alert_require_change off and on).
+        /// Also evaluate these alert_min_score values (with the scenery memory off and on).
         #[arg(long, value_delimiter = ',')]
         sweep_min_score: Vec<f32>,
         /// Write the report (and the sweep) as JSON here.
@@ -109,6 +109,20 @@ enum Command {
         /// Write each bag input's timeline here (a folder; `<bag name>.json`), for later sweeps.
         #[arg(long)]
         timelines: Option<PathBuf>,
+        /// Leave-one-scene-out: for each input, the setting of the grid (--grid-*) that does best
+        /// on the other inputs (fewest false alerts, then missed fires, then broken alerts, then
+        /// minutes to the first alert), reported on the input left out.
+        #[arg(long)]
+        leave_one_out: bool,
+        /// The grid's alert_min_score values (the parameter's own is always in it).
+        #[arg(long, value_delimiter = ',')]
+        grid_min_score: Vec<f32>,
+        /// The grid's alert_min_novelty values.
+        #[arg(long, value_delimiter = ',')]
+        grid_min_novelty: Vec<f32>,
+        /// The grid's scenery_habit values.
+        #[arg(long, value_delimiter = ',')]
+        grid_habit: Vec<f32>,
     },
     /// Publish a bag's Image, CompressedImage and CameraInfo messages on DDS at their recorded spacing / rate.
     Play {
@@ -221,10 +235,24 @@ fn run(cli: Cli) -> Result<()> {
             json,
             curve,
             timelines,
+            leave_one_out,
+            grid_min_score,
+            grid_min_novelty,
+            grid_habit,
         } => {
             let cfg = node_config(params_file, model, precision, &params)?;
-            let opts =
-                smoke_seg_node::alert_eval::EvalOptions { inputs, ignition, sweep_min_score, json, curve, timelines };
+            let opts = smoke_seg_node::alert_eval::EvalOptions {
+                inputs,
+                ignition,
+                sweep_min_score,
+                json,
+                curve,
+                timelines,
+                leave_one_out,
+                grid_min_score,
+                grid_min_novelty,
+                grid_habit,
+            };
             smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
         Command::Play { input, rate, loop_forever, topics, wait } => {
