@@ -3,7 +3,7 @@
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
 # applies after it and wins. While the node runs, `ros2 param set` changes threshold,
 # min_area_fraction, confirm_k, confirm_n, track_min_overlap, alert_clear_after, alert_min_score,
-# scenery_window, scenery_habit, alert_min_novelty, nominal_hfov_deg, camera_rectified, publish_overlay and the geolocation
+# scenery_window, scenery_habit, alert_min_novelty, alert_min_growth, nominal_hfov_deg, camera_rectified, publish_overlay and the geolocation
 # ones from pose_tolerance to location_max_bearings (from the next frame); the others are
 # read-only then.
 /**:
@@ -60,13 +60,14 @@
     confirm_n: 5
     track_min_overlap: 0.1
     # The alert: a confirmed track raises it when its score (the mean of its peak probabilities
-    # over its last confirm_n sightings) reaches alert_min_score and confirm_k of those sightings
-    # were novel: at least alert_min_novelty of their cells (16 model-input pixels a side) outside
-    # the input's habitual places. The scenery memory keeps, per input, the share of its frames
-    # (decayed with time constant scenery_window seconds of message time; 0 = no memory) in which
-    # a detection covered each cell or its neighbours; a cell is habitual from scenery_habit. What
-    # is in view when the memory starts, or after the camera moved, counts as scenery until it
-    # grows out of its cells. Once raised the alert holds until alert_clear_after seconds pass
+    # over its last confirm_n sightings) reaches alert_min_score, confirm_k of those sightings
+    # were novel (at least alert_min_novelty of their cells, 16 model-input pixels a side, outside
+    # the input's habitual places) and its box has reached alert_min_growth cells beyond its first
+    # sighting's (one cell of margin; 0 = no growth needed). The scenery memory keeps, per input,
+    # the share of its frames (decayed with time constant scenery_window seconds of message time;
+    # 0 = no memory) in which a detection covered each cell or its neighbours; a cell is habitual
+    # from scenery_habit. What is in view when the memory starts, or after the camera moved,
+    # counts as scenery until it grows out of its cells. Once raised the alert holds until alert_clear_after seconds pass
     # without a detection continuing the track, or with the track on habitual cells only.
     # Defaults: docs/alerts.md.
     alert_clear_after: 300.0
@@ -74,6 +75,7 @@
     scenery_window: 1800.0
     scenery_habit: 0.5
     alert_min_novelty: 0.5
+    alert_min_growth: 1
     # Horizontal field of view (degrees) for bearings when no camera_info is known.
     nominal_hfov_deg: 60.0
     # Rectified input images (image_proc's image_rect): bearings from camera_info's P and R;

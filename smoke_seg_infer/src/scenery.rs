@@ -32,9 +32,23 @@ pub struct FrameGeometry {
 
 impl FrameGeometry {
     /// Columns and rows of the memory's grid.
-    fn grid(&self) -> (usize, usize) {
+    pub fn grid(&self) -> (usize, usize) {
         let cells = |m: u32| m.div_ceil(CELL_PIXELS).max(1) as usize;
         (cells(self.model.0), cells(self.model.1))
+    }
+
+    /// The image's cells (column and row ranges, exclusive ends) a box in frame pixels touches.
+    pub fn cells_of(&self, b: BBox) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let (cols, rows) = self.grid();
+        let (fw, fh) = (self.frame.0.max(1) as f64, self.frame.1.max(1) as f64);
+        let (mw, mh) = (f64::from(self.model.0), f64::from(self.model.1));
+        let cell = f64::from(CELL_PIXELS);
+        let to_cell = |v: u32, frame: f64, model: f64, n: usize| ((f64::from(v) * model / frame / cell) as usize).min(n);
+        let c0 = to_cell(b.0, fw, mw, cols - 1);
+        let r0 = to_cell(b.1, fh, mh, rows - 1);
+        let c1 = to_cell(b.2.saturating_sub(1).max(b.0), fw, mw, cols - 1) + 1;
+        let r1 = to_cell(b.3.saturating_sub(1).max(b.1), fh, mh, rows - 1) + 1;
+        (c0..c1, r0..r1)
     }
 }
 
@@ -93,25 +107,12 @@ impl SceneryMemory {
     /// The memory cells (column, row ranges, exclusive ends) a box in frame pixels touches, in
     /// the view's shift; the parts outside the memory's grid are left out.
     fn cell_span(&self, b: BBox) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
-        let (cs, rs) = self.image_span(b);
+        let (cs, rs) = self.geometry.cells_of(b);
         let moved = |r: std::ops::Range<usize>, by: i32, n: usize| {
             let at = |v: usize| (v as i64 + i64::from(by)).clamp(0, n as i64) as usize;
             at(r.start)..at(r.end)
         };
         (moved(cs, self.shift.0, self.cols), moved(rs, self.shift.1, self.rows))
-    }
-
-    /// The image's cells a box in frame pixels touches.
-    fn image_span(&self, b: BBox) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
-        let (fw, fh) = (self.geometry.frame.0.max(1) as f64, self.geometry.frame.1.max(1) as f64);
-        let (mw, mh) = (f64::from(self.geometry.model.0), f64::from(self.geometry.model.1));
-        let cell = f64::from(CELL_PIXELS);
-        let to_cell = |v: u32, frame: f64, model: f64, n: usize| ((f64::from(v) * model / frame / cell) as usize).min(n);
-        let c0 = to_cell(b.0, fw, mw, self.cols - 1);
-        let r0 = to_cell(b.1, fh, mh, self.rows - 1);
-        let c1 = to_cell(b.2.saturating_sub(1).max(b.0), fw, mw, self.cols - 1) + 1;
-        let r1 = to_cell(b.3.saturating_sub(1).max(b.1), fh, mh, self.rows - 1) + 1;
-        (c0..c1, r0..r1)
     }
 
     /// Share of frames in which cell (c, r) or a neighbour was covered.

@@ -10,16 +10,20 @@
 //! sighting is *novel* when at least `min_novelty` of the cells its regions cover lie outside the
 //! habitual places of the camera's [`SceneryMemory`] (the decayed record of where detections
 //! occurred over the last `scenery_window_s` seconds of message time; see [`crate::scenery`]). A
-//! confirmed track *raises* the alert when `k` of its last `n` sightings were novel and its score
-//! (the mean of its regions' peak probabilities over its last `n` sightings) reaches `min_score`.
-//! So scenery that the detector finds again and again on one view, with lapses and jitter, does
-//! not raise it, and neither does what is in view when the memory starts, until it grows out of
-//! its cells; a plume that rises over a habitually hazy place does, its growth being novel cells.
+//! track has *grown* once its box reached `min_growth` cells (16 model-input pixels a side)
+//! beyond the cells of its first sighting with a one-cell margin: growth is judged against where
+//! the track started, over its whole life, so that jitter of a few pixels on a speck is not
+//! change. A confirmed track *raises* the alert when it has grown, `k` of its last `n` sightings
+//! were novel and its score (the mean of its regions' peak probabilities over its last `n`
+//! sightings) reaches `min_score`. So scenery that the detector finds again and again on one
+//! view, with lapses and jitter, does not raise it; neither does what is in view when the memory
+//! starts, nor a false positive that appears later and sits still; a plume that rises over a
+//! habitually hazy place does, its growth being novel cells.
 //! Once raised, the alert holds while its track is seen and still reaches new cells (any
 //! sighting with a cell outside the habitual places); it clears after `clear_after_s` seconds of
 //! message time without a detection continuing its track, or with the track only on habitual
 //! cells (a region that became scenery without growing). `scenery_window_s` 0 turns the memory
-//! off: every sighting is novel.
+//! off (every sighting is novel), `min_growth` 0 the growth test.
 
 use std::collections::VecDeque;
 
@@ -46,6 +50,9 @@ pub struct TemporalConfig {
     pub habit: f32,
     /// Share of a sighting's cells outside the habitual places for it to be novel.
     pub min_novelty: f32,
+    /// Cells a track must reach beyond where it was first seen (with a one-cell margin) before
+    /// it may raise the alert; 0: no growth needed.
+    pub min_growth: u32,
 }
 
 /// The node's defaults (its parameter table says the same, and a test keeps them equal); why
@@ -61,6 +68,7 @@ impl Default for TemporalConfig {
             scenery_window_s: 1800.0,
             habit: 0.5,
             min_novelty: 0.5,
+            min_growth: 1,
         }
     }
 }
@@ -93,6 +101,13 @@ pub struct Track {
     /// Memory cells its regions covered when last seen, and how many of them were not habitual.
     pub cells: u32,
     pub novel_cells: u32,
+    /// Where it was first seen: memory cells (c0, r0, c1, r1, exclusive ends, in the view's
+    /// shift) of its box, one cell of margin around.
+    pub origin: CellRect,
+    /// Cells of its box outside `origin` when last seen.
+    pub grown: u32,
+    /// It reached `min_growth` cells beyond its origin at some sighting.
+    pub grew: bool,
     /// It raised the alert (until it clears).
     pub raised: bool,
     /// When it last reached a cell outside the habitual places (ns; while raised).
@@ -117,6 +132,22 @@ impl Track {
             self.novel_cells as f32 / self.cells as f32
         }
     }
+}
+
+/// A rectangle of memory cells: c0, r0, c1, r1 (exclusive ends); signed, a view's shift may
+/// take it past the grid's edges.
+pub type CellRect = (i64, i64, i64, i64);
+
+fn rect_area(r: CellRect) -> i64 {
+    (r.2 - r.0).max(0) * (r.3 - r.1).max(0)
+}
+
+fn rect_union(a: CellRect, b: CellRect) -> CellRect {
+    (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
+}
+
+fn rect_intersection(a: CellRect, b: CellRect) -> CellRect {
+    (a.0.max(b.0), a.1.max(b.1), a.2.min(b.2), a.3.min(b.3))
 }
 
 /// What the filter says about one region of the current frame.
@@ -286,6 +317,9 @@ impl TemporalFilter {
                 area: 0.0,
                 cells: 0,
                 novel_cells: 0,
+                origin: (0, 0, 0, 0),
+                grown: 0,
+                grew: false,
                 raised: false,
                 live_ns: stamp_ns,
             });
@@ -318,6 +352,8 @@ impl TemporalFilter {
         t.history |= other.history;
         t.novel_history |= other.novel_history;
         t.confirmed |= other.confirmed;
+        t.origin = rect_union(t.origin, other.origin);
+        t.grew |= other.grew;
         if other.raised && !t.raised {
             (t.raised, t.live_ns) = (true, other.live_ns);
         } else if other.raised {
@@ -377,6 +413,28 @@ impl TemporalFilter {
         }
     }
 
+    /// The cells of a box in frame pixels, in the view's shift.
+    fn cell_rect(&self, geometry: FrameGeometry, b: BBox) -> CellRect {
+        let (cs, rs) = geometry.cells_of(b);
+        let (dc, dr) = (i64::from(self.view_shift.0), i64::from(self.view_shift.1));
+        (cs.start as i64 + dc, rs.start as i64 + dr, cs.end as i64 + dc, rs.end as i64 + dr)
+    }
+
+    /// Each track seen now: a new one takes its box's cells, with a one-cell margin, as its
+    /// origin; the others count their box's cells outside it.
+    fn measure_growth(&mut self, seen_now: &[bool], geometry: FrameGeometry) {
+        for i in (0..self.tracks.len()).filter(|&i| seen_now[i]) {
+            let cells = self.cell_rect(geometry, self.tracks[i].bbox);
+            let t = &mut self.tracks[i];
+            if t.frames_seen == 1 {
+                (t.origin, t.grown) = ((cells.0 - 1, cells.1 - 1, cells.2 + 1, cells.3 + 1), 0);
+            } else {
+                let outside = rect_area(cells) - rect_area(rect_intersection(cells, t.origin));
+                t.grown = outside.max(0) as u32;
+            }
+        }
+    }
+
     /// After every region of the frame: confirmation, novelty and the alert rule of each track
     /// seen now.
     fn judge(&mut self, seen_now: &[bool], stamp_ns: i64) {
@@ -388,8 +446,9 @@ impl TemporalFilter {
             if t.raised && t.novelty() > 0.0 {
                 t.live_ns = stamp_ns;
             }
+            t.grew |= t.grown >= cfg.min_growth;
             let novel = (t.novel_history & window).count_ones() >= cfg.k;
-            if !t.raised && t.confirmed && novel && t.score() >= cfg.min_score {
+            if !t.raised && t.confirmed && novel && t.grew && t.score() >= cfg.min_score {
                 (t.raised, t.live_ns) = (true, stamp_ns);
             }
         }
@@ -432,6 +491,7 @@ impl TemporalFilter {
             seen_now[i] = true;
             owner.push(self.tracks[i].id);
         }
+        self.measure_growth(&seen_now, geometry);
         self.judge(&seen_now, stamp_ns);
         let states: Vec<TrackState> = owner.iter().map(|&id| self.state_of(id, &merged, stamp_ns)).collect();
         self.expire(stamp_ns);
@@ -526,7 +586,7 @@ mod tests {
 
     /// The tracking mechanics alone: no scenery memory.
     fn no_memory() -> TemporalConfig {
-        TemporalConfig { scenery_window_s: 0.0, ..TemporalConfig::default() }
+        TemporalConfig { scenery_window_s: 0.0, min_growth: 0, ..TemporalConfig::default() }
     }
 
     fn cfg(k: u32, n: u32) -> TemporalConfig {
@@ -669,7 +729,8 @@ mod tests {
         }
         // the mean of the last five peaks: 0.68, 0.76, then 0.84 at frame 12
         assert_eq!(first, Some(12));
-    
+    }
+
     /// A static haze speck (24x12 px at 1920x1080, peak 0.95) with jitter of up to 3 px, every
     /// `lapse_every` frames a two-frame lapse and every 97th frame on a seven-frame one (its
     /// track ends and comes back as a new one).
@@ -718,16 +779,37 @@ mod tests {
         assert!(first.is_some_and(|j| j >= 1 && j <= n), "first alert {first:?} frames after the growth began");
     }
 
+    /// A region from minute 20 at (900, 520 - h): `h` 20 px, growing by 60 px a minute over
+    /// the `grow` minutes after it appears, then still.
+    fn appearing(i: i64, grow: i64) -> Region {
+        let h = 20 + 60 * (i - 20).clamp(0, grow) as u32;
+        region_box(900, 520 - h, 30, h, 0.95)
+    }
+
+    #[test]
+    fn a_region_that_appears_and_never_grows_raises_no_alert() {
+        let run = |cfg: TemporalConfig| {
+            let mut f = TemporalFilter::new(cfg);
+            for i in 0..20 {
+                f.update(i * 60 * SEC, GEOM, &[]);
+            }
+            (20..80).map(|i| f.update(i * 60 * SEC, GEOM, &[appearing(i, 0)]).1.active).position(|a| a)
+        };
+        assert_eq!(run(TemporalConfig::default()), None, "new and habitual at no time, but still");
+        assert_eq!(run(TemporalConfig { min_growth: 0, ..TemporalConfig::default() }), Some(2));
+    }
+
     #[test]
     fn an_alert_on_a_region_that_stays_habitual_clears() {
         let mut f = TemporalFilter::new(TemporalConfig::default());
         for i in 0..20 {
             f.update(i * 60 * SEC, GEOM, &[]);
         }
-        // a new region from minute 20 that never grows: novel at first, then scenery
+        // a new region from minute 20 that grows for three minutes, then stays: novel at first,
+        // then scenery
         let mut active = Vec::new();
         for i in 20..120 {
-            let (_, a) = f.update(i * 60 * SEC, GEOM, &[region_box(900, 500, 30, 20, 0.95)]);
+            let (_, a) = f.update(i * 60 * SEC, GEOM, &[appearing(i, 3)]);
             active.push(a.active);
         }
         let raised = active.iter().position(|&a| a).expect("it raises the alert while it is new");
@@ -736,14 +818,15 @@ mod tests {
         assert!(cleared > raised + 5 && active[cleared..].iter().all(|&a| !a), "{active:?}");
         // the same without a memory holds for ever
         let mut g = TemporalFilter::new(no_memory());
-        let last = (0..100).map(|i| g.update(i * 60 * SEC, GEOM, &[region_box(900, 500, 30, 20, 0.95)]).1.active);
+        let last = (20..120).map(|i| g.update(i * 60 * SEC, GEOM, &[appearing(i, 3)]).1.active);
         assert!(last.last() == Some(true));
     }
 
     #[test]
     fn a_moved_camera_starts_a_fresh_memory() {
         let run = |restart: bool| {
-            let mut f = TemporalFilter::new(TemporalConfig::default());
+            // growth aside: the memory alone tells the old view's haze from a new view's plume
+            let mut f = TemporalFilter::new(TemporalConfig { min_growth: 0, ..TemporalConfig::default() });
             for i in 0..30 {
                 f.update(i * 60 * SEC, GEOM, &haze(i));
             }

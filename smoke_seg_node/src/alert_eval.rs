@@ -142,12 +142,14 @@ pub fn refilter(records: &[TimelineRecord], cfg: TemporalConfig) -> Vec<Timeline
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepRow {
     pub min_score: f32,
-    /// The scenery memory on (`base`'s `scenery_window`) or off (0).
+    /// The scenery memory and the growth test on (`base`'s `scenery_window` and
+    /// `alert_min_growth`) or off (both 0).
     pub scenery: bool,
     pub report: AlertReport,
 }
 
-/// `alert_min_score` over `scores`, with the scenery memory off and on, the rest as `base`.
+/// `alert_min_score` over `scores`, with the scenery memory and the growth test off (no memory,
+/// `min_growth` 0) and on (`base`'s), the rest as `base`.
 pub fn sweep(records: &[TimelineRecord], ignition: f64, base: TemporalConfig, scores: &[f32]) -> Vec<SweepRow> {
     let mut rows = Vec::new();
     for scenery in [false, true] {
@@ -155,6 +157,7 @@ pub fn sweep(records: &[TimelineRecord], ignition: f64, base: TemporalConfig, sc
             let cfg = TemporalConfig {
                 min_score,
                 scenery_window_s: if scenery { base.scenery_window_s } else { 0.0 },
+                min_growth: if scenery { base.min_growth } else { 0 },
                 ..base
             };
             rows.push(SweepRow { min_score, scenery, report: evaluate(&refilter(records, cfg), ignition) });
@@ -225,21 +228,32 @@ pub fn leave_one_out(scenes: &[(PathBuf, Vec<TimelineRecord>, f64)], grid: &[Tem
 
 /// The grid of settings: every combination of the values given (`base`'s own where a list is
 /// empty), `base`'s values first.
-pub fn grid(base: TemporalConfig, min_score: &[f32], min_novelty: &[f32], habit: &[f32]) -> Vec<TemporalConfig> {
-    let with_base = |v: &[f32], b: f32| {
+pub fn grid(base: TemporalConfig, values: &GridValues) -> Vec<TemporalConfig> {
+    fn with_base<T: Copy + PartialEq>(v: &[T], b: T) -> Vec<T> {
         let mut all = vec![b];
         all.extend(v.iter().copied().filter(|x| *x != b));
         all
-    };
+    }
     let mut out = Vec::new();
-    for s in with_base(min_score, base.min_score) {
-        for n in with_base(min_novelty, base.min_novelty) {
-            for h in with_base(habit, base.habit) {
-                out.push(TemporalConfig { min_score: s, min_novelty: n, habit: h, ..base });
+    for s in with_base(&values.min_score, base.min_score) {
+        for n in with_base(&values.min_novelty, base.min_novelty) {
+            for h in with_base(&values.habit, base.habit) {
+                for g in with_base(&values.min_growth, base.min_growth) {
+                    out.push(TemporalConfig { min_score: s, min_novelty: n, habit: h, min_growth: g, ..base });
+                }
             }
         }
     }
     out
+}
+
+/// The values a leave-one-scene-out grid takes (each empty: the parameter's own).
+#[derive(Debug, Clone, Default)]
+pub struct GridValues {
+    pub min_score: Vec<f32>,
+    pub min_novelty: Vec<f32>,
+    pub habit: Vec<f32>,
+    pub min_growth: Vec<u32>,
 }
 
 /// Reads a replay's `--timeline` JSON.
@@ -273,7 +287,7 @@ pub fn one_camera(records: Vec<TimelineRecord>, source: &Path) -> Result<Vec<Tim
     Ok(records)
 }
 
-/// The sweep's chart, per scene (the scenery memory off and on): above, false alerts per
+/// The sweep's chart, per scene (the scenery memory and growth test off and on): above, false alerts per
 /// hour before ignition, below, minutes from ignition to the first alert (no point where none
 /// came), both against `alert_min_score`.
 pub fn sweep_chart(scenes: &[(String, Vec<SweepRow>)]) -> image::RgbImage {
@@ -283,7 +297,7 @@ pub fn sweep_chart(scenes: &[(String, Vec<SweepRow>)]) -> image::RgbImage {
         let mut points = Vec::new();
         for (name, rows) in scenes {
             for scenery in [false, true] {
-                names.push(format!("{name}{}", if scenery { " + scenery memory" } else { "" }));
+                names.push(format!("{name}{}", if scenery { " + novelty rule" } else { "" }));
                 points.push(
                     rows.iter()
                         .filter(|r| r.scenery == scenery)
@@ -316,9 +330,7 @@ pub struct EvalOptions {
     pub timelines: Option<PathBuf>,
     /// Leave-one-scene-out over the grid of these values (each list empty: the parameter's own).
     pub leave_one_out: bool,
-    pub grid_min_score: Vec<f32>,
-    pub grid_min_novelty: Vec<f32>,
-    pub grid_habit: Vec<f32>,
+    pub grid: GridValues,
 }
 
 /// What `alert-eval` writes as JSON: each input's report and sweep, and the leave-one-scene-out
@@ -352,6 +364,7 @@ pub struct TemporalSettings {
     pub scenery_window: f64,
     pub scenery_habit: f32,
     pub alert_min_novelty: f32,
+    pub alert_min_growth: u32,
 }
 
 impl From<TemporalConfig> for TemporalSettings {
@@ -365,6 +378,7 @@ impl From<TemporalConfig> for TemporalSettings {
             scenery_window: c.scenery_window_s,
             scenery_habit: c.habit,
             alert_min_novelty: c.min_novelty,
+            alert_min_growth: c.min_growth,
         }
     }
 }
@@ -438,7 +452,7 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
         };
         for row in &sweep {
             println!(
-                "  alert_min_score {:.2} scenery memory {:3}: {}",
+                "  alert_min_score {:.2} novelty rule {:3}: {}",
                 row.min_score,
                 if row.scenery { "on" } else { "off" },
                 row.report.summary_line()
@@ -448,15 +462,16 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
         recorded.push((input.clone(), records, ignition));
     }
     let held_out = if opts.leave_one_out {
-        let grid = grid(base, &opts.grid_min_score, &opts.grid_min_novelty, &opts.grid_habit);
+        let grid = grid(base, &opts.grid);
         let rows = leave_one_out(&recorded, &grid);
         for row in &rows {
             println!(
-                "left out {}: chosen on the others alert_min_score {:.2} alert_min_novelty {:.2} scenery_habit {:.2} ({} false alert(s), {} missed there): {}",
+                "left out {}: chosen on the others alert_min_score {:.2} alert_min_novelty {:.2} scenery_habit {:.2} alert_min_growth {} ({} false alert(s), {} missed there): {}",
                 row.scene.display(),
                 row.chosen.alert_min_score,
                 row.chosen.alert_min_novelty,
                 row.chosen.scenery_habit,
+                row.chosen.alert_min_growth,
                 row.cost_on_the_others.false_alerts,
                 row.cost_on_the_others.missed,
                 row.report.summary_line()
@@ -491,20 +506,22 @@ mod tests {
     use super::*;
     use crate::replay::TimelineDetection;
 
-    fn rec(minute: i64, det: Option<(u32, f32)>, alert: bool) -> TimelineRecord {
+    /// A frame at `minute` with at most one detection: (x, height, peak) of a 20 px wide box
+    /// standing on y = 500.
+    fn rec(minute: i64, det: Option<(u32, u32, f32)>, alert: bool) -> TimelineRecord {
         let stamp_ns = 1_000_000_000_000 + minute * 60_000_000_000;
         TimelineRecord {
             topic: "/cam".into(),
             stamp: 1000.0 + minute as f64 * 60.0,
             stamp_ns,
             detections: det
-                .map(|(x, peak)| TimelineDetection {
+                .map(|(x, h, peak)| TimelineDetection {
                     track_id: 0,
                     area_fraction: 1e-3,
                     score: peak,
                     peak,
                     confirmed: false,
-                    bbox: [x, 100, x + 20, 120],
+                    bbox: [x, 500 - h, x + 20, 500],
                 })
                 .into_iter()
                 .collect(),
@@ -521,7 +538,7 @@ mod tests {
         let ignition = 1600.0;
         // 20 frames a minute apart; a false alert at minutes 3-4, the fire alert from 14 to the end
         let records: Vec<TimelineRecord> = (0..20)
-            .map(|m| rec(m, (m == 3 || m == 4 || m == 7 || m >= 12).then_some((100, 0.9)), m == 3 || m == 4 || m >= 14))
+            .map(|m| rec(m, (m == 3 || m == 4 || m == 7 || m >= 12).then_some((100, 20, 0.9)), m == 3 || m == 4 || m >= 14))
             .collect();
         let r = evaluate(&records, ignition);
         assert_eq!((r.frames, r.frames_before_ignition, r.frames_with_detection_before_ignition), (20, 10, 3));
@@ -536,8 +553,10 @@ mod tests {
     #[test]
     fn refiltering_reproduces_the_filter_and_the_sweep_trades_false_alerts_for_time() {
         // a low-score speck before ignition (minutes 0-9), then a high-score plume from minute 10
+        // that grows by 40 px a minute
+        let plume = |m: i64| (100, 20 + 40 * (m - 10).min(10) as u32, 0.95);
         let mut records: Vec<TimelineRecord> =
-            (0..30).map(|m| rec(m, Some(if m < 10 { (500, 0.65) } else { (100, 0.95) }), false)).collect();
+            (0..30).map(|m| rec(m, Some(if m < 10 { (500, 20, 0.65) } else { plume(m) }), false)).collect();
         let base = TemporalConfig::default();
         records = refilter(&records, base);
         let again = refilter(&records, base);
@@ -552,7 +571,8 @@ mod tests {
         assert_eq!(by(0.0, false).false_alerts, 1);
         assert_eq!(by(0.8, false).false_alerts, 0);
         assert_eq!(by(0.8, false).minutes_to_first_alert, Some(2.0));
-        // with the scenery memory: the speck was there from the first frame and never changed
+        // with the scenery memory and the growth test: the speck was there from the first frame
+        // and never changed
         assert_eq!(by(0.0, true).false_alerts, 0);
         assert_eq!(by(0.0, true).minutes_to_first_alert, Some(2.0));
         let chart = sweep_chart(&[("scene".into(), rows)]);

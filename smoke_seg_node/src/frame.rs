@@ -58,6 +58,7 @@ pub fn temporal_config(t: &Tunables) -> TemporalConfig {
         scenery_window_s: t.scenery_window,
         habit: t.scenery_habit,
         min_novelty: t.alert_min_novelty,
+        min_growth: t.alert_min_growth,
     }
 }
 

@@ -123,6 +123,9 @@ enum Command {
         /// The grid's scenery_habit values.
         #[arg(long, value_delimiter = ',')]
         grid_habit: Vec<f32>,
+        /// The grid's alert_min_growth values.
+        #[arg(long, value_delimiter = ',')]
+        grid_min_growth: Vec<u32>,
     },
     /// Publish a bag's Image, CompressedImage and CameraInfo messages on DDS at their recorded spacing / rate.
     Play {
@@ -239,6 +242,7 @@ fn run(cli: Cli) -> Result<()> {
             grid_min_score,
             grid_min_novelty,
             grid_habit,
+            grid_min_growth,
         } => {
             let cfg = node_config(params_file, model, precision, &params)?;
             let opts = smoke_seg_node::alert_eval::EvalOptions {
@@ -249,9 +253,12 @@ fn run(cli: Cli) -> Result<()> {
                 curve,
                 timelines,
                 leave_one_out,
-                grid_min_score,
-                grid_min_novelty,
-                grid_habit,
+                grid: smoke_seg_node::alert_eval::GridValues {
+                    min_score: grid_min_score,
+                    min_novelty: grid_min_novelty,
+                    habit: grid_habit,
+                    min_growth: grid_min_growth,
+                },
             };
             smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
