@@ -22,8 +22,8 @@ pub mod overlay;
 pub mod postprocess;
 pub mod preprocess;
 pub mod runtime;
-pub mod sheet;
 pub mod scenery;
+pub mod sheet;
 pub mod temporal;
 
 pub use model::{ModelError, ModelInfo, SmokeModel};

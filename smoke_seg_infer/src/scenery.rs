@@ -43,7 +43,8 @@ impl FrameGeometry {
         let (fw, fh) = (self.frame.0.max(1) as f64, self.frame.1.max(1) as f64);
         let (mw, mh) = (f64::from(self.model.0), f64::from(self.model.1));
         let cell = f64::from(CELL_PIXELS);
-        let to_cell = |v: u32, frame: f64, model: f64, n: usize| ((f64::from(v) * model / frame / cell) as usize).min(n);
+        let to_cell =
+            |v: u32, frame: f64, model: f64, n: usize| ((f64::from(v) * model / frame / cell) as usize).min(n);
         let c0 = to_cell(b.0, fw, mw, cols - 1);
         let r0 = to_cell(b.1, fh, mh, rows - 1);
         let c1 = to_cell(b.2.saturating_sub(1).max(b.0), fw, mw, cols - 1) + 1;

@@ -354,7 +354,7 @@ pub struct SceneReport {
 }
 
 /// The temporal filter's settings that gave `report`.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct TemporalSettings {
     pub confirm_k: u32,
     pub confirm_n: u32,
@@ -483,7 +483,8 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
     };
     if let Some(path) = &opts.json {
         let all = EvalReport { scenes, leave_one_out: held_out };
-        std::fs::write(path, serde_json::to_vec_pretty(&all)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_vec_pretty(&all)?)
+            .with_context(|| format!("writing {}", path.display()))?;
         return chart(opts, &all.scenes);
     }
     chart(opts, &scenes)
@@ -538,7 +539,9 @@ mod tests {
         let ignition = 1600.0;
         // 20 frames a minute apart; a false alert at minutes 3-4, the fire alert from 14 to the end
         let records: Vec<TimelineRecord> = (0..20)
-            .map(|m| rec(m, (m == 3 || m == 4 || m == 7 || m >= 12).then_some((100, 20, 0.9)), m == 3 || m == 4 || m >= 14))
+            .map(|m| {
+                rec(m, (m == 3 || m == 4 || m == 7 || m >= 12).then_some((100, 20, 0.9)), m == 3 || m == 4 || m >= 14)
+            })
             .collect();
         let r = evaluate(&records, ignition);
         assert_eq!((r.frames, r.frames_before_ignition, r.frames_with_detection_before_ignition), (20, 10, 3));
@@ -566,8 +569,7 @@ mod tests {
         );
         let ignition = records[10].stamp;
         let rows = sweep(&records, ignition, base, &[0.0, 0.8]);
-        let by =
-            |s: f32, c: bool| &rows.iter().find(|r| r.min_score == s && r.scenery == c).expect("row").report;
+        let by = |s: f32, c: bool| &rows.iter().find(|r| r.min_score == s && r.scenery == c).expect("row").report;
         assert_eq!(by(0.0, false).false_alerts, 1);
         assert_eq!(by(0.8, false).false_alerts, 0);
         assert_eq!(by(0.8, false).minutes_to_first_alert, Some(2.0));

@@ -21,6 +21,34 @@ struct Cli {
     command: Command,
 }
 
+/// The leave-one-scene-out grid's values; each parameter's own value is always in it.
+#[derive(clap::Args, Debug)]
+struct GridArgs {
+    /// The grid's alert_min_score values.
+    #[arg(long, value_delimiter = ',')]
+    grid_min_score: Vec<f32>,
+    /// The grid's alert_min_novelty values.
+    #[arg(long, value_delimiter = ',')]
+    grid_min_novelty: Vec<f32>,
+    /// The grid's scenery_habit values.
+    #[arg(long, value_delimiter = ',')]
+    grid_habit: Vec<f32>,
+    /// The grid's alert_min_growth values.
+    #[arg(long, value_delimiter = ',')]
+    grid_min_growth: Vec<u32>,
+}
+
+impl From<GridArgs> for smoke_seg_node::alert_eval::GridValues {
+    fn from(g: GridArgs) -> Self {
+        smoke_seg_node::alert_eval::GridValues {
+            min_score: g.grid_min_score,
+            min_novelty: g.grid_min_novelty,
+            habit: g.grid_habit,
+            min_growth: g.grid_min_growth,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run every image of a bag through the node's pipeline into a new bag (inputs + outputs).
@@ -114,18 +142,8 @@ enum Command {
         /// minutes to the first alert), reported on the input left out.
         #[arg(long)]
         leave_one_out: bool,
-        /// The grid's alert_min_score values (the parameter's own is always in it).
-        #[arg(long, value_delimiter = ',')]
-        grid_min_score: Vec<f32>,
-        /// The grid's alert_min_novelty values.
-        #[arg(long, value_delimiter = ',')]
-        grid_min_novelty: Vec<f32>,
-        /// The grid's scenery_habit values.
-        #[arg(long, value_delimiter = ',')]
-        grid_habit: Vec<f32>,
-        /// The grid's alert_min_growth values.
-        #[arg(long, value_delimiter = ',')]
-        grid_min_growth: Vec<u32>,
+        #[command(flatten)]
+        grid: GridArgs,
     },
     /// Publish a bag's Image, CompressedImage and CameraInfo messages on DDS at their recorded spacing / rate.
     Play {
@@ -239,10 +257,7 @@ fn run(cli: Cli) -> Result<()> {
             curve,
             timelines,
             leave_one_out,
-            grid_min_score,
-            grid_min_novelty,
-            grid_habit,
-            grid_min_growth,
+            grid,
         } => {
             let cfg = node_config(params_file, model, precision, &params)?;
             let opts = smoke_seg_node::alert_eval::EvalOptions {
@@ -253,12 +268,7 @@ fn run(cli: Cli) -> Result<()> {
                 curve,
                 timelines,
                 leave_one_out,
-                grid: smoke_seg_node::alert_eval::GridValues {
-                    min_score: grid_min_score,
-                    min_novelty: grid_min_novelty,
-                    habit: grid_habit,
-                    min_growth: grid_min_growth,
-                },
+                grid: grid.into(),
             };
             smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
