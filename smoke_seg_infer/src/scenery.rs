@@ -332,8 +332,11 @@ mod tests {
         // the neighbouring cell (jitter of a few pixels) is habitual too; two cells away is not
         assert_eq!(m.novel_cells(&[(330, 300, 340, 310)], 0.5), (1, 0));
         assert_eq!(m.novel_cells(&[(360, 300, 370, 310)], 0.5), (1, 1));
-        // an hour without it: e^-2 of its share is left
-        m.observe(70 * 60_000_000_000, &[], 1800.0);
+        // an hour of frames without it: its share fades (decay alone keeps a share: it weighs
+        // the frames it is a share of as much)
+        for i in 10..70 {
+            m.observe(i * 60_000_000_000, &[], 1800.0);
+        }
         assert!(m.occupancy(10, 10) < 0.5 && m.occupancy(10, 10) > 0.0, "{}", m.occupancy(10, 10));
     }
 

@@ -766,7 +766,7 @@ mod tests {
         }
         // from frame 180 the speck's top rises 60 px (32 model pixels) a frame, its base stays
         let mut first = None;
-        for j in 0..10i64 {
+        for j in 0..7i64 {
             let h = 12 + 60 * j as u32;
             let r = region_box(597, 409 - h, 24 + 4 * j as u32, h, 0.95);
             let (_, a) = f.update((180 + j) * 10 * SEC, GEOM, &[r]);
