@@ -17,9 +17,11 @@
     # FPN, models/lite0_fpn_smoke*.onnx) or pidnet_s (the method's PIDNet-S,
     # models/pidnet_s_smoke.onnx: weaker, see models/pidnet_s_smoke.md; fp32 only).
     model: lite0_fpn
-    # The build of the embedded network: int8 (models/lite0_fpn_smoke.int8.onnx, the default:
-    # static int8, 7-bit weights, the same accuracy) or fp32 (models/<model>_smoke.onnx).
-    precision: int8
+    # The build of the embedded network: fp32 (models/<model>_smoke.onnx, the default) or int8
+    # (models/lite0_fpn_smoke.int8.onnx: static int8, 7-bit weights, 1.5x fp32's speed on a CPU
+    # without VNNI, the same validation mIoU, but detections on scenery that differ from fp32's
+    # by camera view, more on some, fewer on others: docs/alerts.md).
+    precision: fp32
     # libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the copy scripts/setup.sh installs.
     onnxruntime_path: ''
     # cpu, cuda or tensorrt (cuda/tensorrt need smoke_seg_node built with --features cuda / tensorrt).

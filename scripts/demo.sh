@@ -11,7 +11,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
-# The default model (models/lite0_fpn_smoke.int8.onnx, the int8 build of models/lite0_fpn_smoke.onnx)
+# The default model (models/lite0_fpn_smoke.onnx, fp32; its int8 build is models/lite0_fpn_smoke.int8.onnx)
 # is embedded in the binary.
 # Only what the demo needs (not libtorch, the peers' Python or colcon: those are make test's):
 # the build's tools first, then ONNX Runtime downloads while cargo compiles.

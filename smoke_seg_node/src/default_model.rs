@@ -2,7 +2,7 @@
 //! (`models/lite0_fpn_smoke.onnx` and its int8 build `models/lite0_fpn_smoke.int8.onnx`), and the
 //! method's PIDNet-S (`models/pidnet_s_smoke.onnx`, fp32 only: its int8 quantization loses the
 //! model, see its card). The node and the bag tools run one of them (parameters `model`,
-//! `precision`; Lite0 int8 by default) when `model_path` is empty, from any directory, without
+//! `precision`; Lite0 fp32 by default) when `model_path` is empty, from any directory, without
 //! the repository next to them.
 
 use std::path::{Path, PathBuf};

@@ -6,7 +6,7 @@ use smoke_seg_node::logging;
 use smoke_seg_node::params::{parameter_table, NodeConfig};
 
 const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (an exported smoke_seg model in ONNX Runtime;
-embedded: EfficientNet-Lite0 + FPN, int8, the default, and the method's PIDNet-S: -p model:=pidnet_s)
+embedded: EfficientNet-Lite0 + FPN, the default, fp32 or -p precision:=int8, and the method's PIDNet-S: -p model:=pidnet_s)
 
 USAGE:
     smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE]

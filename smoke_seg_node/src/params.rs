@@ -356,7 +356,7 @@ parameters! {
         managed: bool = (Kind::Bool, "false", "a lifecycle node: start unconfigured and follow configure/activate/deactivate/cleanup/shutdown"),
         model_path: Option<PathBuf> = (Kind::Str, "''", "exported smoke_seg ONNX model; '' = a model embedded in the binary (see model and precision)"),
         model: EmbeddedModel = (Kind::Choice(EmbeddedModel::NAMES), "lite0_fpn", "the embedded network run when model_path is '': lite0_fpn (the default, models/lite0_fpn_smoke*.onnx) or pidnet_s (the method's PIDNet-S, models/pidnet_s_smoke.onnx, weaker: see its card; fp32 only)"),
-        precision: EmbeddedPrecision = (Kind::Choice(EmbeddedPrecision::NAMES), "int8", "the build of the embedded model run when model_path is '': int8 (models/lite0_fpn_smoke.int8.onnx) or fp32 (models/<model>_smoke.onnx; pidnet_s has no int8 build and runs fp32); a model_path file carries its own"),
+        precision: EmbeddedPrecision = (Kind::Choice(EmbeddedPrecision::NAMES), "fp32", "the build of the embedded model run when model_path is '': fp32 (models/<model>_smoke.onnx) or int8 (models/lite0_fpn_smoke.int8.onnx: faster, but its detections on scenery differ from fp32's by camera view, docs/alerts.md; pidnet_s has no int8 build and runs fp32); a model_path file carries its own"),
         onnxruntime_path: Option<PathBuf> = (Kind::Str, "''", "libonnxruntime.so.1.31.1; '' = ORT_DYLIB_PATH, then the setup's copy"),
         execution_provider: Provider = (Kind::Choice(Provider::NAMES), "cpu", "cpu, cuda or tensorrt (the last two need the cargo features of the same name)"),
         threads: usize = (Kind::Int { min: 1, max: 256 }, "2", "ONNX Runtime intra-op threads"),
@@ -670,9 +670,9 @@ mod tests {
         assert_eq!(EmbeddedModel::from_param(&read("pidnet_s")), EmbeddedModel::PidnetS);
         assert_eq!(config("").expect("defaults").startup.model, EmbeddedModel::Lite0Fpn);
         let c = config("--ros-args -p model:=pidnet_s").expect("model");
-        assert_eq!((c.startup.model, c.startup.precision), (EmbeddedModel::PidnetS, EmbeddedPrecision::Int8));
-        let c = config("--ros-args -p output_qos:=best_effort -p precision:=fp32").expect("config");
-        assert_eq!((c.startup.output_qos, c.startup.precision), (InputQos::SensorData, EmbeddedPrecision::Fp32));
+        assert_eq!((c.startup.model, c.startup.precision), (EmbeddedModel::PidnetS, EmbeddedPrecision::Fp32));
+        let c = config("--ros-args -p output_qos:=best_effort -p precision:=int8").expect("config");
+        assert_eq!((c.startup.output_qos, c.startup.precision), (InputQos::SensorData, EmbeddedPrecision::Int8));
     }
 
     #[test]

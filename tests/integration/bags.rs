@@ -130,13 +130,13 @@ fn replay_of_the_recorded_compressed_bag_gives_one_mask_per_frame_readable_by_ot
     Ok(())
 }
 
-/// The alert issue's acceptance with the models the node embeds, the int8 one it runs by default
-/// and the fp32 one, through `smoke_seg alert-eval`: on the rm scene, no alert before ignition,
+/// The alert issue's acceptance with the models the node embeds, the int8 one and the fp32 one it
+/// runs by default, through `smoke_seg alert-eval`: on the rm scene, no alert before ignition,
 /// the first alert at most 10 minutes after it, and one alert interval from there to the end.
 #[test]
 fn the_embedded_models_alert_within_ten_minutes_of_ignition_once_and_not_before() -> Result<()> {
     let Some(shared) = shared_dir("alert-eval with the embedded model") else { return Ok(()) };
-    for (args, file) in [(&[][..], "lite0_fpn_smoke.int8.onnx"), (&["--precision", "fp32"][..], "lite0_fpn_smoke.onnx")]
+    for (args, file) in [(&["--precision", "int8"][..], "lite0_fpn_smoke.int8.onnx"), (&[][..], "lite0_fpn_smoke.onnx")]
     {
         embedded_model_alerts_after_ignition(&shared, args, file)?;
     }

@@ -61,7 +61,7 @@ enum Command {
         /// Exported model (default: the node's model_path parameter).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Which build of the embedded model runs without --model: int8 (the default) or fp32
+        /// Which build of the embedded model runs without --model: fp32 (the default) or int8
         /// (the node's precision parameter; `-p model:=pidnet_s` picks the embedded network).
         #[arg(long)]
         precision: Option<String>,
@@ -115,7 +115,7 @@ enum Command {
         /// Exported model for bag inputs (default: the embedded one, see --precision).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Which build of the embedded model runs without --model: int8 (the default) or fp32
+        /// Which build of the embedded model runs without --model: fp32 (the default) or int8
         /// (`-p model:=pidnet_s` picks the embedded network).
         #[arg(long)]
         precision: Option<String>,
