@@ -5,8 +5,9 @@
 //! the decayed share of recent frames in which a detection's box covered it or one of its eight
 //! neighbours (the margin absorbs a few pixels of jitter). Frames are weighted by
 //! `exp(-age / window)` in message time, and the share is taken over the frames the memory has
-//! seen (a fresh memory is as sure of its first frame as of a long history): so what is in view
-//! when the memory starts is scenery until it grows out of its cells. A cell is *habitual* while
+//! seen plus [`PRIOR_FRAMES`] empty ones: a fresh memory knows nothing yet, so what is in view
+//! when it starts (a fire already burning among it) stays novel for its first few frames, and
+//! becomes scenery after them unless it grows out of its cells. A cell is *habitual* while
 //! its share reaches the `habit` level. A region's *novelty* is the share of the cells its box
 //! touches that are not habitual; growth out of a habitual place shows as novel cells, one cell
 //! (16 model-input pixels) beyond the margin being the smallest change that counts.
@@ -21,6 +22,10 @@ use crate::decode::Pixels;
 
 /// Side of a memory cell, in model-input pixels.
 pub const CELL_PIXELS: u32 = 16;
+
+/// Frames without detections a memory counts beside those it has seen: what was in view since
+/// the memory started is habitual (share 0.5) after this many frames.
+pub const PRIOR_FRAMES: f32 = 5.0;
 
 /// Frame and model-input sizes of one processed frame, (width, height) each: boxes come in frame
 /// pixels, cells are in model-input pixels.
@@ -116,13 +121,10 @@ impl SceneryMemory {
         (moved(cs, self.shift.0, self.cols), moved(rs, self.shift.1, self.rows))
     }
 
-    /// Share of frames in which cell (c, r) or a neighbour was covered.
+    /// Share of frames (those seen and [`PRIOR_FRAMES`] empty ones) in which cell (c, r) or a
+    /// neighbour was covered.
     pub fn occupancy(&self, c: usize, r: usize) -> f32 {
-        if self.observed <= 0.0 {
-            0.0
-        } else {
-            self.covered[r * self.cols + c] / self.observed
-        }
+        self.covered[r * self.cols + c] / (self.observed + PRIOR_FRAMES)
     }
 
     /// Of the cells the boxes touch (each counted once): how many, and how many are not

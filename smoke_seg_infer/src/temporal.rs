@@ -17,7 +17,8 @@
 //! were novel and its score (the mean of its regions' peak probabilities over its last `n`
 //! sightings) reaches `min_score`. So scenery that the detector finds again and again on one
 //! view, with lapses and jitter, does not raise it; neither does what is in view when the memory
-//! starts, nor a false positive that appears later and sits still; a plume that rises over a
+//! starts and sits still (a fire already burning then grows, and is novel in the memory's first
+//! frames), nor a false positive that appears later and sits still; a plume that rises over a
 //! habitually hazy place does, its growth being novel cells.
 //! Once raised, the alert holds while its track is seen and still reaches new cells (any
 //! sighting with a cell outside the habitual places); it clears after `clear_after_s` seconds of
@@ -797,6 +798,24 @@ mod tests {
         };
         assert_eq!(run(TemporalConfig::default()), None, "new and habitual at no time, but still");
         assert_eq!(run(TemporalConfig { min_growth: 0, ..TemporalConfig::default() }), Some(2));
+    }
+
+    #[test]
+    fn a_fire_already_burning_when_the_memory_starts_alerts() {
+        // a plume in view from the first frame, growing by 20 px a minute (under a cell a frame)
+        let mut f = TemporalFilter::new(TemporalConfig::default());
+        let first = (0..20)
+            .map(|i| {
+                let h = 200 + 20 * i as u32;
+                f.update(i * 60 * SEC, GEOM, &[region_box(900, 700 - h, 60 + 4 * i as u32, h, 0.95)]).1.active
+            })
+            .position(|a| a);
+        // the fourth frame: its top has then risen a cell beyond its first box's margin, and the
+        // memory is still new (its cells are habitual from the sixth)
+        assert_eq!(first, Some(3));
+        // still, it is what the memory starts with: no alert
+        let mut g = TemporalFilter::new(TemporalConfig::default());
+        assert!((0..20).all(|i| !g.update(i * 60 * SEC, GEOM, &[region_box(900, 500, 60, 200, 0.95)]).1.active));
     }
 
     #[test]
