@@ -257,13 +257,12 @@ impl TemporalFilter {
         self.scenery.as_ref()
     }
 
-    /// The camera moved: the scenery memory starts afresh and the tracks that have not raised
-    /// the alert are dropped (their boxes are of the old view); a raised alert holds until it
-    /// clears as usual.
+    /// The camera moved: the scenery memory starts afresh from the next frame. The tracks carry
+    /// on (a vehicle that turns to keep a plume in view keeps its track; one whose view left it
+    /// behind sees it lapse), and a raised alert holds until it clears as usual.
     pub fn restart_scenery(&mut self) {
         self.scenery = None;
         self.view_shift = (0, 0);
-        self.tracks.retain(|t| t.raised);
     }
 
     /// From the next update on, the view is `shift` cells (columns, rows) from the direction
@@ -851,7 +850,7 @@ mod tests {
             }
             if restart {
                 f.restart_scenery();
-                assert!(f.scenery().is_none() && f.tracks().is_empty());
+                assert!(f.scenery().is_none());
             }
             // the new view: three empty frames, then a plume where the old view's haze was
             let mut alerts = Vec::new();

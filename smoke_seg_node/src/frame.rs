@@ -271,3 +271,41 @@ impl FrameProcessor {
         BearingSource { camera: CameraModel::nominal(w, h, self.nominal_hfov), from_camera_info: false }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+    use smoke_seg_geo::geodesy::Geodetic;
+
+    /// One blank 640x360 frame at yaw `yaw_deg` (ENU, positive to the left), its probabilities
+    /// all zero at a 320x192 model input (20 x 12 memory cells).
+    fn frame_at(p: &mut FrameProcessor, yaw_deg: f64) -> ProcessedFrame {
+        let pixels = Pixels::rgb8(640, 360, vec![128; 640 * 360 * 3]);
+        let prob = ndarray::Array2::<f32>::zeros((192, 320));
+        let pose = VehiclePose {
+            position: Geodetic { lat_deg: 34.0, lon_deg: -117.0, alt_m: 500.0 },
+            attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_deg.to_radians()),
+        };
+        p.process(0, &Header::default(), &pixels, prob.view(), None, &Some(Ok(pose)))
+    }
+
+    #[test]
+    fn with_a_pose_the_scenery_memory_follows_the_view_and_a_large_turn_restarts_it() {
+        let args = crate::ros_args::parse(std::iter::empty::<String>()).expect("args");
+        let cfg = NodeConfig::from_args(&args).expect("defaults");
+        let mut p = FrameProcessor::new(&cfg, 0.5, "test".into(), 1);
+        let first = frame_at(&mut p, 0.0);
+        assert_eq!((first.view_moved, first.view_shift), (false, (0, 0)));
+        // 6 degrees to the right (the default 60-degree field of view: a cell of 32 frame pixels
+        // is 3.3 degrees at the centre): the view is two cells right of where the memory started
+        let turned = frame_at(&mut p, -6.0);
+        assert_eq!((turned.view_moved, turned.view_shift), (false, (2, 0)));
+        let back = frame_at(&mut p, 3.0);
+        assert_eq!(back.view_shift, (-1, 0));
+        // beyond a quarter of the view (5 cells): a fresh memory from the new direction
+        let away = frame_at(&mut p, 40.0);
+        assert_eq!((away.view_moved, away.view_shift), (true, (0, 0)));
+        assert_eq!(frame_at(&mut p, 40.0).view_shift, (0, 0));
+    }
+}

@@ -19,6 +19,7 @@ use smoke_seg_node::bag::{BagSource, BagWriter};
 use smoke_seg_node::fuse::{FuseConfig, Fuser};
 use smoke_seg_tests::{
     all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns_with, scratch_dir, shared_dir,
+    NO_NOVELTY_RULE,
 };
 
 /// The fire of the flight test: its ground altitude, and the orbit flown around it.
@@ -125,7 +126,8 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     let bag = dir.join("flight");
     let Some(stamps) = write_flight_bag(&bag, &fire)? else { return Ok(()) };
     let model = all_smoke_model()?;
-    let params = format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false");
+    let params =
+        format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}");
     let node_args = format!("-p model_path:={} {params}", model.display());
     let node = cargo_bin("smoke_seg_node")?;
     let log = dir.join("node.log");

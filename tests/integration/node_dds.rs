@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use serde_json::Value;
 use smoke_seg_tests::{
     all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns, run_python_in_netns_with,
-    scratch_dir, shared_dir, untrained_model,
+    scratch_dir, shared_dir, untrained_model, NO_NOVELTY_RULE,
 };
 
 /// Runs `tests/py/<script>` against the node (`--node`, `--node-args`, `--bag BAG` of
@@ -142,7 +142,7 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     let bag = shared.join("bags/figlib_rm_raw_bgr8");
     // The all-smoke model: every frame is one region, the whole image, so the detection arrays
     // are not empty and known; k=2 of n=3 confirms it on the second frame.
-    let node_args = format!("-p model_path:={} -p confirm_k:=2 -p confirm_n:=3", model.display());
+    let node_args = format!("-p model_path:={} -p confirm_k:=2 -p confirm_n:=3 {NO_NOVELTY_RULE}", model.display());
     let out = run_python_in_netns(
         "cyclone_peer.py",
         &[
@@ -219,7 +219,7 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
 fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Result<()> {
     let model = all_smoke_model()?;
     let node_args = format!(
-        "-p model_path:={} -p threshold:=0.6 -p image_topics:=[/camera/image_raw] -p diagnostics_period:=0.2",
+        "-p model_path:={} -p threshold:=0.6 -p image_topics:=[/camera/image_raw] -p diagnostics_period:=0.2 {NO_NOVELTY_RULE}",
         model.display()
     );
     let Some(r) = node_peer("param_peer.py", "dds_rclpy_params", "figlib_rm_raw_bgr8", &node_args, &[], &[])? else {
@@ -268,7 +268,10 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
 #[test]
 fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_active() -> Result<()> {
     let model = all_smoke_model()?;
-    let node_args = format!("-p managed:=true -p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
+    let node_args = format!(
+        "-p managed:=true -p model_path:={} -p image_topics:=[/camera/image_raw] {NO_NOVELTY_RULE}",
+        model.display()
+    );
     let Some(r) = node_peer("lifecycle_peer.py", "dds_rclpy_lifecycle", "figlib_rm_raw_bgr8", &node_args, &[], &[])?
     else {
         return Ok(());
@@ -299,7 +302,8 @@ fn rclpy_lifecycle_client_walks_the_managed_node_and_it_publishes_only_while_act
 #[test]
 fn colcon_generated_classes_decode_every_project_and_vision_output_of_the_live_node() -> Result<()> {
     let model = all_smoke_model()?;
-    let node_args = format!("-p model_path:={} -p image_topics:=[/camera/image_raw]", model.display());
+    let node_args =
+        format!("-p model_path:={} -p image_topics:=[/camera/image_raw] {NO_NOVELTY_RULE}", model.display());
     let Some(r) =
         node_peer("generated_peer.py", "dds_rclpy_generated", "figlib_rm_raw_bgr8", &node_args, &[], &colcon_env()?)?
     else {

@@ -37,18 +37,25 @@ def start(cmd, env, log_path):
 
 
 def stop(proc, log_path):
+    """SIGINT, then up to 45 s to stop (a loaded CI machine may still be on the queued frames);
+    a node that did not stop cleanly leaves its log's first and last lines in the report."""
     proc.send_signal(signal.SIGINT)
     try:
-        code = proc.wait(timeout=20)
+        code = proc.wait(timeout=45)
     except subprocess.TimeoutExpired:
         proc.kill()
+        proc.wait()
         code = "killed"
     proc.log_file.close()
     text = open(log_path).read()
+    lines = text.splitlines()
     m = re.search(r"stopped received=(\d+) processed=(\d+)", text)
-    return {"exit": code, "received": int(m.group(1)) if m else None, "processed": int(m.group(2)) if m else None,
-            "security_line": next((l for l in text.splitlines() if "DDS-Security" in l), None),
-            "log_lines": len(text.splitlines())}
+    report = {"exit": code, "received": int(m.group(1)) if m else None, "processed": int(m.group(2)) if m else None,
+              "security_line": next((l for l in lines if "DDS-Security" in l), None),
+              "log_lines": len(lines)}
+    if code != 0 or m is None:
+        report["log_head"], report["log_tail"] = lines[:10], lines[-20:]
+    return report
 
 
 def play(binary, bag, env):

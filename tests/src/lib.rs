@@ -135,6 +135,13 @@ pub fn untrained_model() -> Result<PathBuf> {
     model_once(&MODEL, "pidnet_s_untrained", &[])
 }
 
+/// Node parameters that turn the alert's novelty rule off (no scenery memory, no growth test).
+/// The all-smoke model's one region is the whole frame: it never grows and is the view's
+/// scenery from its first frames, so under the default rule it raises no alert. The tests of the
+/// plumbing that expect its alert (and the locations that follow it) pass these; the rule has its
+/// own tests (`smoke_seg_infer/src/temporal.rs`, the recorded fires in `integration/bags.rs`).
+pub const NO_NOVELTY_RULE: &str = "-p scenery_window:=0.0 -p alert_min_growth:=0";
+
 /// An exported PIDNet-S whose every pixel has smoke probability sigmoid(4) = 0.982: a known
 /// answer (one region, the whole image) for pipeline tests.
 pub fn all_smoke_model() -> Result<PathBuf> {
