@@ -3,7 +3,7 @@
 # `/**` applies to any node name; an entry named after the node (e.g. /uav1/smoke_seg_node)
 # applies after it and wins. While the node runs, `ros2 param set` changes threshold,
 # min_area_fraction, confirm_k, confirm_n, track_min_overlap, alert_clear_after, alert_min_score,
-# scenery_window, scenery_level, scenery_habit, alert_min_novelty, alert_min_growth, nominal_hfov_deg, camera_rectified, publish_overlay and the geolocation
+# scenery_window, scenery_habit, alert_min_novelty, alert_min_growth, nominal_hfov_deg, camera_rectified, publish_overlay and the geolocation
 # ones from pose_tolerance to location_max_bearings (from the next frame); the others are
 # read-only then.
 /**:
@@ -67,18 +67,14 @@
     # the input's habitual places) and its box has reached alert_min_growth cells beyond its first
     # sighting's (one cell of margin; 0 = no growth needed). The scenery memory keeps, per input,
     # the share of its frames (decayed with time constant scenery_window seconds of message time;
-    # 0 = no memory) in which a detection covered each cell or its neighbours, or the smoke
-    # probability reached scenery_level (below the threshold: where the detector almost marks;
-    # 0 = the detections alone); a cell is habitual from scenery_habit. What is in view when the
-    # memory starts, or after the camera moved, is novel for its first five frames, then scenery
-    # unless it grows out of its cells. Once raised the alert holds until alert_clear_after
-    # seconds pass without a detection continuing the track, or with the track on habitual cells
-    # only.
+    # 0 = no memory) in which a detection covered each cell or its neighbours; a cell is habitual
+    # from scenery_habit. What is in view when the memory starts, or after the camera moved,
+    # counts as scenery until it grows out of its cells. Once raised the alert holds until alert_clear_after seconds pass
+    # without a detection continuing the track, or with the track on habitual cells only.
     # Defaults: docs/alerts.md.
     alert_clear_after: 300.0
     alert_min_score: 0.85
     scenery_window: 1800.0
-    scenery_level: 0.25
     scenery_habit: 0.5
     alert_min_novelty: 0.5
     alert_min_growth: 1

@@ -147,10 +147,9 @@ impl SceneryMemory {
         (cells, novel)
     }
 
-    /// Adds one frame (stamp in ns) with its regions' boxes and its warm cells (image cells,
-    /// `row * columns + column`, where the probability reached the memory's lower level: see
-    /// [`warm_cells`]); older frames decay by `exp(-dt / window_s)`.
-    pub fn observe(&mut self, stamp_ns: i64, boxes: &[BBox], warm: &[u32], window_s: f64) {
+    /// Adds one frame (stamp in ns) with its regions' boxes; older frames decay by
+    /// `exp(-dt / window_s)`.
+    pub fn observe(&mut self, stamp_ns: i64, boxes: &[BBox], window_s: f64) {
         let dt = self.last_ns.map_or(0.0, |last| (stamp_ns - last).max(0) as f64 * 1e-9);
         self.last_ns = Some(stamp_ns);
         let decay = if window_s > 0.0 { (-dt / window_s).exp() as f32 } else { 0.0 };
@@ -159,7 +158,8 @@ impl SceneryMemory {
         }
         self.observed = self.observed * decay + 1.0;
         let mut hit = vec![false; self.covered.len()];
-        let mut mark = |cs: std::ops::Range<usize>, rs: std::ops::Range<usize>| {
+        for &b in boxes {
+            let (cs, rs) = self.cell_span(b);
             let rows = rs.start.saturating_sub(1)..(rs.end + 1).min(self.rows);
             let cols = cs.start.saturating_sub(1)..(cs.end + 1).min(self.cols);
             for r in rows {
@@ -167,44 +167,11 @@ impl SceneryMemory {
                     hit[r * self.cols + c] = true;
                 }
             }
-        };
-        for &b in boxes {
-            let (cs, rs) = self.cell_span(b);
-            mark(cs, rs);
-        }
-        for &i in warm {
-            let (c, r) = (i as usize % self.cols, i as usize / self.cols);
-            let (c, r) = (c as i64 + i64::from(self.shift.0), r as i64 + i64::from(self.shift.1));
-            if (0..self.cols as i64).contains(&c) && (0..self.rows as i64).contains(&r) {
-                mark(c as usize..c as usize + 1, r as usize..r as usize + 1);
-            }
         }
         for (v, h) in self.covered.iter_mut().zip(hit) {
             *v += f32::from(u8::from(h));
         }
     }
-}
-
-/// The image cells (`row * columns + column`, cells of [`CELL_PIXELS`] model-input pixels)
-/// where the probability map (model resolution, rows x columns) reaches `level`: the places
-/// the detector almost marks, which the scenery memory learns with the detections; none when
-/// `level` is 0 or above 1.
-pub fn warm_cells(prob: ndarray::ArrayView2<'_, f32>, level: f32) -> Vec<u32> {
-    if level <= 0.0 || level > 1.0 {
-        return Vec::new();
-    }
-    let cell = CELL_PIXELS as usize;
-    let (rows, cols) = (prob.nrows().div_ceil(cell), prob.ncols().div_ceil(cell));
-    let mut warm = vec![false; rows * cols];
-    for (y, row) in prob.outer_iter().enumerate() {
-        let base = (y / cell) * cols;
-        for (x, &p) in row.iter().enumerate() {
-            if p >= level {
-                warm[base + x / cell] = true;
-            }
-        }
-    }
-    warm.iter().enumerate().filter(|(_, w)| **w).map(|(i, _)| i as u32).collect()
 }
 
 /// Width of the grey thumbnails [`ViewMonitor`] compares, in pixels.
@@ -361,7 +328,7 @@ mod tests {
         let speck = (300, 300, 310, 310);
         assert_eq!(m.novel_cells(&[speck], 0.5), (1, 1), "a fresh memory knows nothing");
         for i in 0..10 {
-            m.observe(i * 60_000_000_000, &[speck], &[], 1800.0);
+            m.observe(i * 60_000_000_000, &[speck], 1800.0);
         }
         assert_eq!(m.novel_cells(&[speck], 0.5), (1, 0));
         // the neighbouring cell (jitter of a few pixels) is habitual too; two cells away is not
@@ -370,34 +337,9 @@ mod tests {
         // an hour of frames without it: its share fades (decay alone keeps a share: it weighs
         // the frames it is a share of as much)
         for i in 10..70 {
-            m.observe(i * 60_000_000_000, &[], &[], 1800.0);
+            m.observe(i * 60_000_000_000, &[], 1800.0);
         }
         assert!(m.occupancy(10, 10) < 0.5 && m.occupancy(10, 10) > 0.0, "{}", m.occupancy(10, 10));
-    }
-
-    #[test]
-    fn warm_cells_are_where_the_probability_reaches_the_level_and_the_memory_learns_them() {
-        // 40 x 36 model pixels: 3 x 3 cells; one pixel at 0.3 in cell (2, 1), one at 0.2 in (0, 2)
-        let mut prob = ndarray::Array2::<f32>::zeros((36, 40));
-        prob[[20, 35]] = 0.3;
-        prob[[33, 3]] = 0.2;
-        assert_eq!(warm_cells(prob.view(), 0.25), vec![5]);
-        assert_eq!(warm_cells(prob.view(), 0.2), vec![5, 6]);
-        assert!(warm_cells(prob.view(), 0.0).is_empty(), "level 0: off");
-        // a place the detector almost marks in every frame is habitual before a detection there
-        let mut m = SceneryMemory::new(GEOM);
-        let (cols, _) = m.grid();
-        let cell = (20 * cols + 30) as u32; // column 30, row 20: frame pixels 56-60 x 37-39 cells
-        for i in 0..10 {
-            m.observe(i * 60_000_000_000, &[], &[cell], 1800.0);
-        }
-        let at = |c: u32, r: u32| {
-            let (x, y) = (c * 30 + 5, r * 30 + 5); // 16 model pixels = 30 frame pixels
-            (x, y, x + 10, y + 10)
-        };
-        assert_eq!(m.novel_cells(&[at(30, 20)], 0.5), (1, 0));
-        assert_eq!(m.novel_cells(&[at(31, 21)], 0.5), (1, 0), "with its margin");
-        assert_eq!(m.novel_cells(&[at(33, 20)], 0.5), (1, 1));
     }
 
     fn frame(width: usize, height: usize, shift: usize) -> Vec<u8> {

@@ -475,19 +475,6 @@ impl TemporalFilter {
         geometry: FrameGeometry,
         regions: &[Region],
     ) -> (Vec<TrackState>, AlertState) {
-        self.update_with(stamp_ns, geometry, regions, &[])
-    }
-
-    /// [`Self::update`], with the frame's warm cells ([`crate::scenery::warm_cells`]: where its
-    /// probability reached the scenery memory's lower level), which the memory learns with the
-    /// regions' boxes.
-    pub fn update_with(
-        &mut self,
-        stamp_ns: i64,
-        geometry: FrameGeometry,
-        regions: &[Region],
-        warm: &[u32],
-    ) -> (Vec<TrackState>, AlertState) {
         for t in &mut self.tracks {
             t.history <<= 1;
             t.novel_history <<= 1;
@@ -510,7 +497,7 @@ impl TemporalFilter {
         self.expire(stamp_ns);
         if let Some(memory) = &mut self.scenery {
             let boxes: Vec<BBox> = regions.iter().map(|r| (r.x0, r.y0, r.x1, r.y1)).collect();
-            memory.observe(stamp_ns, &boxes, warm, self.cfg.scenery_window_s);
+            memory.observe(stamp_ns, &boxes, self.cfg.scenery_window_s);
         }
         let alert = self.alert(stamp_ns, regions, &states);
         (states, alert)

@@ -126,7 +126,7 @@ pub fn refilter(records: &[TimelineRecord], cfg: TemporalConfig) -> Vec<Timeline
                 frame: (rec.frame_size[0], rec.frame_size[1]),
                 model: (rec.model_size[0], rec.model_size[1]),
             };
-            let (states, alert) = filter.update_with(rec.stamp_ns, geometry, &regions, &rec.warm_cells);
+            let (states, alert) = filter.update(rec.stamp_ns, geometry, &regions);
             let mut out = rec.clone();
             for (d, s) in out.detections.iter_mut().zip(&states) {
                 d.track_id = s.track_id;
@@ -531,7 +531,6 @@ mod tests {
             model_size: [1024, 576],
             view_moved: false,
             view_shift: [0, 0],
-            warm_cells: Vec::new(),
         }
     }
 

@@ -5,7 +5,7 @@ use ndarray::ArrayView2;
 use smoke_seg_infer::camera::{CameraError, CameraModel};
 use smoke_seg_infer::decode::Pixels;
 use smoke_seg_infer::postprocess::{segment, PostConfig, Segmentation};
-use smoke_seg_infer::scenery::{warm_cells, FrameGeometry, ViewChange, ViewMonitor};
+use smoke_seg_infer::scenery::{FrameGeometry, ViewChange, ViewMonitor};
 use smoke_seg_infer::temporal::{AlertState, TemporalConfig, TemporalFilter, TrackState};
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::smoke_seg_msgs::SmokeDetection;
@@ -27,9 +27,6 @@ pub struct ProcessedFrame {
     pub view_moved: bool,
     /// The view's offset in memory cells (with a pose; (0, 0) without one).
     pub view_shift: (i32, i32),
-    /// The image cells where the probability reached `scenery_level` (the scenery memory's
-    /// lower level), row-major.
-    pub warm: Vec<u32>,
 }
 
 impl ProcessedFrame {
@@ -83,8 +80,6 @@ pub struct FrameProcessor {
     /// axis the scenery memory is keyed from.
     view_refs: Vec<Option<(f64, f64)>>,
     nominal_hfov: f64,
-    /// The probability from which a cell is warm for the scenery memory (`scenery_level`).
-    scenery_level: f32,
     camera_rectified: bool,
     /// The last camera_info refused, logged once until it changes.
     camera_error: Option<CameraError>,
@@ -111,7 +106,6 @@ impl FrameProcessor {
             views: (0..inputs.max(1)).map(|_| ViewMonitor::default()).collect(),
             view_refs: vec![None; inputs.max(1)],
             nominal_hfov: t.nominal_hfov_deg.to_radians(),
-            scenery_level: t.scenery_level,
             camera_rectified: t.camera_rectified,
             camera_error: None,
             model_name,
@@ -124,7 +118,6 @@ impl FrameProcessor {
     pub fn retune(&mut self, t: &Tunables) {
         self.post = post_config(t, self.model_threshold);
         self.nominal_hfov = t.nominal_hfov_deg.to_radians();
-        self.scenery_level = t.scenery_level;
         self.camera_rectified = t.camera_rectified;
         self.locate = locate_config(t);
         for f in &mut self.filters {
@@ -163,9 +156,7 @@ impl FrameProcessor {
             _ => self.view_moved(input, pixels),
         };
         let view_shift = self.filters[input].view_shift();
-        let warm = warm_cells(prob, self.scenery_level);
-        let (tracks, alert) =
-            self.filters[input].update_with(header.stamp.as_nanos(), geometry, &segmentation.regions, &warm);
+        let (tracks, alert) = self.filters[input].update(header.stamp.as_nanos(), geometry, &segmentation.regions);
         let messages = frame_messages(header, &segmentation, &tracks, &alert, &bearing, &self.model_name);
         let located = match pose {
             Some(Ok(pose)) => Some(self.locate(input, header, &messages.smoke_detections.detections, &bearing, pose)),
@@ -173,7 +164,7 @@ impl FrameProcessor {
         };
         let alert_location = self.locators[input].location_of(alert.track_id).filter(|_| alert.active).cloned();
         let messages = messages.with_location(located, alert_location);
-        ProcessedFrame { segmentation, tracks, alert, messages, geometry, view_moved, view_shift, warm }
+        ProcessedFrame { segmentation, tracks, alert, messages, geometry, view_moved, view_shift }
     }
 
     /// With a pose: input `input`'s view offset, in memory cells, from the direction its

@@ -123,10 +123,6 @@ pub struct TimelineRecord {
     /// The view's offset in memory cells from a pose (columns, rows).
     #[serde(default)]
     pub view_shift: [i32; 2],
-    /// The image cells where the probability reached `scenery_level` (row-major), which the
-    /// scenery memory learns with the boxes.
-    #[serde(default)]
-    pub warm_cells: Vec<u32>,
 }
 
 /// What a replay did.
@@ -449,7 +445,6 @@ impl Replayer<'_> {
                 model_size: [done.geometry.model.0, done.geometry.model.1],
                 view_moved: done.view_moved,
                 view_shift: [done.view_shift.0, done.view_shift.1],
-                warm_cells: done.warm.clone(),
             });
         }
         if RSS_MARKS.contains(&s.frames) {
