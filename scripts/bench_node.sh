@@ -13,8 +13,8 @@ bag=../shared/bags/figlib_rm_compressed
 cargo build --release -p smoke_seg_node
 cargo build --release -p smoke_seg_infer --example infer_bench
 mkdir -p out/bench
-# the node's default model (the embedded int8 one; MODEL=models/lite0_fpn_smoke.onnx for fp32)
-model=${MODEL:-models/lite0_fpn_smoke.int8.onnx}
+# the node's default model (the embedded fp32 one; MODEL=models/lite0_fpn_smoke.int8.onnx for int8)
+model=${MODEL:-models/lite0_fpn_smoke.onnx}
 py=.cache/venv/bin/python
 results=()
 for size in 576x1024 1080x1920; do
