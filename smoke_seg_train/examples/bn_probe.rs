@@ -3,7 +3,9 @@
 //! where a network that learns shows nothing at validation, this tells a train/eval difference
 //! from a network that predicts nothing in training too.
 //!
-//! `cargo run --example bn_probe -- CHECKPOINT IMAGE...` (images at their own size, one batch).
+//! `cargo run --example bn_probe -- CHECKPOINT IMAGE...` (images at their own size, one batch);
+//! with `BN_PROBE_PNG=DIR`, each image beside its inference-mode probability (grey) goes to
+//! `DIR/probe_<i>.png`.
 
 use std::path::PathBuf;
 
@@ -39,6 +41,9 @@ fn main() -> Result<()> {
         );
     };
     report("inference mode (running statistics)", false);
+    if let Some(dir) = std::env::var_os("BN_PROBE_PNG").map(PathBuf::from) {
+        write_pictures(&dir, images, &tch::no_grad(|| net.forward(&x, false).logit.sigmoid()), (w, h))?;
+    }
     // the BatchNorms' running statistics, before the training-mode pass moves them
     let mut stats: Vec<(String, f64, f64)> = vs
         .variables()
@@ -55,5 +60,24 @@ fn main() -> Result<()> {
         println!("  smallest running_var {var_min:.3e} (|running_mean| max {mean_max:.3e}): {n}");
     }
     report("training mode (batch statistics)", true);
+    Ok(())
+}
+
+/// Each image beside its probability map (upsampled to the image's size, 0..1 as black..white).
+fn write_pictures(dir: &std::path::Path, images: &[PathBuf], prob: &Tensor, (w, h): (u32, u32)) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let up = prob.upsample_bilinear2d([i64::from(h), i64::from(w)], false, None, None);
+    for (i, p) in images.iter().enumerate() {
+        let img = image::open(p)?.to_rgb8();
+        let map: Vec<f32> = Vec::<f32>::try_from(up.get(i as i64).flatten(0, -1))?;
+        let mut out = image::RgbImage::new(w * 2, h);
+        image::imageops::replace(&mut out, &img, 0, 0);
+        for (k, v) in map.iter().enumerate() {
+            let g = (v.clamp(0.0, 1.0) * 255.0) as u8;
+            out.put_pixel(w + (k as u32 % w), k as u32 / w, image::Rgb([g, g, g]));
+        }
+        let path = dir.join(format!("probe_{i}.png"));
+        out.save(&path).with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
 }

@@ -61,8 +61,9 @@ pub struct BoxSupWeights {
     pub affinity_threshold: f64,
     /// Neighbour spacing in pixels (BoxInst: 2).
     pub dilation: i64,
-    /// Weight of a BCE towards background on the pixels outside every box (0: off, BoxInst's
-    /// choice). Box labels enclose all the smoke of an image, so these pixels are known
+    /// Weight of the term towards background outside every box (0: off, BoxInst's choice): a
+    /// BCE on those pixels plus [`outside_projection`], the max-projections of what is marked
+    /// there. Box labels enclose all the smoke of an image, so these pixels are known
     /// background; it is the only term that teaches anything on a smokeless image.
     #[serde(default)]
     pub outside: f64,
@@ -183,6 +184,21 @@ pub fn projection_loss(logit_up: &Tensor, boxes: &Tensor) -> Tensor {
     projection_dice(&prob, boxes, 2) + projection_dice(&prob, boxes, 3)
 }
 
+/// The max-projections on each axis of the probability outside every box, averaged: 0 when
+/// nothing is marked outside the boxes, the share of rows and columns where something is.
+///
+/// The projection loss matches the boxes' max-projections, which a mask can do without covering
+/// the box: marking the box's rows in one column and its columns in one row, outside it (a
+/// network that did so drew them on the image's right and bottom edges, issue 43). The BCE
+/// outside the boxes, a mean over every pixel, barely sees such lines; this term costs them what
+/// the projection loss pays for them.
+pub fn outside_projection(prob: &Tensor, boxes: &Tensor) -> Tensor {
+    let out: Tensor = prob * (1.0 - boxes);
+    let rows = out.amax([3i64].as_slice(), false).mean(Kind::Float);
+    let cols = out.amax([2i64].as_slice(), false).mean(Kind::Float);
+    (rows + cols) * 0.5
+}
+
 /// The 8 neighbour offsets at `dilation`.
 fn offsets(dilation: i64) -> Vec<(i64, i64)> {
     let mut v = Vec::new();
@@ -249,7 +265,8 @@ pub fn boxsup_loss(
     if w.outside > 0.0 {
         let outside: Tensor = 1.0 - boxes;
         let bg =
-            main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean);
+            main.binary_cross_entropy_with_logits(&boxes.zeros_like(), Some(outside), None::<Tensor>, Reduction::Mean)
+                + outside_projection(&main.sigmoid(), boxes);
         total += &bg * w.outside;
         values.push(bg);
     }
@@ -259,6 +276,42 @@ pub fn boxsup_loss(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 43: a mask that marks a box's rows in the image's last column and its columns in
+    /// the last row matches both max-projections as the filled box does; with the outside term
+    /// it must cost clearly more than the filled box.
+    #[test]
+    fn marking_a_boxs_projections_on_the_image_edges_costs_more_than_filling_the_box() {
+        let (h, w) = (40i64, 60i64);
+        let boxes = Tensor::zeros([1, 1, h, w], (Kind::Float, tch::Device::Cpu));
+        let _ = boxes.narrow(2, 10, 12).narrow(3, 20, 18).fill_(1.0);
+        let logit_of = |p: &Tensor| {
+            let q = p.clamp(1e-4, 1.0 - 1e-4);
+            let odds: Tensor = &q / (1.0 - &q);
+            odds.log()
+        };
+        let filled = boxes.copy();
+        let edges = Tensor::zeros([1, 1, h, w], (Kind::Float, tch::Device::Cpu));
+        let _ = edges.narrow(2, 10, 12).narrow(3, w - 1, 1).fill_(1.0);
+        let _ = edges.narrow(2, h - 1, 1).narrow(3, 20, 18).fill_(1.0);
+        // the box holds one colour, the rest another: no neighbour pair across its edge is alike
+        let lab = Tensor::zeros([1, 3, h, w], (Kind::Float, tch::Device::Cpu));
+        let _ = lab.narrow(1, 0, 1).narrow(2, 10, 12).narrow(3, 20, 18).fill_(50.0);
+        let weights = BoxSupWeights { outside: 1.0, ..BoxSupWeights::default() };
+        let loss = |p: &Tensor| {
+            let out = PidNetOutput { p_logit: None, logit: logit_of(p), boundary_logit: None };
+            let t = boxsup_loss(&out, &boxes, &lab, &weights, 1.0);
+            (t.total.double_value(&[]), t.terms[0].1.double_value(&[]))
+        };
+        let ((filled_total, filled_proj), (edges_total, edges_proj)) = (loss(&filled), loss(&edges));
+        eprintln!("filled {filled_total} ({filled_proj}), edges {edges_total} ({edges_proj})");
+        assert!(filled_proj < 1e-3 && edges_proj < 0.1, "both match the projections: {filled_proj} {edges_proj}");
+        // the edge marks lie outside the box in 13 of 40 rows and 19 of 60 columns
+        let p = outside_projection(&edges, &boxes).double_value(&[]);
+        assert!((p - (13.0 / 40.0 + 19.0 / 60.0) / 2.0).abs() < 1e-3, "{p}");
+        assert_eq!(outside_projection(&filled, &boxes).double_value(&[]), 0.0);
+        assert!(edges_total - filled_total > 0.4, "edges {edges_total} against the filled box {filled_total}");
+    }
 
     #[test]
     fn projection_loss_is_zero_for_the_box_itself_and_positive_otherwise() {
