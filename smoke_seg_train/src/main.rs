@@ -323,7 +323,8 @@ struct TrainArgs {
     /// Negative draws per epoch as a share of the training images.
     #[arg(long, default_value_t = 0.15)]
     negative_share: f64,
-    /// Box supervision: weight of a BCE towards background outside every box (0: off).
+    /// Box supervision: weight of the term towards background outside every box, a BCE on those
+    /// pixels plus the max-projections of what is marked there (0: off).
     #[arg(long, default_value_t = 0.0)]
     outside_weight: f64,
     /// Which figure picks the best epoch, against the human masks: for box supervision the mask
