@@ -188,10 +188,8 @@ impl FrameProcessor {
         let (_, e1) = bearing.camera.bearing(cx, cy + cell);
         let turned = (az - az0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
         let shift = ((turned / (a1 - a0).abs().max(1e-9)).round(), (-(el - el0) / (e1 - e0).abs().max(1e-9)).round());
-        let (cols, rows) = (
-            f64::from(g.model.0.div_ceil(smoke_seg_infer::scenery::CELL_PIXELS)),
-            f64::from(g.model.1.div_ceil(smoke_seg_infer::scenery::CELL_PIXELS)),
-        );
+        let (cols, rows) = g.grid();
+        let (cols, rows) = (cols as f64, rows as f64);
         if shift.0.abs() > cols / 4.0 || shift.1.abs() > rows / 4.0 {
             tracing::info!(
                 "input {input}: the camera turned {:.1} deg in azimuth, {:.1} in elevation; its scenery memory starts afresh",
