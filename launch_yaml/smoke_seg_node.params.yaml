@@ -33,9 +33,12 @@
     # to it; outputs are at the input's size.
     input_height: 576
     input_width: 1024
-    # sensor_msgs/Image inputs (rgb8, bgr8, mono8, rgba8, bgra8).
-    image_topics: ['/camera/image_raw']
-    # sensor_msgs/CompressedImage inputs (JPEG, PNG).
+    # sensor_msgs/Image inputs (docs/cameras.md lists the encodings). Relative names resolve under
+    # the node's namespace (image_raw is /uav1/image_raw with -r __ns:=/uav1).
+    image_topics: ['image_raw']
+    # sensor_msgs/CompressedImage inputs (JPEG, PNG), e.g. image_raw/compressed. Set while
+    # image_topics keeps its default, they replace it (a camera is one input, raw or compressed);
+    # a camera listed in both is refused.
     compressed_topics: []
     # Subscribe to <camera>/camera_info beside each input (bearings from its intrinsics).
     use_camera_info: true
@@ -94,9 +97,9 @@
     # odometry (local_pose_topic nav_msgs/Odometry) or pose_stamped (geometry_msgs/PoseStamped),
     # the local ones in ENU at the datum. Orientations: of the vehicle body (FLU) in ENU (REP-145).
     pose_source: none
-    navsat_topic: '/fix'
-    orientation_topic: '/imu/data'
-    local_pose_topic: '/odom'
+    navsat_topic: 'fix'
+    orientation_topic: 'imu/data'
+    local_pose_topic: 'odom'
     datum_latitude: 0.0
     datum_longitude: 0.0
     datum_altitude: 0.0
@@ -124,3 +127,7 @@
     ground_sigma: 20.0
     # Bearings kept per track (the newest) for its location.
     location_max_bearings: 200
+    # ROS 2's built-in parameter: stamp what the node makes (/diagnostics, ~/label_info, lifecycle
+    # events, /rosout) with the /clock topic (rosgraph_msgs/Clock: `ros2 bag play --clock`,
+    # `smoke_seg play --clock`, a simulator) instead of the system clock; settable while it runs.
+    use_sim_time: false

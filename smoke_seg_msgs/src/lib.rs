@@ -15,6 +15,7 @@ pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod lifecycle_msgs;
 pub mod nav_msgs;
+pub mod rosgraph_msgs;
 pub mod schema;
 pub mod sensor_msgs;
 pub mod smoke_seg_msgs;

@@ -1,4 +1,5 @@
-//! `smoke_seg play` (a bag onto DDS, at its own pace scaled by a rate) and
+//! `smoke_seg play` (a bag onto DDS, at its own pace scaled by a rate, with its time on `/clock`
+//! when asked) and
 //! `smoke_seg bag from-images` (an image folder into a bag).
 
 use std::path::{Path, PathBuf};
@@ -8,6 +9,7 @@ use anyhow::{bail, Context, Result};
 use ros2_client::qos::{History, WhenFull};
 use ros2_client::{Name, Node, Publisher, QosProfile};
 use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::RosMessage;
@@ -33,6 +35,48 @@ pub struct PlayOptions {
     pub topics: Vec<String>,
     /// Wait up to this long for a subscriber on every topic before starting.
     pub wait_for_subscribers: Duration,
+    /// Publish the bag's time on `/clock` this often (Hz), as `ros2 bag play --clock` does.
+    pub clock_hz: Option<f64>,
+}
+
+/// `/clock` while playing: the bag time of the message due next, and ticks between messages.
+struct ClockOut {
+    publisher: Publisher<Clock>,
+    period: Duration,
+}
+
+impl ClockOut {
+    fn open(node: &mut Node, hz: f64) -> Result<Self> {
+        if !hz.is_finite() || hz <= 0.0 || hz > 10_000.0 {
+            bail!("--clock must be a rate in Hz above 0 and up to 10000, got {hz}");
+        }
+        // rclcpp's ClockQoS: keep last 1; reliable, which best-effort readers match too
+        let qos = QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::DEFAULT)
+            .history(History::KeepLast { depth: 1 });
+        let name = Name::parse("/clock").map_err(|e| anyhow::anyhow!("/clock: {e:?}"))?;
+        Ok(ClockOut { publisher: publisher_of::<Clock>(node, &name, &qos)?, period: Duration::from_secs_f64(1.0 / hz) })
+    }
+
+    fn publish(&self, bag_nanos: u64) {
+        let clock = Time::from_nanos(i64::try_from(bag_nanos).unwrap_or(i64::MAX));
+        let _ = self.publisher.publish(Clock { clock });
+    }
+
+    /// Sleeps `wait` (the playback's wait before the message at bag time `due`), publishing the
+    /// bag time every period on the way: `due - wait x rate`, rising to `due`.
+    fn sleep_ticking(&self, wait: Duration, due: u64, rate: f64) {
+        let end = Instant::now() + wait;
+        loop {
+            let left = end.saturating_duration_since(Instant::now());
+            let behind = (left.as_secs_f64() * rate * 1e9) as u64;
+            self.publish(due.saturating_sub(behind));
+            if left.is_zero() {
+                break;
+            }
+            std::thread::sleep(left.min(self.period));
+        }
+    }
 }
 
 /// How long a secured `play` waits after its readers match before it publishes.
@@ -76,6 +120,7 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     if pubs.is_empty() {
         bail!("{} has no Image, CompressedImage or CameraInfo topic to play", opts.input.display());
     }
+    let clock = opts.clock_hz.map(|hz| ClockOut::open(&mut ros.node, hz)).transpose()?;
     let deadline = Instant::now() + opts.wait_for_subscribers;
     while Instant::now() < deadline {
         let all = pubs.iter().all(|(topic, p)| match p {
@@ -103,8 +148,11 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
             let Some(p) = pubs.get(&m.topic) else { return Ok(()) };
             let t0 = *first.get_or_insert(m.log_time);
             let due = Duration::from_nanos(((m.log_time.saturating_sub(t0)) as f64 / opts.rate) as u64);
-            if let Some(wait) = due.checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
+            match (due.checked_sub(start.elapsed()), &clock) {
+                (Some(wait), Some(c)) => c.sleep_ticking(wait, m.log_time, opts.rate),
+                (Some(wait), None) => std::thread::sleep(wait),
+                (None, Some(c)) => c.publish(m.log_time),
+                (None, None) => {}
             }
             let ok = match p {
                 AnyPublisher::Image(p) => smoke_seg_msgs::decode::<Image>(&m.data).map(|msg| p.publish(msg).is_ok()),

@@ -3,17 +3,21 @@
 //! servers, and graph queries. Below [`crate::ros`] (the pipeline's threads),
 //! [`crate::managed`] and [`crate::param_services`]; [`crate::node`] runs them.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::{Context as _, Result};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::parameters::ParameterValue;
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::service::Server;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping,
     ServiceTypeName, Subscription,
 };
-use smoke_seg_msgs::builtin_interfaces::Time;
+use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::RosMessage;
 
 use crate::params::{InputQos, NodeConfig};
@@ -102,11 +106,6 @@ where
         .with_context(|| format!("creating the service {fq}/{name}"))
 }
 
-pub(crate) fn now_stamp() -> Time {
-    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-    Time::from_nanos(d.as_nanos() as i64)
-}
-
 /// Readers of a ROS topic on the graph (ros2-client's per-publisher count logs an ERROR for a
 /// publisher that no reader has matched yet).
 pub(crate) fn readers_of(context: &Context, topic: &str) -> usize {
@@ -128,16 +127,77 @@ pub struct RosNode {
     /// Whether DDS-Security is on for this participant.
     pub secured: bool,
     spin: JoinHandle<()>,
+    /// With [`RosNode::follow_clock`]: the `/clock` reader's thread and its stop flag.
+    clock: Option<(JoinHandle<()>, Arc<AtomicBool>)>,
 }
 
 impl RosNode {
-    /// Ends the node cleanly: the node (which stops its spinner), the spinner's thread (which
-    /// drops its services while the participant lives), then the participant. Any other order
-    /// logs an ERROR per entity from RustDDS.
+    /// Ends the node cleanly: the `/clock` reader, the node (which stops its spinner), the
+    /// spinner's thread (which drops its services while the participant lives), then the
+    /// participant. Any other order logs an ERROR per entity from RustDDS.
     pub fn close(self) {
+        if let Some((thread, stop)) = self.clock {
+            stop.store(true, Ordering::Relaxed);
+            let _ = thread.join();
+        }
         drop(self.node);
         let _ = self.spin.join();
         drop(self.context);
+    }
+
+    /// Subscribes to `/clock` (`rosgraph_msgs/msg/Clock`, best effort, keep last 1: it matches
+    /// reliable and best-effort publishers) on a thread of its own, which keeps
+    /// [`crate::clock`] current, and follows `use_sim_time` from the node's parameters.
+    pub fn follow_clock(&mut self) -> Result<()> {
+        let qos = QosProfile::subscription_default()
+            .reliability(Reliability::BestEffort)
+            .history(History::KeepLast { depth: 1 });
+        let sub = subscription::<Clock>(&mut self.node, "/clock", &qos)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let thread = std::thread::Builder::new().name("clock".into()).spawn(move || clock_loop(sub, &s))?;
+        self.clock = Some((thread, stop));
+        sync_use_sim_time(&self.node);
+        Ok(())
+    }
+}
+
+/// [`crate::clock`] follows the node's `use_sim_time` parameter (ros2-client's store holds it).
+pub(crate) fn sync_use_sim_time(node: &Node) {
+    crate::clock::use_sim_time(node.get_parameter("use_sim_time") == Some(ParameterValue::Boolean(true)));
+}
+
+/// Takes `/clock` messages into [`crate::clock`] until `stop`; an undecodable one is logged
+/// once and skipped.
+fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
+    let mut poll = match Poll::new() {
+        Ok(p) => p,
+        Err(e) => {
+            tracing::error!("cannot create a poller for /clock: {e}");
+            return;
+        }
+    };
+    if let Err(e) = poll.registry().register(&mut sub, Token(0), Interest::READABLE) {
+        tracing::error!("cannot poll /clock: {e}");
+        return;
+    }
+    let (mut events, mut refused) = (Events::with_capacity(4), 0u64);
+    while !stop.load(Ordering::Relaxed) {
+        if poll.poll(&mut events, Some(POLL)).is_err() {
+            continue;
+        }
+        loop {
+            match sub.take() {
+                Ok(Some((m, _))) => crate::clock::tick(m.clock),
+                Ok(None) => break,
+                Err(e) => {
+                    refused += 1;
+                    if refused == 1 {
+                        tracing::warn!("an undecodable /clock message was skipped (logged once): {e:?}");
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -164,5 +224,5 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<R
         let _ = futures::executor::block_on(spinner.spin());
     })?;
     let secured = matches!(security, Security::Enclave { .. });
-    Ok(RosNode { context, node, secured, spin })
+    Ok(RosNode { context, node, secured, spin, clock: None })
 }

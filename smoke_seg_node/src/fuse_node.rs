@@ -41,6 +41,8 @@ pub struct FuseNodeConfig {
     pub fuse: FuseConfig,
     pub publish_period: f64,
     pub map_path: Option<std::path::PathBuf>,
+    /// The fused fires' topic: `fire_locations` under the node's namespace, remapped by `-r`.
+    pub output_topic: String,
 }
 
 fn number(name: &str, v: &Value, min: f64, max: f64) -> Result<f64> {
@@ -91,7 +93,11 @@ impl FuseNodeConfig {
         let publish_period = number("publish_period", &values["publish_period"], 0.05, 3600.0)?;
         let map_path = values["map_path"].as_str().context("parameter 'map_path' must be a string")?.to_string();
         let map_path = (!map_path.is_empty()).then(|| std::path::PathBuf::from(map_path));
-        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period, map_path })
+        let resolve = |t: &str| resolve_topic(t, &namespace, &node_name);
+        let output = resolve("fire_locations");
+        let output_topic =
+            args.remaps.iter().find(|(from, _)| resolve(from) == output).map_or(output.clone(), |(_, to)| resolve(to));
+        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period, map_path, output_topic })
     }
 }
 
@@ -131,7 +137,7 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
         subs.push(subscription(&mut ros.node, t, &qos)?);
         tracing::info!(topic = %t, "bearings input");
     }
-    let out = crate::dds::publisher_resolved::<SmokeLocationArray>(&mut ros.node, "/fire_locations", &qos)?;
+    let out = crate::dds::publisher_resolved::<SmokeLocationArray>(&mut ros.node, &cfg.output_topic, &qos)?;
     let mut poll = Poll::new().context("creating a poller")?;
     for (i, s) in subs.iter_mut().enumerate() {
         poll.registry().register(s, Token(i), Interest::READABLE).context("polling a bearings topic")?;

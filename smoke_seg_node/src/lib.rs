@@ -10,7 +10,8 @@
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
 //! * [`bag`]: rosbag2/MCAP bags, read and written.
-//! * [`dds`]: the DDS helpers (participant and node, QoS, publishers, subscriptions, services).
+//! * [`clock`]: the node's time: the system clock, or `/clock` with `use_sim_time`.
+//! * [`dds`]: the DDS helpers (participant and node, QoS, publishers, subscriptions, services, `/clock`).
 //! * [`ros`]: the pipeline's threads that move frames between DDS and `smoke_seg_infer`.
 //! * [`managed`]: the lifecycle services ([`lifecycle`]: the state machine without DDS).
 //! * [`node`]: the top level, plain or managed, until SIGINT/SIGTERM.
@@ -22,6 +23,7 @@
 pub mod alert_eval;
 pub mod bag;
 pub mod bag_tools;
+pub mod clock;
 pub mod dds;
 pub mod default_model;
 pub mod frame;

@@ -120,7 +120,9 @@ impl LiveParams {
             if std::mem::discriminant(&old) != std::mem::discriminant(value) {
                 return Err(format!("Cannot change the type of parameter '{name}'."));
             }
-            trial.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
+            if !crate::params::is_builtin(name) {
+                trial.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
+            }
         }
         params.into_iter().try_for_each(|(name, value)| node.set_parameter(&name, value))
     }

@@ -9,6 +9,7 @@ use std::cell::Cell;
 use std::sync::OnceLock;
 
 use ros2_client::builtin_interfaces::Time;
+use ros2_client::ROSTime;
 use ros2_client::log::{Log, LogLevel};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw as _};
 
@@ -205,7 +206,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
         };
         if let Some(writer) = handle.rosout_writer().as_ref() {
             let _ = writer.publish(Log {
-                stamp: Time::now(),
+                stamp: Time::from(ROSTime::from_nanos(crate::clock::now().as_nanos())),
                 level: level as u8,
                 name: handle.base_name().to_string(),
                 msg,

@@ -135,8 +135,8 @@ impl Machine<'_> {
             return false;
         };
         let ok = self.work(step);
-        let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-        for e in lifecycle::events(self.state, id, step, ok, stamp.as_nanos() as u64) {
+        let stamp = u64::try_from(crate::clock::now().as_nanos()).unwrap_or_default();
+        for e in lifecycle::events(self.state, id, step, ok, stamp) {
             let _ = events.publish(e);
         }
         self.state = step.outcome(self.state, ok).0;

@@ -31,6 +31,7 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let live = LiveParams::new(cfg.tunables.clone());
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();
+    ros.follow_clock()?;
     crate::logging::publish_to_rosout(ros.node.logging_handle());
     let fq = cfg.fully_qualified_name();
     let Some(model) = model else {

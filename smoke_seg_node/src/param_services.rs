@@ -31,7 +31,7 @@ pub struct ParamServices {
     describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
 }
 
-/// `describe_parameters` of one name: the table's entry, `use_sim_time`, or "unknown".
+/// `describe_parameters` of one name: the table's entry (`use_sim_time` too), or "unknown".
 fn descriptor(name: &str, value: Option<&ParameterValue>) -> raw::ParameterDescriptor {
     let mut d = raw::ParameterDescriptor {
         name: name.to_string(),
@@ -65,8 +65,6 @@ fn descriptor(name: &str, value: Option<&ParameterValue>) -> raw::ParameterDescr
             .map(|(a, b)| raw::FloatingPointRange { from_value: a, to_value: b, step: 0.0 })
             .into_iter()
             .collect();
-    } else if name == "use_sim_time" {
-        d.description = "use the /clock topic for time (ROS 2's built-in parameter)".into();
     }
     d
 }
@@ -148,6 +146,7 @@ impl ParamServices {
             let values = req.names.iter().map(|n| descriptor(n, node.get_parameter(n).as_ref())).collect();
             let _ = self.describe.send_response(id, DescribeParametersResponse { values });
         }
+        crate::dds::sync_use_sim_time(node);
     }
 }
 

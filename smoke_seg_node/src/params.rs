@@ -3,7 +3,7 @@
 //! parameter files (in order; within a file, `/**` entries then entries naming this node), then
 //! `-p` overrides. An unknown name, a wrong type or a value out of range is an error naming it.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use serde_yaml::Value;
@@ -90,6 +90,9 @@ pub struct NodeConfig {
     /// The run-time parameters' values at start-up.
     #[serde(flatten)]
     pub tunables: Tunables,
+    /// ROS 2's built-in parameters' values at start-up.
+    #[serde(flatten)]
+    pub builtin: Builtin,
     /// Topic remaps after resolution (`from -> to`).
     pub remaps: Vec<(String, String)>,
     /// Every parameter's checked value, as the node declares it on the ROS graph.
@@ -362,8 +365,8 @@ parameters! {
         threads: usize = (Kind::Int { min: 1, max: 256 }, "2", "ONNX Runtime intra-op threads"),
         input_height: usize = (Kind::Int { min: 64, max: 4096 }, "576", "model input height, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
         input_width: usize = (Kind::Int { min: 64, max: 4096 }, "1024", "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
-        image_topics: Vec<String> = (Kind::StrList, "['/camera/image_raw']", "sensor_msgs/Image inputs"),
-        compressed_topics: Vec<String> = (Kind::StrList, "[]", "sensor_msgs/CompressedImage inputs (JPEG, PNG)"),
+        image_topics: Vec<String> = (Kind::StrList, "['image_raw']", "sensor_msgs/Image inputs (relative names resolve under the node's namespace: image_raw is /uav1/image_raw with __ns:=/uav1); left unset while compressed_topics is set, none: a camera is one input, raw or compressed"),
+        compressed_topics: Vec<String> = (Kind::StrList, "[]", "sensor_msgs/CompressedImage inputs (JPEG, PNG), e.g. image_raw/compressed; given alone, they replace the raw default; a camera in both lists is refused"),
         use_camera_info: bool = (Kind::Bool, "true", "subscribe to <camera>/camera_info beside each input for bearings"),
         input_qos: InputQos = (Kind::Choice(InputQos::NAMES), "sensor_data", "sensor_data (best effort) or reliable"),
         input_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "input history depth (keep last)"),
@@ -373,12 +376,23 @@ parameters! {
         output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
         diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages"),
         pose_source: PoseSource = (Kind::Choice(PoseSource::NAMES), "none", "the vehicle's pose for geolocation: none, navsat_imu (navsat_topic + orientation_topic as sensor_msgs/Imu), navsat_quaternion (orientation_topic as geometry_msgs/QuaternionStamped), odometry or pose_stamped (local_pose_topic in ENU at the datum)"),
-        navsat_topic: String = (Kind::Str, "'/fix'", "sensor_msgs/NavSatFix of the vehicle"),
-        orientation_topic: String = (Kind::Str, "'/imu/data'", "the vehicle body's orientation in ENU (REP-145): sensor_msgs/Imu or geometry_msgs/QuaternionStamped"),
-        local_pose_topic: String = (Kind::Str, "'/odom'", "nav_msgs/Odometry or geometry_msgs/PoseStamped of the vehicle body in a local ENU frame whose origin is the datum"),
+        navsat_topic: String = (Kind::Str, "'fix'", "sensor_msgs/NavSatFix of the vehicle"),
+        orientation_topic: String = (Kind::Str, "'imu/data'", "the vehicle body's orientation in ENU (REP-145): sensor_msgs/Imu or geometry_msgs/QuaternionStamped"),
+        local_pose_topic: String = (Kind::Str, "'odom'", "nav_msgs/Odometry or geometry_msgs/PoseStamped of the vehicle body in a local ENU frame whose origin is the datum"),
         datum_latitude: f64 = (Kind::Double { min: -90.0, max: 90.0 }, "0.0", "WGS84 latitude of the local pose frame's origin, degrees"),
         datum_longitude: f64 = (Kind::Double { min: -180.0, max: 180.0 }, "0.0", "WGS84 longitude of the local pose frame's origin, degrees"),
         datum_altitude: f64 = (Kind::Double { min: -1000.0, max: 10000.0 }, "0.0", "altitude (WGS84 ellipsoid) of the local pose frame's origin, metres"),
+    }
+}
+
+// ROS 2's built-in parameters, which every node has. ros2-client's parameter store keeps and
+// checks them itself (`ros2 param set use_sim_time true` takes effect at once, [`crate::clock`]),
+// so they are neither start-up nor [`RUNTIME_PARAMETERS`]; the table gives their command line,
+// parameter files and descriptions.
+parameters! {
+    /// ROS 2's built-in parameters' values at start-up.
+    pub struct Builtin, BUILTIN_DEFS {
+        use_sim_time: bool = (Kind::Bool, "false", "stamp every message the node makes (diagnostics, label_info, lifecycle events, /rosout) with the /clock topic's time (rosgraph_msgs/Clock: ros2 bag play --clock, smoke_seg play --clock, a simulator) instead of the system clock; zero until the first /clock message; settable while the node runs"),
     }
 }
 
@@ -414,9 +428,16 @@ impl Startup {
     }
 }
 
-/// Every row of the parameter table: the start-up parameters, then the run-time ones.
+/// Every row of the parameter table: the start-up parameters, the run-time ones, then ROS 2's
+/// built-in ones.
 fn defs() -> impl Iterator<Item = &'static Def> {
-    STARTUP_DEFS.iter().chain(RUNTIME_DEFS)
+    STARTUP_DEFS.iter().chain(RUNTIME_DEFS).chain(BUILTIN_DEFS)
+}
+
+/// Whether `name` is one of ROS 2's built-in parameters (`use_sim_time`), which ros2-client's
+/// store sets itself.
+pub fn is_builtin(name: &str) -> bool {
+    BUILTIN_DEFS.iter().any(|d| d.name == name)
 }
 
 /// The table's row of parameter `name`.
@@ -434,7 +455,7 @@ pub struct ParamSpec {
     pub floating_point_range: Option<(f64, f64)>,
     /// The values a string parameter takes (empty: any).
     pub choices: &'static [&'static str],
-    /// Not one of the [`RUNTIME_PARAMETERS`].
+    /// A start-up parameter (neither one of the [`RUNTIME_PARAMETERS`] nor a built-in one).
     pub read_only: bool,
 }
 
@@ -454,7 +475,7 @@ pub fn spec(name: &str) -> Option<ParamSpec> {
         integer_range,
         floating_point_range,
         choices: if let Kind::Choice(c) = def.kind { c } else { &[] },
-        read_only: !RUNTIME_PARAMETERS.contains(&name),
+        read_only: STARTUP_DEFS.iter().any(|d| d.name == name),
     })
 }
 
@@ -589,24 +610,28 @@ impl NodeConfig {
         // `uav1`, `/uav1` and `//uav1/` (a launch file's `/$(var namespace)`) are one namespace.
         let namespace = format!("/{}", args.namespace.as_deref().unwrap_or_default().trim_matches('/'));
         let fq_name = format!("{}/{}", namespace.trim_end_matches('/'), node_name);
-        let values = raw_values(args, &fq_name, &node_name)?;
+        let mut given = raw_values(args, &fq_name, &node_name)?;
+        one_input_per_camera(&mut given)?;
+        let values = given.values;
         let startup = Startup::from_values(&values);
         startup.check()?;
         let tunables = Tunables::from_values(&values);
         tunables.check()?;
+        let builtin = Builtin::from_values(&values);
         let remaps = args
             .remaps
             .iter()
             .map(|(a, b)| (resolve_topic(a, &namespace, &node_name), resolve_topic(b, &namespace, &node_name)))
             .collect();
-        Ok(NodeConfig { node_name, namespace, startup, tunables, remaps, values })
+        Ok(NodeConfig { node_name, namespace, startup, tunables, builtin, remaps, values })
     }
 }
 
 /// Every parameter's value, checked against its definition: the defaults, then each params
 /// file (for this node: `fq_name` or `node_name`, or `/**`), then the `-p` overrides.
-fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap<&'static str, Value>, ParamError> {
+fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<Values, ParamError> {
     let mut values: BTreeMap<&'static str, Value> = BTreeMap::new();
+    let mut given: BTreeSet<&'static str> = BTreeSet::new();
     let known = || defs().map(|d| d.name).collect::<Vec<_>>().join(", ");
     let mut set = |name: &str, v: &Value, source: &str| -> Result<(), ParamError> {
         let def = def(name).ok_or_else(|| ParamError::Unknown {
@@ -614,7 +639,12 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap
             origin: source.into(),
             known: known(),
         })?;
-        values.insert(def.name, check(def, v, source)?);
+        let v = check(def, v, source)?;
+        // A file that lists a default (launch_yaml's lists them all) leaves it a default.
+        if source == "-p" || values.get(def.name).is_some_and(|d| source != "defaults" && *d != v) {
+            given.insert(def.name);
+        }
+        values.insert(def.name, v);
         Ok(())
     };
     for def in defs() {
@@ -635,7 +665,35 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<BTreeMap
         };
         set(name, &v, "-p")?;
     }
-    Ok(values)
+    Ok(Values { values, given })
+}
+
+/// Every parameter's checked value, and the names `-p` gave or a file gave another value than
+/// the one before it.
+struct Values {
+    values: BTreeMap<&'static str, Value>,
+    given: BTreeSet<&'static str>,
+}
+
+/// The camera inputs as one list: `compressed_topics` set while `image_topics` keeps its default
+/// replaces that default (a driver publishing `image_raw` and `image_raw/compressed` is one
+/// camera, taken once); a camera named in both lists is refused.
+fn one_input_per_camera(v: &mut Values) -> Result<(), ParamError> {
+    let compressed = Vec::<String>::from_param(v.values.get("compressed_topics").unwrap_or(&Value::Null));
+    if !compressed.is_empty() && !v.given.contains("image_topics") {
+        v.values.insert("image_topics", Value::Sequence(Vec::new()));
+    }
+    let raw = Vec::<String>::from_param(v.values.get("image_topics").unwrap_or(&Value::Null));
+    if let Some(c) = compressed.iter().find(|c| raw.iter().any(|r| c.strip_suffix("/compressed") == Some(r.as_str()))) {
+        return Err(ParamError::Invalid {
+            name: "compressed_topics".into(),
+            message: format!(
+                "{c} is the compressed stream of the raw input {}: one camera, taken once; list it in image_topics or compressed_topics, not both",
+                c.trim_end_matches("/compressed")
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The `camera_info` topic beside an image topic: `/cam/image_raw` and
@@ -756,6 +814,24 @@ mod tests {
     }
 
     #[test]
+    fn use_sim_time_is_read_from_the_command_line_and_files() {
+        assert!(!config("").expect("defaults").builtin.use_sim_time);
+        assert!(config("--ros-args -p use_sim_time:=true").expect("-p").builtin.use_sim_time);
+        let dir = std::env::temp_dir().join(format!("smoke_seg_sim_time_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("p.yaml");
+        std::fs::write(&file, "/**:\n  ros__parameters:\n    use_sim_time: true\n").expect("write");
+        let c = config(&format!("--ros-args --params-file {}", file.display())).expect("file");
+        assert!(c.builtin.use_sim_time);
+        let _ = std::fs::remove_dir_all(&dir);
+        let e = config("--ros-args -p use_sim_time:=1").expect_err("type").to_string();
+        assert!(e.contains("'use_sim_time'") && e.contains("a bool"), "{e}");
+        let s = spec("use_sim_time").expect("described");
+        assert!(!s.read_only && s.ros_type == 1 && s.description.contains("/clock"), "{s:?}");
+        assert!(is_builtin("use_sim_time") && !is_builtin("threshold"));
+    }
+
+    #[test]
     fn the_temporal_defaults_are_the_filters() {
         let c = config("").expect("defaults");
         let t = crate::frame::temporal_config(&c.tunables);
@@ -775,5 +851,40 @@ mod tests {
         assert_eq!(config("--ros-args -r __ns:=/").expect("root").topic("~/mask"), "/smoke_seg_node/mask");
         assert_eq!(camera_info_topic("/cam/image_raw/compressed"), "/cam/camera_info");
         assert_eq!(camera_info_topic("/cam/image_raw"), "/cam/camera_info");
+    }
+
+    #[test]
+    fn default_inputs_are_relative_and_a_camera_is_one_input() {
+        let inputs = |c: &NodeConfig| {
+            let s = &c.startup;
+            (s.image_topics.iter().map(|t| c.topic(t)).collect::<Vec<_>>(), s.compressed_topics.clone())
+        };
+        let c = config("--ros-args -r __ns:=/uav1").expect("ns");
+        assert_eq!(inputs(&c), (vec!["/uav1/image_raw".to_string()], vec![]));
+        assert_eq!(c.topic(&c.startup.navsat_topic), "/uav1/fix");
+        assert_eq!(c.topic(&c.startup.orientation_topic), "/uav1/imu/data");
+        assert_eq!(c.topic(&c.startup.local_pose_topic), "/uav1/odom");
+        assert_eq!(camera_info_topic(&c.topic("image_raw")), "/uav1/camera_info");
+        // compressed alone: the raw default goes, on the graph too
+        let c = config("--ros-args -p compressed_topics:=[image_raw/compressed]").expect("compressed");
+        assert_eq!(inputs(&c), (vec![], vec!["image_raw/compressed".to_string()]));
+        assert_eq!(c.values.get("image_topics"), Some(&Value::Sequence(vec![])));
+        // a file listing the defaults (launch_yaml's) leaves them defaults
+        let dir = std::env::temp_dir().join(format!("smoke_seg_inputs_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("p.yaml");
+        std::fs::write(&file, "/**:\n  ros__parameters:\n    image_topics: ['image_raw']\n").expect("write");
+        let c = config(&format!("--ros-args --params-file {} -p compressed_topics:=[c/compressed]", file.display()))
+            .expect("file");
+        assert_eq!(inputs(&c).0, Vec::<String>::new());
+        let _ = std::fs::remove_dir_all(&dir);
+        // two cameras, one raw and one compressed, when both are named
+        let c = config("--ros-args -p image_topics:=[a/image_raw] -p compressed_topics:=[b/image_raw/compressed]")
+            .expect("two");
+        assert_eq!((inputs(&c).0.len(), inputs(&c).1.len()), (1, 1));
+        let e = config("--ros-args -p image_topics:=[image_raw] -p compressed_topics:=[image_raw/compressed]")
+            .expect_err("one camera twice")
+            .to_string();
+        assert!(e.contains("'compressed_topics'") && e.contains("not both"), "{e}");
     }
 }

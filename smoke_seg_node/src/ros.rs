@@ -25,7 +25,7 @@ use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetecti
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
-use crate::dds::{input_qos, now_stamp, output_qos, publisher, readers_of, subscription, POLL};
+use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POLL};
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
@@ -367,7 +367,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         let active = shared.active.load(Ordering::Relaxed);
         if Instant::now() >= next_diag && active {
             let d = shared.stats.diagnostics(
-                Header { stamp: now_stamp(), frame_id: String::new() },
+                Header { stamp: crate::clock::now(), frame_id: String::new() },
                 &fq,
                 frames.model_name(),
             );
@@ -580,7 +580,7 @@ impl Pipeline {
     pub(crate) fn set_active(&self, on: bool) {
         if on {
             let _ = self.label_info.publish(LabelInfo {
-                header: Header { stamp: now_stamp(), frame_id: String::new() },
+                header: Header { stamp: crate::clock::now(), frame_id: String::new() },
                 class_map: vec![
                     VisionClass { class_id: 0, class_name: "background".into() },
                     VisionClass { class_id: 255, class_name: "smoke".into() },

@@ -12,6 +12,7 @@ use smoke_seg_msgs::geometry_msgs::{
     Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, QuaternionStamped, Twist, TwistWithCovariance, Vector3,
 };
 use smoke_seg_msgs::nav_msgs::Odometry;
+use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image, Imu, NavSatFix, NavSatStatus, RegionOfInterest};
 use smoke_seg_msgs::smoke_seg_msgs::{
     SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation, SmokeLocationArray,
@@ -142,6 +143,7 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
         case(d, "header_non_ascii", header(1532815326, 1, "caméra_光学_frame 🔥"))?,
         case(d, "bool_true", Bool { data: true })?,
         case(d, "bool_false", Bool { data: false })?,
+        case(d, "clock", Clock { clock: Time { sec: 1532815326, nanosec: 500_000_001 } })?,
         case(d, "image_empty", Image { header: header(1, 2, ""), encoding: "rgb8".into(), ..Default::default() })?,
         case(
             d,

@@ -41,7 +41,7 @@ fn assert_started(r: &Value, says: &[&str]) {
 #[test]
 fn the_launch_file_starts_the_node_with_its_defaults() -> Result<()> {
     let r = launch("launch_defaults", &[])?;
-    assert_started(&r, &["running node=/smoke_seg_node", "input topic=/camera/image_raw", "model=lite0_fpn_smoke"]);
+    assert_started(&r, &["running node=/smoke_seg_node", "input topic=/image_raw", "model=lite0_fpn_smoke"]);
     assert!(r["env"]["FASTRTPS_DEFAULT_PROFILES_FILE"].as_str().is_some_and(|p| p.ends_with("fastdds_profile.xml")));
     Ok(())
 }

@@ -157,6 +157,10 @@ enum Command {
         /// Seconds to wait for subscribers before starting.
         #[arg(long, default_value_t = 5.0)]
         wait: f64,
+        /// Also publish the bag's time on /clock (rosgraph_msgs/Clock) at this many Hz, as
+        /// `ros2 bag play --clock` does, for nodes with use_sim_time:=true (`--clock` alone: 40 Hz).
+        #[arg(long, num_args = 0..=1, default_missing_value = "40", value_name = "HZ")]
+        clock: Option<f64>,
     },
     /// Bag building.
     Bag {
@@ -272,7 +276,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
-        Command::Play { input, rate, loop_forever, topics, wait } => {
+        Command::Play { input, rate, loop_forever, topics, wait, clock } => {
             let stop = Arc::new(AtomicBool::new(false));
             let s = stop.clone();
             ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -283,6 +287,7 @@ fn run(cli: Cli) -> Result<()> {
                 loop_forever,
                 topics,
                 wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)),
+                clock_hz: clock,
             };
             let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
             println!("published {n} messages");
