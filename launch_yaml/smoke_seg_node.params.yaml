@@ -90,6 +90,13 @@
     publish_overlay: true
     # Seconds between /diagnostics messages.
     diagnostics_period: 1.0
+    # The /diagnostics levels come from the last diagnostics_window seconds (ERROR while an
+    # inference failed within it, WARN while a bad input was dropped within it); an input with no
+    # message for stale_after seconds is STALE; with expected_input_rate (Hz, 0 = not checked) an
+    # input more than 10 % slower is WARN.
+    diagnostics_window: 10.0
+    stale_after: 5.0
+    expected_input_rate: 0.0
     # Geolocation (docs/geolocation.md): the vehicle's pose for the plume bases' world bearings
     # (~/bearings) and each confirmed track's location (~/fire_location, and in ~/alert).
     # pose_source: none, navsat_imu (navsat_topic sensor_msgs/NavSatFix + orientation_topic

@@ -17,6 +17,7 @@ use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, ServiceMapping,
     ServiceTypeName, Subscription,
 };
+use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::RosMessage;
 
@@ -44,6 +45,16 @@ pub(crate) fn input_qos(cfg: &NodeConfig) -> QosProfile {
         InputQos::SensorData => q.reliability(Reliability::BestEffort),
         InputQos::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
     }
+}
+
+/// The `/diagnostics` publisher (remappable): reliable, keep last `output_depth`, whatever
+/// `output_qos` says, so a reliable aggregator (diagnostic_aggregator, rqt_robot_monitor)
+/// matches it.
+pub(crate) fn diagnostics_publisher(node: &mut Node, cfg: &NodeConfig) -> Result<Publisher<DiagnosticArray>> {
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(20)))
+        .history(History::KeepLast { depth: cfg.startup.output_depth });
+    publisher(node, cfg, "/diagnostics", &qos)
 }
 
 /// A publisher of the node's topic `name` (resolved and remapped by `cfg`).

@@ -6,6 +6,7 @@
 //! * [`param_services`]: the six `rcl_interfaces` parameter services, descriptions and ranges.
 //! * [`params`]: every parameter, validated into a [`params::NodeConfig`].
 //! * [`pipeline`]: latest-wins slots between stages, frames, counters for `/diagnostics`.
+//! * [`health`]: the `/diagnostics` levels from a recent window (STALE inputs, ERROR, WARN).
 //! * [`default_model`]: the shipped model, embedded in the binary.
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
@@ -29,6 +30,7 @@ pub mod default_model;
 pub mod frame;
 pub mod fuse;
 pub mod fuse_node;
+pub mod health;
 pub mod lifecycle;
 pub mod live_params;
 pub mod locate;

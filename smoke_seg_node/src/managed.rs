@@ -7,19 +7,21 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::History;
 use ros2_client::service::Server;
 use ros2_client::{Context, Node, Publisher, QosProfile};
+use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::lifecycle_msgs::{
     ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableStatesResponse, GetAvailableTransitionsResponse,
     GetStateResponse, TransitionEvent,
 };
 
-use crate::dds::{publisher, service, POLL};
+use crate::dds::{diagnostics_publisher, publisher, service, POLL};
 use crate::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
@@ -91,6 +93,8 @@ struct Machine<'a> {
     context: &'a Context,
     node: &'a mut Node,
     live: &'a Arc<LiveParams>,
+    /// The node's `/diagnostics`: the pipeline's while there is one, else this loop's.
+    diagnostics: Arc<Publisher<DiagnosticArray>>,
     pipeline: Option<Pipeline>,
     state: Primary,
 }
@@ -99,9 +103,9 @@ impl Machine<'_> {
     /// Runs one step's work; whether it succeeded.
     fn work(&mut self, step: Step) -> bool {
         match step {
-            Step::Configure => match open_model(self.cfg)
-                .and_then(|model| Pipeline::start(self.cfg, self.context, self.node, self.live, model))
-            {
+            Step::Configure => match open_model(self.cfg).and_then(|model| {
+                Pipeline::start(self.cfg, self.context, self.node, self.live, model, self.diagnostics.clone())
+            }) {
                 Ok(p) => {
                     self.pipeline = Some(p);
                     true
@@ -155,6 +159,19 @@ fn step_name(step: Step) -> &'static str {
     }
 }
 
+/// `/diagnostics` while there is no pipeline: the lifecycle state, at OK.
+fn unconfigured(cfg: &NodeConfig, state: Primary) -> DiagnosticArray {
+    let fq = cfg.fully_qualified_name();
+    let status = DiagnosticStatus {
+        level: DiagnosticStatus::OK,
+        name: format!("{fq}: pipeline"),
+        message: format!("{}: configure loads the model and opens the inputs", state.state().label),
+        hardware_id: fq.clone(),
+        values: vec![KeyValue { key: "lifecycle_state".into(), value: state.state().label }],
+    };
+    DiagnosticArray { header: Header { stamp: crate::clock::now(), frame_id: String::new() }, status: vec![status] }
+}
+
 /// Serves the lifecycle until `shutdown` (or SIGINT/SIGTERM).
 pub fn run(
     cfg: &NodeConfig,
@@ -169,8 +186,15 @@ pub fn run(
     services.register(&poll).context("polling the lifecycle services")?;
     params.register(poll.registry(), 10).context("polling the parameter services")?;
     let mut events = Events::with_capacity(8);
-    let mut m = Machine { cfg, context, node, live, pipeline: None, state: Primary::Unconfigured };
+    let diagnostics = Arc::new(diagnostics_publisher(node, cfg)?);
+    let mut m = Machine { cfg, context, node, live, diagnostics, pipeline: None, state: Primary::Unconfigured };
+    let period = Duration::from_secs_f64(cfg.startup.diagnostics_period);
+    let mut next_diag = Instant::now();
     while !stop.load(Ordering::Relaxed) && m.state != Primary::Finalized {
+        if m.pipeline.is_none() && Instant::now() >= next_diag {
+            let _ = m.diagnostics.publish(unconfigured(cfg, m.state));
+            next_diag = Instant::now() + period;
+        }
         if poll.poll(&mut events, Some(POLL)).is_err() {
             continue;
         }

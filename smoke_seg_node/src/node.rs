@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
 
-use crate::dds::{start_node, POLL};
+use crate::dds::{diagnostics_publisher, start_node, POLL};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
@@ -42,7 +42,8 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
         return served;
     };
     let mut params = ParamServices::open(&mut ros.node, &cfg)?;
-    let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model)?;
+    let diagnostics = Arc::new(diagnostics_publisher(&mut ros.node, &cfg)?);
+    let pipeline = Pipeline::start(&cfg, &ros.context, &mut ros.node, &live, model, diagnostics)?;
     pipeline.set_active(true);
     tracing::info!(node = %fq, "running");
     let mut poll = Poll::new().context("creating a poller")?;

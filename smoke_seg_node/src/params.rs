@@ -374,7 +374,10 @@ parameters! {
         max_message_bytes: usize = (Kind::Int { min: 1024, max: 1 << 32 }, "67108864", "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large"),
         output_qos: InputQos = (Kind::Choice(InputQos::NAMES), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
         output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
-        diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages"),
+        diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages (reliable, whatever output_qos says; published in every lifecycle state)"),
+        diagnostics_window: f64 = (Kind::Double { min: 1.0, max: 3600.0 }, "10.0", "seconds of recent events the /diagnostics levels come from: ERROR while an inference failed within it, WARN while a bad input was dropped within it; rates are over it"),
+        stale_after: f64 = (Kind::Double { min: 0.1, max: 3600.0 }, "5.0", "an input with no message for this many seconds is STALE in /diagnostics"),
+        expected_input_rate: f64 = (Kind::Double { min: 0.0, max: 1000.0 }, "0.0", "each input's expected rate, Hz: a window's rate more than 10 % below it is WARN in /diagnostics; 0 = not checked"),
         pose_source: PoseSource = (Kind::Choice(PoseSource::NAMES), "none", "the vehicle's pose for geolocation: none, navsat_imu (navsat_topic + orientation_topic as sensor_msgs/Imu), navsat_quaternion (orientation_topic as geometry_msgs/QuaternionStamped), odometry or pose_stamped (local_pose_topic in ENU at the datum)"),
         navsat_topic: String = (Kind::Str, "'fix'", "sensor_msgs/NavSatFix of the vehicle"),
         orientation_topic: String = (Kind::Str, "'imu/data'", "the vehicle body's orientation in ENU (REP-145): sensor_msgs/Imu or geometry_msgs/QuaternionStamped"),
@@ -420,6 +423,15 @@ impl Startup {
             }
         }
         Ok(())
+    }
+
+    /// The window and limits of the `/diagnostics` levels.
+    pub fn health(&self) -> crate::health::HealthConfig {
+        crate::health::HealthConfig {
+            window: std::time::Duration::from_secs_f64(self.diagnostics_window),
+            stale_after: std::time::Duration::from_secs_f64(self.stale_after),
+            expected_rate: self.expected_input_rate,
+        }
     }
 
     /// Inputs over these are refused before decoding.

@@ -21,6 +21,8 @@ use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValu
 use smoke_seg_msgs::sensor_msgs::CameraInfo;
 use smoke_seg_msgs::std_msgs::Header;
 
+use crate::health::{Health, HealthConfig};
+
 /// A one-place, latest-wins mailbox.
 pub struct Slot<T> {
     value: Mutex<Option<T>>,
@@ -134,6 +136,8 @@ pub struct Stats {
     /// The encodings refused, named in the diagnostics (the first [`MAX_NAMED_ENCODINGS`]).
     unknown_encodings: Mutex<BTreeSet<String>>,
     window: Mutex<Window>,
+    /// The recent window's events, which set the levels.
+    health: Mutex<Health>,
     started: Instant,
     /// Geolocation's inputs (reported only when a `pose_source` is set).
     pub pose: Mutex<PoseStats>,
@@ -200,8 +204,9 @@ struct Window {
     stages: Vec<StageTimes>,
 }
 
-impl Default for Stats {
-    fn default() -> Self {
+impl Stats {
+    /// The counters of a pipeline over the inputs `topics`, levels from `health`'s window.
+    pub fn new(health: HealthConfig, topics: &[String]) -> Self {
         let now = Instant::now();
         Stats {
             received: AtomicU64::new(0),
@@ -219,6 +224,7 @@ impl Default for Stats {
                 latencies_ms: Vec::new(),
                 stages: Vec::new(),
             }),
+            health: Mutex::new(Health::new(health, topics, now)),
             started: now,
             pose: Mutex::new(PoseStats::default()),
         }
@@ -239,17 +245,36 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 impl Stats {
-    pub fn count_received(&self, n: u64) {
+    fn health(&self) -> std::sync::MutexGuard<'_, Health> {
+        self.health.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// `n` messages of input `input` arrived.
+    pub fn count_received(&self, input: usize, n: u64) {
         self.received.fetch_add(n, Ordering::Relaxed);
         self.window.lock().unwrap_or_else(|e| e.into_inner()).received += n;
+        self.health().received(input, n, Instant::now());
+    }
+
+    /// `n` messages of input `input` arrived while the pipeline is inactive (taken and dropped,
+    /// not counted as received): the input is alive.
+    pub fn note_alive(&self, input: usize, n: u64) {
+        self.health().alive(input, n, Instant::now());
     }
 
     pub fn count_dropped(&self, n: u64) {
         self.dropped.fetch_add(n, Ordering::Relaxed);
+        self.health().dropped(n, Instant::now());
+    }
+
+    pub fn count_inference_error(&self) {
+        self.inference_errors.fetch_add(1, Ordering::Relaxed);
+        self.health().inference_error(Instant::now());
     }
 
     /// Counts a bad input; returns the kind's new total.
     pub fn count_bad(&self, bad: &BadInput) -> u64 {
+        self.health().bad(Instant::now());
         if let BadInput::Encoding(name) = bad {
             let mut names = self.unknown_encodings.lock().unwrap_or_else(|e| e.into_inner());
             if names.len() < MAX_NAMED_ENCODINGS {
@@ -273,10 +298,13 @@ impl Stats {
         w.processed += 1;
         w.latencies_ms.push(latency.as_secs_f64() * 1e3);
         w.stages.push(times);
+        drop(w);
+        self.health().processed(Instant::now());
     }
 
-    /// The diagnostics of the window since the last call, and a new window.
-    pub fn diagnostics(&self, header: Header, node: &str, model: &str) -> DiagnosticArray {
+    /// The diagnostics of the window since the last call, and a new window: the pipeline's
+    /// status, one per input, and the pose's (levels: [`crate::health`]).
+    pub fn diagnostics(&self, header: Header, node: &str, model: &str, active: bool) -> DiagnosticArray {
         let (secs, received, processed, mut lat, stages) = {
             let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
             let secs = w.since.elapsed().as_secs_f64().max(1e-3);
@@ -321,19 +349,30 @@ impl Stats {
         }
         values.push(kv("model", model.into()));
         values.push(kv("uptime_s", format!("{:.0}", self.started.elapsed().as_secs_f64())));
-        let level = if total_bad > 0 || dropped > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
-        let message = if level == DiagnosticStatus::OK {
-            "running".to_string()
-        } else {
-            format!("running; {dropped} frames dropped, {total_bad} bad inputs so far")
-        };
+        let now = Instant::now();
+        let mut health = self.health();
+        let pipeline = health.pipeline(now, active);
+        values.extend(pipeline.values.into_iter().map(|(k, v)| kv(k, v)));
         let mut status = vec![DiagnosticStatus {
-            level,
+            level: pipeline.level,
             name: format!("{node}: pipeline"),
-            message,
+            message: pipeline.message,
             hardware_id: node.into(),
             values,
         }];
+        let topics: Vec<String> = health.topics().map(String::from).collect();
+        for (i, topic) in topics.iter().enumerate() {
+            if let Some(l) = health.input(i, now) {
+                status.push(DiagnosticStatus {
+                    level: l.level,
+                    name: format!("{node}: input {topic}"),
+                    message: l.message,
+                    hardware_id: node.into(),
+                    values: l.values.into_iter().map(|(k, v)| kv(k, v)).collect(),
+                });
+            }
+        }
+        drop(health);
         let pose = self.pose.lock().unwrap_or_else(|e| e.into_inner());
         if pose.enabled {
             status.push(pose.status(node));
@@ -390,12 +429,15 @@ mod tests {
 
     #[test]
     fn diagnostics_count_bad_inputs_by_kind() {
-        let s = Stats::default();
-        s.count_received(3);
+        let s = Stats::new(
+            HealthConfig { window: Duration::from_secs(10), stale_after: Duration::from_secs(5), expected_rate: 0.0 },
+            &["/image_raw".to_string()],
+        );
+        s.count_received(0, 3);
         s.count_bad(&BadInput::Encoding("yuv411".into()));
         s.count_bad(&BadInput::Encoding("nv12".into()));
         s.count_processed(Duration::from_millis(40), StageTimes([1.0, 2.0, 3.0, 30.0, 4.0]));
-        let d = s.diagnostics(Header::default(), "n", "m");
+        let d = s.diagnostics(Header::default(), "n", "m", true);
         let get = |k: &str| d.status[0].values.iter().find(|v| v.key == k).map(|v| v.value.clone());
         assert_eq!(get("bad_unknown_encoding").as_deref(), Some("2"));
         assert_eq!(get("unknown_encodings").as_deref(), Some("nv12, yuv411"), "named, each once");
@@ -404,6 +446,8 @@ mod tests {
         assert_eq!(get("latency_p50_ms").as_deref(), Some("40.0"));
         assert_eq!(get("stage_inference_p50_ms").as_deref(), Some("30.0"));
         assert_eq!(get("stage_post_p50_ms").as_deref(), Some("4.0"));
-        assert_eq!(d.status[0].level, DiagnosticStatus::WARN);
+        assert_eq!(d.status[0].level, DiagnosticStatus::WARN, "bad inputs in the window");
+        assert_eq!(get("window_bad_inputs").as_deref(), Some("2"));
+        assert_eq!((d.status[1].name.as_str(), d.status[1].level), ("n: input /image_raw", DiagnosticStatus::OK));
     }
 }

@@ -140,15 +140,19 @@ fn receive_loop(
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    shared.stats.count_received(1);
+                    shared.stats.count_received(index, 1);
                     shared.bad_input(&topic, &BadInput::Cdr(format!("{e:?}")));
                 }
             }
         }
-        if n == 0 || !shared.active.load(Ordering::Relaxed) {
+        if n == 0 {
             continue;
         }
-        shared.stats.count_received(n);
+        if !shared.active.load(Ordering::Relaxed) {
+            shared.stats.note_alive(index, n);
+            continue;
+        }
+        shared.stats.count_received(index, n);
         shared.stats.count_dropped(n - 1);
         let Some((raw, received)) = latest else { continue };
         if shared.raw_slots[index].put(Received { raw, camera_info: camera_info.clone(), received }) {
@@ -336,7 +340,7 @@ fn inference_loop(shared: Arc<Shared>, mut model: SmokeModel) {
                 }
             }
             Err(e) => {
-                shared.stats.inference_errors.fetch_add(1, Ordering::Relaxed);
+                shared.stats.count_inference_error();
                 if shared.warn.allow("inference") {
                     tracing::error!("inference failed, frame dropped: {e}");
                 }
@@ -352,7 +356,8 @@ struct Outputs {
     alert: Publisher<SmokeAlert>,
     /// The publisher and its resolved topic (created always: `publish_overlay` may change).
     overlay: (Publisher<Image>, String),
-    diagnostics: Publisher<DiagnosticArray>,
+    /// Shared with the node's loop, which publishes while there is no pipeline (unconfigured).
+    diagnostics: Arc<Publisher<DiagnosticArray>>,
     /// With a `pose_source`: `~/bearings` and `~/fire_location`.
     located: Option<(Publisher<SmokeBearingArray>, Publisher<SmokeLocation>)>,
 }
@@ -365,11 +370,12 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
     let (mut seen, mut overlay_on) = (0u64, cfg.tunables.publish_overlay);
     while !shared.stop.load(Ordering::Relaxed) {
         let active = shared.active.load(Ordering::Relaxed);
-        if Instant::now() >= next_diag && active {
+        if Instant::now() >= next_diag {
             let d = shared.stats.diagnostics(
                 Header { stamp: crate::clock::now(), frame_id: String::new() },
                 &fq,
                 frames.model_name(),
+                active,
             );
             let _ = out.diagnostics.publish(d);
             next_diag += period;
@@ -420,8 +426,12 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
     }
 }
 
-/// The node's publishers, and the latched `~/label_info` one.
-fn open_outputs(node: &mut Node, cfg: &NodeConfig) -> Result<(Outputs, Publisher<LabelInfo>)> {
+/// The node's publishers (`/diagnostics`' is the node's), and the latched `~/label_info` one.
+fn open_outputs(
+    node: &mut Node,
+    cfg: &NodeConfig,
+    diagnostics: Arc<Publisher<DiagnosticArray>>,
+) -> Result<(Outputs, Publisher<LabelInfo>)> {
     let qos = output_qos(cfg);
     let latched = QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
@@ -433,7 +443,7 @@ fn open_outputs(node: &mut Node, cfg: &NodeConfig) -> Result<(Outputs, Publisher
         smoke: publisher(node, cfg, "~/smoke_detections", &qos)?,
         alert: publisher(node, cfg, "~/alert", &qos)?,
         overlay: (publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")),
-        diagnostics: publisher(node, cfg, "/diagnostics", &qos)?,
+        diagnostics,
         located: if pose_topics(cfg).is_empty() {
             None
         } else {
@@ -544,15 +554,17 @@ impl Pipeline {
         node: &mut Node,
         live: &Arc<LiveParams>,
         model: SmokeModel,
+        diagnostics: Arc<Publisher<DiagnosticArray>>,
     ) -> Result<Self> {
         let tunables = live.current();
         let model_name = model.info.display_name();
         let model_threshold = model.info.threshold;
         tracing::info!(model = %model_name, threshold = %tunables.threshold_with(model_threshold), "model loaded");
-        let (outputs, label_info) = open_outputs(node, cfg)?;
+        let (outputs, label_info) = open_outputs(node, cfg, diagnostics)?;
         let inputs = open_inputs(node, cfg)?;
         let pose_inputs = open_pose_inputs(node, cfg)?;
-        let stats = Stats::default();
+        let topics: Vec<String> = inputs.iter().map(|(t, _, _)| t.clone()).collect();
+        let stats = Stats::new(cfg.startup.health(), &topics);
         stats.pose.lock().unwrap_or_else(|e| e.into_inner()).enabled = !pose_inputs.is_empty();
         let shared = Arc::new(Shared {
             mean: model.info.mean,
