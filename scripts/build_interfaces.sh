@@ -3,8 +3,10 @@
 # ../shared/docs/ros2.md, "Building interface packages"), as an operator's colcon workspace would:
 #
 #   .cache/colcon-venv/       cmake, colcon and the ros-jazzy-* build wheels (scripts/requirements-colcon.txt)
-#   .cache/colcon/install/    smoke_seg_msgs (this repository's package) and a test-only vision_msgs
-#                             (tests/colcon/vision_msgs with smoke_seg_msgs/interfaces/vision_msgs/msg)
+#   .cache/colcon/install/    smoke_seg_msgs (this repository's package), a test-only vision_msgs
+#                             (tests/colcon/vision_msgs with smoke_seg_msgs/interfaces/vision_msgs/msg),
+#                             and, where scripts/setup.sh installed the ros2 command line from
+#                             ../shared/peers, its tf2_msgs and composition_interfaces (`ros2 launch`)
 #
 # Called by scripts/setup.sh; idempotent (a stamp of the inputs skips a rebuild). The tests load the
 # generated Python classes from .cache/colcon/install (tests/src/lib.rs, `colcon_env`).
@@ -34,12 +36,18 @@ fi
 
 ws="$cache/colcon"
 src="$ws/src"
+# the packages without a PyPI wheel that ../shared/peers' tools carry as sources
+tools_src="$cache/venv/ros2-jazzy-tools/interfaces"
+extra=()
+for p in tf2_msgs composition_interfaces; do
+  [ -f "$tools_src/$p/package.xml" ] && extra+=("$tools_src/$p")
+done
 inputs="$(cat "$req" "$root"/smoke_seg_msgs/{package.xml,CMakeLists.txt} "$root"/smoke_seg_msgs/msg/*.msg \
-  "$root"/tests/colcon/vision_msgs/* "$root"/smoke_seg_msgs/interfaces/vision_msgs/msg/*.msg | sha256sum | cut -d' ' -f1)"
+  "$root"/tests/colcon/vision_msgs/* "$root"/smoke_seg_msgs/interfaces/vision_msgs/msg/*.msg | sha256sum | cut -d' ' -f1) ${extra[*]:-}"
 if [ -f "$ws/.inputs.sha256" ] && [ "$(cat "$ws/.inputs.sha256")" = "$inputs" ] && [ -d "$ws/install/smoke_seg_msgs" ]; then
   exit 0
 fi
-log "colcon-building smoke_seg_msgs and the test-only vision_msgs into $ws/install"
+log "colcon-building smoke_seg_msgs, the test-only vision_msgs and ${extra[*]:-(no ros2 tools interfaces)} into $ws/install"
 rm -rf "$ws"
 mkdir -p "$src/vision_msgs/msg"
 # A colcon crawl of a workspace holding this repository must not find the copies below.
@@ -50,7 +58,7 @@ cp "$root"/smoke_seg_msgs/interfaces/vision_msgs/msg/*.msg "$src/vision_msgs/msg
   cd "$ws"
   export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv" PATH="$venv/bin:$PATH"
   unset PYTHONPATH
-  if ! "$venv/bin/colcon" --log-base "$ws/log" build --paths "$root/smoke_seg_msgs" "$src/vision_msgs" \
+  if ! "$venv/bin/colcon" --log-base "$ws/log" build --paths "$root/smoke_seg_msgs" "$src/vision_msgs" ${extra[@]+"${extra[@]}"} \
       --build-base "$ws/build" --install-base "$ws/install" \
       --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF >"$ws/build.log" 2>&1; then
     tail -n 40 "$ws/build.log" >&2

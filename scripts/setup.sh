@@ -7,7 +7,9 @@
 #                        SMOKE_SEG_CUDA=1 also its CUDA libraries, and .cache/nvidia/ NVIDIA's
 #                        runtime wheels (`--device cuda`, about 3 GB)
 #   .cache/onnxruntime/  libonnxruntime.so.1.31.1 (from the PyPI onnxruntime 1.31.1 wheel)
-#   .cache/venv/         Python with the real ROS 2 peers used by the interop tests
+#   .cache/venv/         Python with the real ROS 2 peers used by the interop tests, and the real
+#                        ROS 2 Jazzy command line (ros2 topic/param/run/launch) from
+#                        ../shared/peers when it is there
 #   .cache/colcon-venv/, .cache/colcon/
 #                        ROS 2 Jazzy's build tools and the colcon-built interface packages
 #                        (scripts/build_interfaces.sh)
@@ -197,6 +199,22 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   [ -x "$venv/bin/python" ] || "$PY" -m venv "$venv"
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
   echo "$want" > "$stamp"
+fi
+
+# --- The real ROS 2 command line (ros2 topic, param, run, launch, ...) -------------------------------
+# From the ros2 sources packed in ../shared/peers (its script pip-installs them into the venv and
+# unpacks composition_interfaces and tf2_msgs, which build_interfaces.sh colcon-builds).
+tools="$root/../shared/peers/install-ros2-tools.sh"
+if [ -f "$tools" ]; then
+  tstamp="$venv/.ros2-tools.sha256"
+  twant="$(cat "$tools" "$root/../shared/peers/ros2-jazzy-tools.tar.gz" | sha256sum | cut -d' ' -f1)"
+  if [ ! -f "$tstamp" ] || [ "$(cat "$tstamp")" != "$twant" ] || [ ! -x "$venv/bin/ros2" ]; then
+    log "installing the ROS 2 command line from ../shared/peers into $venv"
+    bash "$tools" "$venv" >/dev/null
+    echo "$twant" > "$tstamp"
+  fi
+else
+  log "../shared/peers is absent: no ros2 command line (its tests fail under CI=true, say SKIPPED elsewhere)"
 fi
 
 # --- ImageNet EfficientNet-Lite weights -------------------------------------------------------------

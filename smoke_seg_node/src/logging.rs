@@ -76,9 +76,20 @@ pub fn filter_directives(levels: &[String], node_name: &str) -> Result<String, L
 ///   credentials ("Received an unprotected message ..."): a refusal an operator should see, but
 ///   an intruder could fill the disk with it; shown at most once per [`REFUSAL_EVERY`].
 ///
-/// And one kind comes at start-up with DDS-Security on: notes about the participant's own
-/// endpoints matching each other ([`about_itself`]); dropped.
+/// And two kinds come at start-up: with DDS-Security on, notes about the participant's own
+/// endpoints matching each other ([`about_itself`]); and the ERROR that `/clock` has two types
+/// in the participant ([`own_clock_conflict`]); both dropped.
 struct PerPacketNoise;
+
+/// Whether a record is RustDDS's "Inconsistent topic update" for `/clock` between
+/// `rosgraph_msgs/Clock` (the node's reader, [`crate::dds`]) and `builtin_interfaces/Time`
+/// (ros2-client's spinner's own reader, which no real `/clock` publisher matches): the one
+/// conflict of two readers in this participant, once at start-up; nothing is wrong on the graph.
+fn own_clock_conflict(message: &str) -> bool {
+    message.starts_with("Inconsistent topic update")
+        && message.contains("\"rosgraph_msgs::msg::dds_::Clock_\"")
+        && message.contains("\"builtin_interfaces::msg::dds_::Time_\"")
+}
 
 /// Whether a record is about a participant's endpoints matching each other (every GUID it
 /// names has the same prefix): with DDS-Security on, RustDDS warns that its own built-in
@@ -159,7 +170,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for PerPacketNoise {
         if target.starts_with(RECEIVER) && text.message.starts_with("Received an unprotected message") {
             return refusal_due();
         }
-        if target.starts_with("rustdds") && about_itself(&text.message) {
+        if target.starts_with("rustdds") && (about_itself(&text.message) || own_clock_conflict(&text.message)) {
             return false;
         }
         !(target.starts_with(SENDER) && text.message.contains("Message size = "))
@@ -295,6 +306,9 @@ mod tests {
             let other = "GUID {cfea337b99ed9e4c1a53ba8f EntityId {[0, 0, 0] EntityKind::WRITER_NO_KEY_USER_DEFINED}}";
             tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {same} have incompatible security, ignoring the remote.");
             tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {other} are a real pair");
+            let clock = "type was: \"rosgraph_msgs::msg::dds_::Clock_\" new type: \"builtin_interfaces::msg::dds_::Time_\"";
+            tracing::error!(target: "rustdds::discovery::discovery_db", "Inconsistent topic update from {own}: {clock}");
+            tracing::error!(target: "rustdds::discovery::discovery_db", "Inconsistent topic update from {own}: type was: \"a\" new type: \"b\"");
         });
         let text = String::from_utf8(buf.lock().map(|b| b.clone()).unwrap_or_default()).unwrap_or_default();
         assert!(!text.contains("65348"), "{text}");
@@ -303,6 +317,7 @@ mod tests {
         assert!(text.contains("number 0") && text.contains("Submessage decoding failed"), "{text}");
         assert!(!text.contains("incompatible security"), "its own endpoints' notes are dropped: {text}");
         assert!(text.contains("a real pair"), "two participants' endpoints still show: {text}");
+        assert_eq!(text.matches("Inconsistent topic update").count(), 1, "only /clock's own conflict is dropped: {text}");
     }
 
     struct Sink(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);

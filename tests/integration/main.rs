@@ -13,4 +13,5 @@ mod golden_cdr;
 mod launch;
 mod node_dds;
 mod node_params;
+mod ros2_cli;
 mod security;
