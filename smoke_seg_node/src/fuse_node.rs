@@ -97,7 +97,15 @@ impl FuseNodeConfig {
         let output = resolve("fire_locations");
         let output_topic =
             args.remaps.iter().find(|(from, _)| resolve(from) == output).map_or(output.clone(), |(_, to)| resolve(to));
-        Ok(FuseNodeConfig { node_name, namespace, bearing_topics: topics, fuse, publish_period, map_path, output_topic })
+        Ok(FuseNodeConfig {
+            node_name,
+            namespace,
+            bearing_topics: topics,
+            fuse,
+            publish_period,
+            map_path,
+            output_topic,
+        })
     }
 }
 

@@ -181,15 +181,16 @@ impl Health {
         }
         let stale = cfg.stale_after.as_secs_f64();
         let (level, message) = match silent {
-            None if up >= cfg.stale_after => (DiagnosticStatus::STALE, format!("no message since start-up ({:.0} s)", up.as_secs_f64())),
+            None if up >= cfg.stale_after => {
+                (DiagnosticStatus::STALE, format!("no message since start-up ({:.0} s)", up.as_secs_f64()))
+            }
             Some(s) if s >= cfg.stale_after => {
                 (DiagnosticStatus::STALE, format!("no message for {:.1} s (stale_after {stale:.1} s)", s.as_secs_f64()))
             }
             None => (DiagnosticStatus::OK, "waiting for the first message".to_string()),
-            Some(_) if cfg.expected_rate > 0.0 && rate < cfg.expected_rate * (1.0 - RATE_TOLERANCE) => (
-                DiagnosticStatus::WARN,
-                format!("{rate:.2} Hz, below the expected {:.2} Hz", cfg.expected_rate),
-            ),
+            Some(_) if cfg.expected_rate > 0.0 && rate < cfg.expected_rate * (1.0 - RATE_TOLERANCE) => {
+                (DiagnosticStatus::WARN, format!("{rate:.2} Hz, below the expected {:.2} Hz", cfg.expected_rate))
+            }
             Some(_) => (DiagnosticStatus::OK, format!("{rate:.2} Hz")),
         };
         Some(Level { level, message, values })

@@ -9,9 +9,9 @@ use std::cell::Cell;
 use std::sync::OnceLock;
 
 use ros2_client::builtin_interfaces::Time;
-use ros2_client::ROSTime;
 use ros2_client::log::{Log, LogLevel};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw as _};
+use ros2_client::ROSTime;
 
 /// The crates whose messages are the node's own.
 const OWN_TARGETS: &[&str] = &["smoke_seg_node", "smoke_seg_infer", "smoke_seg_msgs", "smoke_seg"];
@@ -306,7 +306,8 @@ mod tests {
             let other = "GUID {cfea337b99ed9e4c1a53ba8f EntityId {[0, 0, 0] EntityKind::WRITER_NO_KEY_USER_DEFINED}}";
             tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {same} have incompatible security, ignoring the remote.");
             tracing::warn!(target: "rustdds::rtps::dp_event_loop", "Local reader {own} and remote writer {other} are a real pair");
-            let clock = "type was: \"rosgraph_msgs::msg::dds_::Clock_\" new type: \"builtin_interfaces::msg::dds_::Time_\"";
+            let clock =
+                "type was: \"rosgraph_msgs::msg::dds_::Clock_\" new type: \"builtin_interfaces::msg::dds_::Time_\"";
             tracing::error!(target: "rustdds::discovery::discovery_db", "Inconsistent topic update from {own}: {clock}");
             tracing::error!(target: "rustdds::discovery::discovery_db", "Inconsistent topic update from {own}: type was: \"a\" new type: \"b\"");
         });
@@ -317,7 +318,11 @@ mod tests {
         assert!(text.contains("number 0") && text.contains("Submessage decoding failed"), "{text}");
         assert!(!text.contains("incompatible security"), "its own endpoints' notes are dropped: {text}");
         assert!(text.contains("a real pair"), "two participants' endpoints still show: {text}");
-        assert_eq!(text.matches("Inconsistent topic update").count(), 1, "only /clock's own conflict is dropped: {text}");
+        assert_eq!(
+            text.matches("Inconsistent topic update").count(),
+            1,
+            "only /clock's own conflict is dropped: {text}"
+        );
     }
 
     struct Sink(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);

@@ -15,11 +15,11 @@ use ros2_client::qos::History;
 use ros2_client::service::Server;
 use ros2_client::{Context, Node, Publisher, QosProfile};
 use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::lifecycle_msgs::{
     ChangeStateRequest, ChangeStateResponse, EmptyRequest, GetAvailableStatesResponse, GetAvailableTransitionsResponse,
     GetStateResponse, TransitionEvent,
 };
+use smoke_seg_msgs::std_msgs::Header;
 
 use crate::dds::{diagnostics_publisher, publisher, service, POLL};
 use crate::lifecycle::{self, Primary, Step};

@@ -268,13 +268,13 @@ fn damaged_bags_are_reported_and_what_precedes_the_damage_is_kept() -> Result<()
 
 /// `smoke_seg play` of `../shared/bags/<bag>` at `rate` into the live node (`node_args`), counted
 /// by an rclpy subscriber in a loopback-only namespace: the peer's report and the node's log.
-fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Option<(Value, String)>> {
+fn play_session(name: &str, bag: &str, node_args: &str, rate: &str, extra: &[&str]) -> Result<Option<(Value, String)>> {
     let Some(shared) = shared_dir(name) else { return Ok(None) };
     let node = cargo_bin("smoke_seg_node")?;
     let play = cargo_bin("smoke_seg")?;
     let log = scratch_dir(name)?.join("node.log");
     let bag = shared.join("bags").join(bag);
-    let args = [
+    let mut args = vec![
         "--node",
         node.to_str().context("p")?,
         "--node-args",
@@ -288,6 +288,7 @@ fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Op
         "--log",
         log.to_str().context("p")?,
     ];
+    args.extend_from_slice(extra);
     let out = run_python_in_netns("play_peer.py", &args, Duration::from_secs(240))?;
     let report: Value = serde_json::from_str(out.lines().last().unwrap_or_default())?;
     Ok(Some((report, std::fs::read_to_string(&log).context("node log")?)))
@@ -300,17 +301,30 @@ fn play_session(name: &str, bag: &str, node_args: &str, rate: &str) -> Result<Op
 #[test]
 fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
     let model = untrained_model()?;
-    let node_args = format!("-p model_path:={} -p input_qos:=reliable -p input_depth:=10", model.display());
-    let Some((report, log)) = play_session("play_live", "figlib_rm_raw_bgr8", &node_args, "20")? else {
+    // a node on simulated time, and `play --clock` its clock: the bag's time
+    let node_args = format!(
+        "-p model_path:={} -r image_raw:=/camera/image_raw -p input_qos:=reliable -p input_depth:=10 -p use_sim_time:=true",
+        model.display()
+    );
+    let Some((report, log)) = play_session("play_live", "figlib_rm_raw_bgr8", &node_args, "20", &["--clock"])? else {
         return Ok(());
     };
     assert_eq!(report["play_exit"], 0, "{report}");
     assert!(report["play_output"].as_str().unwrap_or_default().contains("published 8 messages"), "{report}");
-    assert_eq!(
-        report["masks"].as_array().map(Vec::len),
-        Some(8),
-        "the node answered every played frame: {report}\nnode log:\n{log}"
-    );
+    let masks = report["masks"].as_array().context("masks")?;
+    assert_eq!(masks.len(), 8, "the node answered every played frame: {report}\nnode log:\n{log}");
+    let secs = |v: &Value| v[0].as_f64().unwrap_or_default() + v[1].as_f64().unwrap_or_default() * 1e-9;
+    let (first, last) = (secs(&masks[0]), secs(&masks[7]));
+    let clock: Vec<f64> = report["clock"].as_array().context("clock")?.iter().filter_map(Value::as_f64).collect();
+    assert!(clock.len() > 50, "/clock ticks at 20 Hz for the play's 21 s: {}", clock.len());
+    assert!(clock.windows(2).all(|w| w[0] <= w[1]), "/clock never goes back within one play");
+    assert!(clock.iter().all(|t| (first - 1.0..=last).contains(t)), "/clock within the bag's time: {clock:?}");
+    // the node's own stamps follow that clock (zero before its reader matched)
+    let diag: Vec<f64> =
+        report["diagnostics"].as_array().context("diagnostics")?.iter().filter_map(Value::as_f64).collect();
+    let on_clock = diag.iter().filter(|t| **t != 0.0).count();
+    assert!(on_clock >= 5, "diagnostics stamped from /clock: {diag:?}");
+    assert!(diag.iter().all(|t| *t == 0.0 || (first - 1.0..=last).contains(t)), "{diag:?}");
     Ok(())
 }
 
@@ -318,7 +332,7 @@ fn play_into_the_live_node_gives_a_mask_per_frame_played() -> Result<()> {
 fn a_full_replay_through_dds_leaves_a_quiet_log() -> Result<()> {
     // the operator's set-up: the embedded model, the bag's compressed topic
     let node_args = "-p image_topics:=[] -p compressed_topics:=[/camera/image_raw/compressed]";
-    let Some((report, log)) = play_session("play_full", "figlib_rm_compressed", node_args, "300")? else {
+    let Some((report, log)) = play_session("play_full", "figlib_rm_compressed", node_args, "300", &[])? else {
         return Ok(());
     };
     assert_eq!(report["play_exit"], 0, "{report}");

@@ -128,7 +128,7 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     let model = all_smoke_model()?;
     let params =
         format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}");
-    let node_args = format!("-p model_path:={} {params}", model.display());
+    let node_args = format!("-p model_path:={} -r image_raw:=/camera/image_raw {params}", model.display());
     let node = cargo_bin("smoke_seg_node")?;
     let log = dir.join("node.log");
     let args = [

@@ -47,7 +47,7 @@ fn node_peer(
 fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
     let model = untrained_model()?;
     let node_args = format!(
-        "-p model_path:={} -p image_topics:=[/camera/image_raw] -p compressed_topics:=[/camera/image_raw/compressed] {node_args}",
+        "-p model_path:={} -p image_topics:=[/camera/image_raw] -p compressed_topics:=[/camera2/image_raw/compressed] {node_args}",
         model.display()
     );
     let max = max_frames.to_string();
@@ -142,7 +142,10 @@ fn cyclone_peer_gets_every_output_and_rosbags_decodes_them() -> Result<()> {
     let bag = shared.join("bags/figlib_rm_raw_bgr8");
     // The all-smoke model: every frame is one region, the whole image, so the detection arrays
     // are not empty and known; k=2 of n=3 confirms it on the second frame.
-    let node_args = format!("-p model_path:={} -p confirm_k:=2 -p confirm_n:=3 {NO_NOVELTY_RULE}", model.display());
+    let node_args = format!(
+        "-p model_path:={} -r image_raw:=/camera/image_raw -p confirm_k:=2 -p confirm_n:=3 {NO_NOVELTY_RULE}",
+        model.display()
+    );
     let out = run_python_in_netns(
         "cyclone_peer.py",
         &[

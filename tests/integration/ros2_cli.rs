@@ -10,7 +10,9 @@ use std::time::Duration;
 
 use anyhow::{ensure, Context, Result};
 use serde_json::Value;
-use smoke_seg_tests::{assert_quiet_log, cargo_bin, python, repo_root, run_python_in_netns_with, scratch_dir, shared_dir, untrained_model};
+use smoke_seg_tests::{
+    assert_quiet_log, cargo_bin, python, repo_root, run_python_in_netns_with, scratch_dir, shared_dir, untrained_model,
+};
 
 /// The colcon-built interface packages (smoke_seg_msgs, tf2_msgs, composition_interfaces, ...).
 fn interfaces_install() -> PathBuf {

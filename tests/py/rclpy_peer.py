@@ -54,7 +54,8 @@ def main():
         peer = rclpy.create_node("rclpy_peer")
         qos = QoSProfile(depth=10)
         pub_img = peer.create_publisher(Image, "/camera/image_raw", qos)
-        pub_cmp = peer.create_publisher(CompressedImage, "/camera/image_raw/compressed", qos)
+        # a second camera: one camera is one input, raw or compressed
+        pub_cmp = peer.create_publisher(CompressedImage, "/camera2/image_raw/compressed", qos)
         masks = {}
 
         def on_mask(m):
