@@ -40,6 +40,11 @@
     # image_topics keeps its default, they replace it (a camera is one input, raw or compressed);
     # a camera listed in both is refused.
     compressed_topics: []
+    # With more than one input, each input's outputs go under ~/<name>/ (~/<name>/alert,
+    # ~/<name>/mask, ...): these names, in the order image_topics then compressed_topics; [] =
+    # from each topic, its last segment that is not an image stream's (front for
+    # /uav1/front/image_raw). One input: ~/alert etc.
+    input_names: []
     # Subscribe to <camera>/camera_info beside each input (bearings from its intrinsics).
     use_camera_info: true
     # sensor_data (best effort, volatile) or reliable; and the keep-last depth.

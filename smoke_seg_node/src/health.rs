@@ -57,6 +57,8 @@ struct Input {
     topic: String,
     received: Events,
     last: Option<Instant>,
+    /// Whether its last processed frame raised its alert.
+    alert: bool,
 }
 
 /// One status: its level, message and values.
@@ -83,7 +85,7 @@ pub struct Health {
 impl Health {
     pub fn new(cfg: HealthConfig, topics: &[String], now: Instant) -> Self {
         let inputs =
-            topics.iter().map(|t| Input { topic: t.clone(), received: Events::default(), last: None }).collect();
+            topics.iter().map(|t| Input { topic: t.clone(), received: Events::default(), last: None, alert: false }).collect();
         Health {
             cfg,
             started: now,
@@ -112,6 +114,17 @@ impl Health {
             i.received.push(n, now, self.cfg.window);
             i.last = Some(now);
         }
+    }
+
+    pub fn set_alert(&mut self, input: usize, active: bool) {
+        if let Some(i) = self.inputs.get_mut(input) {
+            i.alert = active;
+        }
+    }
+
+    /// Whether any input's alert is raised.
+    pub fn any_alert(&self) -> bool {
+        self.inputs.iter().any(|i| i.alert)
     }
 
     pub fn processed(&mut self, now: Instant) {
@@ -172,7 +185,11 @@ impl Health {
         let input = self.inputs.get_mut(index)?;
         let rate = input.received.count(now, cfg.window) as f64 / span;
         let silent = input.last.map(|t| now.saturating_duration_since(t));
-        let mut values = vec![("topic", input.topic.clone()), ("window_rate_hz", format!("{rate:.2}"))];
+        let mut values = vec![
+            ("topic", input.topic.clone()),
+            ("window_rate_hz", format!("{rate:.2}")),
+            ("alert_active", input.alert.to_string()),
+        ];
         if let Some(s) = silent {
             values.push(("since_last_message_s", format!("{:.1}", s.as_secs_f64())));
         }

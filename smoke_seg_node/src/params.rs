@@ -367,6 +367,7 @@ parameters! {
         input_width: usize = (Kind::Int { min: 64, max: 4096 }, "1024", "model input width, a multiple of 8 and of the model's smoke_seg.size_multiple (32 for the shipped Lite0 model)"),
         image_topics: Vec<String> = (Kind::StrList, "['image_raw']", "sensor_msgs/Image inputs (relative names resolve under the node's namespace: image_raw is /uav1/image_raw with __ns:=/uav1); left unset while compressed_topics is set, none: a camera is one input, raw or compressed"),
         compressed_topics: Vec<String> = (Kind::StrList, "[]", "sensor_msgs/CompressedImage inputs (JPEG, PNG), e.g. image_raw/compressed; given alone, they replace the raw default; a camera in both lists is refused"),
+        input_names: Vec<String> = (Kind::StrList, "[]", "with more than one input, each input's outputs go under ~/<name>/ (~/<name>/alert, ~/<name>/mask, ...), names in the order image_topics then compressed_topics; [] = from each topic, its last segment that is not image_raw, image_rect, image_color, image or compressed (front for /uav1/front/image_raw); one input: ~/alert etc."),
         use_camera_info: bool = (Kind::Bool, "true", "subscribe to <camera>/camera_info beside each input for bearings"),
         input_qos: InputQos = (Kind::Choice(InputQos::NAMES), "sensor_data", "sensor_data (best effort) or reliable"),
         input_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "input history depth (keep last)"),
@@ -616,6 +617,18 @@ impl NodeConfig {
         self.remap(&resolve_topic(name, &self.namespace, &self.node_name))
     }
 
+    /// The inputs' topics, resolved and remapped: `image_topics`, then `compressed_topics`.
+    pub fn input_topics(&self) -> Vec<String> {
+        let s = &self.startup;
+        s.image_topics.iter().chain(&s.compressed_topics).map(|t| self.topic(t)).collect()
+    }
+
+    /// The resolved and remapped topic of input `input`'s private output `name` (`mask`,
+    /// `alert`, ...), for inputs named `names` ([`input_names`]).
+    pub fn output_topic(&self, names: &[String], input: usize, name: &str) -> String {
+        self.topic(&output_name(names, input, name))
+    }
+
     /// Validates what `args` set into a configuration.
     pub fn from_args(args: &RosArgs) -> Result<Self, ParamError> {
         let node_name = args.node_name.clone().unwrap_or_else(|| "smoke_seg_node".into());
@@ -627,6 +640,8 @@ impl NodeConfig {
         let values = given.values;
         let startup = Startup::from_values(&values);
         startup.check()?;
+        let inputs: Vec<String> = startup.image_topics.iter().chain(&startup.compressed_topics).cloned().collect();
+        input_names(&inputs, &startup.input_names)?;
         let tunables = Tunables::from_values(&values);
         tunables.check()?;
         let builtin = Builtin::from_values(&values);
@@ -706,6 +721,53 @@ fn one_input_per_camera(v: &mut Values) -> Result<(), ParamError> {
         });
     }
     Ok(())
+}
+
+/// The image-stream segments a camera topic ends with, which name no camera.
+const STREAM_SEGMENTS: &[&str] =
+    &["compressed", "image_raw", "image_rect", "image_rect_color", "image_color", "image_mono", "image"];
+
+/// The name each input's outputs go under when there are several (one input: none is used):
+/// `given` when it names every input, else each topic's last segment that is not an image
+/// stream's (`front` for `/uav1/front/image_raw`), or `input<i>` for all when those clash.
+pub fn input_names(topics: &[String], given: &[String]) -> Result<Vec<String>, ParamError> {
+    let invalid = |message: String| ParamError::Invalid { name: "input_names".into(), message };
+    let unique = |names: &[String]| names.iter().enumerate().all(|(i, n)| !names[..i].contains(n));
+    if !given.is_empty() {
+        if given.len() != topics.len() {
+            return Err(invalid(format!("{} names for {} inputs ({})", given.len(), topics.len(), topics.join(", "))));
+        }
+        let token = |n: &String| {
+            !n.is_empty() && !n.starts_with(|c: char| c.is_ascii_digit()) && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        };
+        if let Some(bad) = given.iter().find(|n| !token(n)) {
+            return Err(invalid(format!("{bad:?} is not a ROS name token (letters, digits, '_', not starting with a digit)")));
+        }
+        if !unique(given) {
+            return Err(invalid(format!("names repeat: {}", given.join(", "))));
+        }
+        return Ok(given.to_vec());
+    }
+    let derived: Vec<String> = topics
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            t.split('/')
+                .rev()
+                .find(|s| !s.is_empty() && !STREAM_SEGMENTS.contains(s) && !s.starts_with('~'))
+                .map_or_else(|| format!("input{i}"), String::from)
+        })
+        .collect();
+    Ok(if unique(&derived) { derived } else { (0..topics.len()).map(|i| format!("input{i}")).collect() })
+}
+
+/// The private output `name` (`mask`, `alert`, ...) of input `input`: `~/name` with one input,
+/// `~/<input name>/name` with several.
+pub fn output_name(names: &[String], input: usize, name: &str) -> String {
+    match names.get(input) {
+        Some(n) if names.len() > 1 => format!("~/{n}/{name}"),
+        _ => format!("~/{name}"),
+    }
 }
 
 /// The `camera_info` topic beside an image topic: `/cam/image_raw` and
@@ -863,6 +925,25 @@ mod tests {
         assert_eq!(config("--ros-args -r __ns:=/").expect("root").topic("~/mask"), "/smoke_seg_node/mask");
         assert_eq!(camera_info_topic("/cam/image_raw/compressed"), "/cam/camera_info");
         assert_eq!(camera_info_topic("/cam/image_raw"), "/cam/camera_info");
+    }
+
+    #[test]
+    fn several_inputs_each_get_their_own_outputs() {
+        let t = |v: &[&str]| v.iter().map(|s| (*s).to_string()).collect::<Vec<_>>();
+        let names = input_names(&t(&["/uav1/front/image_raw", "/uav1/down/image_rect/compressed"]), &[]).expect("n");
+        assert_eq!(names, t(&["front", "down"]));
+        assert_eq!(output_name(&names, 1, "alert"), "~/down/alert");
+        assert_eq!(output_name(&names[..1], 0, "alert"), "~/alert", "one input: the plain names");
+        assert_eq!(input_names(&t(&["/a/image_raw", "/b/a/image_raw"]), &[]).expect("clash"), t(&["input0", "input1"]));
+        assert_eq!(input_names(&t(&["image_raw", "image"]), &[]).expect("none"), t(&["input0", "input1"]));
+        let e = input_names(&t(&["/a/image_raw", "/b/image_raw"]), &t(&["x"])).expect_err("count").to_string();
+        assert!(e.contains("'input_names'") && e.contains("1 names for 2 inputs"), "{e}");
+        assert!(input_names(&t(&["/a/image_raw", "/b/image_raw"]), &t(&["x", "x"])).is_err(), "repeated");
+        assert!(input_names(&t(&["/a/image_raw"]), &t(&["no/slash"])).is_err(), "a token");
+        let c = config("--ros-args -r __ns:=/uav1 -p image_topics:=[front/image_raw,rear/image_raw]").expect("two");
+        let names = input_names(&c.input_topics(), &c.startup.input_names).expect("names");
+        assert_eq!(c.output_topic(&names, 1, "alert"), "/uav1/smoke_seg_node/rear/alert");
+        assert!(config("--ros-args -p image_topics:=[a/image_raw,b/image_raw] -p input_names:=[x]").is_err());
     }
 
     #[test]

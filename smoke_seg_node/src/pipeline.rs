@@ -11,7 +11,7 @@
 //! that inference runs) and no CPU goes into frames that would be replaced.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -130,8 +130,6 @@ pub struct Stats {
     pub inference_errors: AtomicU64,
     /// Overlays computed and sent (only while `~/overlay` has a subscriber).
     pub overlays: AtomicU64,
-    /// Whether the last processed frame raised the alert.
-    pub alert_active: AtomicBool,
     bad: Mutex<BTreeMap<&'static str, u64>>,
     /// The encodings refused, named in the diagnostics (the first [`MAX_NAMED_ENCODINGS`]).
     unknown_encodings: Mutex<BTreeSet<String>>,
@@ -214,7 +212,6 @@ impl Stats {
             dropped: AtomicU64::new(0),
             inference_errors: AtomicU64::new(0),
             overlays: AtomicU64::new(0),
-            alert_active: AtomicBool::new(false),
             bad: Mutex::new(BadInput::KINDS.iter().map(|k| (*k, 0)).collect()),
             unknown_encodings: Mutex::new(BTreeSet::new()),
             window: Mutex::new(Window {
@@ -265,6 +262,11 @@ impl Stats {
     pub fn count_dropped(&self, n: u64) {
         self.dropped.fetch_add(n, Ordering::Relaxed);
         self.health().dropped(n, Instant::now());
+    }
+
+    /// Whether input `input`'s last processed frame raised its alert.
+    pub fn set_alert(&self, input: usize, active: bool) {
+        self.health().set_alert(input, active);
     }
 
     pub fn count_inference_error(&self) {
@@ -328,7 +330,7 @@ impl Stats {
             kv("frames_dropped", dropped.to_string()),
             kv("inference_errors", self.inference_errors.load(Ordering::Relaxed).to_string()),
             kv("overlays_published", self.overlays.load(Ordering::Relaxed).to_string()),
-            kv("alert_active", self.alert_active.load(Ordering::Relaxed).to_string()),
+            kv("alert_active", self.health().any_alert().to_string()),
             kv("latency_p50_ms", format!("{:.1}", percentile(&lat, 50.0))),
             kv("latency_p90_ms", format!("{:.1}", percentile(&lat, 90.0))),
             kv("latency_p99_ms", format!("{:.1}", percentile(&lat, 99.0))),

@@ -156,10 +156,6 @@ fn peak_rss_kb() -> Option<u64> {
     s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// The node's output topic names, as the node with its default name publishes them.
-pub fn output_topic(cfg: &NodeConfig, name: &str) -> String {
-    cfg.topic(&format!("~/{name}"))
-}
 
 /// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
 /// [`BadInput`] of its kind, as in the live node.
@@ -219,7 +215,8 @@ fn choose_topics(
     Ok(topics)
 }
 
-/// The output topics of the node's default name.
+/// One input's output topics, as the node publishes them (`~/mask`, or `~/<input name>/mask`
+/// with several inputs).
 struct OutputTopics {
     mask: String,
     detections: String,
@@ -231,16 +228,25 @@ struct OutputTopics {
 }
 
 impl OutputTopics {
-    fn new(cfg: &NodeConfig) -> Self {
-        OutputTopics {
-            mask: output_topic(cfg, "mask"),
-            detections: output_topic(cfg, "detections"),
-            smoke_detections: output_topic(cfg, "smoke_detections"),
-            alert: output_topic(cfg, "alert"),
-            overlay: format!("{}/compressed", output_topic(cfg, "overlay")),
-            bearings: output_topic(cfg, "bearings"),
-            fire_location: output_topic(cfg, "fire_location"),
-        }
+    /// Each input's, for the replayed image topics `inputs`.
+    fn of_inputs(cfg: &NodeConfig, inputs: &[String]) -> Result<Vec<Self>> {
+        // the node's input_names when they name these topics, else names from the topics
+        let given = if cfg.startup.input_names.len() == inputs.len() { &cfg.startup.input_names[..] } else { &[] };
+        let names = crate::params::input_names(inputs, given)?;
+        Ok((0..inputs.len())
+            .map(|i| {
+                let topic = |n: &str| cfg.output_topic(&names, i, n);
+                OutputTopics {
+                    mask: topic("mask"),
+                    detections: topic("detections"),
+                    smoke_detections: topic("smoke_detections"),
+                    alert: topic("alert"),
+                    overlay: format!("{}/compressed", topic("overlay")),
+                    bearings: topic("bearings"),
+                    fire_location: topic("fire_location"),
+                }
+            })
+            .collect())
     }
 }
 
@@ -264,7 +270,8 @@ struct Replayer<'a> {
     locations: BTreeMap<(usize, u32), smoke_seg_msgs::smoke_seg_msgs::SmokeLocation>,
     /// Every confirmed world bearing, by input (for the map).
     world_bearings: Vec<Vec<smoke_seg_msgs::smoke_seg_msgs::SmokeBearing>>,
-    topics: OutputTopics,
+    /// One per input.
+    topics: Vec<OutputTopics>,
     sheet: SheetTiles,
     timeline: Vec<TimelineRecord>,
     alert_open: Option<(f64, f64)>,
@@ -344,20 +351,20 @@ impl Replayer<'_> {
         let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
         let log_time = m.log_time + shift;
         if let Some(b) = &done.messages.bearings {
-            self.out.write_msg(&self.topics.bearings, log_time, b)?;
+            self.out.write_msg(&self.topics[input].bearings, log_time, b)?;
             if self.opts.map.is_some() {
                 self.world_bearings[input].extend(b.bearings.iter().filter(|b| b.confirmed).cloned());
             }
         }
         for l in &done.messages.locations {
-            self.out.write_msg(&self.topics.fire_location, log_time, l)?;
+            self.out.write_msg(&self.topics[input].fire_location, log_time, l)?;
             self.locations.insert((input, l.track_id), l.clone());
         }
-        self.out.write_msg(&self.topics.mask, log_time, &done.messages.mask)?;
-        self.out.write_msg(&self.topics.detections, log_time, &done.messages.detections)?;
-        self.out.write_msg(&self.topics.smoke_detections, log_time, &done.messages.smoke_detections)?;
-        self.out.write_msg(&self.topics.alert, log_time, &done.messages.alert)?;
-        self.pictures(&done, &header, &pixels, log_time)?;
+        self.out.write_msg(&self.topics[input].mask, log_time, &done.messages.mask)?;
+        self.out.write_msg(&self.topics[input].detections, log_time, &done.messages.detections)?;
+        self.out.write_msg(&self.topics[input].smoke_detections, log_time, &done.messages.smoke_detections)?;
+        self.out.write_msg(&self.topics[input].alert, log_time, &done.messages.alert)?;
+        self.pictures(input, &done, &header, &pixels, log_time)?;
         self.record(&m.topic, &done, &header);
         Ok(())
     }
@@ -366,6 +373,7 @@ impl Replayer<'_> {
     /// as thumbnails for the contact sheet.
     fn pictures(
         &mut self,
+        input: usize,
         done: &crate::frame::ProcessedFrame,
         header: &Header,
         pixels: &Pixels,
@@ -397,7 +405,7 @@ impl Replayer<'_> {
                 .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
             let msg =
                 CompressedImage { header: header.clone(), format: "rgb8; jpeg compressed rgb8".into(), data: jpeg };
-            self.out.write_msg(&self.topics.overlay, t, &msg)?;
+            self.out.write_msg(&self.topics[input].overlay, t, &msg)?;
         }
         if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
             let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
@@ -535,6 +543,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let frames = FrameProcessor::new(cfg, model.info.threshold, model.info.display_name(), image_topics.len());
     let pose_topics = choose_pose_topics(cfg, &types, &mut summary);
     let image_topics_len = image_topics.len();
+    let topics = OutputTopics::of_inputs(cfg, &image_topics)?;
     let poses = read_poses(&mut source, &pose_topics, cfg, &mut summary)?;
     let mut r = Replayer {
         cfg,
@@ -549,7 +558,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         poses,
         locations: BTreeMap::new(),
         world_bearings: vec![Vec::new(); image_topics_len],
-        topics: OutputTopics::new(cfg),
+        topics,
         sheet: SheetTiles::default(),
         timeline: Vec::new(),
         alert_open: None,

@@ -29,7 +29,7 @@ use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POL
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
-use crate::params::{camera_info_topic, NodeConfig, Provider};
+use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 
 /// One camera input's raw message.
@@ -349,17 +349,23 @@ fn inference_loop(shared: Arc<Shared>, mut model: SmokeModel) {
     }
 }
 
-struct Outputs {
+/// One input's publishers: `~/mask` etc. with one input, `~/<input name>/mask` with several.
+struct InputOutputs {
     mask: Publisher<Image>,
     detections: Publisher<Detection2DArray>,
     smoke: Publisher<SmokeDetectionArray>,
     alert: Publisher<SmokeAlert>,
     /// The publisher and its resolved topic (created always: `publish_overlay` may change).
     overlay: (Publisher<Image>, String),
-    /// Shared with the node's loop, which publishes while there is no pipeline (unconfigured).
-    diagnostics: Arc<Publisher<DiagnosticArray>>,
     /// With a `pose_source`: `~/bearings` and `~/fire_location`.
     located: Option<(Publisher<SmokeBearingArray>, Publisher<SmokeLocation>)>,
+}
+
+struct Outputs {
+    /// One per input, in the inputs' order.
+    inputs: Vec<InputOutputs>,
+    /// Shared with the node's loop, which publishes while there is no pipeline (unconfigured).
+    diagnostics: Arc<Publisher<DiagnosticArray>>,
 }
 
 fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: FrameProcessor) {
@@ -390,6 +396,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             frames.retune(&t);
             overlay_on = t.publish_overlay;
         }
+        let Some(out) = out.inputs.get(frame.input) else { continue };
         let pose: PoseAt = out
             .located
             .as_ref()
@@ -402,7 +409,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             let _ = overlay.publish(done.overlay(&frame.header, &frame.pixels));
             shared.stats.overlays.fetch_add(1, Ordering::Relaxed);
         }
-        shared.stats.alert_active.store(done.alert.active, Ordering::Relaxed);
+        shared.stats.set_alert(frame.input, done.alert.active);
         let msgs = done.messages;
         let mut ok = [
             out.mask.publish(msgs.mask).is_ok(),
@@ -437,20 +444,24 @@ fn open_outputs(
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1 });
-    let outputs = Outputs {
-        mask: publisher(node, cfg, "~/mask", &qos)?,
-        detections: publisher(node, cfg, "~/detections", &qos)?,
-        smoke: publisher(node, cfg, "~/smoke_detections", &qos)?,
-        alert: publisher(node, cfg, "~/alert", &qos)?,
-        overlay: (publisher(node, cfg, "~/overlay", &qos)?, cfg.topic("~/overlay")),
-        diagnostics,
-        located: if pose_topics(cfg).is_empty() {
-            None
-        } else {
-            Some((publisher(node, cfg, "~/bearings", &qos)?, publisher(node, cfg, "~/fire_location", &qos)?))
-        },
-    };
-    Ok((outputs, publisher(node, cfg, "~/label_info", &latched)?))
+    let names = input_names(&cfg.input_topics(), &cfg.startup.input_names)?;
+    let mut inputs = Vec::new();
+    for i in 0..names.len() {
+        let name = |n: &str| output_name(&names, i, n);
+        inputs.push(InputOutputs {
+            mask: publisher(node, cfg, &name("mask"), &qos)?,
+            detections: publisher(node, cfg, &name("detections"), &qos)?,
+            smoke: publisher(node, cfg, &name("smoke_detections"), &qos)?,
+            alert: publisher(node, cfg, &name("alert"), &qos)?,
+            overlay: (publisher(node, cfg, &name("overlay"), &qos)?, cfg.topic(&name("overlay"))),
+            located: if pose_topics(cfg).is_empty() {
+                None
+            } else {
+                Some((publisher(node, cfg, &name("bearings"), &qos)?, publisher(node, cfg, &name("fire_location"), &qos)?))
+            },
+        });
+    }
+    Ok((Outputs { inputs, diagnostics }, publisher(node, cfg, "~/label_info", &latched)?))
 }
 
 /// One input: its resolved topic, its image subscription and, when used, its camera_info one.

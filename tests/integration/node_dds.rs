@@ -339,3 +339,31 @@ fn colcon_generated_classes_decode_every_project_and_vision_output_of_the_live_n
     assert_eq!(r["node_exit"], 0);
     Ok(())
 }
+
+#[test]
+fn two_cameras_have_their_own_alerts_which_an_rclpy_subscriber_tells_apart() -> Result<()> {
+    let model = all_smoke_model()?;
+    let node_args = format!(
+        "-p model_path:={} -p image_topics:=[front/image_raw,rear/image_raw] -p diagnostics_period:=0.2 {NO_NOVELTY_RULE}",
+        model.display()
+    );
+    let Some(r) = node_peer("cameras_peer.py", "dds_two_cameras", "figlib_rm_raw_bgr8", &node_args, &[], &colcon_env()?)?
+    else {
+        return Ok(());
+    };
+    // the front camera's plume (the whole frame) is confirmed in its third frame and alerts
+    let front = r["alerts"]["front"].as_array().expect("front");
+    assert_eq!(front.len(), 6, "one ~/front/alert per front frame: {r}");
+    let active: Vec<bool> = front.iter().map(|a| a["active"] == true).collect();
+    assert_eq!(active, [false, false, true, true, true, true], "{r}");
+    // the rear camera's one frame: its own alert, its own track (the same id, on its own topic), off
+    let rear = r["alerts"]["rear"].as_array().expect("rear");
+    assert_eq!(rear.len(), 1, "{r}");
+    assert_eq!(rear[0]["active"], false, "the front camera's alert does not leak into the rear's: {r}");
+    assert_eq!(rear[0]["track_id"], front[0]["track_id"], "track ids are per input: {r}");
+    // one diagnostics status per input, each with its own alert state
+    assert_eq!(r["inputs"]["/front/image_raw"]["alert_active"], "true", "{r}");
+    assert_eq!(r["inputs"]["/rear/image_raw"]["alert_active"], "false", "{r}");
+    assert_eq!(r["node_exit"], 0);
+    Ok(())
+}
