@@ -84,8 +84,10 @@ pub struct Health {
 
 impl Health {
     pub fn new(cfg: HealthConfig, topics: &[String], now: Instant) -> Self {
-        let inputs =
-            topics.iter().map(|t| Input { topic: t.clone(), received: Events::default(), last: None, alert: false }).collect();
+        let inputs = topics
+            .iter()
+            .map(|t| Input { topic: t.clone(), received: Events::default(), last: None, alert: false })
+            .collect();
         Health {
             cfg,
             started: now,

@@ -738,10 +738,14 @@ pub fn input_names(topics: &[String], given: &[String]) -> Result<Vec<String>, P
             return Err(invalid(format!("{} names for {} inputs ({})", given.len(), topics.len(), topics.join(", "))));
         }
         let token = |n: &String| {
-            !n.is_empty() && !n.starts_with(|c: char| c.is_ascii_digit()) && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+            !n.is_empty()
+                && !n.starts_with(|c: char| c.is_ascii_digit())
+                && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
         };
         if let Some(bad) = given.iter().find(|n| !token(n)) {
-            return Err(invalid(format!("{bad:?} is not a ROS name token (letters, digits, '_', not starting with a digit)")));
+            return Err(invalid(format!(
+                "{bad:?} is not a ROS name token (letters, digits, '_', not starting with a digit)"
+            )));
         }
         if !unique(given) {
             return Err(invalid(format!("names repeat: {}", given.join(", "))));

@@ -156,7 +156,6 @@ fn peak_rss_kb() -> Option<u64> {
     s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
-
 /// Decodes a stored Image or CompressedImage (CDR bytes) to pixels; every failure is a
 /// [`BadInput`] of its kind, as in the live node.
 /// A JPEG decodes at the smallest DCT scale that covers `at_least`, the model input.

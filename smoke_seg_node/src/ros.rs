@@ -457,7 +457,10 @@ fn open_outputs(
             located: if pose_topics(cfg).is_empty() {
                 None
             } else {
-                Some((publisher(node, cfg, &name("bearings"), &qos)?, publisher(node, cfg, &name("fire_location"), &qos)?))
+                Some((
+                    publisher(node, cfg, &name("bearings"), &qos)?,
+                    publisher(node, cfg, &name("fire_location"), &qos)?,
+                ))
             },
         });
     }

@@ -368,3 +368,67 @@ fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> R
     assert_eq!(image::open(&map).context("the fuse node's map")?.to_rgb8().dimensions(), (900, 900));
     Ok(())
 }
+
+#[test]
+fn two_namespaced_nodes_and_the_fuse_node_wire_up_by_ns_alone() -> Result<()> {
+    let dir = scratch_dir("geolocation_two_uavs")?;
+    let fire = EnuFrame::new(Geodetic { lat_deg: 34.1, lon_deg: -117.2, alt_m: GROUND });
+    let bag = dir.join("flight");
+    if write_flight_bag(&bag, &fire)?.is_none() {
+        return Ok(());
+    }
+    let model = all_smoke_model()?;
+    // no remap: each node's relative defaults (image_raw, fix, imu/data) under its namespace
+    let node_args = format!(
+        "-p model_path:={} -p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}",
+        model.display()
+    );
+    let (node, fuse) = (cargo_bin("smoke_seg_node")?, cargo_bin("smoke_seg_fuse")?);
+    let fuse_args = format!("-p ground_altitude:={GROUND}");
+    let args = [
+        "--node",
+        node.to_str().context("p")?,
+        "--node-args",
+        &node_args,
+        "--fuse",
+        fuse.to_str().context("p")?,
+        "--fuse-args",
+        &fuse_args,
+        "--bag",
+        bag.to_str().context("p")?,
+        "--log-dir",
+        dir.to_str().context("p")?,
+    ];
+    let logs =
+        || ["uav1", "uav2", "fuse"].map(|n| std::fs::read_to_string(dir.join(format!("{n}.log"))).unwrap_or_default());
+    let out = run_python_in_netns_with("fleet_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
+        .with_context(|| format!("logs:\n{}", logs().join("\n")))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    for log in logs() {
+        assert_quiet_log(&log);
+    }
+    assert!(logs()[0].contains("input topic=/uav1/image_raw") && logs()[1].contains("pose input topic=/uav2/fix"));
+    assert_eq!(r["images"].as_u64(), Some(FRAMES as u64), "{r}");
+    for u in ["uav1", "uav2"] {
+        assert_eq!(
+            r["bearings"][u].as_u64(),
+            Some(FRAMES as u64 - 1),
+            "{u}'s ~/bearings of every frame with a pose: {r}"
+        );
+    }
+    let fires = r["fires"].as_array().context("no /fire_locations")?;
+    assert_eq!(fires.len(), 1, "both vehicles' tracks are one fire: {r}");
+    let f = &fires[0];
+    let e = error_m(
+        &fire,
+        f["latitude"].as_f64().unwrap(),
+        f["longitude"].as_f64().unwrap(),
+        f["altitude"].as_f64().unwrap(),
+    );
+    assert!(e < 1.0, "the fused fire is {e:.2} m off: {f}");
+    // the confirmed bearings of both vehicles: more than one vehicle's FRAMES - 3
+    assert!(f["bearings"].as_u64().unwrap_or_default() > FRAMES as u64 - 3, "{f}");
+    assert_eq!(r["exits"], serde_json::json!({"uav1": 0, "uav2": 0}), "{r}");
+    assert_eq!(r["fuse_exit"], 0, "{r}");
+    Ok(())
+}

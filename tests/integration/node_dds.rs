@@ -347,7 +347,8 @@ fn two_cameras_have_their_own_alerts_which_an_rclpy_subscriber_tells_apart() -> 
         "-p model_path:={} -p image_topics:=[front/image_raw,rear/image_raw] -p diagnostics_period:=0.2 {NO_NOVELTY_RULE}",
         model.display()
     );
-    let Some(r) = node_peer("cameras_peer.py", "dds_two_cameras", "figlib_rm_raw_bgr8", &node_args, &[], &colcon_env()?)?
+    let Some(r) =
+        node_peer("cameras_peer.py", "dds_two_cameras", "figlib_rm_raw_bgr8", &node_args, &[], &colcon_env()?)?
     else {
         return Ok(());
     };
