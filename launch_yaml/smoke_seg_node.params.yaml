@@ -112,6 +112,10 @@
     navsat_topic: 'fix'
     orientation_topic: 'imu/data'
     local_pose_topic: 'odom'
+    # The vehicle body's frame (REP-105, FLU): each camera's mounting is the pose of its images'
+    # header.frame_id in it, from /tf_static and /tf (robot_state_publisher's URDF); without a
+    # path between them, the mount_* parameters below; '' = the parameters always.
+    body_frame: 'base_link'
     datum_latitude: 0.0
     datum_longitude: 0.0
     datum_altitude: 0.0

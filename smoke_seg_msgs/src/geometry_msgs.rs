@@ -101,3 +101,22 @@ impl Default for TwistWithCovariance {
         TwistWithCovariance { twist: Twist::default(), covariance: [0.0; 36] }
     }
 }
+
+/// `geometry_msgs/msg/Transform`: where a child frame is in its parent (translation, metres,
+/// and rotation, child axes in the parent).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+ros_message!(Transform, "geometry_msgs", "Transform");
+
+/// `geometry_msgs/msg/TransformStamped`: `header.frame_id` is the parent, `child_frame_id` the
+/// child (tf2's convention).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");

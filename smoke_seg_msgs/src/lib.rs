@@ -20,6 +20,7 @@ pub mod schema;
 pub mod sensor_msgs;
 pub mod smoke_seg_msgs;
 pub mod std_msgs;
+pub mod tf2_msgs;
 pub mod vision_msgs;
 
 pub use cdr::{decode, encode, CdrError};

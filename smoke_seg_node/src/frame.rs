@@ -11,6 +11,8 @@ use smoke_seg_msgs::sensor_msgs::{CameraInfo, Image};
 use smoke_seg_msgs::smoke_seg_msgs::SmokeDetection;
 use smoke_seg_msgs::std_msgs::Header;
 
+use smoke_seg_geo::Mount;
+
 use crate::locate::{locate_config, LocateConfig, Locator, PoseBuffer, PoseMissing, VehiclePose, WorldBearing};
 use crate::messages::{frame_messages, BearingSource, FrameMessages, Located};
 use crate::params::{NodeConfig, Tunables};
@@ -87,6 +89,9 @@ pub struct FrameProcessor {
     /// One per input (track ids are per input).
     locators: Vec<Locator>,
     locate: LocateConfig,
+    /// One per input: its mounting from `/tf_static` / `/tf` when known (else `locate`'s, from
+    /// the parameters).
+    mounts: Vec<Option<Mount>>,
 }
 
 /// An image's pose: geolocation off (no `pose_source`), none matched, or the vehicle's.
@@ -111,6 +116,26 @@ impl FrameProcessor {
             model_name,
             locators: (0..inputs.max(1)).map(|_| Locator::default()).collect(),
             locate: locate_config(t),
+            mounts: vec![None; inputs.max(1)],
+        }
+    }
+
+    /// Input `input`'s mounting from the transforms (`None`: the `mount_*` parameters'); a
+    /// change of source is logged.
+    pub fn set_mount(&mut self, input: usize, mount: Option<Mount>) {
+        let Some(m) = self.mounts.get_mut(input) else { return };
+        if m.is_some() != mount.is_some() {
+            let from = if mount.is_some() { "the transforms (/tf_static, /tf)" } else { "the mount_* parameters" };
+            tracing::info!(input, "camera mounting from {from}");
+        }
+        *m = mount;
+    }
+
+    /// Input `input`'s location settings: the mounting from the transforms where known.
+    fn locate_for(&self, input: usize) -> LocateConfig {
+        match self.mounts.get(input).copied().flatten() {
+            Some(mount) => LocateConfig { mount, ..self.locate },
+            None => self.locate,
         }
     }
 
@@ -173,7 +198,7 @@ impl FrameProcessor {
     /// quarter of the view starts the memory afresh from the new direction (returns true).
     fn view_from_pose(&mut self, input: usize, pose: &VehiclePose, bearing: &BearingSource, g: FrameGeometry) -> bool {
         let at = smoke_seg_geo::pose::Pose { position: nalgebra::Vector3::zeros(), attitude: pose.attitude };
-        let axis = at.ray(&self.locate.mount, 0.0, 0.0).dir;
+        let axis = at.ray(&self.locate_for(input).mount, 0.0, 0.0).dir;
         let (az, el) = (axis.x.atan2(axis.y), axis.z.atan2(axis.x.hypot(axis.y)));
         let Some((az0, el0)) = self.view_refs[input] else {
             self.view_refs[input] = Some((az, el));
@@ -234,7 +259,8 @@ impl FrameProcessor {
         bearing: &BearingSource,
         pose: &VehiclePose,
     ) -> Located {
-        let sigma = self.locate.pixel_sigma;
+        let cfg = self.locate_for(input);
+        let sigma = cfg.pixel_sigma;
         let world: Vec<WorldBearing> = detections
             .iter()
             .map(|d| {
@@ -246,8 +272,8 @@ impl FrameProcessor {
             })
             .collect();
         let locator = &mut self.locators[input];
-        let bearings = world.iter().map(|b| locator.bearing_message(b, &self.locate)).collect();
-        let locations = locator.update(header, &world, &self.locate);
+        let bearings = world.iter().map(|b| locator.bearing_message(b, &cfg)).collect();
+        let locations = locator.update(header, &world, &cfg);
         Located { bearings, locations }
     }
 

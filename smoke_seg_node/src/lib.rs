@@ -10,6 +10,7 @@
 //! * [`default_model`]: the shipped model, embedded in the binary.
 //! * [`frame`]: one frame after inference to its messages (node and replay share it).
 //! * [`messages`]: output messages from one processed frame.
+//! * [`tf`]: `/tf_static` and `/tf`, and each camera's mounting from them.
 //! * [`bag`]: rosbag2/MCAP bags, read and written.
 //! * [`clock`]: the node's time: the system clock, or `/clock` with `use_sim_time`.
 //! * [`dds`]: the DDS helpers (participant and node, QoS, publishers, subscriptions, services, `/clock`).
@@ -46,3 +47,4 @@ pub mod replay;
 pub mod ros;
 pub mod ros_args;
 pub mod security;
+pub mod tf;

@@ -34,6 +34,21 @@ pub enum PoseRejected {
     BadQuaternion(f64),
     #[error("zero stamp")]
     NoStamp,
+    #[error("frame {0:?} is NED/FRD (REP-105's _ned/_frd suffix); the node takes ENU poses of an FLU body (REP-103, REP-145): publish them in ENU (mavros converts PX4's)")]
+    NedFrame(String),
+    #[error("a transform refused: {0}")]
+    Transform(String),
+}
+
+/// Refuses a pose message whose frame is NED or FRD by REP-105's naming (`odom_ned`,
+/// `base_link_frd`): read as ENU, it would be silently wrong.
+fn enu_frame(frame_id: &str) -> Result<(), PoseRejected> {
+    let f = frame_id.to_ascii_lowercase();
+    let ned = ["ned", "frd"].iter().any(|s| f == *s || f.ends_with(&format!("_{s}")));
+    if ned {
+        return Err(PoseRejected::NedFrame(frame_id.to_string()));
+    }
+    Ok(())
 }
 
 /// Why an image has no pose.
@@ -157,12 +172,14 @@ impl PoseBuffer {
         if m.orientation_covariance[0] == -1.0 {
             return Err(PoseRejected::NoOrientation);
         }
+        enu_frame(&m.header.frame_id)?;
         let q = quaternion(&m.orientation)?;
         self.attitudes.push(stamp(&m.header)?, q);
         Ok(())
     }
 
     pub fn push_attitude(&mut self, h: &Header, q: &Quaternion) -> Result<(), PoseRejected> {
+        enu_frame(&h.frame_id)?;
         let q = quaternion(q)?;
         self.attitudes.push(stamp(h)?, q);
         Ok(())
@@ -176,6 +193,7 @@ impl PoseBuffer {
         datum: Geodetic,
     ) -> Result<(), PoseRejected> {
         let t = stamp(h)?;
+        enu_frame(&h.frame_id)?;
         let q = quaternion(&p.orientation)?;
         let enu = Vector3::new(p.position.x, p.position.y, p.position.z);
         if !enu.iter().all(|v| v.is_finite() && v.abs() < 1e7) {
@@ -191,6 +209,7 @@ impl PoseBuffer {
     }
 
     pub fn push_odometry(&mut self, m: &Odometry, datum: Geodetic) -> Result<(), PoseRejected> {
+        enu_frame(&m.child_frame_id)?;
         self.push_local(&m.header, &m.pose.pose, datum)
     }
 
@@ -559,6 +578,14 @@ mod tests {
         bad.orientation_covariance[0] = -1.0;
         assert_eq!(b.push_imu(&bad), Err(PoseRejected::NoOrientation));
         assert_eq!(b.push_imu(&imu(0, 0.0)), Err(PoseRejected::NoStamp));
+        // NED / FRD frames (REP-105's suffixes) are refused, ENU ones taken
+        let mut ned = imu(6, 0.0);
+        ned.header.frame_id = "base_link_frd".into();
+        assert_eq!(b.push_imu(&ned), Err(PoseRejected::NedFrame("base_link_frd".into())));
+        let h = |f: &str| Header { stamp: Time::from_nanos(7), frame_id: f.into() };
+        assert!(matches!(b.push_attitude(&h("odom_NED"), &Quaternion::default()), Err(PoseRejected::NedFrame(_))));
+        assert!(b.push_attitude(&h("imu_link"), &Quaternion::default()).is_ok(), "a frame named otherwise");
+        assert!(b.push_attitude(&h("planed"), &Quaternion::default()).is_ok(), "a suffix, not any ending");
     }
 
     #[test]

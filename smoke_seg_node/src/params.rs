@@ -383,6 +383,7 @@ parameters! {
         navsat_topic: String = (Kind::Str, "'fix'", "sensor_msgs/NavSatFix of the vehicle"),
         orientation_topic: String = (Kind::Str, "'imu/data'", "the vehicle body's orientation in ENU (REP-145): sensor_msgs/Imu or geometry_msgs/QuaternionStamped"),
         local_pose_topic: String = (Kind::Str, "'odom'", "nav_msgs/Odometry or geometry_msgs/PoseStamped of the vehicle body in a local ENU frame whose origin is the datum"),
+        body_frame: String = (Kind::Str, "'base_link'", "the vehicle body's frame (REP-105, FLU): with a pose_source, each camera's mounting is the pose of its images' header.frame_id in this frame from /tf_static and /tf (as robot_state_publisher publishes a URDF's); without a path between them, the mount_* parameters; '' = the parameters always"),
         datum_latitude: f64 = (Kind::Double { min: -90.0, max: 90.0 }, "0.0", "WGS84 latitude of the local pose frame's origin, degrees"),
         datum_longitude: f64 = (Kind::Double { min: -180.0, max: 180.0 }, "0.0", "WGS84 longitude of the local pose frame's origin, degrees"),
         datum_altitude: f64 = (Kind::Double { min: -1000.0, max: 10000.0 }, "0.0", "altitude (WGS84 ellipsoid) of the local pose frame's origin, metres"),

@@ -13,6 +13,7 @@ use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
@@ -20,6 +21,7 @@ use crate::frame::{FrameProcessor, PoseAt};
 use crate::locate::{pose_topics, PoseBuffer, PoseKind};
 use crate::params::NodeConfig;
 use crate::pipeline::PoseStats;
+use crate::tf::TfBuffer;
 
 /// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
 pub fn is_image_type(type_name: &str) -> bool {
@@ -265,6 +267,8 @@ struct Replayer<'a> {
     /// reads them all, so an image finds the samples either side of its stamp).
     pose_topics: BTreeMap<String, PoseKind>,
     poses: PoseBuffer,
+    /// Every transform of the bag's `/tf_static` and `/tf` (the cameras' mountings).
+    tf: TfBuffer,
     /// The newest location of each track.
     locations: BTreeMap<(usize, u32), smoke_seg_msgs::smoke_seg_msgs::SmokeLocation>,
     /// Every confirmed world bearing, by input (for the map).
@@ -346,6 +350,10 @@ impl Replayer<'_> {
         });
         if let Some(p) = self.summary.pose.as_mut() {
             p.count(&pose);
+        }
+        if self.summary.pose.is_some() && !self.cfg.startup.body_frame.is_empty() {
+            let stamp = header.stamp.as_nanos() - shift as i64;
+            self.frames.set_mount(input, self.tf.mount(&self.cfg.startup.body_frame, &header.frame_id, stamp));
         }
         let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
         let log_time = m.log_time + shift;
@@ -543,7 +551,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let pose_topics = choose_pose_topics(cfg, &types, &mut summary);
     let image_topics_len = image_topics.len();
     let topics = OutputTopics::of_inputs(cfg, &image_topics)?;
-    let poses = read_poses(&mut source, &pose_topics, cfg, &mut summary)?;
+    let (poses, tf) = read_poses(&mut source, &pose_topics, cfg, &types, &mut summary)?;
     let mut r = Replayer {
         cfg,
         opts,
@@ -555,6 +563,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         info_topics,
         pose_topics,
         poses,
+        tf,
         locations: BTreeMap::new(),
         world_bearings: vec![Vec::new(); image_topics_len],
         topics,
@@ -602,32 +611,49 @@ fn choose_pose_topics(
     found
 }
 
-/// Every pose of the pose topics (a pass over the bag); refused ones are counted in the summary.
+/// Every pose of the pose topics and every transform of `/tf_static` and `/tf` (a pass over the
+/// bag); refused ones are counted in the summary.
 fn read_poses(
     source: &mut BagSource,
     topics: &BTreeMap<String, PoseKind>,
     cfg: &NodeConfig,
+    types: &BTreeMap<String, String>,
     summary: &mut ReplaySummary,
-) -> Result<PoseBuffer> {
-    let mut poses = PoseBuffer::default();
+) -> Result<(PoseBuffer, TfBuffer)> {
+    let (mut poses, mut tf) = (PoseBuffer::default(), TfBuffer::new(0.0));
     if topics.is_empty() {
-        return Ok(poses);
+        return Ok((poses, tf));
     }
     let datum = crate::locate::datum(cfg);
+    let tf_topics: BTreeMap<String, bool> = if cfg.startup.body_frame.is_empty() {
+        BTreeMap::new()
+    } else {
+        [("/tf_static", true), ("/tf", false)]
+            .into_iter()
+            .map(|(t, s)| (cfg.topic(t), s))
+            .filter(|(t, _)| types.get(t).is_some_and(|ty| TFMessage::has_type_name(ty)))
+            .collect()
+    };
     let stats = summary.pose.get_or_insert_with(PoseStats::default);
     source.for_each(|m| {
-        if let Some(kind) = topics.get(&m.topic) {
-            if let Err(e) = poses.push_cdr(*kind, &m.data, datum) {
-                if stats.rejected == 0 {
-                    tracing::warn!("{} at {}: refused a pose message: {e}", m.topic, m.log_time);
-                }
-                stats.rejected += 1;
-                stats.last_rejected = Some(format!("{}: {e}", m.topic));
+        let refused = if let Some(is_static) = tf_topics.get(&m.topic) {
+            match smoke_seg_msgs::decode::<TFMessage>(&m.data) {
+                Ok(msg) => tf.add(&msg, *is_static).first().map(|e| format!("a transform refused: {e}")),
+                Err(e) => Some(format!("an undecodable transform message: {e}")),
             }
+        } else {
+            topics.get(&m.topic).and_then(|kind| poses.push_cdr(*kind, &m.data, datum).err().map(|e| e.to_string()))
+        };
+        if let Some(e) = refused {
+            if stats.rejected == 0 {
+                tracing::warn!("{} at {}: refused a pose message: {e}", m.topic, m.log_time);
+            }
+            stats.rejected += 1;
+            stats.last_rejected = Some(format!("{}: {e}", m.topic));
         }
         Ok::<(), anyhow::Error>(())
     })??;
-    Ok(poses)
+    Ok((poses, tf))
 }
 
 /// The summary as people read it.

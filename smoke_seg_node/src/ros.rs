@@ -23,6 +23,7 @@ use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::sensor_msgs::{Imu, NavSatFix};
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocation};
 use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
 use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POLL};
@@ -31,6 +32,10 @@ use crate::live_params::LiveParams;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
+use crate::tf::TfBuffer;
+
+/// Seconds of `/tf` samples kept (tf2's listener default).
+const TF_KEEP_S: f64 = 10.0;
 
 /// One camera input's raw message.
 pub(crate) enum Raw {
@@ -73,6 +78,8 @@ struct Shared {
     live: Arc<LiveParams>,
     /// The vehicle's poses (with a `pose_source`).
     poses: std::sync::Mutex<PoseBuffer>,
+    /// `/tf_static` and `/tf` (with a `pose_source`): each camera's mounting.
+    tf: std::sync::Mutex<TfBuffer>,
 }
 
 impl Shared {
@@ -169,6 +176,8 @@ enum PoseSub {
     Quaternion(Subscription<QuaternionStamped>),
     Odometry(Subscription<Odometry>),
     PoseStamped(Subscription<PoseStamped>),
+    /// `/tf` (false) or `/tf_static` (true).
+    Tf(Subscription<TFMessage>, bool),
 }
 
 /// Takes every waiting message of `sub` into `push`; returns the refusals (undecodable ones
@@ -192,7 +201,19 @@ where
     refused
 }
 
-/// Receives the pose topics into the pose buffer; refused messages are counted and logged
+/// Takes every waiting message of a pose topic's subscription into the pose buffer.
+fn drain_pose(sub: &PoseSub, b: &mut PoseBuffer, datum: smoke_seg_geo::Geodetic) -> Vec<String> {
+    match sub {
+        PoseSub::NavSat(s) => drain(s, |m| b.push_navsat(m)),
+        PoseSub::Imu(s) => drain(s, |m| b.push_imu(m)),
+        PoseSub::Quaternion(s) => drain(s, |m| b.push_attitude(&m.header, &m.quaternion)),
+        PoseSub::Odometry(s) => drain(s, |m| b.push_odometry(m, datum)),
+        PoseSub::PoseStamped(s) => drain(s, |m| b.push_pose_stamped(m, datum)),
+        PoseSub::Tf(..) => Vec::new(),
+    }
+}
+
+/// Receives the pose topics into the pose buffer (and `/tf`, `/tf_static` into the transforms); refused messages are counted and logged
 /// (rate-limited), never used.
 fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
     let mut poll = match Poll::new() {
@@ -209,6 +230,7 @@ fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
             PoseSub::Quaternion(s) => poll.registry().register(s, Token(i), Interest::READABLE),
             PoseSub::Odometry(s) => poll.registry().register(s, Token(i), Interest::READABLE),
             PoseSub::PoseStamped(s) => poll.registry().register(s, Token(i), Interest::READABLE),
+            PoseSub::Tf(s, _) => poll.registry().register(s, Token(i), Interest::READABLE),
         };
         if let Err(e) = r {
             tracing::error!(topic, "cannot poll the pose subscription: {e}");
@@ -221,15 +243,12 @@ fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
             continue;
         }
         for (topic, sub) in &subs {
-            let refused = {
-                let mut b = shared.poses.lock().unwrap_or_else(|e| e.into_inner());
-                match sub {
-                    PoseSub::NavSat(s) => drain(s, |m| b.push_navsat(m)),
-                    PoseSub::Imu(s) => drain(s, |m| b.push_imu(m)),
-                    PoseSub::Quaternion(s) => drain(s, |m| b.push_attitude(&m.header, &m.quaternion)),
-                    PoseSub::Odometry(s) => drain(s, |m| b.push_odometry(m, datum)),
-                    PoseSub::PoseStamped(s) => drain(s, |m| b.push_pose_stamped(m, datum)),
-                }
+            let refused = match sub {
+                PoseSub::Tf(s, is_static) => drain(s, |m| {
+                    let mut tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
+                    tf.add(m, *is_static).first().map_or(Ok(()), |e| Err(PoseRejected::Transform(e.to_string())))
+                }),
+                _ => drain_pose(sub, &mut shared.poses.lock().unwrap_or_else(|e| e.into_inner()), datum),
             };
             if let Some(last) = refused.last() {
                 let total = {
@@ -260,6 +279,18 @@ fn open_pose_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<(String, Po
         };
         tracing::info!(topic = %topic, kind = ?kind, "pose input");
         subs.push((topic, sub));
+    }
+    if !subs.is_empty() && !cfg.startup.body_frame.is_empty() {
+        // tf2's QoS: /tf_static reliable and transient local (late joiners get the URDF's),
+        // /tf reliable, keep last 100
+        let tf_qos = QosProfile::subscription_default()
+            .reliability_reliable(WhenFull::DEFAULT)
+            .history(History::KeepLast { depth: 100 });
+        let static_qos = tf_qos.clone().durability(Durability::TransientLocal);
+        for (name, is_static, qos) in [("/tf_static", true, &static_qos), ("/tf", false, &tf_qos)] {
+            let topic = cfg.topic(name);
+            subs.push((topic.clone(), PoseSub::Tf(subscription(node, &topic, qos)?, is_static)));
+        }
     }
     Ok(subs)
 }
@@ -402,6 +433,13 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             .as_ref()
             .map(|_| frames.pose_at(&shared.poses.lock().unwrap_or_else(|e| e.into_inner()), &frame.header));
         shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner()).count(&pose);
+        if out.located.is_some() && !cfg.startup.body_frame.is_empty() {
+            let tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
+            frames.set_mount(
+                frame.input,
+                tf.mount(&cfg.startup.body_frame, &frame.header.frame_id, frame.header.stamp.as_nanos()),
+            );
+        }
         let done =
             frames.process(frame.input, &frame.header, &frame.pixels, prob.view(), frame.camera_info.as_ref(), &pose);
         let (overlay, topic) = &out.overlay;
@@ -595,6 +633,7 @@ impl Pipeline {
             warn: RateLimiter::new(Duration::from_secs(5)),
             live: live.clone(),
             poses: std::sync::Mutex::new(PoseBuffer::default()),
+            tf: std::sync::Mutex::new(TfBuffer::new(TF_KEEP_S)),
         });
         announce_threshold(cfg, node, model.info.threshold);
         let frames = FrameProcessor::with_tunables(&tunables, model_threshold, model_name, inputs.len());

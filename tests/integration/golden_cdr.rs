@@ -9,7 +9,8 @@ use rand::{Rng, SeedableRng};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use smoke_seg_msgs::geometry_msgs::{
-    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, QuaternionStamped, Twist, TwistWithCovariance, Vector3,
+    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, QuaternionStamped, Transform, TransformStamped, Twist,
+    TwistWithCovariance, Vector3,
 };
 use smoke_seg_msgs::nav_msgs::Odometry;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
@@ -18,6 +19,7 @@ use smoke_seg_msgs::smoke_seg_msgs::{
     SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation, SmokeLocationArray,
 };
 use smoke_seg_msgs::std_msgs::{Bool, Header};
+use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::vision_msgs::{
     BoundingBox2D, Detection2D, Detection2DArray, LabelInfo, ObjectHypothesis, ObjectHypothesisWithPose, Point2D,
     Pose2D, VisionClass,
@@ -144,6 +146,31 @@ fn rust_bytes_equal_rosbags_bytes_both_ways() -> Result<()> {
         case(d, "bool_true", Bool { data: true })?,
         case(d, "bool_false", Bool { data: false })?,
         case(d, "clock", Clock { clock: Time { sec: 1532815326, nanosec: 500_000_001 } })?,
+        case(d, "tf_empty", TFMessage::default())?,
+        case(
+            d,
+            "tf_static",
+            TFMessage {
+                transforms: vec![
+                    TransformStamped {
+                        header: header(1532815326, 7, "base_link"),
+                        child_frame_id: "camera_link".into(),
+                        transform: Transform {
+                            translation: Vector3 { x: 0.2, y: -0.05, z: -0.1 },
+                            rotation: Quaternion { x: 0.0, y: 0.0871557, z: 0.0, w: 0.9961947 },
+                        },
+                    },
+                    TransformStamped {
+                        header: header(0, 0, "camera_link"),
+                        child_frame_id: "camera_optical_frame".into(),
+                        transform: Transform {
+                            translation: Vector3::default(),
+                            rotation: Quaternion { x: -0.5, y: 0.5, z: -0.5, w: 0.5 },
+                        },
+                    },
+                ],
+            },
+        )?,
         case(d, "image_empty", Image { header: header(1, 2, ""), encoding: "rgb8".into(), ..Default::default() })?,
         case(
             d,
