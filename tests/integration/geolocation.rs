@@ -432,3 +432,124 @@ fn two_namespaced_nodes_and_the_fuse_node_wire_up_by_ns_alone() -> Result<()> {
     assert_eq!(r["fuse_exit"], 0, "{r}");
     Ok(())
 }
+
+/// Every bearing (track id, azimuth, elevation) of a replayed bag's `~/bearings`.
+fn replayed_bearings(bag: &std::path::Path) -> Result<Vec<(u32, f64, f64)>> {
+    let mut out = Vec::new();
+    BagSource::open(bag)?.for_each(|m| {
+        if m.topic == "/smoke_seg_node/bearings" {
+            let b: SmokeBearingArray = smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?;
+            out.extend(b.bearings.iter().map(|b| (b.track_id, b.azimuth, b.elevation)));
+        }
+        Ok::<(), anyhow::Error>(())
+    })??;
+    Ok(out)
+}
+
+/// `smoke_seg replay` of `bag` with the flight's parameters and `extra`; its output bag.
+fn replay_flight(bag: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Result<std::path::PathBuf> {
+    let model = all_smoke_model()?;
+    let mut cmd = std::process::Command::new(cargo_bin("smoke_seg")?);
+    cmd.args(["replay", bag.to_str().context("p")?, "--out", out.to_str().context("p")?, "--quiet"]);
+    cmd.args(["--model", model.to_str().context("p")?]);
+    let ground = format!("ground_altitude:={GROUND}");
+    for p in ["pose_source:=navsat_imu", "use_camera_info:=false", ground.as_str()]
+        .into_iter()
+        .chain(NO_NOVELTY_RULE.split_whitespace().filter(|p| *p != "-p"))
+        .chain(extra.iter().copied())
+    {
+        cmd.args(["-p", p]);
+    }
+    let o = cmd.output()?;
+    anyhow::ensure!(o.status.success(), "replay failed: {}", String::from_utf8_lossy(&o.stderr));
+    Ok(out.to_path_buf())
+}
+
+#[test]
+fn the_mounting_from_a_rosbags_tf_static_gives_the_bearings_of_the_same_mounting_in_parameters() -> Result<()> {
+    let dir = scratch_dir("geolocation_tf_static")?;
+    let fire = EnuFrame::new(Geodetic { lat_deg: 34.1, lon_deg: -117.2, alt_m: GROUND });
+    let bag = dir.join("flight");
+    if write_flight_bag(&bag, &fire)?.is_none() {
+        return Ok(());
+    }
+    // a camera pitched down 4 deg, turned 3 deg right, rolled 1 deg, 30 cm ahead and 20 cm below
+    let (roll, pitch, yaw) = (1f64.to_radians(), 4f64.to_radians(), (-3f64).to_radians());
+    let with_tf = dir.join("flight_tf");
+    let args: Vec<String> = [roll, pitch, yaw, 0.3, 0.0, -0.2].iter().map(|v| format!("{v:.17}")).collect();
+    let mut a: Vec<&std::ffi::OsStr> = vec![bag.as_os_str(), with_tf.as_os_str()];
+    a.extend(args.iter().map(std::ffi::OsStr::new));
+    smoke_seg_tests::run_python("tf_bag.py", &a)?;
+    let params = replayed_bearings(&replay_flight(
+        &bag,
+        &dir.join("out_params"),
+        &["mount_roll_deg:=1.0", "mount_pitch_deg:=4.0", "mount_yaw_deg:=-3.0", "mount_x:=0.3", "mount_z:=-0.2"],
+    )?)?;
+    let tf = replayed_bearings(&replay_flight(&with_tf, &dir.join("out_tf"), &[])?)?;
+    assert_eq!(params.len(), FRAMES - 1, "a bearing per frame with a pose: {params:?}");
+    assert_eq!(tf.len(), params.len(), "{tf:?}");
+    for (p, t) in params.iter().zip(&tf) {
+        assert_eq!(p.0, t.0);
+        assert!((p.1 - t.1).abs() < 1e-9 && (p.2 - t.2).abs() < 1e-9, "parameters {p:?} vs /tf_static {t:?}");
+    }
+    // the transforms are what made them so: without them (body_frame '') the zero mounting
+    let ignored = replayed_bearings(&replay_flight(&with_tf, &dir.join("out_no_tf"), &["body_frame:="])?)?;
+    assert!((ignored[0].2 - tf[0].2).abs() > 1e-3, "{ignored:?} vs {tf:?}");
+    Ok(())
+}
+
+#[test]
+fn a_live_node_takes_its_mounting_from_an_rclpy_tf_static() -> Result<()> {
+    let dir = scratch_dir("geolocation_live_tf")?;
+    let fire = EnuFrame::new(Geodetic { lat_deg: 34.1, lon_deg: -117.2, alt_m: GROUND });
+    let bag = dir.join("flight");
+    let Some(stamps) = write_flight_bag(&bag, &fire)? else { return Ok(()) };
+    let (roll, pitch, yaw) = (1f64.to_radians(), 4f64.to_radians(), (-3f64).to_radians());
+    let q = |q: UnitQuaternion<f64>| [q.i, q.j, q.k, q.w];
+    let optical = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_2);
+    let tf = serde_json::json!([
+        ["base_link", "camera_link", [0.3, 0.0, -0.2], q(UnitQuaternion::from_euler_angles(roll, pitch, yaw))],
+        ["camera_link", "camera_optical_frame", [0.0, 0.0, 0.0], q(optical)],
+    ])
+    .to_string();
+    let model = all_smoke_model()?;
+    let node_args = format!(
+        "-p model_path:={} -r image_raw:=/camera/image_raw -p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}",
+        model.display()
+    );
+    let (node, log) = (cargo_bin("smoke_seg_node")?, dir.join("node.log"));
+    let args = [
+        "--node",
+        node.to_str().context("p")?,
+        "--node-args",
+        &node_args,
+        "--bag",
+        bag.to_str().context("p")?,
+        "--log",
+        log.to_str().context("p")?,
+        "--tf-static",
+        &tf,
+    ];
+    let out = run_python_in_netns_with("pose_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let node_log = std::fs::read_to_string(&log)?;
+    assert_quiet_log(&node_log);
+    assert!(node_log.contains("camera mounting from the transforms"), "{node_log}");
+    // the same mounting as parameters, through replay
+    let params = replayed_bearings(&replay_flight(
+        &bag,
+        &dir.join("out_params"),
+        &["mount_roll_deg:=1.0", "mount_pitch_deg:=4.0", "mount_yaw_deg:=-3.0", "mount_x:=0.3", "mount_z:=-0.2"],
+    )?)?;
+    assert_eq!(params.len(), FRAMES - 1);
+    let mut live = Vec::new();
+    for t in stamps.iter().take(params.len()) {
+        let b = &r["bearings"][key(*t)][0];
+        live.push((b["azimuth"].as_f64().context("azimuth")?, b["elevation"].as_f64().context("elevation")?));
+    }
+    for (l, p) in live.iter().zip(&params) {
+        assert!((l.0 - p.1).abs() < 1e-9 && (l.1 - p.2).abs() < 1e-9, "live /tf_static {live:?} vs parameters {params:?}");
+    }
+    Ok(())
+}

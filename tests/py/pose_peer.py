@@ -14,6 +14,8 @@ from peers import bag_messages, node_peer_args, node_under_test, setup_loopback,
 def main():
     ap = node_peer_args(__doc__)
     ap.add_argument("--messages", type=int, default=1000)
+    ap.add_argument("--tf-static", default="", help="JSON [[parent, child, [x, y, z], [qx, qy, qz, qw]], ...] "
+                    "published once on /tf_static (transient local, as robot_state_publisher) before the flight")
     a = ap.parse_args()
 
     setup_loopback()
@@ -68,10 +70,29 @@ def main():
         peer.create_subscription(SmokeLocation, "/smoke_seg_node/fire_location", lambda m: report["locations"].append(location(m)), qos)
         peer.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos)
 
+        if a.tf_static:
+            import json
+            from geometry_msgs.msg import TransformStamped
+            from rclpy.qos import DurabilityPolicy
+            from tf2_msgs.msg import TFMessage
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            tf_pub = peer.create_publisher(TFMessage, "/tf_static", latched)
+            msg = TFMessage()
+            for parent, child, xyz, q in json.loads(a.tf_static):
+                t = TransformStamped()
+                t.header.frame_id, t.child_frame_id = parent, child
+                t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = xyz
+                t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w = q
+                msg.transforms.append(t)
+            tf_pub.publish(msg)
+            pubs["/tf_static"] = (tf_pub, TFMessage)
         ready = lambda: all(p.get_subscription_count() > 0 for p, _ in pubs.values()) and peer.count_publishers("/smoke_seg_node/fire_location") > 0
         if not spin_until(peer, ready, 30.0):
             raise SystemExit("node not discovered within 30 s")
-        time.sleep(1.0)
+        # a transient-local sample published before the node's reader matched reaches it with the
+        # writer's next heartbeat (Fast DDS: every 3 s), as a node started after
+        # robot_state_publisher gets the URDF's transforms
+        time.sleep(4.0 if a.tf_static else 1.0)
         for topic, _msgtype, raw in messages:
             pub, cls = pubs[topic]
             msg = deserialize_message(raw, cls)

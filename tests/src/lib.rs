@@ -196,15 +196,20 @@ pub fn run_python_in_netns(script: &str, args: &[&str], timeout: std::time::Dura
     run_python_in_netns_with(script, args, timeout, &[])
 }
 
-/// The environment that makes the colcon-built interface packages (`smoke_seg_msgs` and the
-/// test-only `vision_msgs`, built by `scripts/build_interfaces.sh`) importable by rclpy, as
+/// The environment that makes the colcon-built interface packages (`smoke_seg_msgs`, the
+/// test-only `vision_msgs` and `tf2_msgs`, built by `scripts/build_interfaces.sh`) importable by rclpy, as
 /// sourcing `install/setup.bash` would.
 pub fn colcon_env() -> Result<Vec<(String, String)>> {
     let install = repo_root().join(".cache/colcon/install");
     let mut py = Vec::new();
     let mut lib = Vec::new();
-    for pkg in ["smoke_seg_msgs", "vision_msgs"] {
+    for pkg in ["smoke_seg_msgs", "vision_msgs", "tf2_msgs"] {
         let dir = install.join(pkg);
+        if pkg == "tf2_msgs" && !dir.exists() {
+            // built from ../shared/peers' sources only: the tests that publish transforms need
+            // ../shared, and say so
+            continue;
+        }
         anyhow::ensure!(
             dir.exists(),
             "{} is missing: run `make setup` (scripts/build_interfaces.sh colcon-builds it)",
