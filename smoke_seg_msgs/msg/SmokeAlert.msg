@@ -25,6 +25,6 @@ uint32 track_id
 # first seen.
 float32 area_fraction
 float32 start_area_fraction
-# Whether the alerting track has been located (a pose matched its images), and where.
-bool located
-SmokeLocation location
+# Where the alerting track's fire is: one element once it has been located (a pose matched its
+# images), none otherwise (never a made-up position).
+SmokeLocation[<=1] location

@@ -14,9 +14,9 @@ float64[9] position_covariance
 # false: one view, the latest ray met flat ground at the ground altitude;
 # true: bearings from different positions intersected (least squares, outliers rejected).
 bool triangulated
-# Bearings used and rejected as outliers.
-uint32 bearings
-uint32 rejected
+# How many bearings were used, and how many rejected as outliers.
+uint32 bearing_count
+uint32 rejected_count
 # Largest distance between the cameras of the bearings used, metres.
 float64 baseline
 # RMS angle by which the bearings used miss the estimate, radians.

@@ -74,6 +74,13 @@ ros_message!(NavSatStatus, "sensor_msgs", "NavSatStatus");
 impl NavSatStatus {
     /// `STATUS_NO_FIX`.
     pub const STATUS_NO_FIX: i8 = -1;
+    /// `STATUS_FIX`.
+    pub const STATUS_FIX: i8 = 0;
+}
+
+impl NavSatFix {
+    /// `COVARIANCE_TYPE_KNOWN`: the full covariance is given.
+    pub const COVARIANCE_TYPE_KNOWN: u8 = 3;
 }
 
 /// `sensor_msgs/msg/NavSatFix`: WGS84 degrees, metres above the ellipsoid; the position

@@ -57,8 +57,8 @@ pub struct SmokeAlert {
     pub track_id: u32,
     pub area_fraction: f32,
     pub start_area_fraction: f32,
-    pub located: bool,
-    pub location: SmokeLocation,
+    /// `SmokeLocation[<=1]`: the alerting track's fire once located, else empty.
+    pub location: Vec<SmokeLocation>,
 }
 ros_message!(SmokeAlert, "smoke_seg_msgs", "SmokeAlert");
 
@@ -94,8 +94,8 @@ pub struct SmokeLocation {
     pub altitude: f64,
     pub position_covariance: [f64; 9],
     pub triangulated: bool,
-    pub bearings: u32,
-    pub rejected: u32,
+    pub bearing_count: u32,
+    pub rejected_count: u32,
     pub baseline: f64,
     pub rms_miss: f64,
     pub range: f64,

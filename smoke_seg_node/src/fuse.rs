@@ -276,7 +276,7 @@ mod tests {
         } else {
             (&fires.locations[1], &fires.locations[0])
         };
-        assert_eq!((la.bearings, lb.bearings), (10, 5), "fire a from both sources");
+        assert_eq!((la.bearing_count, lb.bearing_count), (10, 5), "fire a from both sources");
         assert!(err(la, a) < 0.5 && err(lb, b) < 0.5, "{} {}", err(la, a), err(lb, b));
         assert!(la.baseline > 9000.0, "{}", la.baseline);
         // the fires keep their numbers, and old bearings are forgotten

@@ -518,8 +518,8 @@ impl Estimate {
             altitude: g.alt_m,
             position_covariance: cov,
             triangulated: self.triangulated,
-            bearings: self.used as u32,
-            rejected: self.rejected as u32,
+            bearing_count: self.used as u32,
+            rejected_count: self.rejected as u32,
             baseline: self.baseline,
             rms_miss: self.rms_miss,
             range: (self.point - camera).norm(),
@@ -684,7 +684,7 @@ mod tests {
         // the ground's height under the first answer: the curved Earth, not a flat frame
         assert!(err(&one[0]) < 0.05, "{}", err(&one[0]));
         let two = loc.update(&header(2), &[view(500.0)], &cfg);
-        assert!(two[0].triangulated && two[0].bearings == 2, "{:?}", two[0]);
+        assert!(two[0].triangulated && two[0].bearing_count == 2, "{:?}", two[0]);
         assert!((two[0].baseline - 500.0).abs() < 1e-6);
         assert!(err(&two[0]) < 0.05, "{}", err(&two[0]));
         let msg = loc.bearing_message(&view(0.0), &cfg);

@@ -116,7 +116,7 @@ pub fn map_picture(input: &MapInput<'_>) -> Option<RgbImage> {
         let label = if input.fires.len() <= 4 {
             format!(
                 "fire {}: {:.5}, {:.5} +-{sigma:.0} m ({} bearings)",
-                f.track_id, f.latitude, f.longitude, f.bearings
+                f.track_id, f.latitude, f.longitude, f.bearing_count
             )
         } else {
             f.track_id.to_string()
@@ -195,7 +195,7 @@ mod tests {
             latitude: g.lat_deg,
             longitude: g.lon_deg,
             position_covariance: [400.0, 0.0, 0.0, 0.0, 2500.0, 0.0, 0.0, 0.0, 1.0],
-            bearings: 5,
+            bearing_count: 5,
             ..Default::default()
         };
         let img = map_picture(&MapInput { title: "t", sources: vec![("uav1".into(), bearings)], fires: vec![located] })

@@ -5,9 +5,10 @@ use smoke_seg_infer::camera::CameraModel;
 use smoke_seg_infer::postprocess::Segmentation;
 use smoke_seg_infer::temporal::{AlertState, TrackState};
 use smoke_seg_msgs::builtin_interfaces::Time;
-use smoke_seg_msgs::sensor_msgs::{Image, RegionOfInterest};
+use smoke_seg_msgs::sensor_msgs::{Image, NavSatFix, NavSatStatus, RegionOfInterest};
 use smoke_seg_msgs::smoke_seg_msgs::{
     SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation,
+    SmokeLocationArray,
 };
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{
@@ -25,7 +26,7 @@ pub struct FrameMessages {
     pub smoke_detections: SmokeDetectionArray,
     pub alert: SmokeAlert,
     /// With a pose: the regions' world bearings (`~/bearings`) and the confirmed tracks'
-    /// locations (`~/fire_location`, one message each).
+    /// locations (`~/fire_locations`, one array; `~/fire_fix`, a NavSatFix each).
     pub bearings: Option<SmokeBearingArray>,
     pub locations: Vec<SmokeLocation>,
 }
@@ -45,12 +46,32 @@ impl FrameMessages {
             self.bearings = Some(SmokeBearingArray { header: self.alert.header.clone(), bearings: l.bearings });
             self.locations = l.locations;
         }
-        if let Some(loc) = alert_location {
-            self.alert.located = true;
-            self.alert.location = loc;
-        }
+        self.alert.location = alert_location.into_iter().collect();
         self
     }
+}
+
+/// A frame's located fires as one `SmokeLocationArray` (`~/fire_locations`), stamped as its image.
+pub fn location_array(header: &Header, locations: &[SmokeLocation]) -> SmokeLocationArray {
+    SmokeLocationArray { header: header.clone(), locations: locations.to_vec() }
+}
+
+/// Each located fire as a `sensor_msgs/NavSatFix` (`~/fire_fix`), which map panels (Foxglove's
+/// Map, rviz's satellite plugins) show with no project types: `header.frame_id` names the fire
+/// (`fire_<track id>`), the covariance is the location's ENU one (NavSatFix's convention too).
+pub fn fire_fixes(locations: &[SmokeLocation]) -> Vec<NavSatFix> {
+    locations
+        .iter()
+        .map(|l| NavSatFix {
+            header: Header { stamp: l.header.stamp, frame_id: format!("fire_{}", l.track_id) },
+            status: NavSatStatus { status: NavSatStatus::STATUS_FIX, service: 0 },
+            latitude: l.latitude,
+            longitude: l.longitude,
+            altitude: l.altitude,
+            position_covariance: l.position_covariance,
+            position_covariance_type: NavSatFix::COVARIANCE_TYPE_KNOWN,
+        })
+        .collect()
 }
 
 /// How bearings are computed for this frame.
@@ -141,8 +162,7 @@ pub fn frame_messages(
             track_id: alert.track_id,
             area_fraction: alert.area_fraction,
             start_area_fraction: alert.start_area_fraction,
-            located: false,
-            location: SmokeLocation::default(),
+            location: Vec::new(),
         },
         bearings: None,
         locations: Vec::new(),

@@ -225,7 +225,8 @@ struct OutputTopics {
     alert: String,
     overlay: String,
     bearings: String,
-    fire_location: String,
+    fire_locations: String,
+    fire_fix: String,
 }
 
 impl OutputTopics {
@@ -244,7 +245,8 @@ impl OutputTopics {
                     alert: topic("alert"),
                     overlay: format!("{}/compressed", topic("overlay")),
                     bearings: topic("bearings"),
-                    fire_location: topic("fire_location"),
+                    fire_locations: topic("fire_locations"),
+                    fire_fix: topic("fire_fix"),
                 }
             })
             .collect())
@@ -358,13 +360,18 @@ impl Replayer<'_> {
         let done = self.frames.process(input, &header, &pixels, prob.view(), self.camera_infos[input].as_ref(), &pose);
         let log_time = m.log_time + shift;
         if let Some(b) = &done.messages.bearings {
-            self.out.write_msg(&self.topics[input].bearings, log_time, b)?;
+            let topics = &self.topics[input];
+            self.out.write_msg(&topics.bearings, log_time, b)?;
             if self.opts.map.is_some() {
                 self.world_bearings[input].extend(b.bearings.iter().filter(|b| b.confirmed).cloned());
             }
+            let locations = &done.messages.locations;
+            self.out.write_msg(&topics.fire_locations, log_time, &crate::messages::location_array(&header, locations))?;
+            for fix in crate::messages::fire_fixes(locations) {
+                self.out.write_msg(&topics.fire_fix, log_time, &fix)?;
+            }
         }
         for l in &done.messages.locations {
-            self.out.write_msg(&self.topics[input].fire_location, log_time, l)?;
             self.locations.insert((input, l.track_id), l.clone());
         }
         self.out.write_msg(&self.topics[input].mask, log_time, &done.messages.mask)?;
@@ -698,7 +705,7 @@ pub fn print_summary(s: &ReplaySummary, out: &Path) {
         let sigma = (l.position_covariance[0] + l.position_covariance[4]).max(0.0).sqrt();
         println!(
             "  fire located (track {}): {:.6}, {:.6}, {:.0} m, horizontal sigma {:.0} m, {} bearing(s) over {:.0} m, {:.0} m away",
-            l.track_id, l.latitude, l.longitude, l.altitude, sigma, l.bearings, l.baseline, l.range
+            l.track_id, l.latitude, l.longitude, l.altitude, sigma, l.bearing_count, l.baseline, l.range
         );
     }
     for (frames, kb) in &s.peak_rss_kb {

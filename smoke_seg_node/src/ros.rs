@@ -21,7 +21,7 @@ use smoke_seg_msgs::geometry_msgs::{PoseStamped, QuaternionStamped};
 use smoke_seg_msgs::nav_msgs::Odometry;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::sensor_msgs::{Imu, NavSatFix};
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocation};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocationArray};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
@@ -29,6 +29,7 @@ use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POLL};
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
+use crate::messages::{fire_fixes, location_array};
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
@@ -380,6 +381,13 @@ fn inference_loop(shared: Arc<Shared>, mut model: SmokeModel) {
     }
 }
 
+/// One input's publishers of what a pose adds.
+struct Located {
+    bearings: Publisher<SmokeBearingArray>,
+    locations: Publisher<SmokeLocationArray>,
+    fixes: Publisher<NavSatFix>,
+}
+
 /// One input's publishers: `~/mask` etc. with one input, `~/<input name>/mask` with several.
 struct InputOutputs {
     mask: Publisher<Image>,
@@ -388,8 +396,8 @@ struct InputOutputs {
     alert: Publisher<SmokeAlert>,
     /// The publisher and its resolved topic (created always: `publish_overlay` may change).
     overlay: (Publisher<Image>, String),
-    /// With a `pose_source`: `~/bearings` and `~/fire_location`.
-    located: Option<(Publisher<SmokeBearingArray>, Publisher<SmokeLocation>)>,
+    /// With a `pose_source`: `~/bearings`, `~/fire_locations` and `~/fire_fix`.
+    located: Option<Located>,
 }
 
 struct Outputs {
@@ -457,10 +465,11 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         ]
         .iter()
         .all(|ok| *ok);
-        if let (Some((bearings, locations)), Some(b)) = (&out.located, msgs.bearings) {
-            ok &= bearings.publish(b).is_ok();
-            for l in msgs.locations {
-                ok &= locations.publish(l).is_ok();
+        if let (Some(located), Some(b)) = (&out.located, msgs.bearings) {
+            ok &= located.bearings.publish(b).is_ok();
+            ok &= located.locations.publish(location_array(&frame.header, &msgs.locations)).is_ok();
+            for fix in fire_fixes(&msgs.locations) {
+                ok &= located.fixes.publish(fix).is_ok();
             }
         }
         if !ok && shared.warn.allow("publish") {
@@ -495,10 +504,11 @@ fn open_outputs(
             located: if pose_topics(cfg).is_empty() {
                 None
             } else {
-                Some((
-                    publisher(node, cfg, &name("bearings"), &qos)?,
-                    publisher(node, cfg, &name("fire_location"), &qos)?,
-                ))
+                Some(Located {
+                    bearings: publisher(node, cfg, &name("bearings"), &qos)?,
+                    locations: publisher(node, cfg, &name("fire_locations"), &qos)?,
+                    fixes: publisher(node, cfg, &name("fire_fix"), &qos)?,
+                })
             },
         });
     }

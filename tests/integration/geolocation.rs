@@ -1,5 +1,5 @@
 //! Issue 26: from the node's plume bases to fires on the map, against real peers. An rclpy peer
-//! flies the node (NavSatFix + Imu + images) and reads `~/fire_location` with the colcon
+//! flies the node (NavSatFix + Imu + images) and reads `~/fire_locations` with the colcon
 //! classes; `smoke_seg replay` of the same bag gives the same estimates; three vehicles'
 //! bearings fused by `smoke_seg_fuse` over DDS beat each vehicle's own.
 
@@ -13,7 +13,7 @@ use smoke_seg_geo::{EnuFrame, Geodetic, Mount, Pose};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::geometry_msgs::Quaternion;
 use smoke_seg_msgs::sensor_msgs::{Image, Imu, NavSatFix, NavSatStatus};
-use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocation};
+use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocation, SmokeLocationArray};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_node::bag::{BagSource, BagWriter};
 use smoke_seg_node::fuse::{FuseConfig, Fuser};
@@ -175,7 +175,14 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
         let a = &r["alert"][key(stamps[n + 2])];
         assert_eq!(a["located"], true, "the alert carries the estimate: {a}");
         assert_eq!(a["location"]["latitude"], l["latitude"], "{a}");
+        // and a sensor_msgs/NavSatFix of it, for map panels
+        let fix = &r["fixes"][n];
+        assert_eq!((fix["frame_id"].as_str(), fix["status"].as_i64()), (Some("fire_1"), Some(0)), "{fix}");
+        assert_eq!((&fix["latitude"], fix["covariance_type"].as_u64()), (&l["latitude"], Some(3)), "{fix}");
     }
+    assert_eq!(r["fixes"].as_array().map(Vec::len), Some(locs.len()), "a fix per location: {r}");
+    // before the track was located the alert carries no location (an empty array)
+    assert_eq!(r["alert"][key(stamps[1])]["located"], false, "{r}");
     let pose = &r["pose_status"];
     assert_eq!(pose["level"], 1, "WARN: the last image had no pose: {pose}");
     assert!(
@@ -204,8 +211,9 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     assert!(stdout.contains("poses: 7 images with a pose, 1 without"), "{stdout}");
     let mut from_replay: Vec<SmokeLocation> = Vec::new();
     BagSource::open(&replayed)?.for_each(|m| {
-        if m.topic == "/smoke_seg_node/fire_location" {
-            from_replay.push(smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?);
+        if m.topic == "/smoke_seg_node/fire_locations" {
+            let a: SmokeLocationArray = smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?;
+            from_replay.extend(a.locations);
         }
         Ok::<(), anyhow::Error>(())
     })??;
@@ -213,7 +221,7 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     for (a, b) in from_replay.iter().zip(locs) {
         assert!((a.latitude - b["latitude"].as_f64().unwrap()).abs() < 1e-10, "{a:?} vs live {b}");
         assert!((a.longitude - b["longitude"].as_f64().unwrap()).abs() < 1e-10, "{a:?} vs live {b}");
-        assert_eq!(u64::from(a.bearings), b["bearings"].as_u64().unwrap());
+        assert_eq!(u64::from(a.bearing_count), b["bearings"].as_u64().unwrap());
     }
     let picture = image::open(&map).context("the replay's map")?.to_rgb8();
     assert_eq!(picture.dimensions(), (900, 900));

@@ -161,8 +161,8 @@ def main():
         altitude: float64
         position_covariance: array[float64, 9]
         triangulated: bool
-        bearings: uint32
-        rejected: uint32
+        bearing_count: uint32
+        rejected_count: uint32
         baseline: float64
         rms_miss: float64
         range: float64
@@ -180,8 +180,7 @@ def main():
         track_id: uint32
         area_fraction: float32
         start_area_fraction: float32
-        located: bool
-        location: SmokeLocation
+        location: sequence[SmokeLocation, 1]
 
     jazzy = get_typestore(Stores.ROS2_JAZZY)
     frames = [jazzy.deserialize_cdr(raw, msgtype) for _topic, msgtype, raw in bag_messages(a.bag, a.max_frames)]

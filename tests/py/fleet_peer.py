@@ -53,7 +53,7 @@ def main():
         def on_fires(m):
             report["fire_messages"] += 1
             report["fires"] = [{"track_id": l.track_id, "latitude": l.latitude, "longitude": l.longitude,
-                                "altitude": l.altitude, "bearings": l.bearings, "triangulated": l.triangulated}
+                                "altitude": l.altitude, "bearings": l.bearing_count, "triangulated": l.triangulated}
                                for l in m.locations]
         peer.create_subscription(SmokeLocationArray, "/fire_locations", on_fires, qos)
         ready = lambda: all(p.get_subscription_count() > 0 for p in pubs.values()) and peer.count_publishers("/fire_locations") > 0

@@ -41,7 +41,7 @@ def main():
         def on_fires(m):
             report["messages"] += 1
             report["last"] = [{"track_id": l.track_id, "latitude": l.latitude, "longitude": l.longitude,
-                               "altitude": l.altitude, "bearings": l.bearings, "rejected": l.rejected,
+                               "altitude": l.altitude, "bearings": l.bearing_count, "rejected": l.rejected_count,
                                "triangulated": l.triangulated, "baseline": l.baseline,
                                "position_covariance": list(l.position_covariance)} for l in m.locations]
 

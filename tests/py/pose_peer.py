@@ -1,7 +1,7 @@
 """An rclpy (ROS 2 Jazzy, Fast DDS) peer that flies the node: publishes a bag's messages in order
 (sensor_msgs/NavSatFix on /fix, sensor_msgs/Imu on /imu/data, sensor_msgs/Image on
 /camera/image_raw), waiting after each image for the node's outputs of that stamp, and reads
-`~/fire_location`, `~/bearings` and `~/alert` with the classes colcon generated (the decode path
+`~/fire_locations`, `~/fire_fix`, `~/bearings` and `~/alert` with the classes colcon generated (the decode path
 `ros2 topic echo` uses) and the pose status of /diagnostics. Prints a JSON report.
 
 Run inside a private network namespace: `unshare -n python pose_peer.py ...`.
@@ -21,14 +21,14 @@ def main():
     setup_loopback()
     use_fastdds()
     messages = bag_messages(a.bag, a.messages)
-    report = {"sent": [], "smoke": {}, "alert": {}, "bearings": {}, "locations": [], "pose_status": None}
+    report = {"sent": [], "smoke": {}, "alert": {}, "bearings": {}, "locations": [], "fixes": [], "pose_status": None}
     with node_under_test(a, report):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import QoSProfile
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import Image, Imu, NavSatFix
-        from smoke_seg_msgs.msg import SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocation
+        from smoke_seg_msgs.msg import SmokeAlert, SmokeBearingArray, SmokeDetectionArray, SmokeLocationArray
 
         rclpy.init()
         peer = rclpy.create_node("pose_peer")
@@ -46,10 +46,11 @@ def main():
             return {"stamp": key(m.header), "frame_id": m.header.frame_id, "track_id": m.track_id,
                     "latitude": m.latitude, "longitude": m.longitude, "altitude": m.altitude,
                     "position_covariance": list(m.position_covariance), "triangulated": m.triangulated,
-                    "bearings": m.bearings, "rejected": m.rejected, "baseline": m.baseline, "range": m.range}
+                    "bearings": m.bearing_count, "rejected": m.rejected_count, "baseline": m.baseline, "range": m.range}
 
         def on_alert(m):
-            report["alert"][key(m.header)] = {"active": m.active, "located": m.located, "location": location(m.location)}
+            report["alert"][key(m.header)] = {"active": m.active, "located": len(m.location) == 1,
+                                              "location": location(m.location[0]) if m.location else None}
 
         def on_bearings(m):
             report["bearings"][key(m.header)] = [{"track_id": b.track_id, "confirmed": b.confirmed,
@@ -67,7 +68,12 @@ def main():
                                  lambda m: report["smoke"].__setitem__(key(m.header), len(m.detections)), qos)
         peer.create_subscription(SmokeAlert, "/smoke_seg_node/alert", on_alert, qos)
         peer.create_subscription(SmokeBearingArray, "/smoke_seg_node/bearings", on_bearings, qos)
-        peer.create_subscription(SmokeLocation, "/smoke_seg_node/fire_location", lambda m: report["locations"].append(location(m)), qos)
+        peer.create_subscription(SmokeLocationArray, "/smoke_seg_node/fire_locations",
+                                 lambda m: report["locations"].extend(location(l) for l in m.locations), qos)
+        peer.create_subscription(NavSatFix, "/smoke_seg_node/fire_fix",
+                                 lambda m: report["fixes"].append({"frame_id": m.header.frame_id, "latitude": m.latitude,
+                                                                   "status": m.status.status,
+                                                                   "covariance_type": m.position_covariance_type}), qos)
         peer.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos)
 
         if a.tf_static:
@@ -86,7 +92,7 @@ def main():
                 msg.transforms.append(t)
             tf_pub.publish(msg)
             pubs["/tf_static"] = (tf_pub, TFMessage)
-        ready = lambda: all(p.get_subscription_count() > 0 for p, _ in pubs.values()) and peer.count_publishers("/smoke_seg_node/fire_location") > 0
+        ready = lambda: all(p.get_subscription_count() > 0 for p, _ in pubs.values()) and peer.count_publishers("/smoke_seg_node/fire_locations") > 0
         if not spin_until(peer, ready, 30.0):
             raise SystemExit("node not discovered within 30 s")
         # a transient-local sample published before the node's reader matched reaches it with the
