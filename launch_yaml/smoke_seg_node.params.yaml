@@ -86,6 +86,9 @@
     scenery_habit: 0.5
     alert_min_novelty: 0.5
     alert_min_growth: 1
+    # ~/alert goes out when it changes (raised, cleared, another track) and every alert_period
+    # seconds of message time otherwise (0 = with every frame).
+    alert_period: 1.0
     # Horizontal field of view (degrees) for bearings when no camera_info is known.
     nominal_hfov_deg: 60.0
     # Rectified input images (image_proc's image_rect): bearings from camera_info's P and R;

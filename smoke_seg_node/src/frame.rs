@@ -29,6 +29,8 @@ pub struct ProcessedFrame {
     pub view_moved: bool,
     /// The view's offset in memory cells (with a pose; (0, 0) without one).
     pub view_shift: (i32, i32),
+    /// Whether `~/alert` goes out for this frame: the alert changed, or `alert_period` passed.
+    pub publish_alert: bool,
 }
 
 impl ProcessedFrame {
@@ -92,6 +94,9 @@ pub struct FrameProcessor {
     /// One per input: its mounting from `/tf_static` / `/tf` when known (else `locate`'s, from
     /// the parameters).
     mounts: Vec<Option<Mount>>,
+    /// `alert_period` in ns, and per input the last `~/alert` sent: (stamp ns, active, track).
+    alert_period_ns: i64,
+    alerts_sent: Vec<Option<(i64, bool, u32)>>,
 }
 
 /// An image's pose: geolocation off (no `pose_source`), none matched, or the vehicle's.
@@ -117,7 +122,25 @@ impl FrameProcessor {
             locators: (0..inputs.max(1)).map(|_| Locator::default()).collect(),
             locate: locate_config(t),
             mounts: vec![None; inputs.max(1)],
+            alert_period_ns: (t.alert_period * 1e9) as i64,
+            alerts_sent: vec![None; inputs.max(1)],
         }
+    }
+
+    /// Whether input `input`'s alert at `stamp` goes out: a change (raised, cleared, another
+    /// track), `alert_period` since the last one sent, or stamps that went back (a replayed bag).
+    fn alert_due(&mut self, input: usize, stamp: i64, alert: &AlertState) -> bool {
+        let now = (stamp, alert.active, alert.track_id);
+        let due = match self.alerts_sent[input] {
+            None => true,
+            Some((t, active, track)) => {
+                active != alert.active || track != alert.track_id || stamp < t || stamp - t >= self.alert_period_ns
+            }
+        };
+        if due {
+            self.alerts_sent[input] = Some(now);
+        }
+        due
     }
 
     /// Input `input`'s mounting from the transforms (`None`: the `mount_*` parameters'); a
@@ -145,6 +168,7 @@ impl FrameProcessor {
         self.nominal_hfov = t.nominal_hfov_deg.to_radians();
         self.camera_rectified = t.camera_rectified;
         self.locate = locate_config(t);
+        self.alert_period_ns = (t.alert_period * 1e9) as i64;
         for f in &mut self.filters {
             f.set_config(temporal_config(t));
         }
@@ -189,7 +213,8 @@ impl FrameProcessor {
         };
         let alert_location = self.locators[input].location_of(alert.track_id).filter(|_| alert.active).cloned();
         let messages = messages.with_location(located, alert_location);
-        ProcessedFrame { segmentation, tracks, alert, messages, geometry, view_moved, view_shift }
+        let publish_alert = self.alert_due(input, header.stamp.as_nanos(), &alert);
+        ProcessedFrame { segmentation, tracks, alert, messages, geometry, view_moved, view_shift, publish_alert }
     }
 
     /// With a pose: input `input`'s view offset, in memory cells, from the direction its
@@ -312,6 +337,27 @@ mod tests {
             attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_deg.to_radians()),
         };
         p.process(0, &Header::default(), &pixels, prob.view(), None, &Some(Ok(pose)))
+    }
+
+    #[test]
+    fn the_alert_goes_out_on_change_and_every_alert_period_otherwise() {
+        let args = crate::ros_args::parse(["--ros-args", "-p", "alert_period:=2.0"].map(String::from)).expect("args");
+        let cfg = NodeConfig::from_args(&args).expect("cfg");
+        let mut p = FrameProcessor::new(&cfg, 0.5, "test".into(), 2);
+        let s = 1_000_000_000i64;
+        let idle = AlertState::default();
+        let raised = AlertState { active: true, track_id: 3, ..AlertState::default() };
+        let due: Vec<bool> = [(0, &idle), (s, &idle), (2 * s, &idle), (3 * s, &raised), (4 * s, &raised), (5 * s, &raised)]
+            .iter()
+            .map(|(t, a)| p.alert_due(0, *t, a))
+            .collect();
+        assert_eq!(due, [true, false, true, true, false, true], "first, period, change, period");
+        let other = AlertState { track_id: 4, ..raised.clone() };
+        assert!(p.alert_due(0, 5 * s + 1, &other), "another track is a change");
+        assert!(p.alert_due(1, 5 * s + 2, &idle), "each input its own");
+        assert!(p.alert_due(0, 0, &other), "stamps that went back: a new replay");
+        p.retune(&Tunables { alert_period: 0.0, ..cfg.tunables.clone() });
+        assert!(p.alert_due(0, 1, &other) && p.alert_due(0, 2, &other), "0: every frame");
     }
 
     #[test]

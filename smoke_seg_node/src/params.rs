@@ -290,6 +290,7 @@ tunables! {
     scenery_habit: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.5", "share of the memory's recent frames in which a place held a detection (with a one-cell margin) from which it is habitual"),
     alert_min_novelty: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.5", "a sighting is novel when at least this share of its cells lies outside the habitual places; a track raises the alert only when confirm_k of its last confirm_n sightings were novel"),
     alert_min_growth: u32 = (Kind::Int { min: 0, max: 1000 }, "1", "cells (16 model-input pixels a side) a track's box must reach beyond its first sighting's, with a one-cell margin, before it may raise the alert; 0 = no growth needed"),
+    alert_period: f64 = (Kind::Double { min: 0.0, max: 3600.0 }, "1.0", "seconds of message time between ~/alert messages while the alert does not change; a change (raised, cleared, another track) is published at once; 0 = one per frame"),
     nominal_hfov_deg: f64 = (Kind::Double { min: 1.0, max: 179.0 }, "60.0", "horizontal field of view for bearings when no camera_info is known"),
     camera_rectified: bool = (Kind::Bool, "false", "the input images are rectified (image_proc's image_rect): bearings use camera_info's P and R instead of K and the distortion D"),
     publish_overlay: bool = (Kind::Bool, "true", "publish ~/overlay (only computed while someone subscribes)"),

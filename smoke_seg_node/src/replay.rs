@@ -377,7 +377,9 @@ impl Replayer<'_> {
         self.out.write_msg(&self.topics[input].mask, log_time, &done.messages.mask)?;
         self.out.write_msg(&self.topics[input].detections, log_time, &done.messages.detections)?;
         self.out.write_msg(&self.topics[input].smoke_detections, log_time, &done.messages.smoke_detections)?;
-        self.out.write_msg(&self.topics[input].alert, log_time, &done.messages.alert)?;
+        if done.publish_alert {
+            self.out.write_msg(&self.topics[input].alert, log_time, &done.messages.alert)?;
+        }
         self.pictures(input, &done, &header, &pixels, log_time)?;
         self.record(&m.topic, &done, &header);
         Ok(())

@@ -461,7 +461,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             out.mask.publish(msgs.mask).is_ok(),
             out.detections.publish(msgs.detections).is_ok(),
             out.smoke.publish(msgs.smoke_detections).is_ok(),
-            out.alert.publish(msgs.alert).is_ok(),
+            !done.publish_alert || out.alert.publish(msgs.alert).is_ok(),
         ]
         .iter()
         .all(|ok| *ok);
