@@ -347,10 +347,11 @@ mod tests {
         let s = 1_000_000_000i64;
         let idle = AlertState::default();
         let raised = AlertState { active: true, track_id: 3, ..AlertState::default() };
-        let due: Vec<bool> = [(0, &idle), (s, &idle), (2 * s, &idle), (3 * s, &raised), (4 * s, &raised), (5 * s, &raised)]
-            .iter()
-            .map(|(t, a)| p.alert_due(0, *t, a))
-            .collect();
+        let due: Vec<bool> =
+            [(0, &idle), (s, &idle), (2 * s, &idle), (3 * s, &raised), (4 * s, &raised), (5 * s, &raised)]
+                .iter()
+                .map(|(t, a)| p.alert_due(0, *t, a))
+                .collect();
         assert_eq!(due, [true, false, true, true, false, true], "first, period, change, period");
         let other = AlertState { track_id: 4, ..raised.clone() };
         assert!(p.alert_due(0, 5 * s + 1, &other), "another track is a change");

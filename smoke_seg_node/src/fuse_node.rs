@@ -26,7 +26,7 @@ pub const FUSE_PARAMETERS: &[(&str, &str, &str)] = &[
     ("window", "600.0", "seconds of bearings (by stamps, behind the newest) fused"),
     ("gate", "500.0", "tracks located closer than this (metres) are one fire"),
     ("publish_period", "1.0", "seconds between /fire_locations messages"),
-    ("map_path", "''", "a map picture (PNG) of the vehicles' tracks, bearings and the fires, rewritten with each /fire_locations; '' = none"),
+    ("map_path", "''", "a map picture (PNG) of the vehicles' tracks, bearings and the fires, rewritten with each fire_locations, and the same as GeoJSON beside it (map.geojson); '' = none"),
 ];
 
 /// Bearings kept per source for the map (the newest).
@@ -122,15 +122,13 @@ fn write_map(
         sources: topics.iter().cloned().zip(bearings.iter().map(|b| b.iter().cloned().collect())).collect(),
         fires: fires.to_vec(),
     };
-    if let Some(img) = crate::map::map_picture(&input) {
-        match img.save(path) {
-            Err(e) if !*failing => {
-                tracing::warn!("cannot write the map {} (fix the path or -p map_path:=''): {e}", path.display());
-                *failing = true;
-            }
-            Err(_) => {}
-            Ok(()) => *failing = false,
+    match crate::map::write_map(path, &input) {
+        Err(e) if !*failing => {
+            tracing::warn!("cannot write the map {} (fix the path or -p map_path:=''): {e}", path.display());
+            *failing = true;
         }
+        Err(_) => {}
+        Ok(_) => *failing = false,
     }
 }
 

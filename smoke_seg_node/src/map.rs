@@ -144,6 +144,73 @@ fn draw_ellipse(img: &mut RgbImage, view: &View, centre: &Vector2<f64>, c: &Matr
     }
 }
 
+/// The map as GeoJSON (RFC 7946: WGS84 longitude, latitude, altitude), written beside the
+/// picture: each source's camera track as a `LineString` (`kind` `camera_track`, its `source`
+/// and bearing count) and each fire as a `Point` (`kind` `fire`, its track id, bearings used and
+/// rejected, whether triangulated, baseline, range, and the standard deviations east, north and
+/// up in metres), for GIS tools and web maps.
+pub fn map_geojson(input: &MapInput<'_>) -> serde_json::Value {
+    use serde_json::json;
+    let mut features = Vec::new();
+    for (source, bearings) in &input.sources {
+        let mut line: Vec<[f64; 3]> = Vec::new();
+        for b in bearings {
+            let p = [b.longitude, b.latitude, b.altitude];
+            if line.last() != Some(&p) {
+                line.push(p);
+            }
+        }
+        if line.is_empty() {
+            continue;
+        }
+        let geometry = if line.len() == 1 {
+            json!({"type": "Point", "coordinates": line[0]})
+        } else {
+            json!({"type": "LineString", "coordinates": line})
+        };
+        let properties = json!({"kind": "camera_track", "source": source, "bearings": bearings.len()});
+        features.push(json!({"type": "Feature", "geometry": geometry, "properties": properties}));
+    }
+    for f in &input.fires {
+        let c = &f.position_covariance;
+        let properties = json!({
+            "kind": "fire", "track_id": f.track_id, "bearing_count": f.bearing_count,
+            "rejected_count": f.rejected_count, "triangulated": f.triangulated, "baseline_m": f.baseline,
+            "range_m": f.range, "sigma_east_m": c[0].max(0.0).sqrt(), "sigma_north_m": c[4].max(0.0).sqrt(),
+            "sigma_up_m": c[8].max(0.0).sqrt(), "stamp": f.header.stamp.as_secs_f64(),
+        });
+        let geometry = json!({"type": "Point", "coordinates": [f.longitude, f.latitude, f.altitude]});
+        features.push(json!({"type": "Feature", "geometry": geometry, "properties": properties}));
+    }
+    json!({"type": "FeatureCollection", "name": input.title, "features": features})
+}
+
+/// The GeoJSON file beside a map picture: `map.png` -> `map.geojson`.
+pub fn geojson_path(picture: &std::path::Path) -> std::path::PathBuf {
+    picture.with_extension("geojson")
+}
+
+/// Writes the picture and, beside it, the GeoJSON (each whole or not at all: a temporary file
+/// renamed); `Ok(false)` when there is nothing to draw.
+pub fn write_map(path: &std::path::Path, input: &MapInput<'_>) -> std::io::Result<bool> {
+    let Some(img) = map_picture(input) else { return Ok(false) };
+    let json = serde_json::to_vec_pretty(&map_geojson(input)).map_err(std::io::Error::other)?;
+    for (target, write) in [
+        (
+            path.to_path_buf(),
+            Box::new(|tmp: &std::path::Path| {
+                img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
+            }) as Box<dyn Fn(&std::path::Path) -> std::io::Result<()>>,
+        ),
+        (geojson_path(path), Box::new(|tmp: &std::path::Path| std::fs::write(tmp, &json))),
+    ] {
+        let tmp = target.with_extension("tmp");
+        write(&tmp)?;
+        std::fs::rename(&tmp, &target)?;
+    }
+    Ok(true)
+}
+
 /// A scale bar of a round length and a north arrow, bottom left.
 fn scale_bar(img: &mut RgbImage, span_m: f64) {
     let target = span_m / 4.0;
@@ -209,5 +276,47 @@ mod tests {
         assert!(fire_y > 0.0 && cam_y > 0.0);
         assert!(fire_y < cam_y, "north is up: fire at row {fire_y}, cameras at {cam_y}");
         assert!(map_picture(&MapInput { title: "t", sources: vec![], fires: vec![] }).is_none());
+    }
+
+    #[test]
+    fn the_geojson_holds_each_camera_track_and_each_fire_in_lon_lat_order() {
+        let b =
+            |lat: f64, lon: f64| SmokeBearing { latitude: lat, longitude: lon, altitude: 400.0, ..Default::default() };
+        let fire = SmokeLocation {
+            track_id: 7,
+            latitude: 38.05,
+            longitude: -120.01,
+            altitude: 12.0,
+            position_covariance: [400.0, 0.0, 0.0, 0.0, 2500.0, 0.0, 0.0, 0.0, 9.0],
+            bearing_count: 5,
+            triangulated: true,
+            ..Default::default()
+        };
+        let input = MapInput {
+            title: "t",
+            sources: vec![("uav1".into(), vec![b(38.0, -120.0), b(38.0, -120.0), b(38.001, -120.0)])],
+            fires: vec![fire],
+        };
+        let g = map_geojson(&input);
+        assert_eq!(g["type"], "FeatureCollection");
+        let track = &g["features"][0];
+        assert_eq!(track["geometry"]["type"], "LineString");
+        assert_eq!(track["geometry"]["coordinates"].as_array().map(Vec::len), Some(2), "repeated positions once");
+        assert_eq!(track["geometry"]["coordinates"][0], serde_json::json!([-120.0, 38.0, 400.0]), "longitude first");
+        let f = &g["features"][1];
+        assert_eq!(f["geometry"]["coordinates"], serde_json::json!([-120.01, 38.05, 12.0]));
+        assert_eq!(
+            (f["properties"]["track_id"].as_u64(), f["properties"]["sigma_north_m"].as_f64()),
+            (Some(7), Some(50.0))
+        );
+        let dir = std::env::temp_dir().join(format!("smoke_seg_map_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let png = dir.join("map.png");
+        assert!(write_map(&png, &input).expect("written"));
+        let back: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("map.geojson")).expect("geojson")).expect("json");
+        assert_eq!(back, g);
+        assert!(image::open(&png).is_ok());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

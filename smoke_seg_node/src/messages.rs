@@ -7,8 +7,7 @@ use smoke_seg_infer::temporal::{AlertState, TrackState};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{Image, NavSatFix, NavSatStatus, RegionOfInterest};
 use smoke_seg_msgs::smoke_seg_msgs::{
-    SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation,
-    SmokeLocationArray,
+    SmokeAlert, SmokeBearing, SmokeBearingArray, SmokeDetection, SmokeDetectionArray, SmokeLocation, SmokeLocationArray,
 };
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::vision_msgs::{

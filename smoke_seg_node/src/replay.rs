@@ -366,7 +366,11 @@ impl Replayer<'_> {
                 self.world_bearings[input].extend(b.bearings.iter().filter(|b| b.confirmed).cloned());
             }
             let locations = &done.messages.locations;
-            self.out.write_msg(&topics.fire_locations, log_time, &crate::messages::location_array(&header, locations))?;
+            self.out.write_msg(
+                &topics.fire_locations,
+                log_time,
+                &crate::messages::location_array(&header, locations),
+            )?;
             for fix in crate::messages::fire_fixes(locations) {
                 self.out.write_msg(&topics.fire_fix, log_time, &fix)?;
             }
@@ -496,9 +500,8 @@ impl Replayer<'_> {
                 sources: self.image_topics.iter().cloned().zip(std::mem::take(&mut self.world_bearings)).collect(),
                 fires: self.summary.locations.clone(),
             };
-            match crate::map::map_picture(&input) {
-                Some(img) => img.save(path).with_context(|| format!("writing {}", path.display()))?,
-                None => tracing::warn!("no bearings or fires to map: {} not written", path.display()),
+            if !crate::map::write_map(path, &input).with_context(|| format!("writing {}", path.display()))? {
+                tracing::warn!("no bearings or fires to map: {} not written", path.display());
             }
         }
         if let Some(path) = &self.opts.contact_sheet {

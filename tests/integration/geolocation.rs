@@ -225,6 +225,14 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     }
     let picture = image::open(&map).context("the replay's map")?.to_rgb8();
     assert_eq!(picture.dimensions(), (900, 900));
+    // and the same as GeoJSON beside it: the camera's track and the fire where it is
+    let geo: Value = serde_json::from_slice(&std::fs::read(map.with_extension("geojson"))?)?;
+    let features = geo["features"].as_array().context("features")?;
+    assert!(features.iter().any(|f| f["properties"]["kind"] == "camera_track"), "{geo}");
+    let fire_point = features.iter().find(|f| f["properties"]["kind"] == "fire").context("a fire")?;
+    let c = &fire_point["geometry"]["coordinates"];
+    let e = error_m(&fire, c[1].as_f64().unwrap(), c[0].as_f64().unwrap(), c[2].as_f64().unwrap());
+    assert!(e < 0.05, "the GeoJSON fire is {e:.3} m off: {fire_point}");
     Ok(())
 }
 
@@ -557,7 +565,10 @@ fn a_live_node_takes_its_mounting_from_an_rclpy_tf_static() -> Result<()> {
         live.push((b["azimuth"].as_f64().context("azimuth")?, b["elevation"].as_f64().context("elevation")?));
     }
     for (l, p) in live.iter().zip(&params) {
-        assert!((l.0 - p.1).abs() < 1e-9 && (l.1 - p.2).abs() < 1e-9, "live /tf_static {live:?} vs parameters {params:?}");
+        assert!(
+            (l.0 - p.1).abs() < 1e-9 && (l.1 - p.2).abs() < 1e-9,
+            "live /tf_static {live:?} vs parameters {params:?}"
+        );
     }
     Ok(())
 }
