@@ -382,6 +382,10 @@ fn three_vehicles_fused_over_dds_locate_fires_better_than_any_one_of_them() -> R
     assert!(fused_median < best, "fused {fused_median:.1} m against the best single vehicle's {best:.1} m");
     assert!(fused.iter().all(|e| *e < 50.0), "{fused:.1?}");
     assert_eq!(image::open(&map).context("the fuse node's map")?.to_rgb8().dimensions(), (900, 900));
+    let geo: Value = serde_json::from_slice(&std::fs::read(map.with_extension("geojson")).context("map.geojson")?)?;
+    let kinds =
+        |k: &str| geo["features"].as_array().map_or(0, |f| f.iter().filter(|f| f["properties"]["kind"] == k).count());
+    assert_eq!((kinds("camera_track"), kinds("fire")), (3, FIRES), "three vehicles' tracks and every fire: {geo}");
     Ok(())
 }
 

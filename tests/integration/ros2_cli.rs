@@ -74,6 +74,11 @@ fn ros2_env(venv: &Path) -> Vec<(String, String)> {
 
 /// Runs `tests/py/ros2_cli_peer.py` in `mode` with the installs sourced; its report.
 fn cli_peer(name: &str, venv: &Path, mode: &str, install: &Path, extra: &[&str]) -> Result<Value> {
+    cli_peer_with(name, &ros2_env(venv), mode, install, extra)
+}
+
+/// [`cli_peer`] with the environment `env`.
+fn cli_peer_with(name: &str, env: &[(String, String)], mode: &str, install: &Path, extra: &[&str]) -> Result<Value> {
     let shared = repo_root().join("../shared");
     let bag = shared.join("bags/figlib_rm_raw_bgr8");
     let model = untrained_model()?;
@@ -85,7 +90,7 @@ fn cli_peer(name: &str, venv: &Path, mode: &str, install: &Path, extra: &[&str])
     args.extend([strs[0].as_str(), "--source", strs[1].as_str(), "--model", strs[2].as_str()]);
     args.extend(["--bag", bag_s.as_str(), "--log", log_s.as_str()]);
     args.extend_from_slice(extra);
-    let out = run_python_in_netns_with("ros2_cli_peer.py", &args, Duration::from_secs(240), &ros2_env(venv))?;
+    let out = run_python_in_netns_with("ros2_cli_peer.py", &args, Duration::from_secs(240), env)?;
     serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")
 }
 
@@ -139,6 +144,29 @@ fn ros2_launch_of_the_package_starts_the_node_under_a_namespace() -> Result<()> 
     let param = r["param"][1].as_str().unwrap_or_default();
     assert!(param.contains("Boolean value is: False"), "ros2 param get use_sim_time: {param}");
     assert!(r["nodes"][1].as_str().unwrap_or_default().contains("/uav1/smoke_seg_node"), "{r}");
+    assert_eq!(r["exit"], 0, "ros2 launch stops cleanly on SIGINT:\n{log}");
+    assert_quiet_log(log);
+    Ok(())
+}
+
+#[test]
+fn ros2_launch_of_the_source_trees_launch_file_starts_the_node_under_a_namespace() -> Result<()> {
+    let Some(venv) = ros2_venv("ros2 launch FILE") else { return Ok(()) };
+    // the node binary on PATH, as the launch file's comment says (no colcon install)
+    let bin_dir = cargo_bin("smoke_seg_node")?.parent().context("bin dir")?.display().to_string();
+    let mut env = ros2_env(&venv);
+    for (k, v) in &mut env {
+        if k == "PATH" {
+            *v = format!("{bin_dir}:{v}");
+        }
+    }
+    let file = repo_root().join("launch_yaml/smoke_seg_node.launch.yaml");
+    let extra = ["--launch-file", file.to_str().context("p")?];
+    let r = cli_peer_with("ros2_launch_file", &env, "launch", &interfaces_install(), &extra)?;
+    let log = r["log"].as_str().unwrap_or_default();
+    assert_eq!(r["subscribed"], true, "{log}");
+    assert!(log.contains("running node=/uav1/smoke_seg_node") && log.contains("input topic=/uav1/image_raw"), "{log}");
+    assert_eq!(r["echo_exit"], 0, "{r}");
     assert_eq!(r["exit"], 0, "ros2 launch stops cleanly on SIGINT:\n{log}");
     assert_quiet_log(log);
     Ok(())
