@@ -9,8 +9,15 @@
 #                            from 3 minutes before to 12 minutes after ignition
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-bag=../shared/bags/figlib_rm_compressed
-[ -d "$bag" ] || { echo "demo: $bag is absent; see README, Data, for where to get the FIgLib frames (then: smoke_seg bag from-images)"; exit 1; }
+# Without ../shared's recorded bag, the same bag is built from FIgLib's rm scene (its frames'
+# 1920x1080 centre, stamps from the file names): SMOKE_SEG_FIGLIB_RM names the downloaded folder
+# (README, Data); SMOKE_SEG_DEMO_BAG another recorded bag.
+bag=${SMOKE_SEG_DEMO_BAG:-../shared/bags/figlib_rm_compressed}
+frames=${SMOKE_SEG_FIGLIB_RM:-../shared/data/figlib/20180728_FIRE_rm-w-mobo-c}
+if [ ! -d "$bag" ]; then
+  [ -d "$frames" ] || { echo "demo: neither the recorded bag $bag nor the rm scene's frames ($frames) are there: README, Data, says where to get FIgLib's 20180728_FIRE_rm-w-mobo-c; then SMOKE_SEG_FIGLIB_RM=<its folder> make demo"; exit 1; }
+  build_bag=1
+fi
 # The default model (models/lite0_fpn_smoke.onnx, fp32; its int8 build is models/lite0_fpn_smoke.int8.onnx)
 # is embedded in the binary.
 # Only what the demo needs (not libtorch, the peers' Python or colcon: those are make test's):
@@ -24,6 +31,11 @@ cargo build --release -p smoke_seg_node
 t1=$(date +%s)
 wait "$ort_pid" || { cat .cache/setup-ort.log; echo "demo: installing ONNX Runtime failed (log above)"; exit 1; }
 rm -rf out/demo && mkdir -p out/demo
+if [ -n "${build_bag:-}" ]; then
+  bag=out/demo/input
+  echo "demo: building the bag from $frames (smoke_seg bag from-images)"
+  ./target/release/smoke_seg bag from-images "$frames" --out "$bag" --compressed --stamps-from-names --crop 1920x1080
+fi
 ./target/release/smoke_seg replay "$bag" --out out/demo/bag \
   --timeline out/demo/timeline.json --frames out/demo/frames --overlay \
   --contact-sheet out/demo/contact_sheet.png --ignition-stamp 1532815326

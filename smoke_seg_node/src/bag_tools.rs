@@ -193,6 +193,41 @@ pub struct FromImagesOptions {
     pub fps: Option<f64>,
     pub stamps_from_names: bool,
     pub frame_id: String,
+    /// Keep each image's centre of this (width, height) (a compressed one is re-encoded: JPEG at
+    /// quality [`CROP_JPEG_QUALITY`], PNG losslessly).
+    pub crop: Option<(u32, u32)>,
+}
+
+/// The JPEG quality of a cropped compressed frame.
+pub const CROP_JPEG_QUALITY: u8 = 95;
+
+/// `WxH` (as `--crop` takes it) to (width, height).
+pub fn parse_size(text: &str) -> Result<(u32, u32)> {
+    let parse = |s: &str| s.trim().parse::<u32>().ok().filter(|v| *v > 0);
+    match text.split_once(['x', 'X']).and_then(|(w, h)| Some((parse(w)?, parse(h)?))) {
+        Some(size) => Ok(size),
+        None => bail!("--crop {text:?}: give WIDTHxHEIGHT, e.g. 1920x1080"),
+    }
+}
+
+/// The centre `crop` of `img`; an image smaller than the crop is an error naming the file.
+fn centre_crop(img: image::DynamicImage, crop: (u32, u32), file: &Path) -> Result<image::DynamicImage> {
+    let (w, h) = (img.width(), img.height());
+    if crop.0 > w || crop.1 > h {
+        bail!("{}: {w}x{h} is smaller than --crop {}x{}", file.display(), crop.0, crop.1);
+    }
+    Ok(img.crop_imm((w - crop.0) / 2, (h - crop.1) / 2, crop.0, crop.1))
+}
+
+/// A cropped frame's bytes in its file's format.
+fn encode_as(img: &image::DynamicImage, png: bool) -> Result<Vec<u8>> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    if png {
+        img.write_to(&mut out, image::ImageFormat::Png)?;
+    } else {
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, CROP_JPEG_QUALITY).encode_image(&img.to_rgb8())?;
+    }
+    Ok(out.into_inner())
 }
 
 /// Seconds since the epoch from a FIgLib-style name `<epoch>_<offset>.jpg`.
@@ -255,10 +290,16 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
                 continue;
             }
         };
+        let img = match opts.crop {
+            Some(c) => centre_crop(img, c, f)?,
+            None => img,
+        };
         let t = stamp_ns.max(0) as u64;
         if opts.compressed {
-            let fmt = if format == Some(image::ImageFormat::Png) { "png" } else { "jpeg" };
-            out.write_msg(&topic, t, &CompressedImage { header, format: fmt.into(), data: bytes })?;
+            let png = format == Some(image::ImageFormat::Png);
+            let data = if opts.crop.is_some() { encode_as(&img, png)? } else { bytes };
+            let fmt = if png { "png" } else { "jpeg" };
+            out.write_msg(&topic, t, &CompressedImage { header, format: fmt.into(), data })?;
         } else {
             let rgb = img.into_rgb8();
             let (w, h) = rgb.dimensions();

@@ -9,17 +9,20 @@ const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (an export
 embedded: EfficientNet-Lite0 + FPN, the default, fp32 or -p precision:=int8, and the method's PIDNet-S: -p model:=pidnet_s)
 
 USAGE:
-    smoke_seg_node [--print-params] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE]
+    smoke_seg_node [--print-params | --params-markdown] [--ros-args [-r from:=to] [-p name:=value] [--params-file FILE]
                    [--log-level LEVEL] [--log-level NAME:=LEVEL] ...]
 
 Subscribes to camera images (image_topics: sensor_msgs/Image; compressed_topics:
 sensor_msgs/CompressedImage), publishes ~/mask (mono8), ~/detections (vision_msgs/Detection2DArray),
 ~/smoke_detections, ~/alert (smoke_seg_msgs), ~/overlay (rgb8, while subscribed), ~/label_info and
 /diagnostics; with a pose_source (NavSatFix + Imu/QuaternionStamped, or Odometry/PoseStamped),
-~/bearings and ~/fire_location (smoke_seg_msgs).
+~/bearings, ~/fire_locations (smoke_seg_msgs) and ~/fire_fix (sensor_msgs/NavSatFix). Default input
+names are relative (image_raw under the node's namespace); with several inputs each one's outputs
+are under ~/<input name>/. use_sim_time stamps with /clock.
 
 OPTIONS:
     --print-params    print the validated parameters as JSON and exit
+    --params-markdown print the parameter table as Markdown (the README's) and exit
     -h, --help        this help
     -V, --version     version
 
@@ -42,6 +45,10 @@ pub fn main() -> ExitCode {
         for (name, default, doc) in parameter_table() {
             println!("    {name:<20} (default {default}) {doc}");
         }
+        return ExitCode::SUCCESS;
+    }
+    if args.params_markdown {
+        print!("{}", smoke_seg_node::params::markdown_table());
         return ExitCode::SUCCESS;
     }
     if args.version {

@@ -494,6 +494,19 @@ pub fn spec(name: &str) -> Option<ParamSpec> {
     })
 }
 
+/// The parameter table as Markdown, one row per parameter (name, default, when it may be set,
+/// what it does): the README's list, generated (`smoke_seg_node --params-markdown`; a test keeps
+/// the README's copy equal).
+pub fn markdown_table() -> String {
+    let mut out = String::from("| parameter | default | set | what |\n|---|---|---|---|\n");
+    for d in defs() {
+        let when = if RUNTIME_PARAMETERS.contains(&d.name) || is_builtin(d.name) { "running" } else { "start-up" };
+        let doc = d.doc.replace('|', "\\|");
+        out.push_str(&format!("| `{}` | `{}` | {when} | {doc} |\n", d.name, d.default));
+    }
+    out
+}
+
 /// `(name, default YAML, documentation)` of every parameter.
 pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
     defs().map(|d| (d.name, d.default, d.doc)).collect()

@@ -32,6 +32,8 @@ pub struct RosArgs {
     pub help: bool,
     pub version: bool,
     pub print_params: bool,
+    /// `--params-markdown`: print the parameter table as the README's Markdown and exit.
+    pub params_markdown: bool,
 }
 
 fn assignment(flag: &str, value: Option<String>) -> Result<(String, String), ArgError> {
@@ -54,6 +56,7 @@ pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<RosArgs, ArgErro
                 "-h" | "--help" => out.help = true,
                 "-V" | "--version" => out.version = true,
                 "--print-params" => out.print_params = true,
+                "--params-markdown" => out.params_markdown = true,
                 _ => return Err(ArgError::Unknown(arg)),
             }
             continue;

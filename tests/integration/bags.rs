@@ -399,3 +399,66 @@ fn bags_built_from_image_folders_hold_every_image_with_its_stamp() -> Result<()>
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("holds no"));
     Ok(())
 }
+
+/// The first CompressedImage of a bag, decoded to grey.
+fn first_frame_grey(bag: &Path) -> Result<(i64, image::GrayImage)> {
+    let mut first = None;
+    smoke_seg_node::bag::BagSource::open(bag)?.for_each(|m| {
+        if first.is_none() && m.topic == "/camera/image_raw/compressed" {
+            let c: smoke_seg_msgs::sensor_msgs::CompressedImage =
+                smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?;
+            first = Some((c.header.stamp.as_nanos(), image::load_from_memory(&c.data)?.to_luma8()));
+        }
+        Ok::<(), anyhow::Error>(())
+    })??;
+    first.context("no compressed frame")
+}
+
+#[test]
+fn the_rm_frames_cropped_by_from_images_give_the_recorded_bag() -> Result<()> {
+    let Some(shared) = shared_dir("from-images --crop") else { return Ok(()) };
+    let dir = scratch_dir("from_images_crop")?;
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames)?;
+    let scene = shared.join("data/figlib/20180728_FIRE_rm-w-mobo-c");
+    let mut names: Vec<_> = std::fs::read_dir(&scene)?.filter_map(|e| e.ok().map(|e| e.file_name())).collect();
+    names.sort();
+    for n in names.iter().take(2) {
+        std::fs::copy(scene.join(n), frames.join(n))?;
+    }
+    let bag = dir.join("rm");
+    let out = smoke_seg(&[
+        "bag",
+        "from-images",
+        frames.to_str().context("p")?,
+        "--out",
+        bag.to_str().context("p")?,
+        "--compressed",
+        "--stamps-from-names",
+        "--crop",
+        "1920x1080",
+    ])?;
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (stamp, built) = first_frame_grey(&bag)?;
+    let (recorded_stamp, recorded) = first_frame_grey(&shared.join("bags/figlib_rm_compressed"))?;
+    assert_eq!(stamp, recorded_stamp, "the recorded bag's stamps");
+    assert_eq!(built.dimensions(), recorded.dimensions(), "the recorded bag's frame size");
+    let diff: f64 = built.pixels().zip(recorded.pixels()).map(|(a, b)| f64::from(a.0[0].abs_diff(b.0[0]))).sum::<f64>()
+        / f64::from(built.width() * built.height());
+    assert!(diff < 3.0, "the same picture (the frame's centre) up to JPEG re-encoding: mean |difference| {diff:.2}");
+    // a crop larger than the frame is an error naming the file
+    let out = smoke_seg(&[
+        "bag",
+        "from-images",
+        frames.to_str().context("p")?,
+        "--out",
+        dir.join("too_big").to_str().context("p")?,
+        "--compressed",
+        "--stamps-from-names",
+        "--crop",
+        "4000x1080",
+    ])?;
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("smaller than --crop 4000x1080") && err.contains(".jpg"), "{err}");
+    Ok(())
+}

@@ -102,3 +102,23 @@ fn a_missing_or_foreign_model_stops_start_up_naming_the_file() -> Result<()> {
     }
     Ok(())
 }
+
+#[test]
+fn the_readmes_parameter_list_is_the_generated_table() -> Result<()> {
+    let readme = std::fs::read_to_string(repo_root().join("README.md"))?;
+    let (begin, end) = ("<!-- parameters: smoke_seg_node --params-markdown -->\n", "<!-- end of parameters -->");
+    let start = readme.find(begin).context("the README's parameter block")? + begin.len();
+    let stop = readme[start..].find(end).context("the block's end")? + start;
+    let out = node(&["--params-markdown"])?;
+    assert!(out.status.success());
+    let table = String::from_utf8(out.stdout)?;
+    assert_eq!(
+        &readme[start..stop],
+        table,
+        "README.md's parameter list differs from the table: regenerate it with scripts/readme_params.sh"
+    );
+    assert!(
+        table.contains("| `use_sim_time` | `false` | running |") && table.contains("| `threads` | `2` | start-up |")
+    );
+    Ok(())
+}

@@ -111,12 +111,14 @@ class Peer:
 
 def launch_mode(a, sources, frames, report):
     launch = (f"launch {a.launch_file}" if a.launch_file else "launch smoke_seg_node smoke_seg_node.launch.yaml")
-    proc = start(sources, f"{launch} namespace:=uav1 model_path:={a.model}", a.log)
+    # ros2 launch refuses an empty argument value: no model_path is the launch file's default
+    model = f" model_path:={a.model}" if a.model else ""
+    proc = start(sources, f"{launch} namespace:=uav1{model}", a.log)
     peer = Peer("/uav1/image_raw", frames)
     try:
         report["subscribed"] = peer.wait_for(lambda: peer.pub.get_subscription_count() > 0, 60)
         echo = subprocess.Popen(
-            ["bash", "-c", f"{ros2_env(sources)} && exec ros2 topic echo --once --no-daemon /uav1/smoke_seg_node/alert"],
+            ["bash", "-c", f"{ros2_env(sources)} && exec ros2 topic echo --once --no-daemon /uav1/smoke_seg_node/alert smoke_seg_msgs/msg/SmokeAlert"],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         end = time.time() + 60
         while echo.poll() is None and time.time() < end:

@@ -188,6 +188,10 @@ enum BagCommand {
         stamps_from_names: bool,
         #[arg(long, default_value = "camera_optical_frame")]
         frame_id: String,
+        /// Keep each image's centre WIDTHxHEIGHT (e.g. 1920x1080 of a FIgLib 1920x1280 frame;
+        /// a compressed frame is then re-encoded).
+        #[arg(long, value_name = "WxH")]
+        crop: Option<String>,
     },
 }
 
@@ -294,7 +298,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bag {
-            command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id },
+            command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id, crop },
         } => {
             let opts = smoke_seg_node::bag_tools::FromImagesOptions {
                 dir,
@@ -304,6 +308,7 @@ fn run(cli: Cli) -> Result<()> {
                 fps,
                 stamps_from_names,
                 frame_id,
+                crop: crop.as_deref().map(smoke_seg_node::bag_tools::parse_size).transpose()?,
             };
             let n = smoke_seg_node::bag_tools::from_images(&opts)?;
             println!("wrote {n} frames to {}", out.display());
