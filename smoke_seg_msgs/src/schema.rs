@@ -77,8 +77,8 @@ fn field_types(package: &str, text: &str) -> Vec<String> {
     for line in text.lines() {
         let line = line.split('#').next().unwrap_or_default().trim();
         let Some(ty) = line.split_whitespace().next() else { continue };
-        if line.split_whitespace().nth(1).is_some_and(|n| n.contains('=')) || ty.contains('=') {
-            continue; // a constant
+        if line[ty.len()..].contains('=') {
+            continue; // a constant (`uint8 NAME=1`); a bound (`T[<=1]`, `string<=8`) is in the type
         }
         let base = ty.split('[').next().unwrap_or(ty);
         let base = base.split("<=").next().unwrap_or(base);
@@ -161,7 +161,10 @@ mod tests {
                 "nav_msgs/msg/Odometry",
                 &["geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Pose"][..],
             ),
+            // a bounded sequence (SmokeLocation[<=1]) is a dependency too
             ("smoke_seg_msgs/msg/SmokeAlert", &["smoke_seg_msgs/SmokeLocation", "builtin_interfaces/Time"][..]),
+            ("tf2_msgs/msg/TFMessage", &["geometry_msgs/TransformStamped", "geometry_msgs/Transform"][..]),
+            ("rosgraph_msgs/msg/Clock", &["builtin_interfaces/Time"][..]),
             ("smoke_seg_msgs/msg/SmokeBearingArray", &["smoke_seg_msgs/SmokeBearing"][..]),
         ] {
             let s = mcap_schema(ty).expect("known");

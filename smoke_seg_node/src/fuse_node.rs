@@ -26,6 +26,7 @@ pub const FUSE_PARAMETERS: &[(&str, &str, &str)] = &[
     ("window", "600.0", "seconds of bearings (by stamps, behind the newest) fused"),
     ("gate", "500.0", "tracks located closer than this (metres) are one fire"),
     ("publish_period", "1.0", "seconds between /fire_locations messages"),
+    ("use_sim_time", "false", "ROS 2's built-in parameter: /rosout stamped from /clock (rosgraph_msgs/Clock); the fused fires keep their bearings' stamps"),
     ("map_path", "''", "a map picture (PNG) of the vehicles' tracks, bearings and the fires, rewritten with each fire_locations, and the same as GeoJSON beside it (map.geojson); '' = none"),
 ];
 
@@ -43,6 +44,7 @@ pub struct FuseNodeConfig {
     pub map_path: Option<std::path::PathBuf>,
     /// The fused fires' topic: `fire_locations` under the node's namespace, remapped by `-r`.
     pub output_topic: String,
+    pub use_sim_time: bool,
 }
 
 fn number(name: &str, v: &Value, min: f64, max: f64) -> Result<f64> {
@@ -97,6 +99,8 @@ impl FuseNodeConfig {
         let output = resolve("fire_locations");
         let output_topic =
             args.remaps.iter().find(|(from, _)| resolve(from) == output).map_or(output.clone(), |(_, to)| resolve(to));
+        let use_sim_time =
+            values["use_sim_time"].as_bool().context("parameter 'use_sim_time' must be a bool (true or false)")?;
         Ok(FuseNodeConfig {
             node_name,
             namespace,
@@ -105,6 +109,7 @@ impl FuseNodeConfig {
             publish_period,
             map_path,
             output_topic,
+            use_sim_time,
         })
     }
 }
@@ -134,7 +139,11 @@ fn write_map(
 
 /// Runs the fuse node until `stop`.
 pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
-    let mut ros = start_node(&cfg.namespace, &cfg.node_name, NodeOptions::new().enable_rosout(true))?;
+    let options = NodeOptions::new()
+        .enable_rosout(true)
+        .declare_parameter("use_sim_time", ros2_client::parameters::ParameterValue::Boolean(cfg.use_sim_time));
+    let mut ros = start_node(&cfg.namespace, &cfg.node_name, options)?;
+    ros.follow_clock()?;
     let qos = QosProfile::subscription_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .history(History::KeepLast { depth: 50 });
@@ -184,4 +193,25 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
     drop(out);
     ros.close();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(cmdline: &str) -> Result<FuseNodeConfig> {
+        let args = crate::ros_args::parse(cmdline.split_whitespace().map(String::from))?;
+        FuseNodeConfig::from_args(&args)
+    }
+
+    #[test]
+    fn the_output_is_relative_and_remappable_and_use_sim_time_is_taken() -> Result<()> {
+        let c = config("--ros-args -r __ns:=/fleet -p bearing_topics:=[/uav1/smoke_seg_node/bearings]")?;
+        assert_eq!((c.output_topic.as_str(), c.use_sim_time), ("/fleet/fire_locations", false));
+        let c = config("--ros-args -r fire_locations:=/fires -p use_sim_time:=true")?;
+        assert_eq!((c.output_topic.as_str(), c.use_sim_time), ("/fires", true));
+        let e = config("--ros-args -p use_sim_time:=1").err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("'use_sim_time'"), "{e}");
+        Ok(())
+    }
 }

@@ -43,11 +43,14 @@ fn node_peer(
     Ok(Some(report))
 }
 
-/// Runs the rclpy peer against the node (an untrained model) and returns its JSON report.
+/// Runs the rclpy peer against the node (an untrained model) and returns its JSON report. The
+/// peer sends raw frames to one camera and compressed ones to another; the two inputs' masks and
+/// overlays (`~/camera/mask`, `~/camera2/mask`) are remapped onto the one topic it reads.
 fn rclpy_session(name: &str, bag: &str, max_frames: usize, flags: &[&str], node_args: &str) -> Result<Option<Value>> {
     let model = untrained_model()?;
     let node_args = format!(
-        "-p model_path:={} -p image_topics:=[/camera/image_raw] -p compressed_topics:=[/camera2/image_raw/compressed] {node_args}",
+        "-p model_path:={} -p image_topics:=[/camera/image_raw] -p compressed_topics:=[/camera2/image_raw/compressed] \
+         -r ~/camera/mask:=~/mask -r ~/camera2/mask:=~/mask -r ~/camera/overlay:=~/overlay -r ~/camera2/overlay:=~/overlay {node_args}",
         model.display()
     );
     let max = max_frames.to_string();
