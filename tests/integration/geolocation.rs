@@ -35,6 +35,30 @@ fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
     Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
 }
 
+/// The node's geolocation parameters for the flights: navsat_imu poses, the fire's ground, the
+/// nominal camera, the alert's plumbing without the scenery rule (the all-smoke model).
+fn flight_params() -> String {
+    format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}")
+}
+
+/// `tests/py/pose_peer.py` flies the node (the all-smoke model, [`flight_params`]) over `bag` in
+/// a loopback-only namespace, with `extra` peer arguments: its report, and the node's log after
+/// checking that it is quiet.
+fn fly(dir: &std::path::Path, bag: &std::path::Path, extra: &[&str]) -> Result<(Value, String)> {
+    let model = all_smoke_model()?;
+    let node_args = format!("-p model_path:={} -r image_raw:=/camera/image_raw {}", model.display(), flight_params());
+    let (node, log) = (cargo_bin("smoke_seg_node")?, dir.join("node.log"));
+    let mut args = vec!["--node", node.to_str().context("p")?, "--node-args", &node_args];
+    args.extend(["--bag", bag.to_str().context("p")?, "--log", log.to_str().context("p")?]);
+    args.extend_from_slice(extra);
+    let out = run_python_in_netns_with("pose_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
+        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
+    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
+    let node_log = std::fs::read_to_string(&log)?;
+    assert_quiet_log(&node_log);
+    Ok((r, node_log))
+}
+
 /// The depression of the all-smoke model's plume base (the bottom row's centre) in the nominal
 /// 60-degree camera of a 960x540 frame.
 fn base_elevation() -> f64 {
@@ -126,25 +150,8 @@ fn a_flight_over_dds_locates_the_fire_and_its_bag_replays_to_the_same_estimates(
     let bag = dir.join("flight");
     let Some(stamps) = write_flight_bag(&bag, &fire)? else { return Ok(()) };
     let model = all_smoke_model()?;
-    let params =
-        format!("-p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}");
-    let node_args = format!("-p model_path:={} -r image_raw:=/camera/image_raw {params}", model.display());
-    let node = cargo_bin("smoke_seg_node")?;
-    let log = dir.join("node.log");
-    let args = [
-        "--node",
-        node.to_str().context("p")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("p")?,
-        "--log",
-        log.to_str().context("p")?,
-    ];
-    let out = run_python_in_netns_with("pose_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
-    assert_quiet_log(&std::fs::read_to_string(&log)?);
+    let params = flight_params();
+    let (r, _) = fly(&dir, &bag, &[])?;
     assert_eq!(r["sent"].as_array().map(Vec::len), Some(FRAMES), "{r}");
     // a bearing for every frame with a pose, none for the last (its pose is 2 s away)
     for (i, t) in stamps.iter().enumerate() {
@@ -472,12 +479,8 @@ fn replay_flight(bag: &std::path::Path, out: &std::path::Path, extra: &[&str]) -
     let mut cmd = std::process::Command::new(cargo_bin("smoke_seg")?);
     cmd.args(["replay", bag.to_str().context("p")?, "--out", out.to_str().context("p")?, "--quiet"]);
     cmd.args(["--model", model.to_str().context("p")?]);
-    let ground = format!("ground_altitude:={GROUND}");
-    for p in ["pose_source:=navsat_imu", "use_camera_info:=false", ground.as_str()]
-        .into_iter()
-        .chain(NO_NOVELTY_RULE.split_whitespace().filter(|p| *p != "-p"))
-        .chain(extra.iter().copied())
-    {
+    let params = flight_params();
+    for p in params.split_whitespace().filter(|p| *p != "-p").chain(extra.iter().copied()) {
         cmd.args(["-p", p]);
     }
     let o = cmd.output()?;
@@ -532,29 +535,7 @@ fn a_live_node_takes_its_mounting_from_an_rclpy_tf_static() -> Result<()> {
         ["camera_link", "camera_optical_frame", [0.0, 0.0, 0.0], q(optical)],
     ])
     .to_string();
-    let model = all_smoke_model()?;
-    let node_args = format!(
-        "-p model_path:={} -r image_raw:=/camera/image_raw -p pose_source:=navsat_imu -p ground_altitude:={GROUND} -p use_camera_info:=false {NO_NOVELTY_RULE}",
-        model.display()
-    );
-    let (node, log) = (cargo_bin("smoke_seg_node")?, dir.join("node.log"));
-    let args = [
-        "--node",
-        node.to_str().context("p")?,
-        "--node-args",
-        &node_args,
-        "--bag",
-        bag.to_str().context("p")?,
-        "--log",
-        log.to_str().context("p")?,
-        "--tf-static",
-        &tf,
-    ];
-    let out = run_python_in_netns_with("pose_peer.py", &args, Duration::from_secs(300), &colcon_env()?)
-        .with_context(|| format!("node log:\n{}", std::fs::read_to_string(&log).unwrap_or_default()))?;
-    let r: Value = serde_json::from_str(out.lines().last().unwrap_or_default()).context("peer report")?;
-    let node_log = std::fs::read_to_string(&log)?;
-    assert_quiet_log(&node_log);
+    let (r, node_log) = fly(&dir, &bag, &["--tf-static", &tf])?;
     assert!(node_log.contains("camera mounting from the transforms"), "{node_log}");
     // the same mounting as parameters, through replay
     let params = replayed_bearings(&replay_flight(

@@ -23,17 +23,28 @@ def setup_loopback():
         raise SystemExit(f"refusing to run DDS: the namespace has interfaces {names}, expected only lo")
 
 
+def start_process(argv, log_path, own_group=False):
+    """Starts `argv` with its output to `log_path`; `own_group`: in a process group of its own,
+    which `stop_node` signals whole, as a terminal's Ctrl-C does (`ros2 run` leaves the SIGINT to
+    the node, which shares its group)."""
+    log = open(log_path, "w")
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=own_group)
+    proc.log_file = log
+    proc.own_group = own_group
+    return proc
+
+
 def start_node(node, ros_args, log_path):
     """Starts the node binary with `--ros-args` + `ros_args` (a string), output to `log_path`."""
-    log = open(log_path, "w")
-    proc = subprocess.Popen([node, "--ros-args"] + ros_args.split(), stdout=log, stderr=subprocess.STDOUT)
-    proc.log_file = log
-    return proc
+    return start_process([node, "--ros-args"] + ros_args.split(), log_path)
 
 
 def stop_node(proc, timeout=15):
     """SIGINT, as an operator's Ctrl-C; returns the exit code, or "killed" if it did not stop."""
-    proc.send_signal(signal.SIGINT)
+    if getattr(proc, "own_group", False):
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     try:
         code = proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:

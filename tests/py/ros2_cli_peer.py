@@ -16,11 +16,10 @@ Prints one JSON report.
 import argparse
 import json
 import os
-import signal
 import subprocess
 import time
 
-from peers import bag_messages, setup_loopback, use_fastdds
+from peers import bag_messages, setup_loopback, start_process, stop_node, use_fastdds
 
 
 def ros2_env(sources):
@@ -39,24 +38,8 @@ def ros2(sources, args, timeout=60):
 
 
 def start(sources, args, log_path):
-    log = open(log_path, "w")
-    # its own process group, which stop() signals as a terminal's Ctrl-C does (`ros2 run` leaves
-    # the SIGINT to the node, which shares its group)
-    proc = subprocess.Popen(["bash", "-c", f"{ros2_env(sources)} && exec ros2 {args}"], stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    proc.log_file = log
-    return proc
-
-
-def stop(proc, timeout=20):
-    os.killpg(proc.pid, signal.SIGINT)
-    try:
-        code = proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        code = "killed"
-    proc.log_file.close()
-    return code
+    """`ros2 ARGS` in a process group of its own (stopped by `stop_node` as by Ctrl-C)."""
+    return start_process(["bash", "-c", f"{ros2_env(sources)} && exec ros2 {args}"], log_path, own_group=True)
 
 
 def level(s):
@@ -131,7 +114,7 @@ def launch_mode(a, sources, frames, report):
         report["param"] = ros2(sources, "param get --no-daemon /uav1/smoke_seg_node use_sim_time")
         report["nodes"] = ros2(sources, "node list --no-daemon")
     finally:
-        report["exit"] = stop(proc)
+        report["exit"] = stop_node(proc, timeout=20)
         report["sent"] = peer.sent
         report["log"] = open(a.log).read()
 
@@ -172,7 +155,7 @@ def run_mode(a, sources, frames, report):
         report["phases"] = phases
     finally:
         timer.cancel()
-        report["exit"] = stop(proc)
+        report["exit"] = stop_node(proc, timeout=20)
         report["sent"] = peer.sent
         report["log"] = open(a.log).read()
 
