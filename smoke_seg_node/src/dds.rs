@@ -138,38 +138,59 @@ pub struct RosNode {
     /// Whether DDS-Security is on for this participant.
     pub secured: bool,
     spin: JoinHandle<()>,
-    /// With [`RosNode::follow_clock`]: the `/clock` reader's thread and its stop flag.
-    clock: Option<(JoinHandle<()>, Arc<AtomicBool>)>,
 }
 
 impl RosNode {
-    /// Ends the node cleanly: the `/clock` reader, the node (which stops its spinner), the
-    /// spinner's thread (which drops its services while the participant lives), then the
-    /// participant. Any other order logs an ERROR per entity from RustDDS.
+    /// Ends the node cleanly: the node (which stops its spinner), the spinner's thread (which
+    /// drops its services while the participant lives), then the participant. Any other order
+    /// logs an ERROR per entity from RustDDS. A [`ClockReader`] is stopped before.
     pub fn close(self) {
-        if let Some((thread, stop)) = self.clock {
-            stop.store(true, Ordering::Relaxed);
-            let _ = thread.join();
-        }
         drop(self.node);
         let _ = self.spin.join();
         drop(self.context);
     }
+}
 
-    /// Subscribes to `/clock` (`rosgraph_msgs/msg/Clock`, best effort, keep last 1: it matches
-    /// reliable and best-effort publishers) on a thread of its own, which keeps
-    /// [`crate::clock`] current, and follows `use_sim_time` from the node's parameters.
-    pub fn follow_clock(&mut self) -> Result<()> {
+/// The `/clock` reader (`rosgraph_msgs/msg/Clock`, best effort, keep last 1: it matches reliable
+/// and best-effort publishers) on a thread of its own, which keeps [`crate::clock`] current.
+/// Made only once `use_sim_time` is on ([`follow_clock`]): a node on the system clock has no
+/// `/clock` entity at all (with DDS-Security, an entity made while the participant's handshakes
+/// run was seen to stall it).
+pub struct ClockReader {
+    thread: JoinHandle<()>,
+    stop: Arc<AtomicBool>,
+}
+
+impl ClockReader {
+    fn start(node: &mut Node) -> Result<Self> {
         let qos = QosProfile::subscription_default()
             .reliability(Reliability::BestEffort)
             .history(History::KeepLast { depth: 1 });
-        let sub = subscription::<Clock>(&mut self.node, "/clock", &qos)?;
+        let sub = subscription::<Clock>(node, "/clock", &qos)?;
         let stop = Arc::new(AtomicBool::new(false));
         let s = stop.clone();
         let thread = std::thread::Builder::new().name("clock".into()).spawn(move || clock_loop(sub, &s))?;
-        self.clock = Some((thread, stop));
-        sync_use_sim_time(&self.node);
-        Ok(())
+        Ok(ClockReader { thread, stop })
+    }
+
+    /// Stops and joins the reader's thread (before the node closes).
+    pub fn stop(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        let _ = self.thread.join();
+    }
+}
+
+/// [`crate::clock`] follows the node's `use_sim_time` parameter, and `reader` is made the
+/// first time it is on (at start-up or by `ros2 param set`). Call after each parameter request.
+pub fn follow_clock(node: &mut Node, reader: &mut Option<ClockReader>) {
+    sync_use_sim_time(node);
+    if crate::clock::is_sim_time() && reader.is_none() {
+        match ClockReader::start(node) {
+            Ok(r) => *reader = Some(r),
+            Err(e) => {
+                tracing::error!("use_sim_time: cannot subscribe to /clock ({e:#}); stamps stay at the last /clock time")
+            }
+        }
     }
 }
 
@@ -235,5 +256,5 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<R
         let _ = futures::executor::block_on(spinner.spin());
     })?;
     let secured = matches!(security, Security::Enclave { .. });
-    Ok(RosNode { context, node, secured, spin, clock: None })
+    Ok(RosNode { context, node, secured, spin })
 }

@@ -143,7 +143,8 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
         .enable_rosout(true)
         .declare_parameter("use_sim_time", ros2_client::parameters::ParameterValue::Boolean(cfg.use_sim_time));
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, options)?;
-    ros.follow_clock()?;
+    let mut clock = None;
+    crate::dds::follow_clock(&mut ros.node, &mut clock);
     let qos = QosProfile::subscription_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .history(History::KeepLast { depth: 50 });
@@ -191,6 +192,9 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
     }
     drop(subs);
     drop(out);
+    if let Some(c) = clock {
+        c.stop();
+    }
     ros.close();
     Ok(())
 }

@@ -190,6 +190,8 @@ pub fn run(
     let mut m = Machine { cfg, context, node, live, diagnostics, pipeline: None, state: Primary::Unconfigured };
     let period = Duration::from_secs_f64(cfg.startup.diagnostics_period);
     let mut next_diag = Instant::now();
+    let mut clock = None;
+    crate::dds::follow_clock(m.node, &mut clock);
     while !stop.load(Ordering::Relaxed) && m.state != Primary::Finalized {
         if m.pipeline.is_none() && Instant::now() >= next_diag {
             let _ = m.diagnostics.publish(unconfigured(cfg, m.state));
@@ -204,9 +206,13 @@ pub fn run(
         }
         services.answer_queries(m.state);
         params.serve(m.node, m.live);
+        crate::dds::follow_clock(m.node, &mut clock);
     }
     if let Some(p) = m.pipeline.take() {
         p.stop();
+    }
+    if let Some(c) = clock {
+        c.stop();
     }
     // Let the last response and events leave before the participant goes.
     std::thread::sleep(Duration::from_millis(200));

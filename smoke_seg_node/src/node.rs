@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::{Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
 
-use crate::dds::{diagnostics_publisher, start_node, POLL};
+use crate::dds::{diagnostics_publisher, follow_clock, start_node, POLL};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
 use crate::params::NodeConfig;
@@ -31,7 +31,6 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let live = LiveParams::new(cfg.tunables.clone());
     let mut ros = start_node(&cfg.namespace, &cfg.node_name, live.node_options(&cfg))?;
     live.mark_started();
-    ros.follow_clock()?;
     crate::logging::publish_to_rosout(ros.node.logging_handle());
     let fq = cfg.fully_qualified_name();
     let Some(model) = model else {
@@ -49,12 +48,18 @@ pub fn run(cfg: NodeConfig) -> Result<()> {
     let mut poll = Poll::new().context("creating a poller")?;
     params.register(poll.registry(), 0).context("polling the parameter services")?;
     let mut events = Events::with_capacity(8);
+    let mut clock = None;
+    follow_clock(&mut ros.node, &mut clock);
     while !stop.load(Ordering::Relaxed) {
         let _ = poll.poll(&mut events, Some(POLL));
         params.serve(&ros.node, &live);
+        follow_clock(&mut ros.node, &mut clock);
     }
     pipeline.stop();
     drop(params);
+    if let Some(c) = clock {
+        c.stop();
+    }
     ros.close();
     Ok(())
 }

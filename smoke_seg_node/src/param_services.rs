@@ -146,7 +146,6 @@ impl ParamServices {
             let values = req.names.iter().map(|n| descriptor(n, node.get_parameter(n).as_ref())).collect();
             let _ = self.describe.send_response(id, DescribeParametersResponse { values });
         }
-        crate::dds::sync_use_sim_time(node);
     }
 }
 
