@@ -106,7 +106,7 @@
     stale_after: 5.0
     expected_input_rate: 0.0
     # Geolocation (docs/geolocation.md): the vehicle's pose for the plume bases' world bearings
-    # (~/bearings) and each confirmed track's location (~/fire_location, and in ~/alert).
+    # (~/bearings) and each confirmed track's location (~/fire_locations, ~/fire_fix, and in ~/alert).
     # pose_source: none, navsat_imu (navsat_topic sensor_msgs/NavSatFix + orientation_topic
     # sensor_msgs/Imu), navsat_quaternion (orientation_topic geometry_msgs/QuaternionStamped),
     # odometry (local_pose_topic nav_msgs/Odometry) or pose_stamped (geometry_msgs/PoseStamped),
