@@ -37,7 +37,7 @@ pub enum PoseRejected {
     #[error("frame {0:?} is NED/FRD (REP-105's _ned/_frd suffix); the node takes ENU poses of an FLU body (REP-103, REP-145): publish them in ENU (mavros converts PX4's)")]
     NedFrame(String),
     #[error("a transform refused: {0}")]
-    Transform(String),
+    Transform(#[from] crate::tf::TfRefused),
 }
 
 /// Refuses a pose message whose frame is NED or FRD by REP-105's naming (`odom_ned`,

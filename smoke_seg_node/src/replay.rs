@@ -18,10 +18,10 @@ use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::{FrameProcessor, PoseAt};
-use crate::locate::{pose_topics, PoseBuffer, PoseKind};
+use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::NodeConfig;
 use crate::pipeline::PoseStats;
-use crate::tf::TfBuffer;
+use crate::tf::{TfBuffer, TF_TOPICS};
 
 /// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
 pub fn is_image_type(type_name: &str) -> bool {
@@ -353,7 +353,7 @@ impl Replayer<'_> {
         if let Some(p) = self.summary.pose.as_mut() {
             p.count(&pose);
         }
-        if self.summary.pose.is_some() && !self.cfg.startup.body_frame.is_empty() {
+        if self.summary.pose.is_some() {
             let stamp = header.stamp.as_nanos() - shift as i64;
             self.frames.set_mount(input, self.tf.mount(&self.cfg.startup.body_frame, &header.frame_id, stamp));
         }
@@ -640,7 +640,7 @@ fn read_poses(
     let tf_topics: BTreeMap<String, bool> = if cfg.startup.body_frame.is_empty() {
         BTreeMap::new()
     } else {
-        [("/tf_static", true), ("/tf", false)]
+        TF_TOPICS
             .into_iter()
             .map(|(t, s)| (cfg.topic(t), s))
             .filter(|(t, _)| types.get(t).is_some_and(|ty| TFMessage::has_type_name(ty)))
@@ -650,7 +650,7 @@ fn read_poses(
     source.for_each(|m| {
         let refused = if let Some(is_static) = tf_topics.get(&m.topic) {
             match smoke_seg_msgs::decode::<TFMessage>(&m.data) {
-                Ok(msg) => tf.add(&msg, *is_static).first().map(|e| format!("a transform refused: {e}")),
+                Ok(msg) => tf.add_message(&msg, *is_static).err().map(|e| PoseRejected::from(e).to_string()),
                 Err(e) => Some(format!("an undecodable transform message: {e}")),
             }
         } else {

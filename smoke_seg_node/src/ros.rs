@@ -33,7 +33,7 @@ use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::messages::{fire_fixes, location_array};
 use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
-use crate::tf::TfBuffer;
+use crate::tf::{TfBuffer, TF_TOPICS};
 
 /// Seconds of `/tf` samples kept (tf2's listener default).
 const TF_KEEP_S: f64 = 10.0;
@@ -247,7 +247,7 @@ fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
             let refused = match sub {
                 PoseSub::Tf(s, is_static) => drain(s, |m| {
                     let mut tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
-                    tf.add(m, *is_static).first().map_or(Ok(()), |e| Err(PoseRejected::Transform(e.to_string())))
+                    tf.add_message(m, *is_static).map_err(PoseRejected::from)
                 }),
                 _ => drain_pose(sub, &mut shared.poses.lock().unwrap_or_else(|e| e.into_inner()), datum),
             };
@@ -288,8 +288,8 @@ fn open_pose_inputs(node: &mut Node, cfg: &NodeConfig) -> Result<Vec<(String, Po
             .reliability_reliable(WhenFull::DEFAULT)
             .history(History::KeepLast { depth: 100 });
         let static_qos = tf_qos.clone().durability(Durability::TransientLocal);
-        for (name, is_static, qos) in [("/tf_static", true, &static_qos), ("/tf", false, &tf_qos)] {
-            let topic = cfg.topic(name);
+        for (name, is_static) in TF_TOPICS {
+            let (topic, qos) = (cfg.topic(name), if is_static { &static_qos } else { &tf_qos });
             subs.push((topic.clone(), PoseSub::Tf(subscription(node, &topic, qos)?, is_static)));
         }
     }
@@ -441,7 +441,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             .as_ref()
             .map(|_| frames.pose_at(&shared.poses.lock().unwrap_or_else(|e| e.into_inner()), &frame.header));
         shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner()).count(&pose);
-        if out.located.is_some() && !cfg.startup.body_frame.is_empty() {
+        if out.located.is_some() {
             let tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
             frames.set_mount(
                 frame.input,

@@ -16,6 +16,10 @@ use smoke_seg_geo::Mount;
 use smoke_seg_msgs::geometry_msgs::TransformStamped;
 use smoke_seg_msgs::tf2_msgs::TFMessage;
 
+/// The transform topics (before remapping) and whether each is `/tf_static`: the node and
+/// replay read the same two.
+pub const TF_TOPICS: [(&str, bool); 2] = [("/tf_static", true), ("/tf", false)];
+
 /// Most parent links followed from a frame to its tree's root (a loop stops there).
 const MAX_DEPTH: usize = 64;
 
@@ -86,6 +90,12 @@ impl TfBuffer {
         TfBuffer { keep_ns: (keep_s * 1e9) as i64, ..TfBuffer::default() }
     }
 
+    /// Adds one message's transforms (`is_static`: from `/tf_static`); the first refusal, if
+    /// any (the others are added).
+    pub fn add_message(&mut self, msg: &TFMessage, is_static: bool) -> Result<(), TfRefused> {
+        self.add(msg, is_static).into_iter().next().map_or(Ok(()), Err)
+    }
+
     /// Adds one message's transforms (`is_static`: from `/tf_static`); returns the refusals.
     pub fn add(&mut self, msg: &TFMessage, is_static: bool) -> Vec<TfRefused> {
         let mut refused = Vec::new();
@@ -148,9 +158,10 @@ impl TfBuffer {
     }
 
     /// The mounting of the camera whose optical frame is `optical` on the body `body`, from the
-    /// transforms; `None` without a path between them (the parameters' mounting then).
+    /// transforms; `None` without a path between them, or with no body frame (`body_frame:=''`):
+    /// the parameters' mounting then.
     pub fn mount(&self, body: &str, optical: &str, stamp: i64) -> Option<Mount> {
-        if frame(optical).is_empty() || frame(optical) == frame(body) {
+        if frame(body).is_empty() || frame(optical).is_empty() || frame(optical) == frame(body) {
             return None;
         }
         let pose = self.lookup(body, optical, stamp)?;
@@ -200,6 +211,7 @@ mod tests {
         assert!((got.offset - m.offset).norm() < 1e-12);
         assert!(b.mount("base_link", "other_frame", 5).is_none(), "no path: the parameters' mounting");
         assert!(b.mount("base_link", "", 5).is_none());
+        assert!(b.mount("", "camera_optical_frame", 5).is_none(), "no body frame: the parameters");
         // the body below a common root: odom -> base_link and odom -> camera_link
         let mut b = TfBuffer::new(10.0);
         let body = tf("odom", "base_link", 0, [5.0, 1.0, 0.0], UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0));

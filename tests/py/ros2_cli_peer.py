@@ -22,16 +22,16 @@ import time
 from peers import bag_messages, setup_loopback, start_process, stop_node, use_fastdds
 
 
-def ros2_env(sources):
-    """The shell prefix that sources each colcon install's setup.bash."""
-    return " && ".join(f"source {s}/setup.bash" for s in sources)
+def ros2_argv(sources, args):
+    """`ros2 ARGS` in a shell that has sourced each colcon install's setup.bash."""
+    sourced = " && ".join(f"source {s}/setup.bash" for s in sources)
+    return ["bash", "-c", f"{sourced} && exec ros2 {args}"]
 
 
 def ros2(sources, args, timeout=60):
     """Runs `ros2 ARGS` with the installs sourced; (exit code, stdout + stderr)."""
-    cmd = f"{ros2_env(sources)} && exec ros2 {args}"
     try:
-        out = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=timeout)
+        out = subprocess.run(ros2_argv(sources, args), capture_output=True, text=True, timeout=timeout)
         return out.returncode, out.stdout + out.stderr
     except subprocess.TimeoutExpired as e:
         return "timeout", (e.stdout or b"").decode(errors="replace") if isinstance(e.stdout, bytes) else str(e.stdout)
@@ -39,7 +39,7 @@ def ros2(sources, args, timeout=60):
 
 def start(sources, args, log_path):
     """`ros2 ARGS` in a process group of its own (stopped by `stop_node` as by Ctrl-C)."""
-    return start_process(["bash", "-c", f"{ros2_env(sources)} && exec ros2 {args}"], log_path, own_group=True)
+    return start_process(ros2_argv(sources, args), log_path, own_group=True)
 
 
 def level(s):
@@ -101,7 +101,7 @@ def launch_mode(a, sources, frames, report):
     try:
         report["subscribed"] = peer.wait_for(lambda: peer.pub.get_subscription_count() > 0, 60)
         echo = subprocess.Popen(
-            ["bash", "-c", f"{ros2_env(sources)} && exec ros2 topic echo --once --no-daemon /uav1/smoke_seg_node/alert smoke_seg_msgs/msg/SmokeAlert"],
+            ros2_argv(sources, "topic echo --once --no-daemon /uav1/smoke_seg_node/alert smoke_seg_msgs/msg/SmokeAlert"),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         end = time.time() + 60
         while echo.poll() is None and time.time() < end:
