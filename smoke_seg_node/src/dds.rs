@@ -154,8 +154,7 @@ impl RosNode {
 /// The `/clock` reader (`rosgraph_msgs/msg/Clock`, best effort, keep last 1: it matches reliable
 /// and best-effort publishers) on a thread of its own, which keeps [`crate::clock`] current.
 /// Made only once `use_sim_time` is on ([`follow_clock`]): a node on the system clock has no
-/// `/clock` entity at all (with DDS-Security, an entity made while the participant's handshakes
-/// run was seen to stall it).
+/// `/clock` entity at all.
 pub struct ClockReader {
     thread: JoinHandle<()>,
     stop: Arc<AtomicBool>,
