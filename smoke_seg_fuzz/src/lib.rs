@@ -98,7 +98,7 @@ pub fn raw_image(data: &[u8]) {
     let width = u32::from(u16::from_le_bytes([head[0], head[1]]) % side);
     let height = u32::from(u16::from_le_bytes([head[2], head[3]]) % side);
     let (encoding, pixels) = match ENCODINGS.get(usize::from(head[5])) {
-        Some(e) => ((*e).to_string(), rest),
+        Some((e, _)) => ((*e).to_string(), rest),
         None => {
             let n = usize::from(head[5] % 16).min(rest.len());
             (String::from_utf8_lossy(&rest[..n]).into_owned(), &rest[n..])

@@ -2,7 +2,7 @@
 //! from `../shared`), so that fuzzing starts inside the decoders rather than at their first
 //! check. `make fuzz` writes them into each target's corpus folder first.
 
-use smoke_seg_infer::encodings::{Layout, ENCODINGS};
+use smoke_seg_infer::encodings::ENCODINGS;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 
 /// The seeds of target `name` (empty for an unknown name).
@@ -32,18 +32,17 @@ fn images() -> Vec<Image> {
     let (w, h) = (10usize, 6usize);
     ENCODINGS
         .iter()
-        .filter_map(|&e| {
-            let layout = Layout::of(e)?;
+        .map(|&(e, layout)| {
             let step = layout.min_step(w) + 3;
             let data = (0..layout.data_len(step, h)).map(|i| (i * 37 % 251) as u8).collect();
-            Some(Image {
+            Image {
                 width: w as u32,
                 height: h as u32,
                 encoding: e.into(),
                 step: step as u32,
                 data,
                 ..Default::default()
-            })
+            }
         })
         .collect()
 }

@@ -16,36 +16,8 @@
 
 use smoke_seg_msgs::sensor_msgs::{CompressedImage, Image};
 
-use crate::encodings::{convert, Layout, Raw, ENCODINGS};
-
-/// Channel layout of 8-bit pixels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PixelFormat {
-    Rgb8,
-    Bgr8,
-    Mono8,
-    Rgba8,
-    Bgra8,
-}
-
-impl PixelFormat {
-    pub fn bytes_per_pixel(self) -> usize {
-        match self {
-            PixelFormat::Mono8 => 1,
-            PixelFormat::Rgb8 | PixelFormat::Bgr8 => 3,
-            PixelFormat::Rgba8 | PixelFormat::Bgra8 => 4,
-        }
-    }
-
-    /// Byte offsets of red, green and blue within a pixel.
-    pub fn rgb_offsets(self) -> [usize; 3] {
-        match self {
-            PixelFormat::Rgb8 | PixelFormat::Rgba8 => [0, 1, 2],
-            PixelFormat::Bgr8 | PixelFormat::Bgra8 => [2, 1, 0],
-            PixelFormat::Mono8 => [0, 0, 0],
-        }
-    }
-}
+pub use crate::encodings::PixelFormat;
+use crate::encodings::{convert, encoding_names, Layout, Raw};
 
 /// The largest input accepted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -86,7 +58,7 @@ pub enum BadInput {
     ZeroSize { width: u32, height: u32 },
     #[error("image layout disagrees: {width}x{height} {encoding} needs step >= {min_step} and {expected} data bytes, got step {step} and {actual} bytes")]
     Layout { width: u32, height: u32, encoding: String, step: u32, min_step: usize, expected: usize, actual: usize },
-    #[error("unsupported encoding {0:?} (supported: {list})", list = ENCODINGS.join(", "))]
+    #[error("unsupported encoding {0:?} (supported: {list})", list = encoding_names())]
     Encoding(String),
     #[error("unsupported compressed format {0:?} (supported: jpeg, png)")]
     CompressedFormat(String),

@@ -20,7 +20,34 @@
 //! follow the Y plane (`nv21`: `ceil(height / 2)` rows of `step` bytes; `nv24`: `height` rows of
 //! `2 * step` bytes).
 
-use crate::decode::PixelFormat;
+/// Channel layout of 8-bit pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelFormat {
+    Rgb8,
+    Bgr8,
+    Mono8,
+    Rgba8,
+    Bgra8,
+}
+
+impl PixelFormat {
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            PixelFormat::Mono8 => 1,
+            PixelFormat::Rgb8 | PixelFormat::Bgr8 => 3,
+            PixelFormat::Rgba8 | PixelFormat::Bgra8 => 4,
+        }
+    }
+
+    /// Byte offsets of red, green and blue within a pixel.
+    pub fn rgb_offsets(self) -> [usize; 3] {
+        match self {
+            PixelFormat::Rgb8 | PixelFormat::Rgba8 => [0, 1, 2],
+            PixelFormat::Bgr8 | PixelFormat::Bgra8 => [2, 1, 0],
+            PixelFormat::Mono8 => [0, 0, 0],
+        }
+    }
+}
 
 /// How an image's bytes are laid out, by its encoding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -38,79 +65,55 @@ pub enum Layout {
     Bayer { red: (usize, usize), wide: bool },
 }
 
-/// The encodings accepted, in the order the refusal of another one lists them.
-pub const ENCODINGS: [&str; 30] = [
-    "rgb8",
-    "bgr8",
-    "mono8",
-    "rgba8",
-    "bgra8",
-    "8UC1",
-    "8UC3",
-    "8UC4",
-    "mono16",
-    "16UC1",
-    "rgb16",
-    "bgr16",
-    "rgba16",
-    "bgra16",
-    "yuv422_yuy2",
-    "yuyv",
-    "uyvy",
-    "yuv422",
-    "nv21",
-    "nv24",
-    "bayer_rggb8",
-    "bayer_bggr8",
-    "bayer_gbrg8",
-    "bayer_grbg8",
-    "bayer_rggb16",
-    "bayer_bggr16",
-    "bayer_gbrg16",
-    "bayer_grbg16",
-    "16UC3",
-    "16UC4",
-];
+/// The encodings accepted, each with its layout, in the order the refusal of another one lists
+/// them: the one table of encodings (a new encoding is a row here, and its conversion in
+/// [`convert`] if it is not a view). `8UC3` and `16UC3` are taken as OpenCV's channel order
+/// (BGR), as cv_bridge does.
+pub const ENCODINGS: [(&str, Layout); 30] = {
+    use PixelFormat::*;
+    [
+        ("rgb8", Layout::View(Rgb8)),
+        ("bgr8", Layout::View(Bgr8)),
+        ("mono8", Layout::View(Mono8)),
+        ("rgba8", Layout::View(Rgba8)),
+        ("bgra8", Layout::View(Bgra8)),
+        ("8UC1", Layout::View(Mono8)),
+        ("8UC3", Layout::View(Bgr8)),
+        ("8UC4", Layout::View(Bgra8)),
+        ("mono16", Layout::Wide(Mono8)),
+        ("16UC1", Layout::Wide(Mono8)),
+        ("rgb16", Layout::Wide(Rgb8)),
+        ("bgr16", Layout::Wide(Bgr8)),
+        ("rgba16", Layout::Wide(Rgba8)),
+        ("bgra16", Layout::Wide(Bgra8)),
+        ("yuv422_yuy2", Layout::Yuv422([0, 1, 2, 3])),
+        ("yuyv", Layout::Yuv422([0, 1, 2, 3])),
+        ("uyvy", Layout::Yuv422([1, 0, 3, 2])),
+        ("yuv422", Layout::Yuv422([1, 0, 3, 2])),
+        ("nv21", Layout::SemiPlanar { v_first: true, subsampled: true }),
+        ("nv24", Layout::SemiPlanar { v_first: false, subsampled: false }),
+        ("bayer_rggb8", Layout::Bayer { red: (0, 0), wide: false }),
+        ("bayer_bggr8", Layout::Bayer { red: (1, 1), wide: false }),
+        ("bayer_gbrg8", Layout::Bayer { red: (0, 1), wide: false }),
+        ("bayer_grbg8", Layout::Bayer { red: (1, 0), wide: false }),
+        ("bayer_rggb16", Layout::Bayer { red: (0, 0), wide: true }),
+        ("bayer_bggr16", Layout::Bayer { red: (1, 1), wide: true }),
+        ("bayer_gbrg16", Layout::Bayer { red: (0, 1), wide: true }),
+        ("bayer_grbg16", Layout::Bayer { red: (1, 0), wide: true }),
+        ("16UC3", Layout::Wide(Bgr8)),
+        ("16UC4", Layout::Wide(Bgra8)),
+    ]
+};
+
+/// The names of [`ENCODINGS`], in order, joined by `", "` (for the refusal's message).
+pub fn encoding_names() -> String {
+    ENCODINGS.iter().map(|(name, _)| *name).collect::<Vec<_>>().join(", ")
+}
 
 impl Layout {
-    /// The layout of a ROS 2 encoding name; `None` for one not accepted. `8UC3` and `16UC3` are
-    /// taken as OpenCV's channel order (BGR), as cv_bridge does.
+    /// The layout of a ROS 2 encoding name (a row of [`ENCODINGS`]); `None` for one not accepted.
     pub fn of(encoding: &str) -> Option<Self> {
-        use PixelFormat::*;
-        Some(match encoding {
-            "rgb8" => Layout::View(Rgb8),
-            "bgr8" | "8UC3" => Layout::View(Bgr8),
-            "mono8" | "8UC1" => Layout::View(Mono8),
-            "rgba8" => Layout::View(Rgba8),
-            "bgra8" | "8UC4" => Layout::View(Bgra8),
-            "mono16" | "16UC1" => Layout::Wide(Mono8),
-            "rgb16" => Layout::Wide(Rgb8),
-            "bgr16" | "16UC3" => Layout::Wide(Bgr8),
-            "rgba16" => Layout::Wide(Rgba8),
-            "bgra16" | "16UC4" => Layout::Wide(Bgra8),
-            "yuv422_yuy2" | "yuyv" => Layout::Yuv422([0, 1, 2, 3]),
-            "uyvy" | "yuv422" => Layout::Yuv422([1, 0, 3, 2]),
-            "nv21" => Layout::SemiPlanar { v_first: true, subsampled: true },
-            "nv24" => Layout::SemiPlanar { v_first: false, subsampled: false },
-            _ => return Self::bayer(encoding),
-        })
-    }
-
-    fn bayer(encoding: &str) -> Option<Self> {
-        let rest = encoding.strip_prefix("bayer_")?;
-        let (pattern, wide) = match (rest.strip_suffix("16"), rest.strip_suffix('8')) {
-            (Some(p), _) => (p, true),
-            (None, Some(p)) => (p, false),
-            _ => return None,
-        };
-        let red = match pattern {
-            "rggb" => (0, 0),
-            "grbg" => (1, 0),
-            "gbrg" => (0, 1),
-            "bggr" => (1, 1),
-            _ => return None,
-        };
-        Some(Layout::Bayer { red, wide })
+        ENCODINGS.iter().find(|(name, _)| *name == encoding).map(|&(_, layout)| layout)
     }
 
     /// The fewest bytes a row of the first plane takes at `width` pixels.
@@ -352,8 +355,8 @@ mod tests {
 
     #[test]
     fn every_listed_encoding_has_a_layout_and_others_none() {
-        for e in ENCODINGS {
-            assert!(Layout::of(e).is_some(), "{e}");
+        for (e, layout) in ENCODINGS {
+            assert_eq!(Layout::of(e), Some(layout), "{e}");
         }
         for e in ["nv12", "bayer_rgbg8", "bayer_rggb", "yuv411", "32FC1", ""] {
             assert_eq!(Layout::of(e), None, "{e}");

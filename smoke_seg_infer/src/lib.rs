@@ -2,6 +2,7 @@
 //! evaluation. No DDS and no libtorch here; each stage is a plain function, testable on its own.
 //!
 //! * [`runtime`]: finds and loads ONNX Runtime 1.31 (`libonnxruntime.so.1.31.1`) at run time.
+//! * [`contract`]: the model contract: I/O names and every `smoke_seg.*` metadata key, checked.
 //! * [`model`]: an exported model (PIDNet or EfficientNet-Lite + FPN; `image` -> `smoke_prob`)
 //!   with its metadata.
 //! * [`camera`]: camera models (intrinsics, distortion, rectification) for bearings.
@@ -15,6 +16,7 @@
 //! * [`sheet`]: contact sheets (tiles with captions) and bitmap text.
 
 pub mod camera;
+pub mod contract;
 pub mod decode;
 pub mod encodings;
 pub mod model;

@@ -8,8 +8,9 @@ use ort::value::TensorRef;
 
 use crate::runtime::{init_runtime, ExecutionProvider, RuntimeError, SessionConfig};
 
-pub const INPUT_NAME: &str = "image";
-pub const OUTPUT_NAME: &str = "smoke_prob";
+pub use crate::contract::{INPUT_NAME, INT8_WEIGHTS_7BIT, INT8_WEIGHTS_FULL, OUTPUT_NAME};
+pub use crate::contract::ModelMeta;
+use crate::contract::MetaError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -22,7 +23,9 @@ pub enum ModelError {
     #[error(
         "{path} is not a smoke_seg model export: {message}. Export one with `smoke_seg_train export --checkpoint C --out M.onnx`"
     )]
-    NotPidNet { path: PathBuf, message: String },
+    NotSmokeModel { path: PathBuf, message: String },
+    #[error("{path}: {source}; export the model again with `smoke_seg_train export` (or set the key with the onnx package)")]
+    Metadata { path: PathBuf, source: MetaError },
     #[error("inference failed on {path}: {message}")]
     Run { path: PathBuf, message: String },
     #[error(
@@ -42,34 +45,18 @@ fn below(v: usize, m: usize) -> usize {
     ((v / m) * m).max(m)
 }
 
-/// Metadata key of an int8 model's weight levels: [`INT8_WEIGHTS_FULL`] (-127..127) or
-/// [`INT8_WEIGHTS_7BIT`] (-63..63, what x86 CPUs without VNNI need).
-pub const META_INT8_WEIGHTS: &str = "smoke_seg.int8_weights";
-pub const INT8_WEIGHTS_FULL: &str = "full";
-pub const INT8_WEIGHTS_7BIT: &str = "7-bit";
 
-/// What the model file says about itself (its `smoke_seg.*` metadata).
+/// A model file and what it says about itself (its `smoke_seg.*` metadata).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelInfo {
     pub path: PathBuf,
-    pub variant: String,
-    pub mean: [f32; 3],
-    pub std: [f32; 3],
-    pub threshold: f32,
-    pub precision: String,
-    pub training_data: String,
-    pub trained: String,
-    /// Input heights and widths must be multiples of this (`smoke_seg.size_multiple`; 8 when
-    /// the file does not say: PIDNet's stride).
-    pub size_multiple: usize,
-    /// An int8 model's weight levels ([`META_INT8_WEIGHTS`]; `None` in older files).
-    pub int8_weights: Option<String>,
+    pub meta: ModelMeta,
 }
 
 impl ModelInfo {
     /// Refuses an input size the model was not made for, naming the nearest valid sizes.
     pub fn check_input_size(&self, height: usize, width: usize) -> Result<(), ModelError> {
-        let m = self.size_multiple.max(1);
+        let m = self.meta.size_multiple.max(1);
         if height.is_multiple_of(m) && width.is_multiple_of(m) {
             return Ok(());
         }
@@ -80,7 +67,7 @@ impl ModelInfo {
     /// can saturate on them (`saturating`: the CPU provider on an x86 CPU without VNNI, see
     /// [`crate::runtime::cpu_int8_saturates`]); `None` otherwise.
     pub fn int8_saturation_warning(&self, saturating: bool) -> Option<String> {
-        let full = self.precision == "int8" && self.int8_weights.as_deref() == Some(INT8_WEIGHTS_FULL);
+        let full = self.meta.precision == "int8" && self.meta.int8_weights.as_deref() == Some(INT8_WEIGHTS_FULL);
         (saturating && full).then(|| {
             format!(
                 "{} has full-range int8 weights and this x86 CPU has no VNNI: ONNX Runtime's int8 kernels \
@@ -94,9 +81,9 @@ impl ModelInfo {
     /// A short name for messages: file name and variant.
     pub fn display_name(&self) -> String {
         let file = self.path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-        match self.variant.strip_prefix("lite") {
+        match self.meta.variant.strip_prefix("lite") {
             Some(n) => format!("{file} (EfficientNet-Lite{n}+FPN)"),
-            None => format!("{file} (PIDNet-{})", self.variant.to_uppercase()),
+            None => format!("{file} (PIDNet-{})", self.meta.variant.to_uppercase()),
         }
     }
 }
@@ -130,11 +117,6 @@ fn with_provider(
     }
 }
 
-fn parse_triplet(s: &str) -> Option<[f32; 3]> {
-    let v: Vec<f32> = s.split(',').map(|x| x.trim().parse().ok()).collect::<Option<_>>()?;
-    v.try_into().ok()
-}
-
 impl SmokeModel {
     /// Opens `path` (loading ONNX Runtime from `ort_path` or the defaults first) and checks
     /// that it is a smoke_seg export (PIDNet or EfficientNet-Lite + FPN): input `image`, output `smoke_prob`, smoke_seg metadata.
@@ -165,7 +147,7 @@ impl SmokeModel {
         commit: impl FnOnce(&mut ort::session::builder::SessionBuilder) -> ort::Result<Session>,
     ) -> Result<Self, ModelError> {
         let load = |message: String| ModelError::Load { path: path.into(), message };
-        let not_pidnet = |message: String| ModelError::NotPidNet { path: path.into(), message };
+        let not_smoke = |message: String| ModelError::NotSmokeModel { path: path.into(), message };
         let mut builder = Session::builder(&runtime.env).map_err(|e| load(e.to_string()))?;
         if config.threads > 0 {
             builder = builder.with_intra_threads(config.threads).map_err(|e| load(e.to_string()))?;
@@ -178,30 +160,14 @@ impl SmokeModel {
         let inputs: Vec<String> = session.inputs().iter().map(|o| o.name().to_string()).collect();
         let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
         if inputs != [INPUT_NAME] || outputs != [OUTPUT_NAME] {
-            return Err(not_pidnet(format!(
+            return Err(not_smoke(format!(
                 "expected input [{INPUT_NAME}] and output [{OUTPUT_NAME}], found inputs {inputs:?} and outputs {outputs:?}"
             )));
         }
         let meta = session.metadata().map_err(|e| load(e.to_string()))?;
-        let get = |k: &str| meta.custom(&format!("smoke_seg.{k}"));
-        let variant = get("variant").ok_or_else(|| not_pidnet("no smoke_seg.variant metadata".into()))?;
-        let mean =
-            get("mean").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.mean".into()))?;
-        let std =
-            get("std").as_deref().and_then(parse_triplet).ok_or_else(|| not_pidnet("bad smoke_seg.std".into()))?;
-        let threshold = get("threshold").and_then(|t| t.parse().ok()).unwrap_or(0.5);
-        let info = ModelInfo {
-            path: path.into(),
-            variant,
-            mean,
-            std,
-            threshold,
-            precision: get("precision").unwrap_or_else(|| "fp32".into()),
-            training_data: get("training_data").unwrap_or_default(),
-            trained: get("trained").unwrap_or_default(),
-            size_multiple: get("size_multiple").and_then(|m| m.parse().ok()).filter(|&m| m > 0).unwrap_or(8),
-            int8_weights: meta.custom(META_INT8_WEIGHTS),
-        };
+        let parsed = ModelMeta::parse(|k| meta.custom(k))
+            .map_err(|source| ModelError::Metadata { path: path.into(), source })?;
+        let info = ModelInfo { path: path.into(), meta: parsed };
         drop(meta);
         Ok(SmokeModel { session, info, provider: config.provider })
     }
@@ -224,20 +190,26 @@ impl SmokeModel {
 
 #[cfg(test)]
 mod tests {
+    fn model_info(precision: &str, weights: Option<&str>) -> super::ModelInfo {
+        super::ModelInfo {
+            path: "m.onnx".into(),
+            meta: super::ModelMeta {
+                variant: "lite0".into(),
+                mean: [0.0; 3],
+                std: [1.0; 3],
+                threshold: 0.5,
+                precision: precision.into(),
+                training_data: String::new(),
+                trained: String::new(),
+                size_multiple: 32,
+                int8_weights: weights.map(str::to_string),
+            },
+        }
+    }
+
     #[test]
     fn an_input_size_off_the_models_multiple_is_refused_with_the_nearest_valid_ones() {
-        let info = super::ModelInfo {
-            path: "m.onnx".into(),
-            variant: "lite0".into(),
-            mean: [0.0; 3],
-            std: [1.0; 3],
-            threshold: 0.5,
-            precision: "fp32".into(),
-            training_data: String::new(),
-            trained: String::new(),
-            size_multiple: 32,
-            int8_weights: None,
-        };
+        let info = model_info("fp32", None);
         assert!(info.check_input_size(576, 1024).is_ok());
         let e = info.check_input_size(584, 1024).expect_err("584 is not a multiple of 32").to_string();
         assert!(
@@ -250,18 +222,7 @@ mod tests {
 
     #[test]
     fn only_a_full_range_int8_model_on_saturating_kernels_is_warned_about() {
-        let info = |precision: &str, weights: Option<&str>| super::ModelInfo {
-            path: "m.onnx".into(),
-            variant: "lite0".into(),
-            mean: [0.0; 3],
-            std: [1.0; 3],
-            threshold: 0.5,
-            precision: precision.into(),
-            training_data: String::new(),
-            trained: String::new(),
-            size_multiple: 32,
-            int8_weights: weights.map(str::to_string),
-        };
+        let info = model_info;
         let full = info("int8", Some(super::INT8_WEIGHTS_FULL));
         let w = full.int8_saturation_warning(true).expect("full-range int8 on saturating kernels");
         assert!(w.contains("m.onnx") && w.contains("--reduce-range"), "{w}");

@@ -9,7 +9,8 @@
 
 use ndarray::Array4;
 
-use crate::decode::{PixelFormat, Pixels};
+use crate::decode::Pixels;
+use crate::encodings::PixelFormat;
 
 /// The ImageNet mean and standard deviation (RGB, of pixel / 255): the one normalisation every
 /// smoke_seg network is trained with, written into each exported model's metadata.
@@ -181,7 +182,7 @@ mod tests {
     use std::borrow::Cow;
 
     use super::*;
-    use crate::decode::PixelFormat;
+    use crate::encodings::PixelFormat;
 
     #[test]
     fn identity_size_normalises_each_channel_and_swaps_bgr() {

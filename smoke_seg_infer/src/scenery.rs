@@ -302,7 +302,7 @@ impl ViewMonitor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::decode::PixelFormat;
+    use crate::encodings::PixelFormat;
 
     const GEOM: FrameGeometry = FrameGeometry { frame: (1920, 1080), model: (1024, 576) };
 

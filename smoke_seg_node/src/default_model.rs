@@ -73,7 +73,7 @@ mod tests {
             let m = open_model(None, (model, precision), None, &SessionConfig::default())
                 .unwrap_or_else(|e| panic!("{model:?} {precision:?}: {e}"));
             assert_eq!(
-                (m.info.variant.as_str(), m.info.precision.as_str()),
+                (m.info.meta.variant.as_str(), m.info.meta.precision.as_str()),
                 (variant, build),
                 "{model:?} {precision:?}"
             );

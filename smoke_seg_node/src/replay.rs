@@ -333,7 +333,7 @@ impl Replayer<'_> {
         if shift > 0 {
             header.stamp = smoke_seg_msgs::builtin_interfaces::Time::from_nanos(header.stamp.as_nanos() + shift as i64);
         }
-        let (mean, std) = (self.model.info.mean, self.model.info.std);
+        let (mean, std) = (self.model.info.meta.mean, self.model.info.meta.std);
         let tensor = preprocess(&pixels, self.cfg.startup.input_height, self.cfg.startup.input_width, mean, std);
         let prob = match self.model.run(tensor.view()) {
             Ok(p) => p,
@@ -542,7 +542,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         &SessionConfig { threads: cfg.startup.threads, spinning: false, ..Default::default() },
     )?;
     model.info.check_input_size(cfg.startup.input_height, cfg.startup.input_width)?;
-    let threshold = cfg.tunables.threshold_with(model.info.threshold);
+    let threshold = cfg.tunables.threshold_with(model.info.meta.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -559,7 +559,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
         .collect();
     let total_frames: u64 = image_topics.iter().map(|t| inventory.topics.get(t).map_or(0, |(_, n)| *n)).sum::<u64>()
         * opts.loops.max(1) as u64;
-    let frames = FrameProcessor::new(cfg, model.info.threshold, model.info.display_name(), image_topics.len());
+    let frames = FrameProcessor::new(cfg, model.info.meta.threshold, model.info.display_name(), image_topics.len());
     let pose_topics = choose_pose_topics(cfg, &types, &mut summary);
     let image_topics_len = image_topics.len();
     let topics = OutputTopics::of_inputs(cfg, &image_topics)?;

@@ -620,7 +620,7 @@ impl Pipeline {
     ) -> Result<Self> {
         let tunables = live.current();
         let model_name = model.info.display_name();
-        let model_threshold = model.info.threshold;
+        let model_threshold = model.info.meta.threshold;
         tracing::info!(model = %model_name, threshold = %tunables.threshold_with(model_threshold), "model loaded");
         let (outputs, label_info) = open_outputs(node, cfg, diagnostics)?;
         let inputs = open_inputs(node, cfg)?;
@@ -629,9 +629,9 @@ impl Pipeline {
         let stats = Stats::new(cfg.startup.health(), &topics);
         stats.pose.lock().unwrap_or_else(|e| e.into_inner()).enabled = !pose_inputs.is_empty();
         let shared = Arc::new(Shared {
-            mean: model.info.mean,
+            mean: model.info.meta.mean,
             model_threshold,
-            std: model.info.std,
+            std: model.info.meta.std,
             cfg: cfg.clone(),
             stats,
             stop: AtomicBool::new(false),
@@ -645,7 +645,7 @@ impl Pipeline {
             poses: std::sync::Mutex::new(PoseBuffer::default()),
             tf: std::sync::Mutex::new(TfBuffer::new(TF_KEEP_S)),
         });
-        announce_threshold(cfg, node, model.info.threshold);
+        announce_threshold(cfg, node, model.info.meta.threshold);
         let frames = FrameProcessor::with_tunables(&tunables, model_threshold, model_name, inputs.len());
         let threads = spawn_pipeline(&shared, inputs, pose_inputs, model, context.clone(), outputs, frames)?;
         Ok(Pipeline { shared, threads, label_info })

@@ -13,7 +13,7 @@ use crate::net::Arch;
 use crate::pidnet::{PidNet, PidNetOutput, Variant};
 
 /// Metadata key holding the architecture (`s`, `m`, `l`: PIDNet; `lite0`..`lite2`: EfficientNet-Lite + FPN).
-pub const META_VARIANT: &str = "smoke_seg.variant";
+pub const META_VARIANT: &str = smoke_seg_infer::contract::key::VARIANT;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {

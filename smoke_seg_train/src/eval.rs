@@ -158,7 +158,7 @@ impl Predictor {
             eprintln!("warning: {w}");
         }
         model.info.check_input_size(cfg.size.0, cfg.size.1)?;
-        let threshold = threshold.unwrap_or(model.info.threshold);
+        let threshold = threshold.unwrap_or(model.info.meta.threshold);
         Ok(Predictor {
             model,
             size: cfg.size,
@@ -180,7 +180,7 @@ impl Predictor {
     /// `(mask 0/1 at the image's size, its regions)`.
     pub fn predict_regions(&mut self, px: &Pixels<'_>) -> Result<(Vec<u8>, Vec<smoke_seg_infer::postprocess::Region>)> {
         let (h, w) = self.size;
-        let input = preprocess(px, h, w, self.model.info.mean, self.model.info.std);
+        let input = preprocess(px, h, w, self.model.info.meta.mean, self.model.info.meta.std);
         let prob = self.model.run(input.view())?;
         let plane = prob.index_axis(ndarray::Axis(0), 0);
         let plane = plane.index_axis(ndarray::Axis(0), 0);

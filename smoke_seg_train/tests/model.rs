@@ -254,8 +254,8 @@ fn onnx_runtime_matches_tch_for_s_m_l_at_two_sizes() {
         write_model(&export_pidnet(&net, &ExportOptions::default()).expect("export"), &path).expect("write");
         let mut model =
             smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("ONNX Runtime loads the export");
-        assert_eq!(model.info.variant, variant.to_string());
-        assert_eq!(model.info.mean, [0.485, 0.456, 0.406]);
+        assert_eq!(model.info.meta.variant, variant.to_string());
+        assert_eq!(model.info.meta.mean, [0.485, 0.456, 0.406]);
         for (h, w) in [(256, 320), (480, 640)] {
             let x = Tensor::randn([1, 3, h, w], (Kind::Float, Device::Cpu));
             let ours = net.smoke_prob(&x);
@@ -297,7 +297,7 @@ fn fp16_export_is_valid_and_close() {
     let out = smoke_seg_tests::run_python("onnx_check.py", &[f16_path.as_os_str()]).expect("onnx full check");
     assert!(out.starts_with("ok "), "{out}");
     let mut model = smoke_seg_infer::SmokeModel::load(&f16_path, None, &Default::default()).expect("load fp16");
-    assert_eq!(model.info.precision, "fp16");
+    assert_eq!(model.info.meta.precision, "fp16");
     let x = Tensor::randn([1, 3, 128, 160], (Kind::Float, Device::Cpu));
     let theirs = model.run(to_array(&x).view()).expect("run fp16");
     let ours = to_array(&net.smoke_prob(&x));
@@ -307,9 +307,9 @@ fn fp16_export_is_valid_and_close() {
 }
 
 #[test]
-fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
+fn onnx_files_that_are_not_smoke_seg_exports_are_refused_by_name() {
     let _rng = seeded(0);
-    let dir = scratch("not_pidnet");
+    let dir = scratch("not_smoke_seg");
     let missing = dir.join("absent.onnx");
     let msg =
         smoke_seg_infer::SmokeModel::load(&missing, None, &Default::default()).err().expect("missing").to_string();
@@ -320,11 +320,26 @@ fn onnx_files_that_are_not_pidnet_exports_are_refused_by_name() {
     let path = dir.join("relu.onnx");
     write_model(&smoke_seg_train::onnx::export::fragment_model(g, 3, &y), &path).expect("write");
     let msg =
-        smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not pidnet").to_string();
+        smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not a smoke_seg export").to_string();
     assert!(
         msg.contains("relu.onnx") && msg.contains("not a smoke_seg model export") && msg.contains("image"),
         "{msg}"
     );
+    // the shipped model with a malformed or a missing key: refused, the key named
+    use onnx_protobuf::Message;
+    let shipped = smoke_seg_tests::repo_root().join("models/lite0_fpn_smoke.onnx");
+    let bytes = std::fs::read(&shipped).expect("the shipped model");
+    for (key, value) in [("smoke_seg.threshold", Some("high")), ("smoke_seg.size_multiple", None)] {
+        let mut m = onnx_protobuf::ModelProto::parse_from_bytes(&bytes).expect("onnx");
+        match value {
+            Some(v) => smoke_seg_train::onnx::quantize::set_metadata(&mut m, key, v),
+            None => m.metadata_props.retain(|p| p.key != key),
+        }
+        let path = dir.join("bad_meta.onnx");
+        write_model(&m, &path).expect("write");
+        let msg = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect(key).to_string();
+        assert!(msg.contains("bad_meta.onnx") && msg.contains(key), "{msg}");
+    }
     // not ONNX at all
     let junk = dir.join("junk.onnx");
     std::fs::write(&junk, b"this is not a protobuf").expect("write");
@@ -444,7 +459,7 @@ fn lite_segmenter_export_matches_tch_and_loads_the_imagenet_encoder() {
     write_model(&smoke_seg_train::onnx::export_net(&net, &ExportOptions::default()).expect("export"), &path)
         .expect("write");
     let mut model = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).expect("the node's loader");
-    assert_eq!(model.info.variant, "lite0");
+    assert_eq!(model.info.meta.variant, "lite0");
     for (h, w) in [(224, 288), (480, 640)] {
         let x = Tensor::randn([1, 3, h, w], (Kind::Float, Device::Cpu));
         let ours = to_array(&net.smoke_prob(&x));
@@ -556,9 +571,9 @@ fn int8_export_puts_qdq_pairs_around_every_convolution_and_stays_close_to_fp32()
     // ONNX Runtime runs it, and on an image it was not calibrated on it stays near fp32.
     let mut a = smoke_seg_infer::SmokeModel::load(&f32_path, None, &Default::default()).expect("fp32 loads");
     let mut b = smoke_seg_infer::SmokeModel::load(&i8_path, None, &Default::default()).expect("int8 loads");
-    assert_eq!((a.info.precision.as_str(), b.info.precision.as_str()), ("fp32", "int8"));
+    assert_eq!((a.info.meta.precision.as_str(), b.info.meta.precision.as_str()), ("fp32", "int8"));
     // Full-range weights, said so in the metadata; warned about only where the kernels saturate.
-    assert_eq!(b.info.int8_weights.as_deref(), Some(smoke_seg_infer::model::INT8_WEIGHTS_FULL));
+    assert_eq!(b.info.meta.int8_weights.as_deref(), Some(smoke_seg_infer::model::INT8_WEIGHTS_FULL));
     assert_eq!(b.int8_warning().is_some(), smoke_seg_infer::runtime::cpu_int8_saturates());
     assert_eq!(a.int8_warning(), None, "fp32");
     let (pa, pb) = (a.run(images[3].view()).expect("fp32 run"), b.run(images[3].view()).expect("int8 run"));

@@ -11,6 +11,7 @@ pub use self::bench::{bench, bench_train, BenchArgs, BenchTrainArgs};
 pub use self::eval::{eval, EvalArgs};
 pub use self::teach::{teach, teacher_report, TeachArgs, TeacherReportArgs};
 
+use smoke_seg_infer::contract::key;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -52,8 +53,8 @@ pub fn init(
     }
     let mut meta = BTreeMap::new();
     meta.insert(META_VARIANT.to_string(), variant.to_string());
-    meta.insert("smoke_seg.training_data".to_string(), "untrained (random initialisation)".to_string());
-    meta.insert("smoke_seg.seed".to_string(), seed.to_string());
+    meta.insert(key::TRAINING_DATA.to_string(), "untrained (random initialisation)".to_string());
+    meta.insert(key::SEED.to_string(), seed.to_string());
     checkpoint::save(&vs, &meta, out)?;
     println!("wrote {} (PIDNet-{}, {} parameters)", out.display(), variant, checkpoint::count_parameters(&vs));
     Ok(())
@@ -119,7 +120,7 @@ pub fn quantize_file(model: &Path, out: &Path, cal: &Calibration) -> Result<()> 
     let bytes = std::fs::read(model).with_context(|| format!("reading {}", model.display()))?;
     let fp32 = onnx_protobuf::ModelProto::parse_from_bytes(&bytes)
         .with_context(|| format!("{} is not an ONNX model", model.display()))?;
-    let precision = fp32.metadata_props.iter().find(|p| p.key == "smoke_seg.precision").map(|p| p.value.as_str());
+    let precision = fp32.metadata_props.iter().find(|p| p.key == key::PRECISION).map(|p| p.value.as_str());
     if precision.is_some_and(|p| p != "fp32") {
         bail!(
             "{} is a {} model: quantize an fp32 export (`smoke_seg_train export --precision fp32`)",
@@ -146,9 +147,9 @@ pub fn export(
     let (_vs, net, ckpt) = load_network(checkpoint, arch, allow_partial)?;
     let graph_precision = if precision == ExportPrecision::Fp16 { Precision::F16 } else { Precision::F32 };
     let mut opts = ExportOptions { precision: graph_precision, ..Default::default() };
-    for key in ["smoke_seg.training_data", "smoke_seg.trained", "smoke_seg.threshold"] {
-        if let Some(v) = ckpt.metadata.get(key) {
-            opts.metadata.insert(key.to_string(), v.clone());
+    for k in [key::TRAINING_DATA, key::TRAINED, key::THRESHOLD] {
+        if let Some(v) = ckpt.metadata.get(k) {
+            opts.metadata.insert(k.to_string(), v.clone());
         }
     }
     if let Some(t) = threshold {
@@ -156,7 +157,7 @@ pub fn export(
             bail!("--threshold {t} is outside 0..1");
         }
         opts.threshold = t;
-        opts.metadata.insert("smoke_seg.threshold".into(), t.to_string());
+        opts.metadata.insert(key::THRESHOLD.into(), t.to_string());
     }
     let mut model = export_net(&net, &opts).context("building the ONNX graph")?;
     let what = match (precision, calibration) {
@@ -204,7 +205,7 @@ pub fn quantize_int8(
         plan.kept_fp32.len(),
         cal.fp32_tail
     );
-    quantize::set_metadata(&mut q, "smoke_seg.calibration", &note);
+    quantize::set_metadata(&mut q, key::CALIBRATION, &note);
     let summary = format!(
         "int8: {} convolutions, {} activations calibrated on {} images, {} kept fp32",
         plan.convs.len(),

@@ -17,8 +17,8 @@ use crate::graph::{Graph, OnnxError, OnnxResult, Precision};
 use crate::net::{Arch, OnnxNet};
 use crate::pidnet::PidNet;
 
-pub const INPUT_NAME: &str = "image";
-pub const OUTPUT_NAME: &str = "smoke_prob";
+pub use smoke_seg_infer::contract::{INPUT_NAME, OUTPUT_NAME};
+use smoke_seg_infer::contract::{format_triplet, key, FORMAT_VERSION};
 pub const OPSET: i64 = 17;
 /// ONNX IR version matching opset 17.
 pub const IR_VERSION: i64 = 8;
@@ -66,38 +66,34 @@ pub fn value_info(name: &str, dims: Vec<Dimension>) -> ValueInfoProto {
 
 /// The metadata properties every export carries (keys prefixed `smoke_seg.`).
 pub fn default_metadata(net: &impl OnnxNet, opts: &ExportOptions) -> BTreeMap<String, String> {
-    let join = |v: &[f32]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
-    let mut m = BTreeMap::new();
-    m.insert("smoke_seg.format".into(), "1".into());
-    m.insert("smoke_seg.variant".into(), net.arch().to_string());
-    m.insert(
-        "smoke_seg.input".into(),
-        format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of 8"),
-    );
-    m.insert("smoke_seg.mean".into(), join(&MEAN));
-    m.insert("smoke_seg.std".into(), join(&STD));
-    m.insert(
-        "smoke_seg.output".into(),
-        format!("{OUTPUT_NAME}: float32 N x 1 x H x W, sigmoid of the main logit, bilinear to the input size"),
-    );
-    m.insert("smoke_seg.threshold".into(), opts.threshold.to_string());
     // EfficientNet's pads equal TensorFlow's "same" ones exactly when 32 divides H and W.
     let multiple = match net.arch() {
-        Arch::Pid(_) => "8",
-        Arch::Lite(_) => "32",
+        Arch::Pid(_) => 8,
+        Arch::Lite(_) => 32,
     };
-    m.insert("smoke_seg.size_multiple".into(), multiple.into());
-    m.insert(
-        "smoke_seg.precision".into(),
-        match opts.precision {
-            Precision::F32 => "fp32",
-            Precision::F16 => "fp16",
-        }
-        .into(),
-    );
-    m.insert("smoke_seg.training_data".into(), "untrained".into());
-    m.insert("smoke_seg.trained".into(), "never".into());
-    m
+    let precision = match opts.precision {
+        Precision::F32 => "fp32",
+        Precision::F16 => "fp16",
+    };
+    [
+        (key::FORMAT, FORMAT_VERSION.to_string()),
+        (key::VARIANT, net.arch().to_string()),
+        (key::INPUT, format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of {multiple}")),
+        (key::MEAN, format_triplet(&MEAN)),
+        (key::STD, format_triplet(&STD)),
+        (
+            key::OUTPUT,
+            format!("{OUTPUT_NAME}: float32 N x 1 x H x W, sigmoid of the main logit, bilinear to the input size"),
+        ),
+        (key::THRESHOLD, opts.threshold.to_string()),
+        (key::SIZE_MULTIPLE, multiple.to_string()),
+        (key::PRECISION, precision.to_string()),
+        (key::TRAINING_DATA, "untrained".to_string()),
+        (key::TRAINED, "never".to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// [`export_net`] for a PIDNet.

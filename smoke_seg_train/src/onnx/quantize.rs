@@ -20,6 +20,7 @@
 //!   Lite0 at 576x1024 here) but the layout change and quantization after it cost more than the
 //!   difference.
 
+use smoke_seg_infer::contract::key;
 use std::collections::{HashMap, HashSet};
 
 use onnx_protobuf::tensor_proto::DataType;
@@ -231,11 +232,11 @@ pub enum WeightLevels {
 }
 
 impl WeightLevels {
-    /// What the int8 model's [`smoke_seg_infer::model::META_INT8_WEIGHTS`] says of them.
+    /// What the int8 model's [`key::INT8_WEIGHTS`] says of them.
     pub fn metadata_value(self) -> &'static str {
         match self {
-            WeightLevels::Full => smoke_seg_infer::model::INT8_WEIGHTS_FULL,
-            WeightLevels::Reduced => smoke_seg_infer::model::INT8_WEIGHTS_7BIT,
+            WeightLevels::Full => smoke_seg_infer::contract::INT8_WEIGHTS_FULL,
+            WeightLevels::Reduced => smoke_seg_infer::contract::INT8_WEIGHTS_7BIT,
         }
     }
 
@@ -385,8 +386,8 @@ pub fn quantize(
     graph.initializer.extend(rw.initializers);
     let mut out = model.clone();
     out.graph = protobuf::MessageField::some(graph);
-    set_metadata(&mut out, "smoke_seg.precision", "int8");
-    set_metadata(&mut out, smoke_seg_infer::model::META_INT8_WEIGHTS, levels.metadata_value());
+    set_metadata(&mut out, key::PRECISION, "int8");
+    set_metadata(&mut out, key::INT8_WEIGHTS, levels.metadata_value());
     Ok(out)
 }
 

@@ -28,6 +28,7 @@ mod rows;
 mod run_data;
 pub mod samples;
 
+use smoke_seg_infer::contract::key;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
@@ -690,9 +691,9 @@ impl Trainer {
                 self.cfg.images.display()
             ),
         };
-        m.insert("smoke_seg.training_data".into(), what);
-        m.insert("smoke_seg.trained".into(), format!("{epoch} epochs, seed {}", self.cfg.seed));
-        m.insert("smoke_seg.epoch".into(), epoch.to_string());
+        m.insert(key::TRAINING_DATA.into(), what);
+        m.insert(key::TRAINED.into(), format!("{epoch} epochs, seed {}", self.cfg.seed));
+        m.insert(key::EPOCH.into(), epoch.to_string());
         m
     }
 
@@ -871,9 +872,9 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
         let net = Net::new(&vs.root(), t.cfg.variant, true);
         ck.load_into(&vs, false)?;
         let mut opts = crate::onnx::ExportOptions::default();
-        for key in ["smoke_seg.training_data", "smoke_seg.trained"] {
-            if let Some(v) = ck.metadata.get(key) {
-                opts.metadata.insert(key.to_string(), v.clone());
+        for k in [key::TRAINING_DATA, key::TRAINED] {
+            if let Some(v) = ck.metadata.get(k) {
+                opts.metadata.insert(k.to_string(), v.clone());
             }
         }
         let model = crate::onnx::export_net(&net, &opts).context("building the ONNX graph")?;
