@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Issue 28, item 2: the other suspects for the missed white plumes, one setting changed from the
-# recipe of scripts/issue28_common.sh (Lite0 + FPN, outside weight 1.0, split seed 0) per arm:
+# recipe of scripts/ablation_common.sh (Lite0 + FPN, outside weight 1.0, split seed 0) per arm:
 #   pairwise_off   --pairwise-weight 0      (the colour-affinity term off)
 #   pairwise_t05   --pairwise-threshold 0.5 (only pairs more alike than BoxInst's 0.3 tie labels)
 #   negatives_0    --negative-share 0       (no smokeless frames)
@@ -13,7 +13,7 @@
 # `nohup nice -n 19 bash scripts/ablate_boxsup.sh &` (about 35 min an arm here when nothing else
 # runs; `whole` longer: a whole frame holds 2.3 times the pixels of a crop).
 SEEDS=${SEEDS:-0 1}
-source "$(dirname "${BASH_SOURCE[0]}")/issue28_common.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/ablation_common.sh"
 RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_boxsup}
 ARMS=${ARMS:-pairwise_off pairwise_t05 negatives_0 negatives_05 whole}
 mkdir -p "$RUNS"

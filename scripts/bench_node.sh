@@ -10,14 +10,18 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 bag=../shared/bags/figlib_rm_compressed
 [ -d "$bag" ] || { echo "bench_node: $bag is absent (see README, Data)"; exit 1; }
-cargo build --release -p smoke_seg_node
-cargo build --release -p smoke_seg_infer --example infer_bench
+cargo build --release --workspace --bins --examples
 mkdir -p out/bench
 # the node's default model (the embedded fp32 one; MODEL=models/lite0_fpn_smoke.int8.onnx for int8)
 model=${MODEL:-models/lite0_fpn_smoke.onnx}
 py=.cache/venv/bin/python
+# the model's own size rule (smoke_seg.size_multiple): the full-frame leg is 1080x1920 rounded
+# up to it (1088x1920 for Lite0's 32), a size the node accepts
+multiple=$("$py" -c 'import onnx, sys; m = onnx.load(sys.argv[1], load_external_data=False)
+print(next(p.value for p in m.metadata_props if p.key == "smoke_seg.size_multiple"))' "$model")
+up() { echo $(( ($1 + multiple - 1) / multiple * multiple )); }
 results=()
-for size in 576x1024 1080x1920; do
+for size in "$(up 576)x$(up 1024)" "$(up 1080)x$(up 1920)"; do
   h=${size%x*}; w=${size#*x}
   alone=$(./target/release/examples/infer_bench "$model" "$h" "$w" 20 2)
   # send a little faster than the model alone can go, so the node never waits for input

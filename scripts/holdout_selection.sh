@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Issue 28, item 1: how much choosing the best epoch on the validation views flatters the
-# figure. The recipe of scripts/issue28_common.sh (outside weight 1.0) with 3 of split seed 0's
+# figure. The recipe of scripts/ablation_common.sh (outside weight 1.0) with 3 of split seed 0's
 # 14 validation views held back from selection (`--holdout-views 3`); then the exported best
 # epoch scored once on the 11 selection views and once on the 3 held-out ones (`eval --split
 # ... [--holdout]`). Resumable: run it again. Run folder: $RUNS (default
 # $HOME/smoke_seg_runs/issue28_holdout), outside the work tree; in the background:
 # `nohup nice -n 19 bash scripts/holdout_selection.sh &`.
-source "$(dirname "${BASH_SOURCE[0]}")/issue28_common.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/ablation_common.sh"
 RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_holdout}
 mkdir -p "$RUNS"
 for seed in $SEEDS; do

@@ -3,7 +3,7 @@
 # best teacher measured (docs/teachers.md: the Lite0 + FPN box-supervised network with `teach
 # --tta --colour 1`, 0.511 mIoU on the validation views), for hours in the background.
 #
-#   1. the teacher: the recipe of scripts/issue28_common.sh (Lite0 + FPN, outside weight 1.0,
+#   1. the teacher: the recipe of scripts/ablation_common.sh (Lite0 + FPN, outside weight 1.0,
 #      seed 1, split seed 0), the checkpoint the teacher figure was measured on; kept when its
 #      run folder is there (scripts/ablate_outside_weight.sh with SEEDS=1 writes the same one);
 #   2. its masks for every image (`teach --tta --colour 1 --window 320`, resumable) and their
@@ -21,7 +21,7 @@
 # --checkpoint-minutes`): run it again. Run folder: $RUNS (default
 # $HOME/smoke_seg_runs/issue28_pidnet), outside the work tree; in the background:
 # `nohup nice -n 19 bash scripts/pidnet_student.sh &`.
-source "$(dirname "${BASH_SOURCE[0]}")/issue28_common.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/ablation_common.sh"
 RUNS=${RUNS:-$HOME/smoke_seg_runs/issue28_pidnet}
 TEACHER_RUN=${TEACHER_RUN:-$HOME/smoke_seg_runs/issue28_outside/outside_1.0_seed1}
 STUDENT_EPOCHS=${STUDENT_EPOCHS:-26}

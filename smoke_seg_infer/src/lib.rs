@@ -8,6 +8,7 @@
 //! * [`camera`]: camera models (intrinsics, distortion, rectification) for bearings.
 //! * [`decode`]: camera messages (Image, CompressedImage) to pixels, bad input by kind.
 //! * [`encodings`]: raw image encodings (YUV, Bayer, 16-bit) converted as OpenCV does.
+//! * [`files`]: atomic writes, image files, FIgLib frame names (shared by every crate above).
 //! * [`preprocess`]: pixels to the normalised model input.
 //! * [`postprocess`]: probabilities to mask, regions and plume base.
 //! * [`scenery`]: where a camera's detections habitually are, and when its view moved.
@@ -19,6 +20,7 @@ pub mod camera;
 pub mod contract;
 pub mod decode;
 pub mod encodings;
+pub mod files;
 pub mod model;
 pub mod overlay;
 pub mod postprocess;

@@ -114,6 +114,53 @@ struct Acc {
     base_n: u64,
 }
 
+impl Acc {
+    /// An empty region whose first pixel is (x, y).
+    fn at(x: u32, y: u32) -> Self {
+        Acc { n: 0, sx: 0, sy: 0, sq: 0, peak: 0, x0: x, y0: y, x1: x, y1: y, base_y: y, base_sx: 0, base_n: 0 }
+    }
+
+    /// Adds pixel (x, y) of probability `q` (pixels come in row order).
+    fn add(&mut self, x: u32, y: u32, q: u8) {
+        self.n += 1;
+        self.sx += u64::from(x);
+        self.sy += u64::from(y);
+        self.sq += u64::from(q);
+        self.peak = self.peak.max(q);
+        self.x0 = self.x0.min(x);
+        self.x1 = self.x1.max(x);
+        self.y0 = self.y0.min(y);
+        self.y1 = self.y1.max(y);
+        // rows are visited top to bottom: a later row is lower
+        if y > self.base_y {
+            self.base_y = y;
+            self.base_sx = 0;
+            self.base_n = 0;
+        }
+        if y == self.base_y {
+            self.base_sx += u64::from(x);
+            self.base_n += 1;
+        }
+    }
+
+    /// The region, in an image of `total` pixels.
+    fn region(self, total: f32) -> Region {
+        let n = self.n as f32;
+        Region {
+            x0: self.x0,
+            y0: self.y0,
+            x1: self.x1 + 1,
+            y1: self.y1 + 1,
+            area_pixels: self.n as u32,
+            area_fraction: n / total,
+            centroid: (self.sx as f32 / n, self.sy as f32 / n),
+            base: (self.base_sx as f32 / self.base_n.max(1) as f32, self.base_y as f32),
+            score: self.sq as f32 / (255.0 * n),
+            peak: f32::from(self.peak) / 255.0,
+        }
+    }
+}
+
 /// Connected regions (8-connectivity) of `mask` of at least `min_area_fraction` of the image,
 /// largest first. `q` holds each pixel's probability * 255.
 pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min_area_fraction: f32) -> Vec<Region> {
@@ -154,57 +201,14 @@ pub fn regions_from_mask(mask: &[u8], q: &[u8], width: usize, height: usize, min
             accs.resize(l + 1, None);
         }
         let (x, y) = ((i % width) as u32, (i / width) as u32);
-        let a = accs[l].get_or_insert(Acc {
-            n: 0,
-            sx: 0,
-            sy: 0,
-            sq: 0,
-            peak: 0,
-            x0: x,
-            y0: y,
-            x1: x,
-            y1: y,
-            base_y: y,
-            base_sx: 0,
-            base_n: 0,
-        });
-        a.n += 1;
-        a.sx += u64::from(x);
-        a.sy += u64::from(y);
-        a.sq += u64::from(q[i]);
-        a.peak = a.peak.max(q[i]);
-        a.x0 = a.x0.min(x);
-        a.x1 = a.x1.max(x);
-        a.y0 = a.y0.min(y);
-        a.y1 = a.y1.max(y);
-        // rows are visited top to bottom: a later row is lower
-        if y > a.base_y {
-            a.base_y = y;
-            a.base_sx = 0;
-            a.base_n = 0;
-        }
-        if y == a.base_y {
-            a.base_sx += u64::from(x);
-            a.base_n += 1;
-        }
+        accs[l].get_or_insert(Acc::at(x, y)).add(x, y, q[i]);
     }
     let total = (width * height) as f32;
     let mut regions: Vec<Region> = accs
         .into_iter()
         .flatten()
         .filter(|a| a.n as f32 >= min_area_fraction * total && a.n > 0)
-        .map(|a| Region {
-            x0: a.x0,
-            y0: a.y0,
-            x1: a.x1 + 1,
-            y1: a.y1 + 1,
-            area_pixels: a.n as u32,
-            area_fraction: a.n as f32 / total,
-            centroid: (a.sx as f32 / a.n as f32, a.sy as f32 / a.n as f32),
-            base: (a.base_sx as f32 / a.base_n.max(1) as f32, a.base_y as f32),
-            score: a.sq as f32 / (255.0 * a.n as f32),
-            peak: f32::from(a.peak) / 255.0,
-        })
+        .map(|a| a.region(total))
         .collect();
     regions.sort_by_key(|r| std::cmp::Reverse(r.area_pixels));
     regions

@@ -429,9 +429,8 @@ impl BagWriter {
             }
         });
         let text = serde_yaml::to_string(&meta).map_err(|e| self.werr(e.to_string()))?;
-        let tmp = self.dir.join("metadata.yaml.tmp");
-        std::fs::write(&tmp, text).map_err(|e| self.werr(e.to_string()))?;
-        std::fs::rename(&tmp, self.dir.join("metadata.yaml")).map_err(|e| self.werr(e.to_string()))?;
+        smoke_seg_infer::files::write_bytes_atomic(&self.dir.join("metadata.yaml"), text)
+            .map_err(|e| self.werr(e.to_string()))?;
         Ok(self.topics.into_iter().map(|(k, t)| (k, t.count)).collect())
     }
 }

@@ -95,43 +95,12 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
         &format!("smoke_seg_play_{}", std::process::id()),
         ros2_client::NodeOptions::new().enable_rosout(false),
     )?;
-    let qos = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::Wait(Duration::from_millis(200)))
-        .history(History::KeepLast { depth: 10 });
-    let mut pubs = std::collections::BTreeMap::new();
-    for (topic, ty) in &types {
-        if !opts.topics.is_empty() && !opts.topics.contains(topic) {
-            continue;
-        }
-        let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
-        let ty = ty.as_str();
-        let p = if Image::has_type_name(ty) {
-            AnyPublisher::Image(publisher_of::<Image>(&mut ros.node, &name, &qos)?)
-        } else if CompressedImage::has_type_name(ty) {
-            AnyPublisher::Compressed(publisher_of::<CompressedImage>(&mut ros.node, &name, &qos)?)
-        } else if CameraInfo::has_type_name(ty) {
-            AnyPublisher::Info(publisher_of::<CameraInfo>(&mut ros.node, &name, &qos)?)
-        } else {
-            eprintln!("play: skipping topic {topic} of unsupported type {ty}");
-            continue;
-        };
-        pubs.insert(topic.clone(), p);
-    }
+    let pubs = publishers(&mut ros.node, &types, &opts.topics)?;
     if pubs.is_empty() {
         bail!("{} has no Image, CompressedImage or CameraInfo topic to play", opts.input.display());
     }
     let clock = opts.clock_hz.map(|hz| ClockOut::open(&mut ros.node, hz)).transpose()?;
-    let deadline = Instant::now() + opts.wait_for_subscribers;
-    while Instant::now() < deadline {
-        let all = pubs.iter().all(|(topic, p)| match p {
-            AnyPublisher::Image(_) | AnyPublisher::Compressed(_) => crate::dds::readers_of(&ros.context, topic) > 0,
-            AnyPublisher::Info(_) => true,
-        });
-        if all {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for_readers(&ros.context, &pubs, opts.wait_for_subscribers);
     if ros.secured {
         // Secured endpoints exchange their keys just after they match: a sample written before
         // the keys arrive cannot be encrypted for that reader.
@@ -183,6 +152,57 @@ pub fn play(opts: &PlayOptions, stop: &std::sync::atomic::AtomicBool) -> Result<
     drop(pubs);
     ros.close();
     Ok(published)
+}
+
+/// A publisher of each topic of `types` to play (all, or those of `only`) whose type `play`
+/// knows; the others are skipped with a word.
+fn publishers(
+    node: &mut ros2_client::Node,
+    types: &std::collections::BTreeMap<String, String>,
+    only: &[String],
+) -> Result<std::collections::BTreeMap<String, AnyPublisher>> {
+    let qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(200)))
+        .history(History::KeepLast { depth: 10 });
+    let mut pubs = std::collections::BTreeMap::new();
+    for (topic, ty) in types {
+        if !only.is_empty() && !only.contains(topic) {
+            continue;
+        }
+        let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
+        let ty = ty.as_str();
+        let p = if Image::has_type_name(ty) {
+            AnyPublisher::Image(publisher_of::<Image>(node, &name, &qos)?)
+        } else if CompressedImage::has_type_name(ty) {
+            AnyPublisher::Compressed(publisher_of::<CompressedImage>(node, &name, &qos)?)
+        } else if CameraInfo::has_type_name(ty) {
+            AnyPublisher::Info(publisher_of::<CameraInfo>(node, &name, &qos)?)
+        } else {
+            eprintln!("play: skipping topic {topic} of unsupported type {ty}");
+            continue;
+        };
+        pubs.insert(topic.clone(), p);
+    }
+    Ok(pubs)
+}
+
+/// Waits up to `wait` for every image topic's first reader.
+fn wait_for_readers(
+    context: &ros2_client::Context,
+    pubs: &std::collections::BTreeMap<String, AnyPublisher>,
+    wait: Duration,
+) {
+    let deadline = Instant::now() + wait;
+    while Instant::now() < deadline {
+        let all = pubs.iter().all(|(topic, p)| match p {
+            AnyPublisher::Image(_) | AnyPublisher::Compressed(_) => crate::dds::readers_of(context, topic) > 0,
+            AnyPublisher::Info(_) => true,
+        });
+        if all {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 pub struct FromImagesOptions {
@@ -237,16 +257,7 @@ pub fn stamp_from_name(path: &Path) -> Option<i64> {
 
 /// Turns an image folder into a bag; returns the number of frames written.
 pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.dir)
-        .with_context(|| format!("reading {}", opts.dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|x| x.to_str())
-                .is_some_and(|x| ["jpg", "jpeg", "png"].contains(&x.to_ascii_lowercase().as_str()))
-        })
-        .collect();
-    files.sort();
+    let files = smoke_seg_infer::files::image_files(&opts.dir).with_context(|| format!("reading {}", opts.dir.display()))?;
     if files.is_empty() {
         bail!("{} holds no .jpg, .jpeg or .png image", opts.dir.display());
     }

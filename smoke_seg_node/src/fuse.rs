@@ -1,4 +1,4 @@
-//! Fusing the world bearings of several vehicles (`smoke_seg_fuse`, issue 26): each source's
+//! Fusing the world bearings of several vehicles (`smoke_seg_fuse`): each source's
 //! confirmed tracks are located from their own bearings, tracks whose locations lie within the
 //! gate of each other are one fire, and each fire's bearings from every source are intersected
 //! together (robust least squares with the ground prior, `smoke_seg_geo::triangulate`). Pure: the

@@ -47,4 +47,5 @@ pub mod replay;
 pub mod ros;
 pub mod ros_args;
 pub mod security;
+pub mod sync;
 pub mod tf;

@@ -11,6 +11,7 @@ use ros2_client::{Node, NodeOptions};
 use serde_yaml::Value;
 
 use crate::params::{NodeConfig, Tunables};
+use crate::sync::LockRecovered;
 
 /// The run-time settings, shared between the parameter services and the output thread.
 pub struct LiveParams {
@@ -64,7 +65,7 @@ impl LiveParams {
 
     /// The settings now.
     pub fn current(&self) -> Tunables {
-        self.tunables.lock().map(|t| t.clone()).unwrap_or_else(|e| e.into_inner().clone())
+        self.tunables.locked().clone()
     }
 
     /// From now on, sets are checked (call once the node is created).

@@ -1,4 +1,4 @@
-//! Where the smoke is (issue 26): the vehicle's pose at each image's stamp, matched from the pose
+//! Where the smoke is: the vehicle's pose at each image's stamp, matched from the pose
 //! topics ([`PoseBuffer`]), the plume bases' rays in the world, and each confirmed track's
 //! location ([`Locator`]): one view on flat ground, or the track's bearings from different
 //! positions intersected. Pure (no DDS): the node and bag replay feed it the same messages

@@ -12,6 +12,7 @@ use ros2_client::builtin_interfaces::Time;
 use ros2_client::log::{Log, LogLevel};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw as _};
 use ros2_client::ROSTime;
+use crate::sync::LockRecovered;
 
 /// The crates whose messages are the node's own.
 const OWN_TARGETS: &[&str] = &["smoke_seg_node", "smoke_seg_infer", "smoke_seg_msgs", "smoke_seg"];
@@ -117,7 +118,7 @@ static LAST_REFUSAL: std::sync::Mutex<Option<std::time::Instant>> = std::sync::M
 /// Whether a refusal of an unprotected packet may be logged now (and if so, from now on not for
 /// [`REFUSAL_EVERY`]).
 fn refusal_due() -> bool {
-    let mut last = LAST_REFUSAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut last = LAST_REFUSAL.locked();
     let now = std::time::Instant::now();
     let due = last.is_none_or(|t| now.duration_since(t) >= REFUSAL_EVERY);
     if due {

@@ -1,4 +1,4 @@
-//! The map picture of geolocation (issue 26): each source's camera track, its bearings drawn
+//! The map picture of geolocation: each source's camera track, its bearings drawn
 //! from the camera along the ground, and each located fire with its 95 % error ellipse, north
 //! up, with a scale bar. Written by `smoke_seg replay --map` and `smoke_seg_fuse -p map_path:=`.
 
@@ -195,19 +195,9 @@ pub fn geojson_path(picture: &std::path::Path) -> std::path::PathBuf {
 pub fn write_map(path: &std::path::Path, input: &MapInput<'_>) -> std::io::Result<bool> {
     let Some(img) = map_picture(input) else { return Ok(false) };
     let json = serde_json::to_vec_pretty(&map_geojson(input)).map_err(std::io::Error::other)?;
-    for (target, write) in [
-        (
-            path.to_path_buf(),
-            Box::new(|tmp: &std::path::Path| {
-                img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
-            }) as Box<dyn Fn(&std::path::Path) -> std::io::Result<()>>,
-        ),
-        (geojson_path(path), Box::new(|tmp: &std::path::Path| std::fs::write(tmp, &json))),
-    ] {
-        let tmp = target.with_extension("tmp");
-        write(&tmp)?;
-        std::fs::rename(&tmp, &target)?;
-    }
+    use smoke_seg_infer::files::{write_atomic, write_bytes_atomic};
+    write_atomic(path, |tmp| img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other))?;
+    write_bytes_atomic(&geojson_path(path), json)?;
     Ok(true)
 }
 

@@ -61,7 +61,7 @@ pub enum EmbeddedPrecision {
     Fp32,
 }
 
-/// Where the vehicle's pose comes from (issue 26): none (no geolocation), a satellite fix with an
+/// Where the vehicle's pose comes from: none (no geolocation), a satellite fix with an
 /// orientation (sensor_msgs/Imu or geometry_msgs/QuaternionStamped), or a pose in a local ENU
 /// frame at the datum (nav_msgs/Odometry or geometry_msgs/PoseStamped).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]

@@ -22,6 +22,9 @@ use smoke_seg_msgs::sensor_msgs::CameraInfo;
 use smoke_seg_msgs::std_msgs::Header;
 
 use crate::health::{Health, HealthConfig};
+use std::sync::PoisonError;
+
+use crate::sync::LockRecovered;
 
 /// A one-place, latest-wins mailbox.
 pub struct Slot<T> {
@@ -38,7 +41,7 @@ impl<T> Default for Slot<T> {
 impl<T> Slot<T> {
     /// Puts `v`; returns true when it replaced a frame nobody took.
     pub fn put(&self, v: T) -> bool {
-        let mut g = self.value.lock().unwrap_or_else(|e| e.into_inner());
+        let mut g = self.value.locked();
         let replaced = g.replace(v).is_some();
         self.ready.notify_all();
         replaced
@@ -46,15 +49,15 @@ impl<T> Slot<T> {
 
     /// Waits up to `timeout` until the slot is empty (its frame was taken); returns whether it is.
     pub fn wait_empty(&self, timeout: Duration) -> bool {
-        let g = self.value.lock().unwrap_or_else(|e| e.into_inner());
-        let (g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_some()).unwrap_or_else(|e| e.into_inner());
+        let g = self.value.locked();
+        let (g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_some()).unwrap_or_else(PoisonError::into_inner);
         g.is_none()
     }
 
     /// Takes the waiting frame, waiting up to `timeout` for one.
     pub fn take(&self, timeout: Duration) -> Option<T> {
-        let g = self.value.lock().unwrap_or_else(|e| e.into_inner());
-        let (mut g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(|e| e.into_inner());
+        let g = self.value.locked();
+        let (mut g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(PoisonError::into_inner);
         let v = g.take();
         if v.is_some() {
             self.ready.notify_all();
@@ -72,19 +75,19 @@ pub struct Doorbell {
 
 impl Doorbell {
     pub fn ring(&self) {
-        *self.rings.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        *self.rings.locked() += 1;
         self.rung.notify_all();
     }
 
     /// Rings so far; pass it to [`Doorbell::wait_after`] so a ring between looking and waiting
     /// is not missed.
     pub fn count(&self) -> u64 {
-        *self.rings.lock().unwrap_or_else(|e| e.into_inner())
+        *self.rings.locked()
     }
 
     /// Waits until the bell has rung more than `seen` times, at most `timeout`.
     pub fn wait_after(&self, seen: u64, timeout: Duration) {
-        let g = self.rings.lock().unwrap_or_else(|e| e.into_inner());
+        let g = self.rings.locked();
         let _ = self.rung.wait_timeout_while(g, timeout, |r| *r == seen);
     }
 }
@@ -243,13 +246,13 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 impl Stats {
     fn health(&self) -> std::sync::MutexGuard<'_, Health> {
-        self.health.lock().unwrap_or_else(|e| e.into_inner())
+        self.health.locked()
     }
 
     /// `n` messages of input `input` arrived.
     pub fn count_received(&self, input: usize, n: u64) {
         self.received.fetch_add(n, Ordering::Relaxed);
-        self.window.lock().unwrap_or_else(|e| e.into_inner()).received += n;
+        self.window.locked().received += n;
         self.health().received(input, n, Instant::now());
     }
 
@@ -278,25 +281,25 @@ impl Stats {
     pub fn count_bad(&self, bad: &BadInput) -> u64 {
         self.health().bad(Instant::now());
         if let BadInput::Encoding(name) = bad {
-            let mut names = self.unknown_encodings.lock().unwrap_or_else(|e| e.into_inner());
+            let mut names = self.unknown_encodings.locked();
             if names.len() < MAX_NAMED_ENCODINGS {
                 names.insert(name.chars().take(32).collect());
             }
         }
-        let mut g = self.bad.lock().unwrap_or_else(|e| e.into_inner());
+        let mut g = self.bad.locked();
         let c = g.entry(bad.kind()).or_insert(0);
         *c += 1;
         *c
     }
 
     pub fn bad_counts(&self) -> BTreeMap<&'static str, u64> {
-        self.bad.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.bad.locked().clone()
     }
 
     /// Records one published frame and its receive-to-publish latency.
     pub fn count_processed(&self, latency: Duration, times: StageTimes) {
         self.processed.fetch_add(1, Ordering::Relaxed);
-        let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
+        let mut w = self.window.locked();
         w.processed += 1;
         w.latencies_ms.push(latency.as_secs_f64() * 1e3);
         w.stages.push(times);
@@ -308,7 +311,7 @@ impl Stats {
     /// status, one per input, and the pose's (levels: [`crate::health`]).
     pub fn diagnostics(&self, header: Header, node: &str, model: &str, active: bool) -> DiagnosticArray {
         let (secs, received, processed, mut lat, stages) = {
-            let mut w = self.window.lock().unwrap_or_else(|e| e.into_inner());
+            let mut w = self.window.locked();
             let secs = w.since.elapsed().as_secs_f64().max(1e-3);
             let out =
                 (secs, w.received, w.processed, std::mem::take(&mut w.latencies_ms), std::mem::take(&mut w.stages));
@@ -345,7 +348,7 @@ impl Stats {
         }
         values.extend(bad.iter().map(|(k, v)| kv(&format!("bad_{k}"), v.to_string())));
         let unknown =
-            self.unknown_encodings.lock().unwrap_or_else(|e| e.into_inner()).iter().cloned().collect::<Vec<_>>();
+            self.unknown_encodings.locked().iter().cloned().collect::<Vec<_>>();
         if !unknown.is_empty() {
             values.push(kv("unknown_encodings", unknown.join(", ")));
         }
@@ -375,7 +378,7 @@ impl Stats {
             }
         }
         drop(health);
-        let pose = self.pose.lock().unwrap_or_else(|e| e.into_inner());
+        let pose = self.pose.locked();
         if pose.enabled {
             status.push(pose.status(node));
         }
@@ -395,7 +398,7 @@ impl RateLimiter {
     }
 
     pub fn allow(&self, key: &str) -> bool {
-        let mut g = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        let mut g = self.last.locked();
         let now = Instant::now();
         match g.get(key) {
             Some(t) if now.duration_since(*t) < self.every => false,

@@ -34,6 +34,7 @@ use crate::messages::{fire_fixes, location_array};
 use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 use crate::tf::{TfBuffer, TF_TOPICS};
+use crate::sync::LockRecovered;
 
 /// Seconds of `/tf` samples kept (tf2's listener default).
 const TF_KEEP_S: f64 = 10.0;
@@ -246,14 +247,14 @@ fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
         for (topic, sub) in &subs {
             let refused = match sub {
                 PoseSub::Tf(s, is_static) => drain(s, |m| {
-                    let mut tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
+                    let mut tf = shared.tf.locked();
                     tf.add_message(m, *is_static).map_err(PoseRejected::from)
                 }),
-                _ => drain_pose(sub, &mut shared.poses.lock().unwrap_or_else(|e| e.into_inner()), datum),
+                _ => drain_pose(sub, &mut shared.poses.locked(), datum),
             };
             if let Some(last) = refused.last() {
                 let total = {
-                    let mut p = shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner());
+                    let mut p = shared.stats.pose.locked();
                     p.rejected += refused.len() as u64;
                     p.last_rejected = Some(format!("{topic}: {last}"));
                     p.rejected
@@ -439,10 +440,10 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         let pose: PoseAt = out
             .located
             .as_ref()
-            .map(|_| frames.pose_at(&shared.poses.lock().unwrap_or_else(|e| e.into_inner()), &frame.header));
-        shared.stats.pose.lock().unwrap_or_else(|e| e.into_inner()).count(&pose);
+            .map(|_| frames.pose_at(&shared.poses.locked(), &frame.header));
+        shared.stats.pose.locked().count(&pose);
         if out.located.is_some() {
-            let tf = shared.tf.lock().unwrap_or_else(|e| e.into_inner());
+            let tf = shared.tf.locked();
             frames.set_mount(
                 frame.input,
                 tf.mount(&cfg.startup.body_frame, &frame.header.frame_id, frame.header.stamp.as_nanos()),
@@ -627,7 +628,7 @@ impl Pipeline {
         let pose_inputs = open_pose_inputs(node, cfg)?;
         let topics: Vec<String> = inputs.iter().map(|(t, _, _)| t.clone()).collect();
         let stats = Stats::new(cfg.startup.health(), &topics);
-        stats.pose.lock().unwrap_or_else(|e| e.into_inner()).enabled = !pose_inputs.is_empty();
+        stats.pose.locked().enabled = !pose_inputs.is_empty();
         let shared = Arc::new(Shared {
             mean: model.info.meta.mean,
             model_threshold,

@@ -249,13 +249,10 @@ pub fn save_tensors(
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| write_err(e.to_string()))?;
     let meta: HashMap<String, String> = metadata.clone().into_iter().collect();
-    let tmp = path.with_extension("safetensors.tmp");
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| write_err(e.to_string()))?;
-    }
-    safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(|e| write_err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| write_err(e.to_string()))?;
-    Ok(())
+    smoke_seg_infer::files::write_atomic(path, |tmp| {
+        safetensors::serialize_to_file(views, Some(meta), tmp).map_err(std::io::Error::other)
+    })
+    .map_err(|e| write_err(e.to_string()))
 }
 
 /// Gives every BatchNorm random affine parameters (weight in [0.5, 1.5], bias ~ N(0, 0.1)) and

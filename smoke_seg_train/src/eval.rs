@@ -190,24 +190,14 @@ impl Predictor {
     }
 }
 
-/// `<epoch>_<offset>` with a negative offset.
+/// A FIgLib frame from before ignition (`<epoch>_<offset>` with a negative offset).
 fn figlib_smokeless(name: &str) -> bool {
-    name.rsplit_once('_').and_then(|(_, off)| off.parse::<i64>().ok()).is_some_and(|o| o < 0)
+    smoke_seg_infer::files::figlib_frame(name).is_some_and(|(_, offset)| offset < 0)
 }
 
 /// The JPEG and PNG files of `dir`, sorted by name.
 pub(crate) fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
-        })
-        .collect();
-    v.sort();
-    Ok(v)
+    smoke_seg_infer::files::image_files(dir).with_context(|| format!("reading {}", dir.display()))
 }
 
 /// Runs the evaluation.

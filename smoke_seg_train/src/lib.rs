@@ -9,7 +9,7 @@
 //! * [`onnx`]: export of the inference graph (BatchNorm folded, opset 17), int8 quantization
 //!   and its calibration, over [`graph`].
 //! * [`bench`]: tch against ONNX Runtime on the exported graph.
-//! * [`data`]: dataset readers (VOC/COCO boxes, mask folders, views and splits).
+//! * [`data`]: dataset readers (VOC boxes, mask folders, views and splits).
 //! * [`eval`]: exported models measured through the node's pre- and post-processing.
 //! * [`metrics`]: the method's segmentation metrics.
 //! * [`teach`]: teachers that turn boxes into pseudo-masks.

@@ -383,6 +383,9 @@ struct TrainArgs {
 }
 
 impl TrainArgs {
+    // One line per flag into its field of the configuration: splitting it would only scatter
+    // the list that has to be read against the flags above.
+    #[allow(clippy::too_many_lines)]
     fn into_config(self) -> Result<(smoke_seg_train::train::TrainConfig, bool, Option<usize>)> {
         use smoke_seg_train::train::{loss, Target, TrainConfig};
         let crop = parse_crop(&self.crop).with_context(|| format!("--crop {}", self.crop))?;

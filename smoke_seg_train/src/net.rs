@@ -164,14 +164,6 @@ impl Net {
         }
     }
 
-    /// The main logit's output stride.
-    pub fn output_stride(&self) -> i64 {
-        match self {
-            Net::Pid(_) => 8,
-            Net::Lite(_) => crate::effnet::seg::OUTPUT_STRIDE,
-        }
-    }
-
     /// The ONNX graph of the main logit; `hw8` is the input's `[H/8, W/8]` (PIDNet's sizes).
     pub fn onnx(&self, g: &mut Graph, x: &str, hw8: &str) -> OnnxResult<String> {
         match self {

@@ -34,9 +34,10 @@ pub fn overlay(image: &RgbImage, pred: Option<&[u8]>, label: Option<&[u8]>) -> R
 /// Saves a PNG atomically (temporary file, then rename), naming the file on error.
 pub fn save_png(img: &RgbImage, path: &Path) -> anyhow::Result<()> {
     use anyhow::Context;
-    let tmp = path.with_extension("png.tmp");
-    img.save_with_format(&tmp, image::ImageFormat::Png).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    smoke_seg_infer::files::write_atomic(path, |tmp| {
+        img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
+    })
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

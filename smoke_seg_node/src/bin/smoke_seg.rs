@@ -216,6 +216,9 @@ fn node_config(
     Ok(NodeConfig::from_args(&args)?)
 }
 
+// One arm per subcommand, each naming its flags into its options: the list is read against
+// the `Command` enum above, and splitting it would only scatter that.
+#[allow(clippy::too_many_lines)]
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Replay {
@@ -281,40 +284,45 @@ fn run(cli: Cli) -> Result<()> {
             smoke_seg_node::alert_eval::run(&cfg, &opts)
         }
         Command::Play { input, rate, loop_forever, topics, wait, clock } => {
-            let stop = Arc::new(AtomicBool::new(false));
-            let s = stop.clone();
-            ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed))
-                .context("signal handler")?;
-            let opts = smoke_seg_node::bag_tools::PlayOptions {
+            play(smoke_seg_node::bag_tools::PlayOptions {
                 input,
                 rate,
                 loop_forever,
                 topics,
                 wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)),
                 clock_hz: clock,
-            };
-            let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
-            println!("published {n} messages");
-            Ok(())
+            })
         }
         Command::Bag {
             command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id, crop },
-        } => {
-            let opts = smoke_seg_node::bag_tools::FromImagesOptions {
-                dir,
-                out: out.clone(),
-                topic,
-                compressed,
-                fps,
-                stamps_from_names,
-                frame_id,
-                crop: crop.as_deref().map(smoke_seg_node::bag_tools::parse_size).transpose()?,
-            };
-            let n = smoke_seg_node::bag_tools::from_images(&opts)?;
-            println!("wrote {n} frames to {}", out.display());
-            Ok(())
-        }
+        } => from_images(smoke_seg_node::bag_tools::FromImagesOptions {
+            dir,
+            out,
+            topic,
+            compressed,
+            fps,
+            stamps_from_names,
+            frame_id,
+            crop: crop.as_deref().map(smoke_seg_node::bag_tools::parse_size).transpose()?,
+        }),
     }
+}
+
+/// `play`, until the bag ends or SIGINT.
+fn play(opts: smoke_seg_node::bag_tools::PlayOptions) -> Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed)).context("signal handler")?;
+    let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
+    println!("published {n} messages");
+    Ok(())
+}
+
+/// `bag from-images`.
+fn from_images(opts: smoke_seg_node::bag_tools::FromImagesOptions) -> Result<()> {
+    let n = smoke_seg_node::bag_tools::from_images(&opts)?;
+    println!("wrote {n} frames to {}", opts.out.display());
+    Ok(())
 }
 
 pub fn main() -> ExitCode {

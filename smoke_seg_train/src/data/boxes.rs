@@ -1,5 +1,4 @@
-//! Box labels: a folder of Pascal VOC XML files (one per image, as in the AI For Mankind set)
-//! or a COCO JSON file.
+//! Box labels: a folder of Pascal VOC XML files (one per image, as in the AI For Mankind set).
 
 use std::path::{Path, PathBuf};
 
@@ -86,58 +85,6 @@ pub fn read_voc_dir(dir: &Path, images: &Path, class: &str) -> Result<(Vec<Label
     Ok((ok, skipped))
 }
 
-/// Reads a COCO JSON file (`images`, `annotations` with `bbox` = [x, y, w, h], `categories`);
-/// keeps the boxes of the category named `class`.
-pub fn read_coco(path: &Path, images: &Path, class: &str) -> Result<Vec<Labelled>, BoxError> {
-    let fmt = |message: String| BoxError::Format { path: path.into(), message };
-    let text =
-        std::fs::read_to_string(path).map_err(|e| BoxError::Read { path: path.into(), message: e.to_string() })?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| fmt(format!("not valid JSON ({e})")))?;
-    let cat = v["categories"]
-        .as_array()
-        .and_then(|c| c.iter().find(|c| c["name"] == class))
-        .and_then(|c| c["id"].as_i64())
-        .ok_or_else(|| fmt(format!("no category named {class:?}")))?;
-    let mut out: Vec<Labelled> = Vec::new();
-    let mut by_id = std::collections::HashMap::new();
-    for img in v["images"].as_array().ok_or_else(|| fmt("no images array".into()))? {
-        let (Some(id), Some(file), Some(w), Some(h)) =
-            (img["id"].as_i64(), img["file_name"].as_str(), img["width"].as_u64(), img["height"].as_u64())
-        else {
-            return Err(fmt(format!("image entry without id, file_name, width and height: {img}")));
-        };
-        let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        by_id.insert(id, out.len());
-        out.push(Labelled { name, image: images.join(file), width: w as u32, height: h as u32, boxes: vec![] });
-    }
-    for a in v["annotations"].as_array().ok_or_else(|| fmt("no annotations array".into()))? {
-        if a["category_id"].as_i64() != Some(cat) {
-            continue;
-        }
-        let Some(&i) = a["image_id"].as_i64().and_then(|id| by_id.get(&id)) else {
-            return Err(fmt(format!("annotation for an unknown image: {a}")));
-        };
-        let bb: Vec<f32> = a["bbox"]
-            .as_array()
-            .map(|b| b.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect())
-            .unwrap_or_default();
-        if bb.len() != 4 {
-            return Err(fmt(format!("bbox is not [x, y, w, h]: {a}")));
-        }
-        let (w, h) = (out[i].width as f32, out[i].height as f32);
-        let b = BBox {
-            x0: bb[0].clamp(0.0, w),
-            y0: bb[1].clamp(0.0, h),
-            x1: (bb[0] + bb[2]).clamp(0.0, w),
-            y1: (bb[1] + bb[3]).clamp(0.0, h),
-        };
-        if b.area() > 0.0 {
-            out[i].boxes.push(b);
-        }
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,20 +111,5 @@ mod tests {
             let e = parse_voc(bad, Path::new("broken.xml"), Path::new("."), "smoke").expect_err("corrupt").to_string();
             assert!(e.contains("broken.xml"), "{e}");
         }
-    }
-
-    #[test]
-    fn coco_boxes_are_read() {
-        let dir = std::env::temp_dir().join(format!("coco_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("dir");
-        let p = dir.join("c.json");
-        std::fs::write(&p, r#"{"images":[{"id":7,"file_name":"x.jpg","width":100,"height":50}],
-            "annotations":[{"image_id":7,"category_id":1,"bbox":[10,5,20,10]},{"image_id":7,"category_id":2,"bbox":[0,0,5,5]}],
-            "categories":[{"id":1,"name":"smoke"},{"id":2,"name":"fire"}]}"#).expect("write");
-        let v = read_coco(&p, Path::new("/i"), "smoke").expect("coco");
-        assert_eq!(v.len(), 1);
-        assert_eq!(v[0].boxes, vec![BBox { x0: 10.0, y0: 5.0, x1: 30.0, y1: 15.0 }]);
-        std::fs::write(&p, "{").expect("write");
-        assert!(read_coco(&p, Path::new("/i"), "smoke").expect_err("bad").to_string().contains("c.json"));
     }
 }

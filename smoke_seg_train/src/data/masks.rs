@@ -62,9 +62,10 @@ pub fn write_mask(path: &Path, mask: &Mask) -> Result<(), MaskError> {
 /// `teach`) never sees half a file.
 fn save_grey_atomically(path: &Path, img: &image::GrayImage) -> Result<(), MaskError> {
     let err = |message: String| MaskError::Read { path: path.into(), message };
-    let tmp = path.with_extension("png.tmp");
-    img.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+    smoke_seg_infer::files::write_atomic(path, |tmp| {
+        img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
+    })
+    .map_err(|e| err(e.to_string()))
 }
 
 /// Sub-folder of a mask folder with the teacher's probability maps (`teach --soft`).

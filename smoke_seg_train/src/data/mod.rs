@@ -1,4 +1,4 @@
-//! Dataset readers shared by every training command: box labels (Pascal VOC XML, COCO JSON),
+//! Dataset readers shared by every training command: box labels (Pascal VOC XML),
 //! mask folders (PNG 0/255, 0/1 or palette), and train/validation splits by camera view.
 //! A corrupt image or label file is reported by name and skipped with a count, never a crash.
 
@@ -61,9 +61,13 @@ pub fn box_mask(l: &Labelled) -> masks::Mask {
     masks::Mask { width: l.width, height: l.height, data }
 }
 
-/// `<dir>/<name>.jpg` (or .jpeg / .png).
+/// `<dir>/<name>.jpg` (or .jpeg / .png; the extension in lower or upper case).
 pub fn find_image(dir: &std::path::Path, name: &str) -> Option<PathBuf> {
-    ["jpg", "jpeg", "png", "JPG"].iter().map(|e| dir.join(format!("{name}.{e}"))).find(|p| p.is_file())
+    smoke_seg_infer::files::IMAGE_EXTENSIONS
+        .iter()
+        .flat_map(|e| [e.to_string(), e.to_ascii_uppercase()])
+        .map(|e| dir.join(format!("{name}.{e}")))
+        .find(|p| p.is_file())
 }
 
 #[cfg(test)]

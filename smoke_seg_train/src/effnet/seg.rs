@@ -20,8 +20,6 @@ use crate::layers::{conv_bn_seq, Conv2d, ConvBn};
 pub const FPN_CHANNELS: i64 = 64;
 /// Encoder strides the decoder fuses, finest first.
 pub const STRIDES: [i64; 4] = [4, 8, 16, 32];
-/// Output stride of the logit.
-pub const OUTPUT_STRIDE: i64 = 4;
 
 /// The names of the encoder's parameters begin so (`encoder._conv_stem.weight`,
 /// `encoder._blocks.0...`): the ImageNet weights' names behind this prefix (`--pretrained`).

@@ -201,10 +201,5 @@ pub fn fragment_model(g: Graph, channels: i64, output: &str) -> ModelProto {
 pub fn write_model(model: &ModelProto, path: &Path) -> OnnxResult<()> {
     let io = |source| OnnxError::Io { path: path.into(), source };
     let bytes = model.write_to_bytes()?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
-    }
-    let tmp = path.with_extension("onnx.tmp");
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    smoke_seg_infer::files::write_bytes_atomic(path, bytes).map_err(io)
 }

@@ -189,7 +189,7 @@ pub fn projection_loss(logit_up: &Tensor, boxes: &Tensor) -> Tensor {
 ///
 /// The projection loss matches the boxes' max-projections, which a mask can do without covering
 /// the box: marking the box's rows in one column and its columns in one row, outside it (a
-/// network that did so drew them on the image's right and bottom edges, issue 43). The BCE
+/// network that did so drew them on the image's right and bottom edges). The BCE
 /// outside the boxes, a mean over every pixel, barely sees such lines; this term costs them what
 /// the projection loss pays for them.
 pub fn outside_projection(prob: &Tensor, boxes: &Tensor) -> Tensor {

@@ -136,9 +136,7 @@ pub(super) fn csv_line(r: &EpochRow, sweep: bool) -> String {
 }
 
 pub(super) fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    smoke_seg_infer::files::write_bytes_atomic(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

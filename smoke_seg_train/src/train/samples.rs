@@ -208,17 +208,9 @@ pub fn load_negatives(dirs: &[std::path::PathBuf], size: (u32, u32)) -> (Vec<Ite
 
 /// An image file that is not a FIgLib frame after ignition (`<epoch>_<offset>.jpg`, offset >= 0).
 fn is_smokeless_image(p: &Path) -> bool {
-    let ext_ok = p
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"));
     let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
-    let after_ignition = stem
-        .split_once('_')
-        .filter(|(epoch, _)| epoch.chars().all(|c| c.is_ascii_digit()))
-        .and_then(|(_, off)| off.parse::<i64>().ok())
-        .is_some_and(|off| off >= 0);
-    ext_ok && !after_ignition
+    let after_ignition = smoke_seg_infer::files::figlib_frame(stem).is_some_and(|(_, offset)| offset >= 0);
+    smoke_seg_infer::files::is_image_file(p) && !after_ignition
 }
 
 /// Where training crops come from.

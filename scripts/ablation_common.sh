@@ -1,4 +1,4 @@
-# Sourced by the issue 28 run scripts (scripts/ablate_outside_weight.sh,
+# Sourced by the ablation run scripts (scripts/ablate_outside_weight.sh,
 # scripts/holdout_selection.sh, scripts/ablate_encoder.sh): the paths, and the shipped Lite0 + FPN recipe as those runs
 # train it (scripts/train_default_model.sh, stage lite0, but fp32: this project's 2-core AMD
 # machine has no native bf16, which the shipped recipe used; a 3-epoch schedule; two threads;
