@@ -15,9 +15,47 @@
 //! image's size comes from its header, read first.
 
 use smoke_seg_msgs::sensor_msgs::{CompressedImage, Image};
+use smoke_seg_msgs::std_msgs::Header;
+use smoke_seg_msgs::RosMessage;
 
 pub use crate::encodings::PixelFormat;
 use crate::encodings::{convert, encoding_names, Layout, Raw};
+
+/// A camera frame as it arrives, raw or compressed: the one place where the decoder is picked
+/// by the message's kind (the node's subscriptions, replay's bag records, the fuzz targets).
+#[derive(Clone, Debug)]
+pub enum CameraMessage {
+    Image(Image),
+    Compressed(CompressedImage),
+}
+
+impl CameraMessage {
+    /// A stored frame (CDR bytes) of type `type_name`: an `Image`, else a `CompressedImage`.
+    pub fn from_cdr(type_name: &str, data: &[u8]) -> Result<Self, BadInput> {
+        let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
+        Ok(if Image::has_type_name(type_name) {
+            CameraMessage::Image(smoke_seg_msgs::decode(data).map_err(cdr)?)
+        } else {
+            CameraMessage::Compressed(smoke_seg_msgs::decode(data).map_err(cdr)?)
+        })
+    }
+
+    /// The frame's header and pixels; a JPEG decodes at the smallest DCT scale that covers
+    /// `at_least` (width, height: the model input).
+    pub fn into_pixels(
+        self,
+        limits: &InputLimits,
+        at_least: (usize, usize),
+    ) -> Result<(Header, Pixels<'static>), BadInput> {
+        match self {
+            CameraMessage::Image(m) => {
+                let header = m.header.clone();
+                Ok((header, pixels_from_image_owned(m, limits)?))
+            }
+            CameraMessage::Compressed(m) => Ok((m.header.clone(), pixels_from_compressed(&m, limits, Some(at_least))?)),
+        }
+    }
+}
 
 /// The largest input accepted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

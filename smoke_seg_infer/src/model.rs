@@ -88,6 +88,14 @@ impl ModelInfo {
     }
 }
 
+/// Where a model's bytes are: a file, or memory (the models embedded in the node; `name` stands
+/// for the path in messages).
+#[derive(Clone, Copy, Debug)]
+pub enum ModelSource<'a> {
+    File(&'a Path),
+    Memory { name: &'a Path, bytes: &'a [u8] },
+}
+
 /// A loaded smoke model.
 pub struct SmokeModel {
     session: Session,
@@ -118,6 +126,23 @@ fn with_provider(
 }
 
 impl SmokeModel {
+    /// Opens a model for inputs of `input` (height, width), the one way every program opens
+    /// one: loads ONNX Runtime (from `ort_path` or the defaults), checks the contract and
+    /// refuses an input size off the model's `smoke_seg.size_multiple`.
+    pub fn open_for(
+        source: ModelSource<'_>,
+        ort_path: Option<&Path>,
+        config: &SessionConfig,
+        input: (usize, usize),
+    ) -> Result<Self, ModelError> {
+        let model = match source {
+            ModelSource::File(path) => Self::load(path, ort_path, config)?,
+            ModelSource::Memory { name, bytes } => Self::load_bytes(name, bytes, ort_path, config)?,
+        };
+        model.info.check_input_size(input.0, input.1)?;
+        Ok(model)
+    }
+
     /// Opens `path` (loading ONNX Runtime from `ort_path` or the defaults first) and checks
     /// that it is a smoke_seg export (PIDNet or EfficientNet-Lite + FPN): input `image`, output `smoke_prob`, smoke_seg metadata.
     pub fn load(path: &Path, ort_path: Option<&Path>, config: &SessionConfig) -> Result<Self, ModelError> {

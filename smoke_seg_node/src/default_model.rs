@@ -7,9 +7,10 @@
 
 use std::path::{Path, PathBuf};
 
-use smoke_seg_infer::{ModelError, SessionConfig, SmokeModel};
+use smoke_seg_infer::model::ModelSource;
+use smoke_seg_infer::{ExecutionProvider, ModelError, SessionConfig, SmokeModel};
 
-use crate::params::{EmbeddedModel, EmbeddedPrecision};
+use crate::params::{EmbeddedModel, EmbeddedPrecision, Provider, Startup};
 
 /// The embedded Lite0 + FPN fp32 model's bytes.
 pub static LITE0_FPN_FP32: &[u8] = include_bytes!("../../models/lite0_fpn_smoke.onnx");
@@ -30,26 +31,40 @@ pub fn embedded(model: EmbeddedModel, precision: EmbeddedPrecision) -> (&'static
     (bytes, Path::new("<embedded>").join(file))
 }
 
-/// Opens `path`, or the embedded `model` in `precision` when there is none; warns of an int8
-/// model whose weights this CPU's int8 kernels saturate on.
-pub fn open_model(
-    path: Option<&Path>,
-    (model, precision): (EmbeddedModel, EmbeddedPrecision),
-    ort_path: Option<&Path>,
-    config: &SessionConfig,
-) -> Result<SmokeModel, ModelError> {
-    let m = match path {
-        Some(p) => SmokeModel::load(p, ort_path, config)?,
+/// How the model's session runs: `Live` spins its threads between frames (the node's pipeline,
+/// frames arriving at camera rate); `Batch` lets them sleep (replay and alert-eval, one frame
+/// after another on a shared machine).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SessionUse {
+    Live,
+    Batch,
+}
+
+/// Opens the configured model for the node, replay and alert-eval: `model_path`, or the
+/// embedded `model` in `precision` when it is empty, on `execution_provider` with `threads`,
+/// ONNX Runtime from `onnxruntime_path`, for inputs of `input_height` x `input_width`; warns of
+/// an int8 model whose weights this CPU's int8 kernels saturate on.
+pub fn open_model(startup: &Startup, session_use: SessionUse) -> Result<SmokeModel, ModelError> {
+    let provider = match startup.execution_provider {
+        Provider::Cpu => ExecutionProvider::Cpu,
+        Provider::Cuda => ExecutionProvider::Cuda,
+        Provider::Tensorrt => ExecutionProvider::TensorRt,
+    };
+    let config = SessionConfig { threads: startup.threads, provider, spinning: session_use == SessionUse::Live };
+    let (bytes, name) = embedded(startup.model, startup.precision);
+    let source = match startup.model_path.as_deref() {
+        Some(p) => ModelSource::File(p),
         None => {
-            if (model, precision) == (EmbeddedModel::PidnetS, EmbeddedPrecision::Int8) {
+            if (startup.model, startup.precision) == (EmbeddedModel::PidnetS, EmbeddedPrecision::Int8) {
                 tracing::warn!(
                     "the embedded pidnet_s has no int8 build: running its fp32 model (set precision:=fp32 to say so)"
                 );
             }
-            let (bytes, name) = embedded(model, precision);
-            SmokeModel::load_bytes(&name, bytes, ort_path, config)?
+            ModelSource::Memory { name: &name, bytes }
         }
     };
+    let input = (startup.input_height, startup.input_width);
+    let m = SmokeModel::open_for(source, startup.onnxruntime_path.as_deref(), &config, input)?;
     if let Some(w) = m.int8_warning() {
         tracing::warn!("{w}");
     }
@@ -70,7 +85,9 @@ mod tests {
             (EmbeddedModel::PidnetS, EmbeddedPrecision::Fp32, "s", "fp32"),
         ];
         for (model, precision, variant, build) in cases {
-            let m = open_model(None, (model, precision), None, &SessionConfig::default())
+            let defaults = crate::params::NodeConfig::from_args(&Default::default()).expect("the defaults are valid");
+            let startup = Startup { model, precision, ..defaults.startup };
+            let m = open_model(&startup, SessionUse::Batch)
                 .unwrap_or_else(|e| panic!("{model:?} {precision:?}: {e}"));
             assert_eq!(
                 (m.info.meta.variant.as_str(), m.info.meta.precision.as_str()),

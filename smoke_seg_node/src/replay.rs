@@ -8,9 +8,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput, InputLimits, Pixels};
+use smoke_seg_infer::decode::{BadInput, CameraMessage, InputLimits, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
-use smoke_seg_infer::SessionConfig;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::tf2_msgs::TFMessage;
@@ -167,15 +166,7 @@ pub fn pixels_from_cdr(
     limits: &InputLimits,
     at_least: (usize, usize),
 ) -> Result<(Header, Pixels<'static>), BadInput> {
-    let cdr = |e: smoke_seg_msgs::CdrError| BadInput::Cdr(e.to_string());
-    if Image::has_type_name(type_name) {
-        let img = smoke_seg_msgs::decode::<Image>(data).map_err(cdr)?;
-        let header = img.header.clone();
-        Ok((header, pixels_from_image_owned(img, limits)?))
-    } else {
-        let img = smoke_seg_msgs::decode::<CompressedImage>(data).map_err(cdr)?;
-        Ok((img.header.clone(), pixels_from_compressed(&img, limits, Some(at_least))?))
-    }
+    CameraMessage::from_cdr(type_name, data)?.into_pixels(limits, at_least)
 }
 
 /// The image topics to replay: those asked for (others skipped with a warning, recorded in
@@ -535,13 +526,7 @@ pub fn replay(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<ReplaySummary> {
 pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(ReplaySummary, Vec<TimelineRecord>)> {
     let started = Instant::now();
     let mut source = BagSource::open(&opts.input)?;
-    let model = crate::default_model::open_model(
-        cfg.startup.model_path.as_deref(),
-        (cfg.startup.model, cfg.startup.precision),
-        cfg.startup.onnxruntime_path.as_deref(),
-        &SessionConfig { threads: cfg.startup.threads, spinning: false, ..Default::default() },
-    )?;
-    model.info.check_input_size(cfg.startup.input_height, cfg.startup.input_width)?;
+    let model = crate::default_model::open_model(&cfg.startup, crate::default_model::SessionUse::Batch)?;
     let threshold = cfg.tunables.threshold_with(model.info.meta.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {

@@ -13,9 +13,9 @@ use anyhow::Result;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{Context, Node, Publisher, QosProfile, Subscription};
-use smoke_seg_infer::decode::{pixels_from_compressed, pixels_from_image_owned, BadInput};
+use smoke_seg_infer::decode::{BadInput, CameraMessage};
 use smoke_seg_infer::preprocess::preprocess;
-use smoke_seg_infer::{ExecutionProvider, SessionConfig, SmokeModel};
+use smoke_seg_infer::SmokeModel;
 use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::geometry_msgs::{PoseStamped, QuaternionStamped};
 use smoke_seg_msgs::nav_msgs::Odometry;
@@ -31,19 +31,13 @@ use crate::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::messages::{fire_fixes, location_array};
-use crate::params::{camera_info_topic, input_names, output_name, NodeConfig, Provider};
+use crate::params::{camera_info_topic, input_names, output_name, NodeConfig};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 use crate::tf::{TfBuffer, TF_TOPICS};
 use crate::sync::LockRecovered;
 
 /// Seconds of `/tf` samples kept (tf2's listener default).
 const TF_KEEP_S: f64 = 10.0;
-
-/// One camera input's raw message.
-pub(crate) enum Raw {
-    Image(Image),
-    Compressed(CompressedImage),
-}
 
 enum InputSub {
     Image(Subscription<Image>),
@@ -52,7 +46,7 @@ enum InputSub {
 
 /// A received message waiting to be decoded.
 struct Received {
-    raw: Raw,
+    raw: CameraMessage,
     camera_info: Option<CameraInfo>,
     received: Instant,
 }
@@ -135,12 +129,12 @@ fn receive_loop(
             }
         }
         // Drain: the newest message wins, older ones of the burst are dropped.
-        let mut latest: Option<(Raw, Instant)> = None;
+        let mut latest: Option<(CameraMessage, Instant)> = None;
         let mut n = 0u64;
         loop {
             let taken = match &sub {
-                InputSub::Image(s) => s.take().map(|o| o.map(|(m, _)| Raw::Image(m))),
-                InputSub::Compressed(s) => s.take().map(|o| o.map(|(m, _)| Raw::Compressed(m))),
+                InputSub::Image(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Image(m))),
+                InputSub::Compressed(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Compressed(m))),
             };
             match taken {
                 Ok(Some(raw)) => {
@@ -319,17 +313,8 @@ fn prepare_loop(shared: Arc<Shared>, topics: Vec<String>) {
         let mut times = StageTimes::default();
         times.set(0, received);
         let decode_start = Instant::now();
-        let (header, pixels) = match raw {
-            Raw::Image(m) => {
-                let header = m.header.clone();
-                (header, pixels_from_image_owned(m, &shared.cfg.startup.input_limits()))
-            }
-            Raw::Compressed(m) => (
-                m.header.clone(),
-                pixels_from_compressed(&m, &shared.cfg.startup.input_limits(), Some(shared.cfg.input_size())),
-            ),
-        };
-        let pixels = match pixels {
+        let decoded = raw.into_pixels(&shared.cfg.startup.input_limits(), shared.cfg.input_size());
+        let (header, pixels) = match decoded {
             Ok(p) => p,
             Err(bad) => {
                 shared.bad_input(&topics[index], &bad);
@@ -590,21 +575,9 @@ pub(crate) struct Pipeline {
     label_info: Publisher<LabelInfo>,
 }
 
-/// The configured model (or the embedded one), in an ONNX Runtime session.
+/// The configured model (or the embedded one), in a session for the live pipeline.
 pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
-    let provider = match cfg.startup.execution_provider {
-        Provider::Cpu => ExecutionProvider::Cpu,
-        Provider::Cuda => ExecutionProvider::Cuda,
-        Provider::Tensorrt => ExecutionProvider::TensorRt,
-    };
-    let model = crate::default_model::open_model(
-        cfg.startup.model_path.as_deref(),
-        (cfg.startup.model, cfg.startup.precision),
-        cfg.startup.onnxruntime_path.as_deref(),
-        &SessionConfig { threads: cfg.startup.threads, provider, spinning: true },
-    )?;
-    model.info.check_input_size(cfg.startup.input_height, cfg.startup.input_width)?;
-    Ok(model)
+    Ok(crate::default_model::open_model(&cfg.startup, crate::default_model::SessionUse::Live)?)
 }
 
 impl Pipeline {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use smoke_seg_infer::decode::{pixels_from_bytes, InputLimits, Pixels};
-use smoke_seg_infer::model::SmokeModel;
+use smoke_seg_infer::model::{ModelSource, SmokeModel};
 use smoke_seg_infer::postprocess::{segment, PostConfig};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_infer::runtime::SessionConfig;
@@ -153,11 +153,10 @@ impl Predictor {
     /// `model` at `threshold` (default: its metadata's) with the rest of `cfg`'s settings.
     fn of(model: &Path, threshold: Option<f32>, cfg: &EvalConfig) -> Result<Self> {
         let session = SessionConfig { threads: cfg.threads, provider: cfg.provider, ..Default::default() };
-        let model = SmokeModel::load(model, cfg.ort_path.as_deref(), &session)?;
+        let model = SmokeModel::open_for(ModelSource::File(model), cfg.ort_path.as_deref(), &session, cfg.size)?;
         if let Some(w) = model.int8_warning() {
             eprintln!("warning: {w}");
         }
-        model.info.check_input_size(cfg.size.0, cfg.size.1)?;
         let threshold = threshold.unwrap_or(model.info.meta.threshold);
         Ok(Predictor {
             model,
