@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use smoke_seg_infer::decode::{pixels_from_bytes, InputLimits, Pixels};
 use smoke_seg_infer::model::{ModelSource, SmokeModel};
 use smoke_seg_infer::postprocess::{segment, PostConfig};
@@ -203,22 +203,7 @@ pub(crate) fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
 /// `(name, source)` of every labelled image: the index's rows, or every mask in the folder.
 fn labelled_rows(cfg: &EvalConfig) -> Result<Vec<(String, String)>> {
     let mut rows: Vec<(String, String)> = match &cfg.index {
-        Some(index) => {
-            let mut r = csv::Reader::from_path(index).with_context(|| format!("reading {}", index.display()))?;
-            let headers = r.headers().with_context(|| format!("reading {}", index.display()))?.clone();
-            let col = |n: &str| headers.iter().position(|h| h == n);
-            let (Some(ci), cs) = (col("image"), col("source")) else {
-                bail!("{} needs an image column (and optionally source)", index.display());
-            };
-            let mut rows = Vec::new();
-            for (i, rec) in r.records().enumerate() {
-                let rec = rec.with_context(|| format!("{} line {}", index.display(), i + 2))?;
-                let name = rec.get(ci).unwrap_or_default().to_string();
-                let source = cs.and_then(|c| rec.get(c)).unwrap_or("all").to_string();
-                rows.push((name, source));
-            }
-            rows
-        }
+        Some(index) => crate::data::human::read_index(index)?,
         None => images_in(&cfg.masks)?
             .iter()
             .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(|s| (s.to_string(), "all".to_string())))
@@ -261,7 +246,11 @@ fn score_one(
         skipped.push(format!("{name}: no image in {:?}", cfg.images));
         return Ok(None);
     };
-    let label = match read_mask(&cfg.masks.join(format!("{name}.png"))) {
+    let Some(mask_path) = crate::data::human::mask_path(&cfg.masks, name) else {
+        skipped.push(format!("{name}: no human mask in {}", cfg.masks.display()));
+        return Ok(None);
+    };
+    let label = match read_mask(&mask_path) {
         Ok(m) => m,
         Err(e) => {
             skipped.push(e.to_string());

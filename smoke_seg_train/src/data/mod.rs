@@ -3,6 +3,7 @@
 //! A corrupt image or label file is reported by name and skipped with a count, never a crash.
 
 pub mod boxes;
+pub mod human;
 pub mod masks;
 pub mod views;
 

@@ -86,18 +86,19 @@ pub fn report(
 ) -> Result<serde_json::Value> {
     use crate::data::masks::read_mask;
     use crate::metrics::{Counts, MetricsAcc};
-    let index = human_dir.join("index.csv");
-    let mut r = csv::Reader::from_path(&index).with_context(|| format!("reading {}", index.display()))?;
+    let rows = crate::data::human::read_index(&human_dir.join(crate::data::human::INDEX))?;
     let mut overall = MetricsAcc::default();
     let mut by_source: std::collections::BTreeMap<String, MetricsAcc> = Default::default();
     let (mut missing, mut skipped) = (0usize, Vec::new());
-    for rec in r.records() {
-        let rec = rec.with_context(|| format!("reading {}", index.display()))?;
-        let (Some(name), Some(source)) = (rec.get(0), rec.get(1)) else { continue };
+    for (name, source) in &rows {
         if only.is_some_and(|o| !o.contains(name)) {
             continue;
         }
-        let human = match read_mask(&human_dir.join("masks").join(format!("{name}.png"))) {
+        let Some(human_path) = crate::data::human::mask_path(human_dir, name) else {
+            skipped.push(format!("{name}: no human mask in {}", human_dir.display()));
+            continue;
+        };
+        let human = match read_mask(&human_path) {
             Ok(m) => m,
             Err(e) => {
                 skipped.push(e.to_string());
@@ -126,7 +127,7 @@ pub fn report(
         }
         let c = Counts::of(&pred.data, &human.data);
         overall.add(&c);
-        by_source.entry(source.to_string()).or_default().add(&c);
+        by_source.entry(source.clone()).or_default().add(&c);
     }
     Ok(serde_json::json!({
         "overall": overall.metrics(),
@@ -147,24 +148,20 @@ pub fn report_gallery(
     out: &Path,
 ) -> Result<usize> {
     use crate::data::masks::read_mask;
-    let index = human_dir.join("index.csv");
-    let mut r = csv::Reader::from_path(&index).with_context(|| format!("reading {}", index.display()))?;
+    let rows = crate::data::human::read_index(&human_dir.join(crate::data::human::INDEX))?;
     let mut tiles = Vec::new();
-    for rec in r.records() {
+    for (name, _) in &rows {
         if tiles.len() >= n {
             break;
         }
-        let rec = rec.with_context(|| format!("reading {}", index.display()))?;
-        let Some(name) = rec.get(0) else { continue };
         if only.is_some_and(|o| !o.contains(name)) {
             continue;
         }
         let Some(img_path) = image_dirs.iter().find_map(|d| crate::data::find_image(d, name)) else {
             continue;
         };
-        let (Ok(img), Ok(human)) =
-            (image::open(&img_path), read_mask(&human_dir.join("masks").join(format!("{name}.png"))))
-        else {
+        let Some(human_path) = crate::data::human::mask_path(human_dir, name) else { continue };
+        let (Ok(img), Ok(human)) = (image::open(&img_path), read_mask(&human_path)) else {
             continue;
         };
         let img = img.to_rgb8();

@@ -3,7 +3,7 @@
 //! masks that validation scores against.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use tch::Tensor;
@@ -114,7 +114,7 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
     let val = if val_on_train { train_items.clone() } else { val_items };
     let val_human = match &cfg.human_masks {
         None => (0..val.len()).map(|_| None).collect(),
-        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions())).collect(),
+        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions(), &mut skipped)).collect(),
     };
     let val_view = val.iter().map(|it| views.get(&it.name).cloned().unwrap_or_default()).collect();
     let negatives = match cfg.negatives.is_empty() {
@@ -170,7 +170,7 @@ struct HeldOut {
 
 fn human_first(mut names: Vec<String>, human: Option<&Path>) -> Vec<String> {
     if let Some(dir) = human {
-        names.sort_by_key(|n| human_mask_path(dir, n).is_none());
+        names.sort_by_key(|n| crate::data::human::mask_path(dir, n).is_none());
     }
     names
 }
@@ -182,15 +182,22 @@ fn limit(mut v: Vec<String>, n: Option<usize>) -> Vec<String> {
     v
 }
 
-/// Where the human mask of `name` is: `<dir>/masks/<name>.png`, else `<dir>/<name>.png`.
-fn human_mask_path(dir: &Path, name: &str) -> Option<PathBuf> {
-    [dir.join("masks").join(format!("{name}.png")), dir.join(format!("{name}.png"))].into_iter().find(|p| p.is_file())
-}
-
-/// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one of the right size.
-fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32)) -> Option<Tensor> {
-    let path = human_mask_path(dir, name)?;
-    let m = read_mask(&path).ok().filter(|m| (m.width, m.height) == (w, h))?;
+/// The human mask of `name` as a `[1, 1, H, W]` float tensor, if there is one; one that cannot
+/// be read or is not of the image's size is reported in `skipped` (the image validates without).
+fn human_mask(dir: &Path, name: &str, (w, h): (u32, u32), skipped: &mut Vec<crate::data::Skipped>) -> Option<Tensor> {
+    let path = crate::data::human::mask_path(dir, name)?;
+    let m = match read_mask(&path) {
+        Ok(m) if (m.width, m.height) == (w, h) => m,
+        Ok(m) => {
+            let reason = format!("human mask {}x{}, image {w}x{h}: validated without it", m.width, m.height);
+            skipped.push(crate::data::Skipped { path, reason });
+            return None;
+        }
+        Err(e) => {
+            skipped.push(crate::data::Skipped { path, reason: format!("{e}: validated without it") });
+            return None;
+        }
+    };
     let v: Vec<f32> = m.data.iter().map(|&x| f32::from(x != 0)).collect();
     Some(Tensor::from_slice(&v).view([1, 1, h as i64, w as i64]))
 }
