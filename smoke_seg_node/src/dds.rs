@@ -27,6 +27,71 @@ use crate::security::Security;
 /// How long a loop waits on DDS before it looks at its stop flag again.
 pub(crate) const POLL: Duration = Duration::from_millis(100);
 
+/// The most samples one [`drain`] takes, so that a reader that keeps failing cannot hold its loop.
+const DRAIN_MAX: usize = 10_000;
+
+/// Takes everything a subscription or service holds now: each sample or request to `each`; one
+/// that cannot be read (its CDR) to `bad`, and the next one is taken (a bad sample is consumed
+/// by the read that refuses it). Returns how many were bad.
+pub(crate) fn drain<T, E>(mut take: impl FnMut() -> Result<Option<T>, E>, mut each: impl FnMut(T), mut bad: impl FnMut(E)) -> usize {
+    let mut errors = 0;
+    for _ in 0..DRAIN_MAX {
+        match take() {
+            Ok(Some(t)) => each(t),
+            Ok(None) => break,
+            Err(e) => {
+                errors += 1;
+                bad(e);
+            }
+        }
+    }
+    errors
+}
+
+/// Requests that could not be read, since start-up, over every service of the process.
+static BAD_REQUESTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// At most one warning per service every 10 s about its unreadable requests.
+static BAD_REQUEST_LOG: std::sync::LazyLock<crate::pipeline::RateLimiter> =
+    std::sync::LazyLock::new(|| crate::pipeline::RateLimiter::new(Duration::from_secs(10)));
+
+/// [`drain`] of a service's requests: each to `answer`; an unreadable one is counted and logged
+/// (rate-limited) naming `service`.
+pub(crate) fn serve_requests<T, E: std::fmt::Debug>(
+    service: &str,
+    take: impl FnMut() -> Result<Option<T>, E>,
+    answer: impl FnMut(T),
+) {
+    drain(take, answer, |e| {
+        let total = BAD_REQUESTS.fetch_add(1, Ordering::Relaxed) + 1;
+        if BAD_REQUEST_LOG.allow(service) {
+            tracing::warn!(service, total, "dropped a request that could not be read: {e:?}");
+        }
+    });
+}
+
+/// Logs a response that could not be sent (rate-limited with the unreadable requests).
+pub(crate) fn sent<E: std::fmt::Debug>(service: &str, result: Result<(), E>) {
+    if let Err(e) = result {
+        if BAD_REQUEST_LOG.allow(service) {
+            tracing::warn!(service, "a response could not be sent: {e:?}");
+        }
+    }
+}
+
+/// `ROS_DOMAIN_ID`: 0 when unset or empty, as rcl; a value that is not a domain (0..=232) is
+/// refused, naming the variable (rcl refuses it too; domain 0 would put the node on another graph).
+pub fn domain_id(value: Option<&str>) -> Result<u16> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None => Ok(0),
+        Some(v) => v
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .with_context(|| format!("ROS_DOMAIN_ID={v:?} is not a domain id (0 to 232): set a number or unset it")),
+    }
+}
+
 pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
 }
@@ -235,7 +300,7 @@ fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
 /// A DDS participant on `ROS_DOMAIN_ID` (default 0) with one ROS node and its spinner, secured
 /// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
 pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
-    let domain = std::env::var("ROS_DOMAIN_ID").ok().and_then(|d| d.parse().ok()).unwrap_or(0u16);
+    let domain = domain_id(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     let security = crate::security::from_env(&crate::params::fully_qualified(namespace, name))?;
     match &security {
         Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
@@ -252,8 +317,34 @@ pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<R
         .context("creating the node")?;
     let spinner = node.spinner().context("node spinner")?;
     let spin = std::thread::Builder::new().name("ros-spin".into()).spawn(move || {
-        let _ = futures::executor::block_on(spinner.spin());
+        if let Err(e) = futures::executor::block_on(spinner.spin()) {
+            tracing::error!("the node's spinner stopped (discovery, /rosout and /parameter_events with it): {e:?}");
+        }
     })?;
     let secured = matches!(security, Security::Enclave { .. });
     Ok(RosNode { context, node, secured, spin })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ros_domain_id_is_a_domain_or_refused_by_name() {
+        assert_eq!(domain_id(None).expect("unset"), 0);
+        assert_eq!(domain_id(Some("")).expect("empty"), 0);
+        assert_eq!(domain_id(Some(" 42 ")).expect("42"), 42);
+        for bad in ["abc", "-1", "233", "70000"] {
+            let e = domain_id(Some(bad)).expect_err(bad).to_string();
+            assert!(e.contains("ROS_DOMAIN_ID") && e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn drain_goes_past_a_bad_sample_and_counts_it() {
+        let mut queue = vec![Ok(Some(3)), Err("bad cdr"), Ok(Some(1)), Ok(None), Ok(Some(9))].into_iter();
+        let (mut got, mut bad) = (Vec::new(), Vec::new());
+        let errors = drain(|| queue.next().unwrap_or(Ok(None)), |v| got.push(v), |e| bad.push(e));
+        assert_eq!((got, bad, errors), (vec![3, 1], vec!["bad cdr"], 1));
+    }
 }

@@ -163,19 +163,29 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
     let mut events = Events::with_capacity(8);
     let period = Duration::from_secs_f64(cfg.publish_period);
     let (mut next, mut fresh, mut refused, mut map_failing) = (Instant::now() + period, false, 0usize, false);
+    let (warn, mut unreadable) = (crate::pipeline::RateLimiter::new(Duration::from_secs(10)), 0u64);
     while !stop.load(Ordering::Relaxed) {
         let _ = poll.poll(&mut events, Some(POLL.min(period)));
-        for (i, s) in subs.iter().enumerate() {
-            while let Ok(Some((m, _))) = s.take() {
-                refused += fuser.add(i, &m, &cfg.fuse);
-                fresh = true;
-                if cfg.map_path.is_some() {
-                    for_map[i].extend(m.bearings.into_iter().filter(|b| b.confirmed));
-                    while for_map[i].len() > MAP_BEARINGS {
-                        for_map[i].pop_front();
+        for (i, (s, topic)) in subs.iter().zip(&cfg.bearing_topics).enumerate() {
+            crate::dds::drain(
+                || s.take(),
+                |(m, _): (SmokeBearingArray, _)| {
+                    refused += fuser.add(i, &m, &cfg.fuse);
+                    fresh = true;
+                    if cfg.map_path.is_some() {
+                        for_map[i].extend(m.bearings.into_iter().filter(|b| b.confirmed));
+                        while for_map[i].len() > MAP_BEARINGS {
+                            for_map[i].pop_front();
+                        }
                     }
-                }
-            }
+                },
+                |e| {
+                    unreadable += 1;
+                    if warn.allow(topic) {
+                        tracing::warn!(topic, total = unreadable, "dropped a bearing array that could not be read: {e:?}");
+                    }
+                },
+            );
         }
         if Instant::now() >= next {
             next += period;
@@ -185,7 +195,11 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
                 if let Some(path) = &cfg.map_path {
                     write_map(path, &cfg.bearing_topics, &for_map, &fires.locations, &mut map_failing);
                 }
-                let _ = out.publish(fires);
+                if let Err(e) = out.publish(fires) {
+                    if warn.allow("fire_locations") {
+                        tracing::warn!("the fused fires could not be published: {e:?}");
+                    }
+                }
                 fresh = false;
             }
         }

@@ -69,21 +69,22 @@ impl Services {
 
     /// Answers the read-only queries waiting.
     fn answer_queries(&self, state: Primary) {
-        while let Ok(Some((id, _))) = self.get_state.receive_request() {
-            let _ = self.get_state.send_response(id, GetStateResponse { current_state: state.state() });
-        }
-        while let Ok(Some((id, _))) = self.available_states.receive_request() {
+        use crate::dds::{sent, serve_requests};
+        serve_requests("get_state", || self.get_state.receive_request(), |(id, _)| {
+            sent("get_state", self.get_state.send_response(id, GetStateResponse { current_state: state.state() }));
+        });
+        serve_requests("get_available_states", || self.available_states.receive_request(), |(id, _)| {
             let r = GetAvailableStatesResponse { available_states: lifecycle::all_states() };
-            let _ = self.available_states.send_response(id, r);
-        }
-        while let Ok(Some((id, _))) = self.available_transitions.receive_request() {
+            sent("get_available_states", self.available_states.send_response(id, r));
+        });
+        serve_requests("get_available_transitions", || self.available_transitions.receive_request(), |(id, _)| {
             let r = GetAvailableTransitionsResponse { available_transitions: state.available() };
-            let _ = self.available_transitions.send_response(id, r);
-        }
-        while let Ok(Some((id, _))) = self.transition_graph.receive_request() {
+            sent("get_available_transitions", self.available_transitions.send_response(id, r));
+        });
+        serve_requests("get_transition_graph", || self.transition_graph.receive_request(), |(id, _)| {
             let r = GetAvailableTransitionsResponse { available_transitions: lifecycle::graph() };
-            let _ = self.transition_graph.send_response(id, r);
-        }
+            sent("get_transition_graph", self.transition_graph.send_response(id, r));
+        });
     }
 }
 
@@ -200,10 +201,10 @@ pub fn run(
         if poll.poll(&mut events, Some(POLL)).is_err() {
             continue;
         }
-        while let Ok(Some((id, req))) = services.change_state.receive_request() {
+        crate::dds::serve_requests("change_state", || services.change_state.receive_request(), |(id, req)| {
             let success = m.change_state(&req, &services.events);
-            let _ = services.change_state.send_response(id, ChangeStateResponse { success });
-        }
+            crate::dds::sent("change_state", services.change_state.send_response(id, ChangeStateResponse { success }));
+        });
         services.answer_queries(m.state);
         params.serve(m.node, m.live);
         crate::dds::follow_clock(m.node, &mut clock);

@@ -124,9 +124,12 @@ fn receive_loop(
             continue;
         }
         if let Some(s) = &info_sub {
-            while let Ok(Some((info, _))) = s.take() {
-                camera_info = Some(info);
-            }
+            let info_topic = || camera_info_topic(&topic);
+            crate::dds::drain(
+                || s.take(),
+                |(info, _)| camera_info = Some(info),
+                |e| shared.bad_input(&info_topic(), &BadInput::Cdr(format!("{e:?}"))),
+            );
         }
         // Drain: the newest message wins, older ones of the burst are dropped.
         let mut latest: Option<(CameraMessage, Instant)> = None;
