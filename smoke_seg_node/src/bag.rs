@@ -81,7 +81,7 @@ impl BagSource {
         let listed: Vec<PathBuf> = if meta.is_file() {
             let md = |message: String| BagError::Metadata { path: meta.clone(), message };
             let text = std::fs::read_to_string(&meta).map_err(|e| md(e.to_string()))?;
-            let v: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| md(e.to_string()))?;
+            let v: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).map_err(|e| md(e.to_string()))?;
             let info =
                 v.get("rosbag2_bagfile_information").ok_or_else(|| md("no rosbag2_bagfile_information".into()))?;
             let files = info
@@ -390,11 +390,11 @@ impl BagWriter {
         let start = self.start.unwrap_or(0);
         let duration = self.end.saturating_sub(start);
         let total: u64 = self.topics.values().map(|t| t.count).sum();
-        let topics: Vec<serde_yaml::Value> = self
+        let topics: Vec<serde_yaml_ng::Value> = self
             .topics
             .iter()
             .map(|(name, t)| {
-                serde_yaml::to_value(serde_json::json!({
+                serde_yaml_ng::to_value(serde_json::json!({
                     "topic_metadata": {
                         "name": name,
                         "type": t.type_name,
@@ -428,7 +428,7 @@ impl BagWriter {
                 "ros_distro": "jazzy",
             }
         });
-        let text = serde_yaml::to_string(&meta).map_err(|e| self.werr(e.to_string()))?;
+        let text = serde_yaml_ng::to_string(&meta).map_err(|e| self.werr(e.to_string()))?;
         smoke_seg_infer::files::write_bytes_atomic(&self.dir.join("metadata.yaml"), text)
             .map_err(|e| self.werr(e.to_string()))?;
         Ok(self.topics.into_iter().map(|(k, t)| (k, t.count)).collect())

@@ -10,7 +10,7 @@ use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::qos::{History, WhenFull};
 use ros2_client::{NodeOptions, QosProfile, Subscription};
-use serde_yaml::Value;
+use serde_yaml_ng::Value;
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocationArray};
 
 use crate::dds::{start_node, subscription, POLL};
@@ -60,14 +60,14 @@ impl FuseNodeConfig {
     pub fn from_args(args: &RosArgs) -> Result<Self> {
         let mut values: std::collections::BTreeMap<&str, Value> = FUSE_PARAMETERS
             .iter()
-            .map(|(n, d, _)| Ok((*n, serde_yaml::from_str(d)?)))
-            .collect::<Result<_, serde_yaml::Error>>()?;
+            .map(|(n, d, _)| Ok((*n, serde_yaml_ng::from_str(d)?)))
+            .collect::<Result<_, serde_yaml_ng::Error>>()?;
         for (name, raw) in &args.params {
             let Some((known, _, _)) = FUSE_PARAMETERS.iter().find(|(n, _, _)| n == name) else {
                 let names: Vec<&str> = FUSE_PARAMETERS.iter().map(|(n, _, _)| *n).collect();
                 bail!("unknown parameter '{name}'; known parameters: {}", names.join(", "));
             };
-            let v: Value = serde_yaml::from_str(raw).with_context(|| format!("parameter '{name}': {raw:?}"))?;
+            let v: Value = serde_yaml_ng::from_str(raw).with_context(|| format!("parameter '{name}': {raw:?}"))?;
             values.insert(known, v);
         }
         if !args.params_files.is_empty() {

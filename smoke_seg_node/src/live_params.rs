@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 
 use ros2_client::parameters::{raw, ParameterValue};
 use ros2_client::{Node, NodeOptions};
-use serde_yaml::Value;
+use serde_yaml_ng::Value;
 
 use crate::params::{NodeConfig, Tunables};
 use crate::sync::LockRecovered;
@@ -103,7 +103,7 @@ impl LiveParams {
         t.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
         if *t != before {
             self.generation.fetch_add(1, Ordering::SeqCst);
-            let text = serde_yaml::to_string(&from_ros(value)).unwrap_or_default();
+            let text = serde_yaml_ng::to_string(&from_ros(value)).unwrap_or_default();
             tracing::info!(parameter = name, value = %text.trim(), "parameter set");
         }
         Ok(())

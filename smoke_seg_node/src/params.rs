@@ -6,7 +6,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use serde_yaml::Value;
+use serde_yaml_ng::Value;
 use smoke_seg_infer::decode::InputLimits;
 
 use crate::ros_args::RosArgs;
@@ -515,7 +515,7 @@ pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
 fn describe(v: &Value) -> String {
     match v {
         Value::String(s) => format!("string {s:?}"),
-        other => serde_yaml::to_string(other).map(|s| s.trim().to_string()).unwrap_or_default(),
+        other => serde_yaml_ng::to_string(other).map(|s| s.trim().to_string()).unwrap_or_default(),
     }
 }
 
@@ -575,7 +575,7 @@ fn file_params(path: &Path, fq_name: &str, base: &str) -> Result<Vec<(String, Va
     let text =
         std::fs::read_to_string(path).map_err(|e| ParamError::File { path: path.into(), message: e.to_string() })?;
     let fmt = |message: String| ParamError::FileFormat { path: path.into(), message };
-    let doc: Value = serde_yaml::from_str(&text).map_err(|e| fmt(e.to_string()))?;
+    let doc: Value = serde_yaml_ng::from_str(&text).map_err(|e| fmt(e.to_string()))?;
     let Value::Mapping(top) = doc else {
         return Err(fmt("the top level must map node names to {ros__parameters: ...}".into()));
     };
@@ -690,7 +690,7 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<Values, 
         Ok(())
     };
     for def in defs() {
-        let v: Value = serde_yaml::from_str(def.default)
+        let v: Value = serde_yaml_ng::from_str(def.default)
             .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
         set(def.name, &v, "defaults")?;
     }
@@ -703,7 +703,7 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<Values, 
         // `-p name:=` is the empty string, as in ROS 2 (YAML would read it as null).
         let v: Value = match raw.trim() {
             "" => Value::String(String::new()),
-            _ => serde_yaml::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone())),
+            _ => serde_yaml_ng::from_str(raw).unwrap_or_else(|_| Value::String(raw.clone())),
         };
         set(name, &v, "-p")?;
     }
