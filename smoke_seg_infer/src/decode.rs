@@ -66,6 +66,7 @@ pub struct InputLimits {
     pub max_bytes: usize,
 }
 
+/// The node's `max_input_pixels` and `max_message_bytes` parameters take their defaults from here.
 impl Default for InputLimits {
     /// A 4096x3072 camera, and 64 MiB (its rgba8 frame with room to spare).
     fn default() -> Self {

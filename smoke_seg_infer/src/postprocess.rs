@@ -15,6 +15,7 @@ pub struct PostConfig {
     pub min_area_fraction: f32,
 }
 
+/// The defaults; the node's `min_area_fraction` parameter takes its default from here.
 impl Default for PostConfig {
     fn default() -> Self {
         PostConfig { threshold: 0.5, min_area_fraction: 1e-4 }

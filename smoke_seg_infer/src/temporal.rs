@@ -31,33 +31,44 @@ use std::collections::VecDeque;
 use crate::postprocess::Region;
 use crate::scenery::{BBox, FrameGeometry, SceneryMemory};
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The temporal filter's settings, the one type of them: the node's run-time parameters set
+/// them, and they serialise under those parameters' names (alert-eval's JSON).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct TemporalConfig {
     /// Hits needed...
+    #[serde(rename = "confirm_k")]
     pub k: u32,
     /// ...within this many most recent frames (at most 64).
+    #[serde(rename = "confirm_n")]
     pub n: u32,
     /// Overlap of the dilated boxes (intersection over the smaller box) for a region to continue
     /// a track.
+    #[serde(rename = "track_min_overlap")]
     pub min_overlap: f32,
     /// Seconds of message time without a continuing detection, or with the alerting track on
     /// habitual cells only, after which a raised alert clears.
+    #[serde(rename = "alert_clear_after")]
     pub clear_after_s: f64,
     /// A confirmed track raises the alert only when its score reaches this.
+    #[serde(rename = "alert_min_score")]
     pub min_score: f32,
     /// Time constant of the scenery memory, seconds of message time; 0: no memory.
+    #[serde(rename = "scenery_window")]
     pub scenery_window_s: f64,
     /// Share of the memory's frames from which a cell is habitual.
+    #[serde(rename = "scenery_habit")]
     pub habit: f32,
     /// Share of a sighting's cells outside the habitual places for it to be novel.
+    #[serde(rename = "alert_min_novelty")]
     pub min_novelty: f32,
     /// Cells a track must reach beyond where it was first seen (with a one-cell margin) before
     /// it may raise the alert; 0: no growth needed.
+    #[serde(rename = "alert_min_growth")]
     pub min_growth: u32,
 }
 
-/// The node's defaults (its parameter table says the same, and a test keeps them equal); why
-/// these values: `docs/alerts.md`.
+/// The defaults, which the node's parameter table takes as its own; why these values:
+/// `docs/alerts.md`.
 impl Default for TemporalConfig {
     fn default() -> Self {
         TemporalConfig {

@@ -70,29 +70,29 @@ macro_rules! ros_message {
 pub(crate) use ros_message;
 
 /// The `.msg` definitions of the project's own messages (`smoke_seg_msgs/msg/...`), as shipped in
-/// `smoke_seg_msgs/msg/`, keyed by type name.
-pub const PROJECT_MSG_DEFINITIONS: &[(&str, &str)] = &[
-    ("smoke_seg_msgs/msg/SmokeDetection", include_str!("../msg/SmokeDetection.msg")),
-    ("smoke_seg_msgs/msg/SmokeDetectionArray", include_str!("../msg/SmokeDetectionArray.msg")),
-    ("smoke_seg_msgs/msg/SmokeBearing", include_str!("../msg/SmokeBearing.msg")),
-    ("smoke_seg_msgs/msg/SmokeBearingArray", include_str!("../msg/SmokeBearingArray.msg")),
-    ("smoke_seg_msgs/msg/SmokeLocation", include_str!("../msg/SmokeLocation.msg")),
-    ("smoke_seg_msgs/msg/SmokeLocationArray", include_str!("../msg/SmokeLocationArray.msg")),
-    ("smoke_seg_msgs/msg/SmokeAlert", include_str!("../msg/SmokeAlert.msg")),
+/// `smoke_seg_msgs/msg/`, keyed by the type.
+pub const PROJECT_MSG_DEFINITIONS: &[schema::MsgDefinition] = &[
+    (schema::ty!(smoke_seg_msgs::SmokeDetection), include_str!("../msg/SmokeDetection.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeDetectionArray), include_str!("../msg/SmokeDetectionArray.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeBearing), include_str!("../msg/SmokeBearing.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeBearingArray), include_str!("../msg/SmokeBearingArray.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeLocation), include_str!("../msg/SmokeLocation.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeLocationArray), include_str!("../msg/SmokeLocationArray.msg")),
+    (schema::ty!(smoke_seg_msgs::SmokeAlert), include_str!("../msg/SmokeAlert.msg")),
 ];
 
 /// The vision_msgs 4.x definitions the project speaks (see `interfaces/vision_msgs/README.md`).
-pub const VISION_MSG_DEFINITIONS: &[(&str, &str)] = &[
-    ("vision_msgs/msg/Point2D", include_str!("../interfaces/vision_msgs/msg/Point2D.msg")),
-    ("vision_msgs/msg/Pose2D", include_str!("../interfaces/vision_msgs/msg/Pose2D.msg")),
-    ("vision_msgs/msg/BoundingBox2D", include_str!("../interfaces/vision_msgs/msg/BoundingBox2D.msg")),
-    ("vision_msgs/msg/ObjectHypothesis", include_str!("../interfaces/vision_msgs/msg/ObjectHypothesis.msg")),
+pub const VISION_MSG_DEFINITIONS: &[schema::MsgDefinition] = &[
+    (schema::ty!(vision_msgs::Point2D), include_str!("../interfaces/vision_msgs/msg/Point2D.msg")),
+    (schema::ty!(vision_msgs::Pose2D), include_str!("../interfaces/vision_msgs/msg/Pose2D.msg")),
+    (schema::ty!(vision_msgs::BoundingBox2D), include_str!("../interfaces/vision_msgs/msg/BoundingBox2D.msg")),
+    (schema::ty!(vision_msgs::ObjectHypothesis), include_str!("../interfaces/vision_msgs/msg/ObjectHypothesis.msg")),
     (
-        "vision_msgs/msg/ObjectHypothesisWithPose",
+        schema::ty!(vision_msgs::ObjectHypothesisWithPose),
         include_str!("../interfaces/vision_msgs/msg/ObjectHypothesisWithPose.msg"),
     ),
-    ("vision_msgs/msg/Detection2D", include_str!("../interfaces/vision_msgs/msg/Detection2D.msg")),
-    ("vision_msgs/msg/Detection2DArray", include_str!("../interfaces/vision_msgs/msg/Detection2DArray.msg")),
-    ("vision_msgs/msg/VisionClass", include_str!("../interfaces/vision_msgs/msg/VisionClass.msg")),
-    ("vision_msgs/msg/LabelInfo", include_str!("../interfaces/vision_msgs/msg/LabelInfo.msg")),
+    (schema::ty!(vision_msgs::Detection2D), include_str!("../interfaces/vision_msgs/msg/Detection2D.msg")),
+    (schema::ty!(vision_msgs::Detection2DArray), include_str!("../interfaces/vision_msgs/msg/Detection2DArray.msg")),
+    (schema::ty!(vision_msgs::VisionClass), include_str!("../interfaces/vision_msgs/msg/VisionClass.msg")),
+    (schema::ty!(vision_msgs::LabelInfo), include_str!("../interfaces/vision_msgs/msg/LabelInfo.msg")),
 ];

@@ -2,50 +2,61 @@
 //! depends on (depth first, once each) a line of 80 `=`, `MSG: pkg/Name`, and that type's text —
 //! what rosbag2 writes and what `rosbags` and `mcap-ros2-support` read.
 
+/// A type (its package and name, from the type itself) and its `.msg` text.
+pub type MsgDefinition = ((&'static str, &'static str), &'static str);
+
+/// The `(package, name)` of a message type, from its [`crate::RosMessage`] impl.
+macro_rules! ty {
+    ($($path:ident)::+) => {
+        (<crate::$($path)::+ as crate::RosMessage>::PACKAGE, <crate::$($path)::+ as crate::RosMessage>::NAME)
+    };
+}
+pub(crate) use ty;
+
 /// Field-only definitions of the standard types the project speaks (ROS 2 Jazzy layouts).
-const STANDARD: &[(&str, &str)] = &[
-    ("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n"),
-    ("std_msgs/Header", "builtin_interfaces/Time stamp\nstring frame_id\n"),
-    ("std_msgs/Bool", "bool data\n"),
-    ("rosgraph_msgs/Clock", "builtin_interfaces/Time clock\n"),
-    ("sensor_msgs/Image", "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n"),
-    ("sensor_msgs/CompressedImage", "std_msgs/Header header\nstring format\nuint8[] data\n"),
-    ("sensor_msgs/RegionOfInterest", "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"),
+const STANDARD: &[MsgDefinition] = &[
+    (ty!(builtin_interfaces::Time), "int32 sec\nuint32 nanosec\n"),
+    (ty!(std_msgs::Header), "builtin_interfaces/Time stamp\nstring frame_id\n"),
+    (ty!(std_msgs::Bool), "bool data\n"),
+    (ty!(rosgraph_msgs::Clock), "builtin_interfaces/Time clock\n"),
+    (ty!(sensor_msgs::Image), "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n"),
+    (ty!(sensor_msgs::CompressedImage), "std_msgs/Header header\nstring format\nuint8[] data\n"),
+    (ty!(sensor_msgs::RegionOfInterest), "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"),
     (
-        "sensor_msgs/CameraInfo",
+        ty!(sensor_msgs::CameraInfo),
         "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
     ),
-    ("geometry_msgs/Point", "float64 x\nfloat64 y\nfloat64 z\n"),
-    ("geometry_msgs/Quaternion", "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"),
-    ("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"),
-    ("geometry_msgs/PoseWithCovariance", "geometry_msgs/Pose pose\nfloat64[36] covariance\n"),
-    ("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
-    ("geometry_msgs/PoseStamped", "std_msgs/Header header\ngeometry_msgs/Pose pose\n"),
-    ("geometry_msgs/QuaternionStamped", "std_msgs/Header header\ngeometry_msgs/Quaternion quaternion\n"),
-    ("geometry_msgs/Twist", "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n"),
-    ("geometry_msgs/Transform", "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"),
+    (ty!(geometry_msgs::Point), "float64 x\nfloat64 y\nfloat64 z\n"),
+    (ty!(geometry_msgs::Quaternion), "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"),
+    (ty!(geometry_msgs::Pose), "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"),
+    (ty!(geometry_msgs::PoseWithCovariance), "geometry_msgs/Pose pose\nfloat64[36] covariance\n"),
+    (ty!(geometry_msgs::Vector3), "float64 x\nfloat64 y\nfloat64 z\n"),
+    (ty!(geometry_msgs::PoseStamped), "std_msgs/Header header\ngeometry_msgs/Pose pose\n"),
+    (ty!(geometry_msgs::QuaternionStamped), "std_msgs/Header header\ngeometry_msgs/Quaternion quaternion\n"),
+    (ty!(geometry_msgs::Twist), "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n"),
+    (ty!(geometry_msgs::Transform), "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"),
     (
-        "geometry_msgs/TransformStamped",
+        ty!(geometry_msgs::TransformStamped),
         "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n",
     ),
-    ("tf2_msgs/TFMessage", "geometry_msgs/TransformStamped[] transforms\n"),
-    ("geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist twist\nfloat64[36] covariance\n"),
+    (ty!(tf2_msgs::TFMessage), "geometry_msgs/TransformStamped[] transforms\n"),
+    (ty!(geometry_msgs::TwistWithCovariance), "geometry_msgs/Twist twist\nfloat64[36] covariance\n"),
     (
-        "nav_msgs/Odometry",
+        ty!(nav_msgs::Odometry),
         "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
     ),
-    ("sensor_msgs/NavSatStatus", "int8 status\nuint16 service\n"),
+    (ty!(sensor_msgs::NavSatStatus), "int8 status\nuint16 service\n"),
     (
-        "sensor_msgs/NavSatFix",
+        ty!(sensor_msgs::NavSatFix),
         "std_msgs/Header header\nsensor_msgs/NavSatStatus status\nfloat64 latitude\nfloat64 longitude\nfloat64 altitude\nfloat64[9] position_covariance\nuint8 position_covariance_type\n",
     ),
     (
-        "sensor_msgs/Imu",
+        ty!(sensor_msgs::Imu),
         "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
     ),
-    ("diagnostic_msgs/KeyValue", "string key\nstring value\n"),
-    ("diagnostic_msgs/DiagnosticStatus", "byte level\nstring name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values\n"),
-    ("diagnostic_msgs/DiagnosticArray", "std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n"),
+    (ty!(diagnostic_msgs::KeyValue), "string key\nstring value\n"),
+    (ty!(diagnostic_msgs::DiagnosticStatus), "byte level\nstring name\nstring message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values\n"),
+    (ty!(diagnostic_msgs::DiagnosticArray), "std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n"),
 ];
 
 const PRIMITIVES: &[&str] = &[
@@ -61,14 +72,12 @@ fn short_name(type_name: &str) -> String {
 /// The `.msg` text of a type (`sensor_msgs/msg/Image` or `sensor_msgs/Image`).
 pub fn definition(type_name: &str) -> Option<&'static str> {
     let short = short_name(type_name);
-    let full = |pkg_name: &str| pkg_name.replace('/', "/msg/");
-    STANDARD.iter().find(|(n, _)| *n == short).map(|(_, d)| *d).or_else(|| {
-        crate::VISION_MSG_DEFINITIONS
-            .iter()
-            .chain(crate::PROJECT_MSG_DEFINITIONS)
-            .find(|(n, _)| *n == full(&short))
-            .map(|(_, d)| *d)
-    })
+    STANDARD
+        .iter()
+        .chain(crate::VISION_MSG_DEFINITIONS)
+        .chain(crate::PROJECT_MSG_DEFINITIONS)
+        .find(|((package, name), _)| short.split_once('/') == Some((*package, *name)))
+        .map(|(_, text)| *text)
 }
 
 /// Types a definition refers to, as `pkg/Name`, in order of first use.

@@ -195,7 +195,7 @@ pub fn cost(scenes: &[(&[TimelineRecord], f64)], cfg: TemporalConfig) -> Cost {
 #[derive(Debug, Clone, Serialize)]
 pub struct HeldOut {
     pub scene: PathBuf,
-    pub chosen: TemporalSettings,
+    pub chosen: TemporalConfig,
     pub cost_on_the_others: Cost,
     pub report: AlertReport,
 }
@@ -217,7 +217,7 @@ pub fn leave_one_out(scenes: &[(PathBuf, Vec<TimelineRecord>, f64)], grid: &[Tem
         if let Some((cfg, c)) = best {
             out.push(HeldOut {
                 scene: scene.clone(),
-                chosen: cfg.into(),
+                chosen: cfg,
                 cost_on_the_others: c,
                 report: evaluate(&refilter(records, cfg), *ignition),
             });
@@ -348,39 +348,9 @@ pub struct SceneReport {
     pub input: PathBuf,
     /// The model that ran (bag inputs).
     pub model: Option<String>,
-    pub temporal: TemporalSettings,
+    pub temporal: TemporalConfig,
     pub report: AlertReport,
     pub sweep: Vec<SweepRow>,
-}
-
-/// The temporal filter's settings that gave `report`.
-#[derive(Debug, Clone, Serialize)]
-pub struct TemporalSettings {
-    pub confirm_k: u32,
-    pub confirm_n: u32,
-    pub track_min_overlap: f32,
-    pub alert_clear_after: f64,
-    pub alert_min_score: f32,
-    pub scenery_window: f64,
-    pub scenery_habit: f32,
-    pub alert_min_novelty: f32,
-    pub alert_min_growth: u32,
-}
-
-impl From<TemporalConfig> for TemporalSettings {
-    fn from(c: TemporalConfig) -> Self {
-        TemporalSettings {
-            confirm_k: c.k,
-            confirm_n: c.n,
-            track_min_overlap: c.min_overlap,
-            alert_clear_after: c.clear_after_s,
-            alert_min_score: c.min_score,
-            scenery_window: c.scenery_window_s,
-            scenery_habit: c.habit,
-            alert_min_novelty: c.min_novelty,
-            alert_min_growth: c.min_growth,
-        }
-    }
 }
 
 /// A bag through the node's pipeline (its output bag in a scratch folder, removed after): the
@@ -458,7 +428,7 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
                 row.report.summary_line()
             );
         }
-        scenes.push(SceneReport { input: input.clone(), model, temporal: base.into(), report, sweep });
+        scenes.push(SceneReport { input: input.clone(), model, temporal: base, report, sweep });
         recorded.push((input.clone(), records, ignition));
     }
     let held_out = if opts.leave_one_out {
@@ -468,10 +438,10 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
             println!(
                 "left out {}: chosen on the others alert_min_score {:.2} alert_min_novelty {:.2} scenery_habit {:.2} alert_min_growth {} ({} false alert(s), {} missed there): {}",
                 row.scene.display(),
-                row.chosen.alert_min_score,
-                row.chosen.alert_min_novelty,
-                row.chosen.scenery_habit,
-                row.chosen.alert_min_growth,
+                row.chosen.min_score,
+                row.chosen.min_novelty,
+                row.chosen.habit,
+                row.chosen.min_growth,
                 row.cost_on_the_others.false_alerts,
                 row.cost_on_the_others.missed,
                 row.report.summary_line()

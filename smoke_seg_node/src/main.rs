@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use smoke_seg_node::logging;
+use smoke_seg_node::messages::Output;
 use smoke_seg_node::params::{parameter_table, NodeConfig};
 
 const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (an exported smoke_seg model in ONNX Runtime;
@@ -13,12 +14,10 @@ USAGE:
                    [--log-level LEVEL] [--log-level NAME:=LEVEL] ...]
 
 Subscribes to camera images (image_topics: sensor_msgs/Image; compressed_topics:
-sensor_msgs/CompressedImage), publishes ~/mask (mono8), ~/detections (vision_msgs/Detection2DArray),
-~/smoke_detections, ~/alert (smoke_seg_msgs), ~/overlay (rgb8, while subscribed), ~/label_info and
-/diagnostics; with a pose_source (NavSatFix + Imu/QuaternionStamped, or Odometry/PoseStamped),
-~/bearings, ~/fire_locations (smoke_seg_msgs) and ~/fire_fix (sensor_msgs/NavSatFix). Default input
-names are relative (image_raw under the node's namespace); with several inputs each one's outputs
-are under ~/<input name>/. use_sim_time stamps with /clock.
+sensor_msgs/CompressedImage) and publishes the OUTPUTS below, ~/label_info and /diagnostics; the
+pose_source (NavSatFix + Imu/QuaternionStamped, or Odometry/PoseStamped) locates the fires. Default
+input names are relative (image_raw under the node's namespace); with several inputs each one's
+outputs are under ~/<input name>/. use_sim_time stamps with /clock.
 
 OPTIONS:
     --print-params    print the validated parameters as JSON and exit
@@ -30,7 +29,10 @@ LOGS: the node's messages at INFO, its dependencies at WARN. --log-level LEVEL (
 error, fatal) sets the node's; --log-level NAME:=LEVEL one logger's (rustdds, ros2_client, ort, or
 the node's name). RUST_LOG, when set, replaces both.
 
-PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
+OUTPUTS (each input's):";
+
+/// The parameters' heading of the help.
+const PARAMETERS: &str = "PARAMETERS (-p name:=value, or a --params-file in the ros__parameters format):";
 
 pub fn main() -> ExitCode {
     let args = match logging::start(std::env::args().skip(1), "smoke_seg_node") {
@@ -42,6 +44,10 @@ pub fn main() -> ExitCode {
     };
     if args.help {
         println!("{HELP}");
+        for o in Output::ALL {
+            println!("    ~/{:<18} {} ({})", o.name(), o.type_name(), o.about());
+        }
+        println!("\n{PARAMETERS}");
         for (name, default, doc) in parameter_table() {
             println!("    {name:<20} (default {default}) {doc}");
         }

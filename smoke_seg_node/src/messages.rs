@@ -14,6 +14,77 @@ use smoke_seg_msgs::vision_msgs::{
     BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D,
 };
 
+/// An output topic of each input, under `~/` (`~/<input name>/` with several inputs): the one
+/// list of them, which the node's publishers, replay's output bag and the help text take. A new
+/// output is a variant here (its name, type and description) and its message in
+/// [`FrameMessages`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Output {
+    Mask,
+    Detections,
+    SmokeDetections,
+    Alert,
+    Overlay,
+    Bearings,
+    FireLocations,
+    FireFix,
+}
+
+impl Output {
+    pub const ALL: [Output; 8] = [
+        Output::Mask,
+        Output::Detections,
+        Output::SmokeDetections,
+        Output::Alert,
+        Output::Overlay,
+        Output::Bearings,
+        Output::FireLocations,
+        Output::FireFix,
+    ];
+
+    /// The topic's name under the node's (or the input's) private namespace.
+    pub fn name(self) -> &'static str {
+        match self {
+            Output::Mask => "mask",
+            Output::Detections => "detections",
+            Output::SmokeDetections => "smoke_detections",
+            Output::Alert => "alert",
+            Output::Overlay => "overlay",
+            Output::Bearings => "bearings",
+            Output::FireLocations => "fire_locations",
+            Output::FireFix => "fire_fix",
+        }
+    }
+
+    /// The message type it carries, from the type.
+    pub fn type_name(self) -> String {
+        use smoke_seg_msgs::RosMessage;
+        match self {
+            Output::Mask | Output::Overlay => Image::type_name(),
+            Output::Detections => Detection2DArray::type_name(),
+            Output::SmokeDetections => SmokeDetectionArray::type_name(),
+            Output::Alert => SmokeAlert::type_name(),
+            Output::Bearings => SmokeBearingArray::type_name(),
+            Output::FireLocations => SmokeLocationArray::type_name(),
+            Output::FireFix => NavSatFix::type_name(),
+        }
+    }
+
+    /// What it holds, for the help text.
+    pub fn about(self) -> &'static str {
+        match self {
+            Output::Mask => "mono8, 255 where smoke",
+            Output::Detections => "one per region, class smoke",
+            Output::SmokeDetections => "the regions with their tracks and scores",
+            Output::Alert => "on change and every alert_period s",
+            Output::Overlay => "rgb8, only while subscribed and publish_overlay",
+            Output::Bearings => "with a pose_source: each region's world bearing",
+            Output::FireLocations => "with a pose_source: the confirmed tracks' locations",
+            Output::FireFix => "with a pose_source: one NavSatFix per located fire",
+        }
+    }
+}
+
 /// Class id of every detection.
 pub const SMOKE_CLASS: &str = "smoke";
 

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 use serde_yaml_ng::Value;
 use smoke_seg_infer::decode::InputLimits;
+use smoke_seg_infer::postprocess::PostConfig;
+use smoke_seg_infer::temporal::TemporalConfig;
 
 use crate::ros_args::RosArgs;
 
@@ -120,8 +122,41 @@ enum Kind {
 struct Def {
     name: &'static str,
     kind: Kind,
-    default: &'static str,
+    default: DefaultValue,
     doc: &'static str,
+}
+
+/// A parameter's default: YAML written in the table, or the YAML of a library's `Default`
+/// (`{ expr }` in the table: the node's default is then the library's by construction).
+#[derive(Clone, Copy)]
+enum DefaultValue {
+    Yaml(&'static str),
+    Of(fn() -> String),
+}
+
+impl DefaultValue {
+    /// The default as YAML.
+    fn yaml(self) -> std::borrow::Cow<'static, str> {
+        match self {
+            DefaultValue::Yaml(y) => y.into(),
+            DefaultValue::Of(f) => f().into(),
+        }
+    }
+}
+
+/// A number as the table writes it (a double keeps its decimal point: `300.0`, not `300`).
+fn yaml_of(v: impl std::fmt::Debug) -> String {
+    format!("{v:?}")
+}
+
+/// A table row's default: a string literal is YAML, `{ expr }` the YAML of a value.
+macro_rules! default_of {
+    ($yaml:literal) => {
+        DefaultValue::Yaml($yaml)
+    };
+    ({ $value:expr }) => {
+        DefaultValue::Of(|| yaml_of($value))
+    };
 }
 
 /// A parameter's field value from its checked YAML value (the table checked its type, range
@@ -230,7 +265,7 @@ impl FromParam for Option<f32> {
 /// and its row (type and range or choices, default, documentation).
 macro_rules! parameters {
     ($(#[$meta:meta])* $vis:vis struct $s:ident, $defs:ident {
-        $($name:ident: $ty:ty = ($kind:expr, $default:literal, $doc:literal)),* $(,)?
+        $($name:ident: $ty:ty = ($kind:expr, $default:tt, $doc:literal)),* $(,)?
     }) => {
         $(#[$meta])*
         #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -238,7 +273,7 @@ macro_rules! parameters {
             $(#[doc = $doc] pub $name: $ty,)*
         }
 
-        const $defs: &[Def] = &[$(Def { name: stringify!($name), kind: $kind, default: $default, doc: $doc }),*];
+        const $defs: &[Def] = &[$(Def { name: stringify!($name), kind: $kind, default: default_of!($default), doc: $doc }),*];
 
         impl $s {
             /// The fields from checked values (`values` holds every parameter).
@@ -253,7 +288,7 @@ macro_rules! parameters {
 /// parameter table ([`RUNTIME_DEFS`]), [`RUNTIME_PARAMETERS`], and the code that sets a field by
 /// name.
 macro_rules! tunables {
-    ($($name:ident: $ty:ty = ($kind:expr, $default:literal, $doc:literal)),* $(,)?) => {
+    ($($name:ident: $ty:ty = ($kind:expr, $default:tt, $doc:literal)),* $(,)?) => {
         parameters! {
             /// The post-processing settings the run-time parameters change, a field per
             /// parameter, named as it is.
@@ -280,16 +315,16 @@ macro_rules! tunables {
 // type there, and its row of the parameter table (type and range, default, documentation).
 tunables! {
     threshold: Option<f32> = (Kind::Double { min: -1.0, max: 1.0 }, "-1.0", "smoke probability threshold; negative = the model's recommended one"),
-    min_area_fraction: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.0001", "smallest region reported, as a fraction of the image"),
-    confirm_k: u32 = (Kind::Int { min: 1, max: 64 }, "3", "a track is confirmed when seen in confirm_k of the last confirm_n frames"),
-    confirm_n: u32 = (Kind::Int { min: 1, max: 64 }, "5", "window of the temporal filter, in processed frames"),
-    track_min_overlap: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.1", "overlap of the boxes, each dilated by a quarter of its larger side (intersection / smaller box), that continues a track"),
-    alert_clear_after: f64 = (Kind::Double { min: 0.0, max: 86400.0 }, "300.0", "seconds of message time without a detection continuing the alerting track after which a raised alert clears"),
-    alert_min_score: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.85", "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this"),
-    scenery_window: f64 = (Kind::Double { min: 0.0, max: 604800.0 }, "1800.0", "time constant (seconds of message time) of each input's scenery memory, the decayed record of where its detections occur; 0 = no memory (every sighting novel)"),
-    scenery_habit: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.5", "share of the memory's recent frames in which a place held a detection (with a one-cell margin) from which it is habitual"),
-    alert_min_novelty: f32 = (Kind::Double { min: 0.0, max: 1.0 }, "0.5", "a sighting is novel when at least this share of its cells lies outside the habitual places; a track raises the alert only when confirm_k of its last confirm_n sightings were novel"),
-    alert_min_growth: u32 = (Kind::Int { min: 0, max: 1000 }, "1", "cells (16 model-input pixels a side) a track's box must reach beyond its first sighting's, with a one-cell margin, before it may raise the alert; 0 = no growth needed"),
+    min_area_fraction: f32 = (Kind::Double { min: 0.0, max: 1.0 }, { PostConfig::default().min_area_fraction }, "smallest region reported, as a fraction of the image"),
+    confirm_k: u32 = (Kind::Int { min: 1, max: 64 }, { TemporalConfig::default().k }, "a track is confirmed when seen in confirm_k of the last confirm_n frames"),
+    confirm_n: u32 = (Kind::Int { min: 1, max: 64 }, { TemporalConfig::default().n }, "window of the temporal filter, in processed frames"),
+    track_min_overlap: f32 = (Kind::Double { min: 0.0, max: 1.0 }, { TemporalConfig::default().min_overlap }, "overlap of the boxes, each dilated by a quarter of its larger side (intersection / smaller box), that continues a track"),
+    alert_clear_after: f64 = (Kind::Double { min: 0.0, max: 86400.0 }, { TemporalConfig::default().clear_after_s }, "seconds of message time without a detection continuing the alerting track after which a raised alert clears"),
+    alert_min_score: f32 = (Kind::Double { min: 0.0, max: 1.0 }, { TemporalConfig::default().min_score }, "a confirmed track raises the alert only when the mean of its peak probabilities over its last confirm_n sightings reaches this"),
+    scenery_window: f64 = (Kind::Double { min: 0.0, max: 604800.0 }, { TemporalConfig::default().scenery_window_s }, "time constant (seconds of message time) of each input's scenery memory, the decayed record of where its detections occur; 0 = no memory (every sighting novel)"),
+    scenery_habit: f32 = (Kind::Double { min: 0.0, max: 1.0 }, { TemporalConfig::default().habit }, "share of the memory's recent frames in which a place held a detection (with a one-cell margin) from which it is habitual"),
+    alert_min_novelty: f32 = (Kind::Double { min: 0.0, max: 1.0 }, { TemporalConfig::default().min_novelty }, "a sighting is novel when at least this share of its cells lies outside the habitual places; a track raises the alert only when confirm_k of its last confirm_n sightings were novel"),
+    alert_min_growth: u32 = (Kind::Int { min: 0, max: 1000 }, { TemporalConfig::default().min_growth }, "cells (16 model-input pixels a side) a track's box must reach beyond its first sighting's, with a one-cell margin, before it may raise the alert; 0 = no growth needed"),
     alert_period: f64 = (Kind::Double { min: 0.0, max: 3600.0 }, "1.0", "seconds of message time between ~/alert messages while the alert does not change; a change (raised, cleared, another track) is published at once; 0 = one per frame"),
     nominal_hfov_deg: f64 = (Kind::Double { min: 1.0, max: 179.0 }, "60.0", "horizontal field of view for bearings when no camera_info is known"),
     camera_rectified: bool = (Kind::Bool, "false", "the input images are rectified (image_proc's image_rect): bearings use camera_info's P and R instead of K and the distortion D"),
@@ -372,8 +407,8 @@ parameters! {
         use_camera_info: bool = (Kind::Bool, "true", "subscribe to <camera>/camera_info beside each input for bearings"),
         input_qos: InputQos = (Kind::Choice(InputQos::NAMES), "sensor_data", "sensor_data (best effort) or reliable"),
         input_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "input history depth (keep last)"),
-        max_input_pixels: u64 = (Kind::Int { min: 1, max: 1 << 34 }, "12582912", "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072"),
-        max_message_bytes: usize = (Kind::Int { min: 1024, max: 1 << 32 }, "67108864", "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large"),
+        max_input_pixels: u64 = (Kind::Int { min: 1, max: 1 << 34 }, { InputLimits::default().max_pixels }, "largest input (width x height) decoded; a larger one (a compressed image's header says so) is dropped as too_large; default 4096x3072"),
+        max_message_bytes: usize = (Kind::Int { min: 1024, max: 1 << 32 }, { InputLimits::default().max_bytes }, "largest pixel data (raw or compressed) of an input message, in bytes; a larger one is dropped as too_large"),
         output_qos: InputQos = (Kind::Choice(InputQos::NAMES), "reliable", "reliable (keep last output_depth) or sensor_data (best effort) for the outputs; ~/label_info stays reliable, transient local"),
         output_depth: usize = (Kind::Int { min: 1, max: 100 }, "5", "output history depth (keep last)"),
         diagnostics_period: f64 = (Kind::Double { min: 0.1, max: 60.0 }, "1.0", "seconds between /diagnostics messages (reliable, whatever output_qos says; published in every lifecycle state)"),
@@ -502,14 +537,14 @@ pub fn markdown_table() -> String {
     for d in defs() {
         let when = if RUNTIME_PARAMETERS.contains(&d.name) || is_builtin(d.name) { "running" } else { "start-up" };
         let doc = d.doc.replace('|', "\\|");
-        out.push_str(&format!("| `{}` | `{}` | {when} | {doc} |\n", d.name, d.default));
+        out.push_str(&format!("| `{}` | `{}` | {when} | {doc} |\n", d.name, d.default.yaml()));
     }
     out
 }
 
 /// `(name, default YAML, documentation)` of every parameter.
-pub fn parameter_table() -> Vec<(&'static str, &'static str, &'static str)> {
-    defs().map(|d| (d.name, d.default, d.doc)).collect()
+pub fn parameter_table() -> Vec<(&'static str, String, &'static str)> {
+    defs().map(|d| (d.name, d.default.yaml().into_owned(), d.doc)).collect()
 }
 
 fn describe(v: &Value) -> String {
@@ -690,7 +725,7 @@ fn raw_values(args: &RosArgs, fq_name: &str, node_name: &str) -> Result<Values, 
         Ok(())
     };
     for def in defs() {
-        let v: Value = serde_yaml_ng::from_str(def.default)
+        let v: Value = serde_yaml_ng::from_str(&def.default.yaml())
             .map_err(|e| ParamError::Invalid { name: def.name.into(), message: e.to_string() })?;
         set(def.name, &v, "defaults")?;
     }

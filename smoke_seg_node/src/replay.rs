@@ -17,6 +17,7 @@ use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::{FrameProcessor, PoseAt};
+use crate::messages::Output;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::NodeConfig;
 use crate::pipeline::PoseStats;
@@ -228,16 +229,16 @@ impl OutputTopics {
         let names = crate::params::input_names(inputs, given)?;
         Ok((0..inputs.len())
             .map(|i| {
-                let topic = |n: &str| cfg.output_topic(&names, i, n);
+                let topic = |o: Output| cfg.output_topic(&names, i, o.name());
                 OutputTopics {
-                    mask: topic("mask"),
-                    detections: topic("detections"),
-                    smoke_detections: topic("smoke_detections"),
-                    alert: topic("alert"),
-                    overlay: format!("{}/compressed", topic("overlay")),
-                    bearings: topic("bearings"),
-                    fire_locations: topic("fire_locations"),
-                    fire_fix: topic("fire_fix"),
+                    mask: topic(Output::Mask),
+                    detections: topic(Output::Detections),
+                    smoke_detections: topic(Output::SmokeDetections),
+                    alert: topic(Output::Alert),
+                    overlay: format!("{}/compressed", topic(Output::Overlay)),
+                    bearings: topic(Output::Bearings),
+                    fire_locations: topic(Output::FireLocations),
+                    fire_fix: topic(Output::FireFix),
                 }
             })
             .collect())

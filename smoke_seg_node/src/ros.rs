@@ -30,7 +30,7 @@ use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POL
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
-use crate::messages::{fire_fixes, location_array};
+use crate::messages::{fire_fixes, location_array, Output};
 use crate::params::{camera_info_topic, input_names, output_name, NodeConfig};
 use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
 use crate::tf::{TfBuffer, TF_TOPICS};
@@ -483,20 +483,20 @@ fn open_outputs(
     let names = input_names(&cfg.input_topics(), &cfg.startup.input_names)?;
     let mut inputs = Vec::new();
     for i in 0..names.len() {
-        let name = |n: &str| output_name(&names, i, n);
+        let name = |o: Output| output_name(&names, i, o.name());
         inputs.push(InputOutputs {
-            mask: publisher(node, cfg, &name("mask"), &qos)?,
-            detections: publisher(node, cfg, &name("detections"), &qos)?,
-            smoke: publisher(node, cfg, &name("smoke_detections"), &qos)?,
-            alert: publisher(node, cfg, &name("alert"), &qos)?,
-            overlay: (publisher(node, cfg, &name("overlay"), &qos)?, cfg.topic(&name("overlay"))),
+            mask: publisher(node, cfg, &name(Output::Mask), &qos)?,
+            detections: publisher(node, cfg, &name(Output::Detections), &qos)?,
+            smoke: publisher(node, cfg, &name(Output::SmokeDetections), &qos)?,
+            alert: publisher(node, cfg, &name(Output::Alert), &qos)?,
+            overlay: (publisher(node, cfg, &name(Output::Overlay), &qos)?, cfg.topic(&name(Output::Overlay))),
             located: if pose_topics(cfg).is_empty() {
                 None
             } else {
                 Some(Located {
-                    bearings: publisher(node, cfg, &name("bearings"), &qos)?,
-                    locations: publisher(node, cfg, &name("fire_locations"), &qos)?,
-                    fixes: publisher(node, cfg, &name("fire_fix"), &qos)?,
+                    bearings: publisher(node, cfg, &name(Output::Bearings), &qos)?,
+                    locations: publisher(node, cfg, &name(Output::FireLocations), &qos)?,
+                    fixes: publisher(node, cfg, &name(Output::FireFix), &qos)?,
                 })
             },
         });

@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use smoke_seg_train::commands;
 use smoke_seg_train::net::Arch;
 use smoke_seg_train::pidnet::Variant;
+use smoke_seg_train::train::loss::{BoxSupWeights, DistillWeights};
 use smoke_seg_train::train::TrainPrecision;
 
 #[derive(Parser)]
@@ -226,34 +227,34 @@ struct TrainArgs {
     #[arg(long)]
     no_augment: bool,
     /// λ0..λ3 of the distillation loss: P-branch BCE, boundary, main BCE, BAS (0 turns a term off).
-    #[arg(long, default_value_t = 0.4)]
+    #[arg(long, default_value_t = DistillWeights::default().lambda[0])]
     lambda0: f64,
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = DistillWeights::default().lambda[1])]
     lambda1: f64,
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = DistillWeights::default().lambda[2])]
     lambda2: f64,
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = DistillWeights::default().lambda[3])]
     lambda3: f64,
     /// BAS threshold on sigmoid(boundary logit).
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = DistillWeights::default().t)]
     bas_threshold: f64,
     /// BCE positive weight.
-    #[arg(long, default_value_t = 2.5)]
+    #[arg(long, default_value_t = DistillWeights::default().pos_weight)]
     pos_weight: f64,
     /// What the BAS sum is divided by: `all` the batch's pixels (the method's code) or the
     /// `selected` ones (PIDNet's reference; the shipped student's choice).
-    #[arg(long, value_enum, default_value = "all")]
+    #[arg(long, value_enum, default_value_t = DistillWeights::default().bas_norm)]
     bas_norm: smoke_seg_train::train::loss::BasNorm,
     /// Distillation: weight W in (0, 1] of the teacher's probabilities (`<masks>/soft/`, written
     /// by `teach --soft`) in the segmentation targets, (1 - W) mask + W probability.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = DistillWeights::default().soft)]
     soft_targets: f64,
     /// Box supervision: weight of the pairwise colour-affinity term, and the steps it ramps in over.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = BoxSupWeights::default().pairwise)]
     pairwise_weight: f64,
     /// Box supervision: the colour similarity (exp(-|Δlab| / 2)) above which a neighbour pair
     /// enters the pairwise term (BoxInst's 0.3; higher: fewer, more alike pairs), in (0, 1).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = BoxSupWeights::default().affinity_threshold)]
     pairwise_threshold: f64,
     #[arg(long, default_value_t = 100)]
     pairwise_warmup: usize,
@@ -325,7 +326,7 @@ struct TrainArgs {
     negative_share: f64,
     /// Box supervision: weight of the term towards background outside every box, a BCE on those
     /// pixels plus the max-projections of what is marked there (0: off).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = BoxSupWeights::default().outside)]
     outside_weight: f64,
     /// Which figure picks the best epoch, against the human masks: for box supervision the mask
     /// inside the boxes (teacher) or the whole prediction (detector), at threshold 0.5; or
@@ -387,7 +388,7 @@ impl TrainArgs {
     // the list that has to be read against the flags above.
     #[allow(clippy::too_many_lines)]
     fn into_config(self) -> Result<(smoke_seg_train::train::TrainConfig, bool, Option<usize>)> {
-        use smoke_seg_train::train::{loss, Target, TrainConfig};
+        use smoke_seg_train::train::{Target, TrainConfig};
         let crop = parse_crop(&self.crop).with_context(|| format!("--crop {}", self.crop))?;
         let crop_schedule = self
             .crop_schedule
@@ -425,14 +426,14 @@ impl TrainArgs {
             crop,
             anchored: self.anchored,
             augment: !self.no_augment,
-            distill: loss::DistillWeights {
+            distill: DistillWeights {
                 lambda: [self.lambda0, self.lambda1, self.lambda2, self.lambda3],
                 t: self.bas_threshold,
                 pos_weight: self.pos_weight,
                 bas_norm: self.bas_norm,
                 soft: self.soft_targets,
             },
-            boxsup: loss::BoxSupWeights {
+            boxsup: BoxSupWeights {
                 pairwise: self.pairwise_weight,
                 affinity_threshold: self.pairwise_threshold,
                 outside: self.outside_weight,

@@ -40,7 +40,7 @@ pub struct EvalArgs {
     #[arg(long)]
     threshold: Option<f32>,
     /// Smallest region counted as a detection, as a share of the image (the node's default).
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = smoke_seg_infer::postprocess::PostConfig::default().min_area_fraction)]
     min_area: f32,
     #[arg(long, default_value_t = 2)]
     threads: usize,

@@ -23,14 +23,14 @@ pub struct TeachArgs {
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// boxsup: share of a box the network must fill, else the box is used.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = crate::teach::boxsup::BoxSupConfig::default().min_fill)]
     min_fill: f32,
     /// boxsup: probability above which a pixel is smoke.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = crate::teach::boxsup::BoxSupConfig::default().threshold)]
     boxsup_threshold: f32,
     /// boxsup: smallest side of the window the network sees around each box (whole frames:
     /// at least the image's larger side).
-    #[arg(long, default_value_t = 192)]
+    #[arg(long, default_value_t = crate::teach::boxsup::BoxSupConfig::default().min_window)]
     window: u32,
     /// sam: the image encoder and prompt decoder ONNX files.
     #[arg(long)]
@@ -38,13 +38,13 @@ pub struct TeachArgs {
     #[arg(long)]
     sam_decoder: Option<PathBuf>,
     /// sam: margin around each box (share of its size) its mask is clipped to.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = crate::teach::sam::SamConfig::default().margin)]
     margin: f32,
     /// sam: prompts per box; above 1, corners are jittered and pixels take the majority vote.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = crate::teach::sam::SamConfig::default().prompts)]
     prompts: usize,
     /// sam: largest corner shift of a jittered prompt (share of the box size).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = crate::teach::sam::SamConfig::default().jitter)]
     jitter: f32,
     /// libonnxruntime.so.1.31.1 to load (default: ORT_DYLIB_PATH, then the setup's copy).
     #[arg(long)]
@@ -59,11 +59,11 @@ pub struct TeachArgs {
     tta: bool,
     /// boxsup: weight of a colour model per box (smoke and background colour histograms of the
     /// window) added to the network's log-odds inside the box; 0 turns it off.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = crate::teach::boxsup::BoxSupConfig::default().colour)]
     colour: f32,
     /// boxsup: weight of a local CRF per box (mean-field steps tying like-coloured neighbours'
     /// labels) on the network's log-odds inside the box, after --colour; 0 turns it off.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = crate::teach::boxsup::BoxSupConfig::default().crf)]
     crf: f32,
     /// boxsup: where the network runs (sam runs in ONNX Runtime on the CPU).
     #[arg(long, value_enum, default_value_t)]
