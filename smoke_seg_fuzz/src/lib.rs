@@ -151,8 +151,8 @@ pub fn params_yaml(data: &[u8]) {
         return;
     }
     let args = ["--ros-args", "--params-file"].map(String::from).into_iter().chain([path.display().to_string()]);
-    if let Ok(args) = smoke_seg_node::ros_args::parse(args) {
-        let _ = smoke_seg_node::params::NodeConfig::from_args(&args);
+    if let Ok(args) = smoke_seg_core::ros_args::parse(args) {
+        let _ = smoke_seg_core::params::NodeConfig::from_args(&args);
     }
     let _ = std::fs::remove_file(&path);
 }
@@ -182,14 +182,14 @@ pub fn bag(data: &[u8]) {
 }
 
 fn read_bag(path: &std::path::Path) {
-    let Ok(mut source) = smoke_seg_node::bag::BagSource::open(path) else { return };
+    let Ok(mut source) = smoke_seg_core::bag::BagSource::open(path) else { return };
     // 16 MiB records: what the seeds hold many times over, and a case that claims the default
     // 256 MiB would spend its time zeroing the buffer
     source.record_limit = 16 << 20;
     let _ = source.scan();
     let _ = source.for_each(|m| -> Result<(), ()> {
-        if smoke_seg_node::replay::is_image_type(&m.type_name) {
-            if let Ok((_, px)) = smoke_seg_node::replay::pixels_from_cdr(&m.type_name, &m.data, &LIMITS, (16, 16)) {
+        if smoke_seg_core::replay::is_image_type(&m.type_name) {
+            if let Ok((_, px)) = smoke_seg_core::replay::pixels_from_cdr(&m.type_name, &m.data, &LIMITS, (16, 16)) {
                 exercise(&px);
             }
         }
@@ -214,8 +214,8 @@ pub fn service_requests_cdr(data: &[u8]) {
         0 => drop(cdr::<rcl::GetParametersRequest>(rest)),
         1 => drop(cdr::<rcl::GetParameterTypesRequest>(rest)),
         2 => {
-            let args = smoke_seg_node::ros_args::parse(Vec::<String>::new());
-            let cfg = args.ok().and_then(|a| smoke_seg_node::params::NodeConfig::from_args(&a).ok());
+            let args = smoke_seg_core::ros_args::parse(Vec::<String>::new());
+            let cfg = args.ok().and_then(|a| smoke_seg_core::params::NodeConfig::from_args(&a).ok());
             if let (Some(req), Some(cfg)) = (cdr::<rcl::SetParametersRequest>(rest), cfg) {
                 let live = smoke_seg_node::live_params::LiveParams::new(cfg.tunables);
                 live.mark_started();
@@ -304,8 +304,8 @@ impl Mutator {
 }
 
 /// The pose kinds `pose_cdr`'s first byte picks (then, past them, a bearings message).
-pub const POSE_KINDS: [smoke_seg_node::locate::PoseKind; 5] = {
-    use smoke_seg_node::locate::PoseKind::*;
+pub const POSE_KINDS: [smoke_seg_core::locate::PoseKind; 5] = {
+    use smoke_seg_core::locate::PoseKind::*;
     [NavSatFix, Imu, QuaternionStamped, Odometry, PoseStamped]
 };
 
@@ -314,7 +314,7 @@ pub fn pose_cdr(data: &[u8]) {
     let datum = smoke_seg_geo::Geodetic { lat_deg: 38.0, lon_deg: -120.0, alt_m: 100.0 };
     match POSE_KINDS.get(usize::from(which % 6)) {
         Some(kind) => {
-            let mut poses = smoke_seg_node::locate::PoseBuffer::default();
+            let mut poses = smoke_seg_core::locate::PoseBuffer::default();
             if poses.push_cdr(*kind, rest, datum).is_ok() {
                 for t in [0, 1, i64::MAX, i64::MIN] {
                     let _ = poses.at(t, 0.1);
@@ -323,8 +323,8 @@ pub fn pose_cdr(data: &[u8]) {
         }
         None => {
             if let Ok(m) = smoke_seg_msgs::decode::<smoke_seg_msgs::smoke_seg_msgs::SmokeBearingArray>(rest) {
-                let cfg = smoke_seg_node::fuse::FuseConfig::default();
-                let mut f = smoke_seg_node::fuse::Fuser::default();
+                let cfg = smoke_seg_core::fuse::FuseConfig::default();
+                let mut f = smoke_seg_core::fuse::Fuser::default();
                 f.add(0, &m, &cfg);
                 f.add(1, &m, &cfg);
                 let fires = f.fires(&cfg);

@@ -120,8 +120,8 @@ fn params() -> Vec<Vec<u8>> {
 fn bags() -> Vec<Vec<u8>> {
     let dir = std::env::temp_dir().join(format!("smoke_seg_fuzz_seed_bag_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let written = (|| -> Result<(), smoke_seg_node::bag::BagError> {
-        let mut w = smoke_seg_node::bag::BagWriter::create(&dir)?;
+    let written = (|| -> Result<(), smoke_seg_core::bag::BagError> {
+        let mut w = smoke_seg_core::bag::BagWriter::create(&dir)?;
         let imgs = images();
         for (t, img) in imgs.iter().filter(|m| m.encoding == "rgb8" || m.encoding == "yuyv").enumerate() {
             w.write_msg("/cam/image_raw", t as u64 + 1, img)?;

@@ -21,7 +21,7 @@ use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::RosMessage;
 
-use crate::params::{InputQos, NodeConfig};
+use smoke_seg_core::params::{InputQos, NodeConfig};
 use crate::security::Security;
 
 /// How long a loop waits on DDS before it looks at its stop flag again.
@@ -52,8 +52,8 @@ pub(crate) fn drain<T, E>(mut take: impl FnMut() -> Result<Option<T>, E>, mut ea
 static BAD_REQUESTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// At most one warning per service every 10 s about its unreadable requests.
-static BAD_REQUEST_LOG: std::sync::LazyLock<crate::pipeline::RateLimiter> =
-    std::sync::LazyLock::new(|| crate::pipeline::RateLimiter::new(Duration::from_secs(10)));
+static BAD_REQUEST_LOG: std::sync::LazyLock<smoke_seg_core::pipeline::RateLimiter> =
+    std::sync::LazyLock::new(|| smoke_seg_core::pipeline::RateLimiter::new(Duration::from_secs(10)));
 
 /// [`drain`] of a service's requests: each to `answer`; an unreadable one is counted and logged
 /// (rate-limited) naming `service`.
@@ -217,7 +217,7 @@ impl RosNode {
 }
 
 /// The `/clock` reader (`rosgraph_msgs/msg/Clock`, best effort, keep last 1: it matches reliable
-/// and best-effort publishers) on a thread of its own, which keeps [`crate::clock`] current.
+/// and best-effort publishers) on a thread of its own, which keeps [`smoke_seg_core::clock`] current.
 /// Made only once `use_sim_time` is on ([`follow_clock`]): a node on the system clock has no
 /// `/clock` entity at all.
 pub struct ClockReader {
@@ -244,11 +244,11 @@ impl ClockReader {
     }
 }
 
-/// [`crate::clock`] follows the node's `use_sim_time` parameter, and `reader` is made the
+/// [`smoke_seg_core::clock`] follows the node's `use_sim_time` parameter, and `reader` is made the
 /// first time it is on (at start-up or by `ros2 param set`). Call after each parameter request.
 pub fn follow_clock(node: &mut Node, reader: &mut Option<ClockReader>) {
     sync_use_sim_time(node);
-    if crate::clock::is_sim_time() && reader.is_none() {
+    if smoke_seg_core::clock::is_sim_time() && reader.is_none() {
         match ClockReader::start(node) {
             Ok(r) => *reader = Some(r),
             Err(e) => {
@@ -258,12 +258,12 @@ pub fn follow_clock(node: &mut Node, reader: &mut Option<ClockReader>) {
     }
 }
 
-/// [`crate::clock`] follows the node's `use_sim_time` parameter (ros2-client's store holds it).
+/// [`smoke_seg_core::clock`] follows the node's `use_sim_time` parameter (ros2-client's store holds it).
 pub(crate) fn sync_use_sim_time(node: &Node) {
-    crate::clock::use_sim_time(node.get_parameter("use_sim_time") == Some(ParameterValue::Boolean(true)));
+    smoke_seg_core::clock::use_sim_time(node.get_parameter("use_sim_time") == Some(ParameterValue::Boolean(true)));
 }
 
-/// Takes `/clock` messages into [`crate::clock`] until `stop`; an undecodable one is logged
+/// Takes `/clock` messages into [`smoke_seg_core::clock`] until `stop`; an undecodable one is logged
 /// once and skipped.
 fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
     let mut poll = match Poll::new() {
@@ -284,7 +284,7 @@ fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
         }
         loop {
             match sub.take() {
-                Ok(Some((m, _))) => crate::clock::tick(m.clock),
+                Ok(Some((m, _))) => smoke_seg_core::clock::tick(m.clock),
                 Ok(None) => break,
                 Err(e) => {
                     refused += 1;
@@ -301,7 +301,7 @@ fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
 /// as the `ROS_SECURITY_*` variables say ([`crate::security`]).
 pub fn start_node(namespace: &str, name: &str, options: NodeOptions) -> Result<RosNode> {
     let domain = domain_id(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
-    let security = crate::security::from_env(&crate::params::fully_qualified(namespace, name))?;
+    let security = crate::security::from_env(&smoke_seg_core::params::fully_qualified(namespace, name))?;
     match &security {
         Security::Off { warning: Some(w) } => tracing::warn!("{w}"),
         Security::Enclave { enclave, dir } => tracing::info!("DDS-Security: enclave {enclave} ({})", dir.display()),

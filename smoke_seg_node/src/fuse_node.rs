@@ -1,5 +1,5 @@
 //! `smoke_seg_fuse`: the fleet's fires on one map. Subscribes to the `~/bearings` of several
-//! namespaced smoke_seg nodes (`bearing_topics`) over DDS, fuses them ([`crate::fuse::Fuser`])
+//! namespaced smoke_seg nodes (`bearing_topics`) over DDS, fuses them ([`smoke_seg_core::fuse::Fuser`])
 //! and publishes `/fire_locations` (smoke_seg_msgs/SmokeLocationArray) every `publish_period`
 //! seconds while bearings arrive. DDS carries everything between vehicles.
 
@@ -14,9 +14,9 @@ use serde_yaml_ng::Value;
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocationArray};
 
 use crate::dds::{start_node, subscription, POLL};
-use crate::fuse::{FuseConfig, Fuser};
-use crate::params::resolve_topic;
-use crate::ros_args::RosArgs;
+use smoke_seg_core::fuse::{FuseConfig, Fuser};
+use smoke_seg_core::params::resolve_topic;
+use smoke_seg_core::ros_args::RosArgs;
 
 /// The fuse node's parameters: `(name, default, documentation)`.
 pub const FUSE_PARAMETERS: &[(&str, &str, &str)] = &[
@@ -122,12 +122,12 @@ fn write_map(
     fires: &[smoke_seg_msgs::smoke_seg_msgs::SmokeLocation],
     failing: &mut bool,
 ) {
-    let input = crate::map::MapInput {
+    let input = smoke_seg_core::map::MapInput {
         title: "smoke_seg_fuse: bearings and fires",
         sources: topics.iter().cloned().zip(bearings.iter().map(|b| b.iter().cloned().collect())).collect(),
         fires: fires.to_vec(),
     };
-    match crate::map::write_map(path, &input) {
+    match smoke_seg_core::map::write_map(path, &input) {
         Err(e) if !*failing => {
             tracing::warn!("cannot write the map {} (fix the path or -p map_path:=''): {e}", path.display());
             *failing = true;
@@ -163,7 +163,7 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
     let mut events = Events::with_capacity(8);
     let period = Duration::from_secs_f64(cfg.publish_period);
     let (mut next, mut fresh, mut refused, mut map_failing) = (Instant::now() + period, false, 0usize, false);
-    let (warn, mut unreadable) = (crate::pipeline::RateLimiter::new(Duration::from_secs(10)), 0u64);
+    let (warn, mut unreadable) = (smoke_seg_core::pipeline::RateLimiter::new(Duration::from_secs(10)), 0u64);
     while !stop.load(Ordering::Relaxed) {
         let _ = poll.poll(&mut events, Some(POLL.min(period)));
         for (i, (s, topic)) in subs.iter().zip(&cfg.bearing_topics).enumerate() {
@@ -218,7 +218,7 @@ mod tests {
     use super::*;
 
     fn config(cmdline: &str) -> Result<FuseNodeConfig> {
-        let args = crate::ros_args::parse(cmdline.split_whitespace().map(String::from))?;
+        let args = smoke_seg_core::ros_args::parse(cmdline.split_whitespace().map(String::from))?;
         FuseNodeConfig::from_args(&args)
     }
 

@@ -1,5 +1,5 @@
 //! The node's parameters on the ROS graph (`ros2 param list`, `get`, `set`): every parameter
-//! declared with its start-up value; the [`crate::params::RUNTIME_PARAMETERS`] settable while the node runs,
+//! declared with its start-up value; the [`smoke_seg_core::params::RUNTIME_PARAMETERS`] settable while the node runs,
 //! checked by the same table as the command line and taking effect from the next frame; the
 //! others refused as read-only. Changes go out on `/parameter_events` (ros2-client's store).
 
@@ -10,8 +10,8 @@ use ros2_client::parameters::{raw, ParameterValue};
 use ros2_client::{Node, NodeOptions};
 use serde_yaml_ng::Value;
 
-use crate::params::{NodeConfig, Tunables};
-use crate::sync::LockRecovered;
+use smoke_seg_core::params::{NodeConfig, Tunables};
+use smoke_seg_core::sync::LockRecovered;
 
 /// The run-time settings, shared between the parameter services and the output thread.
 pub struct LiveParams {
@@ -121,7 +121,7 @@ impl LiveParams {
             if std::mem::discriminant(&old) != std::mem::discriminant(value) {
                 return Err(format!("Cannot change the type of parameter '{name}'."));
             }
-            if !crate::params::is_builtin(name) {
+            if !smoke_seg_core::params::is_builtin(name) {
                 trial.set(name, &from_ros(value)).map_err(|e| e.to_string())?;
             }
         }

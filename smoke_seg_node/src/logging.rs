@@ -12,7 +12,7 @@ use ros2_client::builtin_interfaces::Time;
 use ros2_client::log::{Log, LogLevel};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw as _};
 use ros2_client::ROSTime;
-use crate::sync::LockRecovered;
+use smoke_seg_core::sync::LockRecovered;
 
 /// The crates whose messages are the node's own.
 const OWN_TARGETS: &[&str] = &["smoke_seg_node", "smoke_seg_infer", "smoke_seg_msgs", "smoke_seg"];
@@ -218,7 +218,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
         };
         if let Some(writer) = handle.rosout_writer().as_ref() {
             let _ = writer.publish(Log {
-                stamp: Time::from(ROSTime::from_nanos(crate::clock::now().as_nanos())),
+                stamp: Time::from(ROSTime::from_nanos(smoke_seg_core::clock::now().as_nanos())),
                 level: level as u8,
                 name: handle.base_name().to_string(),
                 msg,
@@ -234,8 +234,8 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
 /// A program's start: its ROS command line parsed and the logging it asks for installed (the
 /// node's name, else `default_node`, names the node's own logger); the message to print before
 /// exiting with status 2 otherwise.
-pub fn start(args: impl IntoIterator<Item = String>, default_node: &str) -> Result<crate::ros_args::RosArgs, String> {
-    let args = crate::ros_args::parse(args).map_err(|e| e.to_string())?;
+pub fn start(args: impl IntoIterator<Item = String>, default_node: &str) -> Result<smoke_seg_core::ros_args::RosArgs, String> {
+    let args = smoke_seg_core::ros_args::parse(args).map_err(|e| e.to_string())?;
     let directives = filter_directives(&args.log_levels, args.node_name.as_deref().unwrap_or(default_node))
         .map_err(|e| e.to_string())?;
     init(&directives);

@@ -1,7 +1,7 @@
 //! The node as a ROS 2 managed (lifecycle) node (`-p managed:=true`): the five `lifecycle_msgs`
 //! services (`~/change_state`, `~/get_state`, `~/get_available_states`,
 //! `~/get_available_transitions`, `~/get_transition_graph`) and `~/transition_event`, driving
-//! [`crate::lifecycle`]'s state machine over a [`Pipeline`]: configure loads the model and makes
+//! [`smoke_seg_core::lifecycle`]'s state machine over a [`Pipeline`]: configure loads the model and makes
 //! the topics, activate starts publishing, deactivate stops it, cleanup drops the model and
 //! topics, shutdown ends the node.
 
@@ -22,10 +22,10 @@ use smoke_seg_msgs::lifecycle_msgs::{
 use smoke_seg_msgs::std_msgs::Header;
 
 use crate::dds::{diagnostics_publisher, publisher, service, POLL};
-use crate::lifecycle::{self, Primary, Step};
+use smoke_seg_core::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
-use crate::params::NodeConfig;
+use smoke_seg_core::params::NodeConfig;
 use crate::ros::{open_model, Pipeline};
 
 /// The lifecycle services and event topic of one node.
@@ -140,7 +140,7 @@ impl Machine<'_> {
             return false;
         };
         let ok = self.work(step);
-        let stamp = u64::try_from(crate::clock::now().as_nanos()).unwrap_or_default();
+        let stamp = u64::try_from(smoke_seg_core::clock::now().as_nanos()).unwrap_or_default();
         for e in lifecycle::events(self.state, id, step, ok, stamp) {
             let _ = events.publish(e);
         }
@@ -170,7 +170,7 @@ fn unconfigured(cfg: &NodeConfig, state: Primary) -> DiagnosticArray {
         hardware_id: fq.clone(),
         values: vec![KeyValue { key: "lifecycle_state".into(), value: state.state().label }],
     };
-    DiagnosticArray { header: Header { stamp: crate::clock::now(), frame_id: String::new() }, status: vec![status] }
+    DiagnosticArray { header: Header { stamp: smoke_seg_core::clock::now(), frame_id: String::new() }, status: vec![status] }
 }
 
 /// Serves the lifecycle until `shutdown` (or SIGINT/SIGTERM).

@@ -19,7 +19,7 @@ use ros2_client::Node;
 
 use crate::dds::service;
 use crate::live_params::LiveParams;
-use crate::params::{spec, NodeConfig};
+use smoke_seg_core::params::{spec, NodeConfig};
 
 /// The node's parameter servers.
 pub struct ParamServices {

@@ -1,7 +1,7 @@
 //! The pipeline's threads and their DDS entities: a receiver per input, prepare (decode and
 //! pre-process), inference, output (post-process, temporal filter, messages, `/diagnostics`),
 //! and [`Pipeline`], which starts and stops them. Everything the threads do to data is in
-//! `smoke_seg_infer` and in [`crate::messages`]; this file only moves frames between DDS and
+//! `smoke_seg_infer` and in [`smoke_seg_core::messages`]; this file only moves frames between DDS and
 //! those functions. The DDS helpers are [`crate::dds`]'s; the node's top level is [`crate::node`].
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,14 +27,14 @@ use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
 use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POLL};
-use crate::frame::{FrameProcessor, PoseAt};
+use smoke_seg_core::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
-use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
-use crate::messages::{fire_fixes, location_array, Output};
-use crate::params::{camera_info_topic, input_names, output_name, NodeConfig};
-use crate::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
-use crate::tf::{TfBuffer, TF_TOPICS};
-use crate::sync::LockRecovered;
+use smoke_seg_core::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
+use smoke_seg_core::messages::{fire_fixes, location_array, Output};
+use smoke_seg_core::params::{camera_info_topic, input_names, output_name, NodeConfig};
+use smoke_seg_core::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
+use smoke_seg_core::tf::{TfBuffer, TF_TOPICS};
+use smoke_seg_core::sync::LockRecovered;
 
 /// Seconds of `/tf` samples kept (tf2's listener default).
 const TF_KEEP_S: f64 = 10.0;
@@ -235,7 +235,7 @@ fn pose_loop(shared: Arc<Shared>, mut subs: Vec<(String, PoseSub)>) {
             tracing::error!(topic, "cannot poll the pose subscription: {e}");
         }
     }
-    let datum = crate::locate::datum(&shared.cfg);
+    let datum = smoke_seg_core::locate::datum(&shared.cfg);
     let mut events = Events::with_capacity(8);
     while !shared.stop.load(Ordering::Relaxed) {
         if poll.poll(&mut events, Some(POLL)).is_err() {
@@ -406,7 +406,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
         let active = shared.active.load(Ordering::Relaxed);
         if Instant::now() >= next_diag {
             let d = shared.stats.diagnostics(
-                Header { stamp: crate::clock::now(), frame_id: String::new() },
+                Header { stamp: smoke_seg_core::clock::now(), frame_id: String::new() },
                 &fq,
                 frames.model_name(),
                 active,
@@ -580,7 +580,7 @@ pub(crate) struct Pipeline {
 
 /// The configured model (or the embedded one), in a session for the live pipeline.
 pub(crate) fn open_model(cfg: &NodeConfig) -> Result<SmokeModel> {
-    Ok(crate::default_model::open_model(&cfg.startup, crate::default_model::SessionUse::Live)?)
+    Ok(smoke_seg_core::default_model::open_model(&cfg.startup, smoke_seg_core::default_model::SessionUse::Live)?)
 }
 
 impl Pipeline {
@@ -632,7 +632,7 @@ impl Pipeline {
     pub(crate) fn set_active(&self, on: bool) {
         if on {
             let _ = self.label_info.publish(LabelInfo {
-                header: Header { stamp: crate::clock::now(), frame_id: String::new() },
+                header: Header { stamp: smoke_seg_core::clock::now(), frame_id: String::new() },
                 class_map: vec![
                     VisionClass { class_id: 0, class_name: "background".into() },
                     VisionClass { class_id: 255, class_name: "smoke".into() },

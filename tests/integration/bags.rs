@@ -403,7 +403,7 @@ fn bags_built_from_image_folders_hold_every_image_with_its_stamp() -> Result<()>
 /// The first CompressedImage of a bag, decoded to grey.
 fn first_frame_grey(bag: &Path) -> Result<(i64, image::GrayImage)> {
     let mut first = None;
-    smoke_seg_node::bag::BagSource::open(bag)?.for_each(|m| {
+    smoke_seg_core::bag::BagSource::open(bag)?.for_each(|m| {
         if first.is_none() && m.topic == "/camera/image_raw/compressed" {
             let c: smoke_seg_msgs::sensor_msgs::CompressedImage =
                 smoke_seg_msgs::decode(&m.data).map_err(|e| anyhow::anyhow!("{e}"))?;

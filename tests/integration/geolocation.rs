@@ -15,8 +15,8 @@ use smoke_seg_msgs::geometry_msgs::Quaternion;
 use smoke_seg_msgs::sensor_msgs::{Image, Imu, NavSatFix, NavSatStatus};
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocation, SmokeLocationArray};
 use smoke_seg_msgs::std_msgs::Header;
-use smoke_seg_node::bag::{BagSource, BagWriter};
-use smoke_seg_node::fuse::{FuseConfig, Fuser};
+use smoke_seg_core::bag::{BagSource, BagWriter};
+use smoke_seg_core::fuse::{FuseConfig, Fuser};
 use smoke_seg_tests::{
     all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns_with, scratch_dir, shared_dir,
     NO_NOVELTY_RULE,

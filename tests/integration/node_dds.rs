@@ -86,7 +86,7 @@ fn rclpy_fastdds_raw_bgr8_frames_each_get_a_mask() -> Result<()> {
     assert_one_mask_per_frame(&report, 960, 540);
     let d = &report["diagnostics"];
     assert_eq!(d["frames_processed"], "8", "{d}");
-    for stage in smoke_seg_node::pipeline::STAGES {
+    for stage in smoke_seg_core::pipeline::STAGES {
         assert!(d[format!("stage_{stage}_p50_ms")].as_str().is_some(), "stage time of {stage}: {d}");
     }
     // a subscriber to ~/overlay gets an rgb8 picture of every frame
@@ -233,7 +233,7 @@ fn rclpy_parameter_client_lists_gets_and_sets_and_the_next_frame_uses_it() -> Re
     };
     // every parameter is declared, with the value the command line gave
     let listed: Vec<&str> = r["list"].as_array().expect("list").iter().filter_map(Value::as_str).collect();
-    for (p, _, _) in smoke_seg_node::params::parameter_table() {
+    for (p, _, _) in smoke_seg_core::params::parameter_table() {
         assert!(listed.contains(&p), "{p} not listed: {listed:?}");
     }
     assert_eq!(r["get"]["threshold"], 0.6, "as given, not its f32 rounding: {r}");

@@ -62,7 +62,7 @@ fn the_documented_params_file_lists_every_parameter_with_its_default() -> Result
     let defaults = effective(&[])?;
     assert_eq!(with_file, defaults, "the file's values are the defaults");
     let text = std::fs::read_to_string(&file)?;
-    for (name, _, _) in smoke_seg_node::params::parameter_table() {
+    for (name, _, _) in smoke_seg_core::params::parameter_table() {
         assert!(text.contains(&format!("    {name}:")), "{name} is documented in {}", file.display());
     }
     Ok(())

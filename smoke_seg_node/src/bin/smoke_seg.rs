@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use smoke_seg_node::params::NodeConfig;
+use smoke_seg_core::params::NodeConfig;
 
 #[derive(Parser)]
 #[command(
@@ -38,9 +38,9 @@ struct GridArgs {
     grid_min_growth: Vec<u32>,
 }
 
-impl From<GridArgs> for smoke_seg_node::alert_eval::GridValues {
+impl From<GridArgs> for smoke_seg_core::alert_eval::GridValues {
     fn from(g: GridArgs) -> Self {
-        smoke_seg_node::alert_eval::GridValues {
+        smoke_seg_core::alert_eval::GridValues {
             min_score: g.grid_min_score,
             min_novelty: g.grid_min_novelty,
             habit: g.grid_habit,
@@ -203,7 +203,7 @@ fn node_config(
     precision: Option<String>,
     params: &[String],
 ) -> Result<NodeConfig> {
-    let mut args = smoke_seg_node::ros_args::RosArgs::default();
+    let mut args = smoke_seg_core::ros_args::RosArgs::default();
     args.params_files.extend(params_file);
     if let Some(m) = &model {
         args.params.push(("model_path".into(), m.display().to_string()));
@@ -239,7 +239,7 @@ fn run(cli: Cli) -> Result<()> {
             quiet,
         } => {
             let cfg = node_config(params_file, model, precision, &params)?;
-            let opts = smoke_seg_node::replay::ReplayOptions {
+            let opts = smoke_seg_core::replay::ReplayOptions {
                 input,
                 out: out.clone(),
                 topics,
@@ -252,8 +252,8 @@ fn run(cli: Cli) -> Result<()> {
                 ignition: ignition_stamp,
                 map,
             };
-            let summary = smoke_seg_node::replay::replay(&cfg, &opts)?;
-            smoke_seg_node::replay::print_summary(&summary, &out);
+            let summary = smoke_seg_core::replay::replay(&cfg, &opts)?;
+            smoke_seg_core::replay::print_summary(&summary, &out);
             Ok(())
         }
         Command::AlertEval {
@@ -271,7 +271,7 @@ fn run(cli: Cli) -> Result<()> {
             grid,
         } => {
             let cfg = node_config(params_file, model, precision, &params)?;
-            let opts = smoke_seg_node::alert_eval::EvalOptions {
+            let opts = smoke_seg_core::alert_eval::EvalOptions {
                 inputs,
                 ignition,
                 sweep_min_score,
@@ -281,10 +281,10 @@ fn run(cli: Cli) -> Result<()> {
                 leave_one_out,
                 grid: grid.into(),
             };
-            smoke_seg_node::alert_eval::run(&cfg, &opts)
+            Ok(smoke_seg_core::alert_eval::run(&cfg, &opts)?)
         }
         Command::Play { input, rate, loop_forever, topics, wait, clock } => {
-            play(smoke_seg_node::bag_tools::PlayOptions {
+            play(smoke_seg_node::play::PlayOptions {
                 input,
                 rate,
                 loop_forever,
@@ -295,7 +295,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Bag {
             command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id, crop },
-        } => from_images(smoke_seg_node::bag_tools::FromImagesOptions {
+        } => from_images(smoke_seg_core::from_images::FromImagesOptions {
             dir,
             out,
             topic,
@@ -303,24 +303,24 @@ fn run(cli: Cli) -> Result<()> {
             fps,
             stamps_from_names,
             frame_id,
-            crop: crop.as_deref().map(smoke_seg_node::bag_tools::parse_size).transpose()?,
+            crop: crop.as_deref().map(smoke_seg_core::from_images::parse_size).transpose()?,
         }),
     }
 }
 
 /// `play`, until the bag ends or SIGINT.
-fn play(opts: smoke_seg_node::bag_tools::PlayOptions) -> Result<()> {
+fn play(opts: smoke_seg_node::play::PlayOptions) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::Relaxed)).context("signal handler")?;
-    let n = smoke_seg_node::bag_tools::play(&opts, &stop)?;
+    let n = smoke_seg_node::play::play(&opts, &stop)?;
     println!("published {n} messages");
     Ok(())
 }
 
 /// `bag from-images`.
-fn from_images(opts: smoke_seg_node::bag_tools::FromImagesOptions) -> Result<()> {
-    let n = smoke_seg_node::bag_tools::from_images(&opts)?;
+fn from_images(opts: smoke_seg_core::from_images::FromImagesOptions) -> Result<()> {
+    let n = smoke_seg_core::from_images::from_images(&opts)?;
     println!("wrote {n} frames to {}", opts.out.display());
     Ok(())
 }

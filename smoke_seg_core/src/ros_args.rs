@@ -1,7 +1,7 @@
 //! The ROS 2 command line, parsed raw (validation happens in [`crate::params`]):
 //! `--ros-args` sections with `-r/--remap from:=to` (including `__node:=` and `__ns:=`),
 //! `-p/--param name:=value`, `--params-file FILE`, and the flags a launch system passes that
-//! this node accepts (`--log-level`, see [`crate::logging`]) or ignores (`-e/--enclave`, `--disable-*`, `--enable-*`).
+//! this node accepts (`--log-level`, see `smoke_seg_node::logging`) or ignores (`-e/--enclave`, `--disable-*`, `--enable-*`).
 //! A `--` ends a section. Outside sections the node takes `--help`, `--version` and
 //! `--print-params`.
 
@@ -27,7 +27,7 @@ pub struct RosArgs {
     /// `-p name:=value` with the value's raw YAML text, in order.
     pub params: Vec<(String, String)>,
     pub params_files: Vec<PathBuf>,
-    /// `--log-level LEVEL` and `--log-level NAME:=LEVEL`, in order (see [`crate::logging`]).
+    /// `--log-level LEVEL` and `--log-level NAME:=LEVEL`, in order (see `smoke_seg_node::logging`).
     pub log_levels: Vec<String>,
     pub help: bool,
     pub version: bool,

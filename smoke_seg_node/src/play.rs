@@ -1,20 +1,18 @@
-//! `smoke_seg play` (a bag onto DDS, at its own pace scaled by a rate, with its time on `/clock`
-//! when asked) and
-//! `smoke_seg bag from-images` (an image folder into a bag).
+//! `smoke_seg play`: a bag onto DDS, at its own pace scaled by a rate, with its time on `/clock`
+//! when asked.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use ros2_client::qos::{History, WhenFull};
 use ros2_client::{Name, Node, Publisher, QosProfile};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::RosMessage;
 
-use crate::bag::{BagSource, BagWriter};
+use smoke_seg_core::bag::BagSource;
 
 enum AnyPublisher {
     Image(Publisher<Image>),
@@ -203,130 +201,4 @@ fn wait_for_readers(
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-}
-
-pub struct FromImagesOptions {
-    pub dir: PathBuf,
-    pub out: PathBuf,
-    pub topic: Option<String>,
-    pub compressed: bool,
-    pub fps: Option<f64>,
-    pub stamps_from_names: bool,
-    pub frame_id: String,
-    /// Keep each image's centre of this (width, height) (a compressed one is re-encoded: JPEG at
-    /// quality [`CROP_JPEG_QUALITY`], PNG losslessly).
-    pub crop: Option<(u32, u32)>,
-}
-
-/// The JPEG quality of a cropped compressed frame.
-pub const CROP_JPEG_QUALITY: u8 = 95;
-
-/// `WxH` (as `--crop` takes it) to (width, height).
-pub fn parse_size(text: &str) -> Result<(u32, u32)> {
-    let parse = |s: &str| s.trim().parse::<u32>().ok().filter(|v| *v > 0);
-    match text.split_once(['x', 'X']).and_then(|(w, h)| Some((parse(w)?, parse(h)?))) {
-        Some(size) => Ok(size),
-        None => bail!("--crop {text:?}: give WIDTHxHEIGHT, e.g. 1920x1080"),
-    }
-}
-
-/// The centre `crop` of `img`; an image smaller than the crop is an error naming the file.
-fn centre_crop(img: image::DynamicImage, crop: (u32, u32), file: &Path) -> Result<image::DynamicImage> {
-    let (w, h) = (img.width(), img.height());
-    if crop.0 > w || crop.1 > h {
-        bail!("{}: {w}x{h} is smaller than --crop {}x{}", file.display(), crop.0, crop.1);
-    }
-    Ok(img.crop_imm((w - crop.0) / 2, (h - crop.1) / 2, crop.0, crop.1))
-}
-
-/// A cropped frame's bytes in its file's format.
-fn encode_as(img: &image::DynamicImage, png: bool) -> Result<Vec<u8>> {
-    let mut out = std::io::Cursor::new(Vec::new());
-    if png {
-        img.write_to(&mut out, image::ImageFormat::Png)?;
-    } else {
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, CROP_JPEG_QUALITY).encode_image(&img.to_rgb8())?;
-    }
-    Ok(out.into_inner())
-}
-
-/// Seconds since the epoch from a FIgLib-style name `<epoch>_<offset>.jpg`.
-pub fn stamp_from_name(path: &Path) -> Option<i64> {
-    path.file_stem()?.to_str()?.split(['_', '.']).next()?.parse().ok()
-}
-
-/// Turns an image folder into a bag; returns the number of frames written.
-pub fn from_images(opts: &FromImagesOptions) -> Result<u64> {
-    let files = smoke_seg_infer::files::image_files(&opts.dir).with_context(|| format!("reading {}", opts.dir.display()))?;
-    if files.is_empty() {
-        bail!("{} holds no .jpg, .jpeg or .png image", opts.dir.display());
-    }
-    let fps = match (opts.fps, opts.stamps_from_names) {
-        (Some(f), false) if f > 0.0 => Some(f),
-        (None, true) => None,
-        (None, false) => bail!("give --fps F or --stamps-from-names"),
-        _ => bail!("--fps must be positive and cannot be combined with --stamps-from-names"),
-    };
-    let topic = opts.topic.clone().unwrap_or_else(|| {
-        if opts.compressed {
-            "/camera/image_raw/compressed".into()
-        } else {
-            "/camera/image_raw".into()
-        }
-    });
-    let start_ns =
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0);
-    let mut out = BagWriter::create(&opts.out)?;
-    let mut n = 0u64;
-    let mut skipped = 0u64;
-    for (i, f) in files.iter().enumerate() {
-        let stamp_ns = match fps {
-            Some(fps) => start_ns + (i as f64 * 1e9 / fps) as i64,
-            None => match stamp_from_name(f) {
-                Some(s) => s * 1_000_000_000,
-                None => {
-                    bail!("{} does not start with an epoch timestamp (<epoch>_...); use --fps instead", f.display())
-                }
-            },
-        };
-        let header = Header { stamp: Time::from_nanos(stamp_ns), frame_id: opts.frame_id.clone() };
-        let bytes = std::fs::read(f).with_context(|| format!("reading {}", f.display()))?;
-        let format = image::guess_format(&bytes).ok();
-        let decoded = image::load_from_memory(&bytes);
-        let img = match decoded {
-            Ok(img) => img,
-            Err(e) => {
-                eprintln!("from-images: skipping {}: not a readable image ({e})", f.display());
-                skipped += 1;
-                continue;
-            }
-        };
-        let img = match opts.crop {
-            Some(c) => centre_crop(img, c, f)?,
-            None => img,
-        };
-        let t = stamp_ns.max(0) as u64;
-        if opts.compressed {
-            let png = format == Some(image::ImageFormat::Png);
-            let data = if opts.crop.is_some() { encode_as(&img, png)? } else { bytes };
-            let fmt = if png { "png" } else { "jpeg" };
-            out.write_msg(&topic, t, &CompressedImage { header, format: fmt.into(), data })?;
-        } else {
-            let rgb = img.into_rgb8();
-            let (w, h) = rgb.dimensions();
-            let mut data = rgb.into_raw();
-            data.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
-            out.write_msg(
-                &topic,
-                t,
-                &Image { header, height: h, width: w, encoding: "bgr8".into(), is_bigendian: 0, step: w * 3, data },
-            )?;
-        }
-        n += 1;
-    }
-    out.finish()?;
-    if skipped > 0 {
-        eprintln!("from-images: {skipped} unreadable files skipped");
-    }
-    Ok(n)
 }

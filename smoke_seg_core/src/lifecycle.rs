@@ -1,6 +1,6 @@
 //! The ROS 2 managed-node state machine (the lifecycle of rcl_lifecycle), without DDS: the
 //! primary states, which transition a `ChangeState` request asks for from each, the transition
-//! state it passes through, and the state each outcome leads to. [`crate::ros`] serves it on the
+//! state it passes through, and the state each outcome leads to. `smoke_seg_node::managed` serves it on the
 //! `lifecycle_msgs` services and publishes each step on `~/transition_event`.
 
 use smoke_seg_msgs::lifecycle_msgs::{State, Transition, TransitionDescription, TransitionEvent};

@@ -2,7 +2,7 @@
 //! confirmed tracks are located from their own bearings, tracks whose locations lie within the
 //! gate of each other are one fire, and each fire's bearings from every source are intersected
 //! together (robust least squares with the ground prior, `smoke_seg_geo::triangulate`). Pure: the
-//! node in [`crate::fuse_node`] feeds it the messages DDS delivers.
+//! node in `smoke_seg_node::fuse_node` feeds it the messages DDS delivers.
 
 use std::collections::{BTreeMap, VecDeque};
 

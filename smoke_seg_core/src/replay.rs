@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use smoke_seg_infer::decode::{BadInput, CameraMessage, InputLimits, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
@@ -15,13 +14,38 @@ use smoke_seg_msgs::std_msgs::Header;
 use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::RosMessage;
 
-use crate::bag::{BagMessage, BagSource, BagWriter, Damage};
+use crate::bag::{BagError, BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::{FrameProcessor, PoseAt};
 use crate::messages::Output;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use crate::params::NodeConfig;
 use crate::pipeline::PoseStats;
 use crate::tf::{TfBuffer, TF_TOPICS};
+
+/// Why a replay stopped (a bad frame never stops it: it is counted by kind and dropped).
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    #[error(transparent)]
+    Model(#[from] smoke_seg_infer::ModelError),
+    #[error(transparent)]
+    Param(#[from] crate::params::ParamError),
+    /// No image topic to replay.
+    #[error("{bag} has no image topic to replay (topics: {topics}); pass --topics with sensor_msgs/Image or CompressedImage topics")]
+    NoImageTopic { bag: PathBuf, topics: String },
+    /// An output file (frame, contact sheet, map, timeline) could not be written.
+    #[error("writing {path}: {message}")]
+    Write { path: PathBuf, message: String },
+}
+
+impl ReplayError {
+    fn write(path: &Path, e: impl std::fmt::Display) -> Self {
+        ReplayError::Write { path: path.into(), message: e.to_string() }
+    }
+}
+
+type Result<T, E = ReplayError> = std::result::Result<T, E>;
 
 /// Whether a bag topic of type `type_name` holds camera frames (Image or CompressedImage).
 pub fn is_image_type(type_name: &str) -> bool {
@@ -87,7 +111,7 @@ impl SheetTiles {
             tiles.extend(self.strip);
         }
         let sheet = smoke_seg_infer::sheet::gallery(&tiles, 4, TILE.0, TILE.1);
-        sheet.save(path).with_context(|| format!("writing {}", path.display()))
+        sheet.save(path).map_err(|e| ReplayError::write(path, e))
     }
 }
 
@@ -199,11 +223,7 @@ fn choose_topics(
         v
     };
     if topics.is_empty() {
-        bail!(
-            "{} has no image topic to replay (topics: {:?}); pass --topics with sensor_msgs/Image or CompressedImage topics",
-            opts.input.display(),
-            types
-        );
+        return Err(ReplayError::NoImageTopic { bag: opts.input.clone(), topics: format!("{types:?}") });
     }
     Ok(topics)
 }
@@ -335,7 +355,13 @@ impl Replayer<'_> {
             }
         };
         let (ph, pw) = (prob.shape()[2], prob.shape()[3]);
-        let prob = prob.into_shape_with_order((ph, pw))?;
+        let prob = match prob.into_shape_with_order((ph, pw)) {
+            Ok(p) => p,
+            Err(e) => {
+                self.drop_frame(m, "inference", &format!("unexpected model output shape: {e}"));
+                return Ok(());
+            }
+        };
         // the poses keep the bag's stamps: looked up at the image's own
         let pose: PoseAt = self.summary.pose.is_some().then(|| {
             let mut at = header.clone();
@@ -400,7 +426,12 @@ impl Replayer<'_> {
             return Ok(());
         }
         let overlay = done.overlay(header, pixels);
-        let rgb = image::RgbImage::from_raw(overlay.width, overlay.height, overlay.data).context("overlay size")?;
+        let size = (overlay.width, overlay.height);
+        let Some(rgb) = image::RgbImage::from_raw(size.0, size.1, overlay.data) else {
+            // the overlay is made at the frame's size: a mismatch is a defect, not the bag's
+            tracing::error!("{}: an overlay of {}x{} does not hold its pixels; not written", header.frame_id, size.0, size.1);
+            return Ok(());
+        };
         if sheet_det || sheet_strip {
             let thumb = image::imageops::resize(&rgb, TILE.0, TILE.1, image::imageops::FilterType::Triangle);
             let caption = SheetTiles::caption(stamp, n_det, opts.ignition);
@@ -414,14 +445,15 @@ impl Replayer<'_> {
         if opts.overlay {
             let mut jpeg = Vec::new();
             image::DynamicImage::ImageRgb8(rgb.clone())
-                .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)?;
+                .write_to(&mut std::io::Cursor::new(&mut jpeg), image::ImageFormat::Jpeg)
+                .map_err(|e| ReplayError::write(&self.opts.out, e))?;
             let msg =
                 CompressedImage { header: header.clone(), format: "rgb8; jpeg compressed rgb8".into(), data: jpeg };
             self.out.write_msg(&self.topics[input].overlay, t, &msg)?;
         }
         if let (Some(dir), true) = (&opts.frames_dir, n_det > 0) {
             let path = dir.join(format!("{}_{:09}.png", header.stamp.sec, header.stamp.nanosec));
-            rgb.save(&path).with_context(|| format!("writing {}", path.display()))?;
+            rgb.save(&path).map_err(|e| ReplayError::write(&path, e))?;
         }
         Ok(())
     }
@@ -492,7 +524,7 @@ impl Replayer<'_> {
                 sources: self.image_topics.iter().cloned().zip(std::mem::take(&mut self.world_bearings)).collect(),
                 fires: self.summary.locations.clone(),
             };
-            if !crate::map::write_map(path, &input).with_context(|| format!("writing {}", path.display()))? {
+            if !crate::map::write_map(path, &input).map_err(|e| ReplayError::write(path, e))? {
                 tracing::warn!("no bearings or fires to map: {} not written", path.display());
             }
         }
@@ -500,8 +532,8 @@ impl Replayer<'_> {
             std::mem::take(&mut self.sheet).write(path)?;
         }
         if let Some(path) = &self.opts.timeline {
-            std::fs::write(path, serde_json::to_vec_pretty(&self.timeline)?)
-                .with_context(|| format!("writing {}", path.display()))?;
+            let json = serde_json::to_vec_pretty(&self.timeline).map_err(|e| ReplayError::write(path, e))?;
+            std::fs::write(path, json).map_err(|e| ReplayError::write(path, e))?;
         }
         self.summary.seconds = started.elapsed().as_secs_f64();
         Ok((self.summary, self.timeline))
@@ -531,7 +563,7 @@ pub fn replay_with_timeline(cfg: &NodeConfig, opts: &ReplayOptions) -> Result<(R
     let threshold = cfg.tunables.threshold_with(model.info.meta.threshold);
     let out = BagWriter::create(&opts.out)?;
     if let Some(dir) = &opts.frames_dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| ReplayError::write(dir, e))?;
     }
     let inventory = source.scan()?;
     let types: BTreeMap<String, String> = inventory.topics.iter().map(|(k, (t, _))| (k.clone(), t.clone())).collect();
@@ -649,7 +681,7 @@ fn read_poses(
             stats.rejected += 1;
             stats.last_rejected = Some(format!("{}: {e}", m.topic));
         }
-        Ok::<(), anyhow::Error>(())
+        Ok::<(), ReplayError>(())
     })??;
     Ok((poses, tf))
 }

@@ -6,14 +6,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use smoke_seg_infer::postprocess::Region;
 use smoke_seg_infer::scenery::FrameGeometry;
 use smoke_seg_infer::temporal::{TemporalConfig, TemporalFilter};
 
 use crate::params::NodeConfig;
-use crate::replay::{replay_with_timeline, ReplayOptions, TimelineRecord};
+use crate::replay::{replay_with_timeline, ReplayError, ReplayOptions, TimelineRecord};
 
 /// The alert figures of one recorded scene.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -256,17 +255,45 @@ pub struct GridValues {
     pub min_growth: Vec<u32>,
 }
 
+/// Why an evaluation could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum AlertEvalError {
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    /// The flags do not go together.
+    #[error("{0}")]
+    Usage(String),
+    /// An input timeline that cannot be evaluated (its path and the fix in the message).
+    #[error("{}: {message}", path.display())]
+    Timeline { path: PathBuf, message: String },
+    /// An output (timeline, JSON, chart) could not be written.
+    #[error("writing {}: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+}
+
+impl AlertEvalError {
+    fn write(path: &Path, e: impl std::fmt::Display) -> Self {
+        AlertEvalError::Write { path: path.into(), message: e.to_string() }
+    }
+
+    fn timeline(path: &Path, message: impl Into<String>) -> Self {
+        AlertEvalError::Timeline { path: path.into(), message: message.into() }
+    }
+}
+
+type Result<T, E = AlertEvalError> = std::result::Result<T, E>;
+
 /// Reads a replay's `--timeline` JSON.
 pub fn read_timeline(path: &Path) -> Result<Vec<TimelineRecord>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let records: Vec<TimelineRecord> = serde_json::from_str(&text).with_context(|| {
-        format!("{} is not a timeline (write one with `smoke_seg replay BAG --timeline FILE`)", path.display())
+    let text = std::fs::read_to_string(path).map_err(|e| AlertEvalError::timeline(path, format!("cannot read it: {e}")))?;
+    let records: Vec<TimelineRecord> = serde_json::from_str(&text).map_err(|e| {
+        AlertEvalError::timeline(path, format!("not a timeline ({e}); write one with `smoke_seg replay BAG --timeline FILE`"))
     })?;
     if records.iter().any(|r| r.model_size.contains(&0) || r.frame_size.contains(&0)) {
-        bail!(
-            "{} has no frame and model-input sizes (written before the scenery memory): replay its bag again with `smoke_seg replay BAG --timeline FILE`",
-            path.display()
-        );
+        return Err(AlertEvalError::timeline(
+            path,
+            "has no frame and model-input sizes (written before the scenery memory): replay its bag again with `smoke_seg replay BAG --timeline FILE`",
+        ));
     }
     one_camera(records, path)
 }
@@ -277,12 +304,8 @@ pub fn one_camera(records: Vec<TimelineRecord>, source: &Path) -> Result<Vec<Tim
     topics.sort_unstable();
     topics.dedup();
     if topics.len() > 1 {
-        bail!(
-            "{} holds {} image topics ({}); evaluate one: replay it with --topics T",
-            source.display(),
-            topics.len(),
-            topics.join(", ")
-        );
+        let message = format!("holds {} image topics ({}); evaluate one: replay it with --topics T", topics.len(), topics.join(", "));
+        return Err(AlertEvalError::timeline(source, message));
     }
     Ok(records)
 }
@@ -384,17 +407,19 @@ fn is_timeline(p: &Path) -> bool {
 /// `smoke_seg alert-eval`: each input's report (one line printed), its sweep, the JSON and chart.
 pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
     if opts.ignition.len() != 1 && opts.ignition.len() != opts.inputs.len() {
-        bail!(
+        return Err(AlertEvalError::Usage(format!(
             "--ignition: give one stamp for all inputs or one per input ({} inputs, {} stamps)",
             opts.inputs.len(),
             opts.ignition.len()
-        );
+        )));
     }
     if let Some(dir) = &opts.timelines {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| AlertEvalError::write(dir, e))?;
     }
     if opts.leave_one_out && opts.inputs.len() < 2 {
-        bail!("--leave-one-out needs at least two inputs (one is left out, the others choose)");
+        return Err(AlertEvalError::Usage(
+            "--leave-one-out needs at least two inputs (one is left out, the others choose)".into(),
+        ));
     }
     let base = crate::frame::temporal_config(&cfg.tunables);
     let mut scenes = Vec::new();
@@ -408,8 +433,8 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
             if let Some(dir) = &opts.timelines {
                 let name = input.file_stem().map_or("bag".into(), |s| s.to_string_lossy().into_owned());
                 let path = dir.join(format!("{name}.json"));
-                std::fs::write(&path, serde_json::to_vec(&records)?)
-                    .with_context(|| format!("writing {}", path.display()))?;
+                let json = serde_json::to_vec(&records).map_err(|e| AlertEvalError::write(&path, e))?;
+                std::fs::write(&path, json).map_err(|e| AlertEvalError::write(&path, e))?;
             }
             (records, Some(model))
         };
@@ -453,8 +478,8 @@ pub fn run(cfg: &NodeConfig, opts: &EvalOptions) -> Result<()> {
     };
     if let Some(path) = &opts.json {
         let all = EvalReport { scenes, leave_one_out: held_out };
-        std::fs::write(path, serde_json::to_vec_pretty(&all)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let json = serde_json::to_vec_pretty(&all).map_err(|e| AlertEvalError::write(path, e))?;
+        std::fs::write(path, json).map_err(|e| AlertEvalError::write(path, e))?;
         return chart(opts, &all.scenes);
     }
     chart(opts, &scenes)
@@ -467,7 +492,7 @@ fn chart(opts: &EvalOptions, scenes: &[SceneReport]) -> Result<()> {
             .iter()
             .map(|s| (s.input.file_stem().map_or(String::new(), |n| n.to_string_lossy().into_owned()), s.sweep.clone()))
             .collect();
-        sweep_chart(&named).save(path).with_context(|| format!("writing {}", path.display()))?;
+        sweep_chart(&named).save(path).map_err(|e| AlertEvalError::write(path, e))?;
     }
     Ok(())
 }
