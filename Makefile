@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 
-.PHONY: setup setup-native demo test test-build fmt lint fuzz bench bench-node bench-int8 bench-soak bench-bombs clean-cache
+.PHONY: setup setup-native demo test test-build fmt structure lint fuzz bench bench-node bench-int8 bench-soak bench-bombs clean-cache
 
 # `make test` compiles the workspace's own crates with clippy-driver (scripts/clippy-rustc:
 # clippy's lints, warnings as errors), so its one build of the tests is also the lint that
@@ -27,7 +27,7 @@ demo:
 # (the Python peers, the ImageNet weights, the colcon build: `setup.sh peers`, which the build
 # does not need) beside it, its log in target/setup-peers.log; then every test and a table of
 # the slowest (scripts/test.sh).
-test: setup-native fmt
+test: setup-native fmt structure
 	@mkdir -p target; bash scripts/setup.sh peers > target/setup-peers.log 2>&1 & peers=$$!; \
 	$(MAKE) --no-print-directory test-build; built=$$?; \
 	wait $$peers; ready=$$?; cat target/setup-peers.log; \
@@ -50,8 +50,13 @@ fmt:
 	@$(CARGO) fmt --version >/dev/null 2>&1 || { echo "rustfmt is missing: rustup component add rustfmt"; exit 1; }
 	$(CARGO) fmt --all -- --check
 
+# The house's structure: no import circle between a crate's modules, no non-test file over 700
+# lines (scripts/check_structure.py; functions over 80 lines are clippy's, clippy.toml).
+structure:
+	@python3 scripts/check_structure.py
+
 # The lint alone, on a check build (no code generated): what `make test`'s build enforces.
-lint: fmt
+lint: fmt structure
 	@$(CARGO) clippy --version >/dev/null 2>&1 || { echo "clippy is missing: rustup component add clippy"; exit 1; }
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	$(CARGO) clippy -p smoke_seg_node --features security --all-targets -- -D warnings

@@ -285,9 +285,13 @@ type Result<T, E = AlertEvalError> = std::result::Result<T, E>;
 
 /// Reads a replay's `--timeline` JSON.
 pub fn read_timeline(path: &Path) -> Result<Vec<TimelineRecord>> {
-    let text = std::fs::read_to_string(path).map_err(|e| AlertEvalError::timeline(path, format!("cannot read it: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| AlertEvalError::timeline(path, format!("cannot read it: {e}")))?;
     let records: Vec<TimelineRecord> = serde_json::from_str(&text).map_err(|e| {
-        AlertEvalError::timeline(path, format!("not a timeline ({e}); write one with `smoke_seg replay BAG --timeline FILE`"))
+        AlertEvalError::timeline(
+            path,
+            format!("not a timeline ({e}); write one with `smoke_seg replay BAG --timeline FILE`"),
+        )
     })?;
     if records.iter().any(|r| r.model_size.contains(&0) || r.frame_size.contains(&0)) {
         return Err(AlertEvalError::timeline(
@@ -304,7 +308,11 @@ pub fn one_camera(records: Vec<TimelineRecord>, source: &Path) -> Result<Vec<Tim
     topics.sort_unstable();
     topics.dedup();
     if topics.len() > 1 {
-        let message = format!("holds {} image topics ({}); evaluate one: replay it with --topics T", topics.len(), topics.join(", "));
+        let message = format!(
+            "holds {} image topics ({}); evaluate one: replay it with --topics T",
+            topics.len(),
+            topics.join(", ")
+        );
         return Err(AlertEvalError::timeline(source, message));
     }
     Ok(records)

@@ -87,8 +87,7 @@ mod tests {
         for (model, precision, variant, build) in cases {
             let defaults = crate::params::NodeConfig::from_args(&Default::default()).expect("the defaults are valid");
             let startup = Startup { model, precision, ..defaults.startup };
-            let m = open_model(&startup, SessionUse::Batch)
-                .unwrap_or_else(|e| panic!("{model:?} {precision:?}: {e}"));
+            let m = open_model(&startup, SessionUse::Batch).unwrap_or_else(|e| panic!("{model:?} {precision:?}: {e}"));
             assert_eq!(
                 (m.info.meta.variant.as_str(), m.info.meta.precision.as_str()),
                 (variant, build),

@@ -47,7 +47,11 @@ pub fn parse_size(text: &str) -> Result<(u32, u32), FromImagesError> {
 }
 
 /// The centre `crop` of `img`; an image smaller than the crop is an error naming the file.
-fn centre_crop(img: image::DynamicImage, crop: (u32, u32), file: &Path) -> Result<image::DynamicImage, FromImagesError> {
+fn centre_crop(
+    img: image::DynamicImage,
+    crop: (u32, u32),
+    file: &Path,
+) -> Result<image::DynamicImage, FromImagesError> {
     let (w, h) = (img.width(), img.height());
     if crop.0 > w || crop.1 > h {
         return Err(FromImagesError::Image {
@@ -79,7 +83,10 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64, FromImagesError> {
     let read = |path: &Path, e: std::io::Error| FromImagesError::Image { path: path.into(), message: e.to_string() };
     let files = smoke_seg_infer::files::image_files(&opts.dir).map_err(|e| read(&opts.dir, e))?;
     if files.is_empty() {
-        return Err(FromImagesError::Image { path: opts.dir.clone(), message: "holds no .jpg, .jpeg or .png image".into() });
+        return Err(FromImagesError::Image {
+            path: opts.dir.clone(),
+            message: "holds no .jpg, .jpeg or .png image".into(),
+        });
     }
     let usage = |m: &str| Err(FromImagesError::Usage(m.into()));
     let fps = match (opts.fps, opts.stamps_from_names) {
@@ -131,7 +138,8 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64, FromImagesError> {
         if opts.compressed {
             let png = format == Some(image::ImageFormat::Png);
             let data = match opts.crop {
-                Some(_) => encode_as(&img, png).map_err(|e| FromImagesError::Image { path: f.clone(), message: e.to_string() })?,
+                Some(_) => encode_as(&img, png)
+                    .map_err(|e| FromImagesError::Image { path: f.clone(), message: e.to_string() })?,
                 None => bytes,
             };
             let fmt = if png { "png" } else { "jpeg" };

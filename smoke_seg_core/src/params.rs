@@ -4,82 +4,17 @@
 //! `-p` overrides. An unknown name, a wrong type or a value out of range is an error naming it.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
 
 use serde_yaml_ng::Value;
-use smoke_seg_infer::decode::InputLimits;
-use smoke_seg_infer::postprocess::PostConfig;
-use smoke_seg_infer::temporal::TemporalConfig;
 
 use crate::ros_args::RosArgs;
 
 mod file;
 mod table;
+mod values;
 use file::file_params;
 pub use table::*;
-
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ParamError {
-    #[error("unknown parameter '{name}' (from {origin}); known parameters: {known}")]
-    Unknown { name: String, origin: String, known: String },
-    #[error("parameter '{name}' (from {origin}) must be {expected}, got {got}")]
-    Type { name: String, origin: String, expected: &'static str, got: String },
-    #[error("parameter '{name}' (from {origin}) = {value} is out of range: {range}")]
-    Range { name: String, origin: String, value: String, range: String },
-    #[error("cannot read parameter file {path}: {message}")]
-    File { path: PathBuf, message: String },
-    #[error("parameter file {path}: {message}")]
-    FileFormat { path: PathBuf, message: String },
-    #[error("parameter '{name}': {message}")]
-    Invalid { name: String, message: String },
-}
-
-/// Execution provider for ONNX Runtime.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Provider {
-    Cpu,
-    Cuda,
-    Tensorrt,
-}
-
-/// Reliability of the input subscriptions or of the outputs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum InputQos {
-    /// Best effort, volatile, keep last `input_depth` (rclcpp's SensorDataQoS with depth 5).
-    SensorData,
-    Reliable,
-}
-
-/// The networks embedded in the binary (`model`): the shipped default and the method's PIDNet-S.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EmbeddedModel {
-    Lite0Fpn,
-    PidnetS,
-}
-
-/// The two builds of each embedded network (`precision`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EmbeddedPrecision {
-    Int8,
-    Fp32,
-}
-
-/// Where the vehicle's pose comes from: none (no geolocation), a satellite fix with an
-/// orientation (sensor_msgs/Imu or geometry_msgs/QuaternionStamped), or a pose in a local ENU
-/// frame at the datum (nav_msgs/Odometry or geometry_msgs/PoseStamped).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PoseSource {
-    None,
-    NavsatImu,
-    NavsatQuaternion,
-    Odometry,
-    PoseStamped,
-}
+pub use values::*;
 
 /// A node's fully qualified name: its namespace and name (`/ns/name`, `/name` in the root).
 pub fn fully_qualified(namespace: &str, name: &str) -> String {

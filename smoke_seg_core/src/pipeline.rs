@@ -57,7 +57,8 @@ impl<T> Slot<T> {
     /// Takes the waiting frame, waiting up to `timeout` for one.
     pub fn take(&self, timeout: Duration) -> Option<T> {
         let g = self.value.locked();
-        let (mut g, _) = self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(PoisonError::into_inner);
+        let (mut g, _) =
+            self.ready.wait_timeout_while(g, timeout, |v| v.is_none()).unwrap_or_else(PoisonError::into_inner);
         let v = g.take();
         if v.is_some() {
             self.ready.notify_all();
@@ -347,8 +348,7 @@ impl Stats {
             values.push(kv(&format!("stage_{stage}_p50_ms"), format!("{:.1}", percentile(&t, 50.0))));
         }
         values.extend(bad.iter().map(|(k, v)| kv(&format!("bad_{k}"), v.to_string())));
-        let unknown =
-            self.unknown_encodings.locked().iter().cloned().collect::<Vec<_>>();
+        let unknown = self.unknown_encodings.locked().iter().cloned().collect::<Vec<_>>();
         if !unknown.is_empty() {
             values.push(kv("unknown_encodings", unknown.join(", ")));
         }

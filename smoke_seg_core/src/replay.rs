@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use serde::Serialize;
 use smoke_seg_infer::decode::{BadInput, CameraMessage, InputLimits, Pixels};
 use smoke_seg_infer::preprocess::preprocess;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
@@ -16,8 +15,8 @@ use smoke_seg_msgs::RosMessage;
 
 use crate::bag::{BagError, BagMessage, BagSource, BagWriter, Damage};
 use crate::frame::{FrameProcessor, PoseAt};
-use crate::messages::Output;
 use crate::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
+use crate::messages::Output;
 use crate::params::NodeConfig;
 use crate::pipeline::PoseStats;
 use crate::tf::{TfBuffer, TF_TOPICS};
@@ -330,7 +329,12 @@ impl Replayer<'_> {
         let size = (overlay.width, overlay.height);
         let Some(rgb) = image::RgbImage::from_raw(size.0, size.1, overlay.data) else {
             // the overlay is made at the frame's size: a mismatch is a defect, not the bag's
-            tracing::error!("{}: an overlay of {}x{} does not hold its pixels; not written", header.frame_id, size.0, size.1);
+            tracing::error!(
+                "{}: an overlay of {}x{} does not hold its pixels; not written",
+                header.frame_id,
+                size.0,
+                size.1
+            );
             return Ok(());
         };
         if sheet_det || sheet_strip {
@@ -430,7 +434,7 @@ impl Replayer<'_> {
             }
         }
         if let Some(path) = &self.opts.contact_sheet {
-            std::mem::take(&mut self.sheet).write(path)?;
+            std::mem::take(&mut self.sheet).write(path).map_err(|e| ReplayError::write(path, e))?;
         }
         if let Some(path) = &self.opts.timeline {
             let json = serde_json::to_vec_pretty(&self.timeline).map_err(|e| ReplayError::write(path, e))?;

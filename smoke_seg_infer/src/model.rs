@@ -8,9 +8,9 @@ use ort::value::TensorRef;
 
 use crate::runtime::{init_runtime, ExecutionProvider, RuntimeError, SessionConfig};
 
-pub use crate::contract::{INPUT_NAME, INT8_WEIGHTS_7BIT, INT8_WEIGHTS_FULL, OUTPUT_NAME};
-pub use crate::contract::ModelMeta;
 use crate::contract::MetaError;
+pub use crate::contract::ModelMeta;
+pub use crate::contract::{INPUT_NAME, INT8_WEIGHTS_7BIT, INT8_WEIGHTS_FULL, OUTPUT_NAME};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -24,7 +24,9 @@ pub enum ModelError {
         "{path} is not a smoke_seg model export: {message}. Export one with `smoke_seg_train export --checkpoint C --out M.onnx`"
     )]
     NotSmokeModel { path: PathBuf, message: String },
-    #[error("{path}: {source}; export the model again with `smoke_seg_train export` (or set the key with the onnx package)")]
+    #[error(
+        "{path}: {source}; export the model again with `smoke_seg_train export` (or set the key with the onnx package)"
+    )]
     Metadata { path: PathBuf, source: MetaError },
     #[error("inference failed on {path}: {message}")]
     Run { path: PathBuf, message: String },
@@ -44,7 +46,6 @@ fn nearest(v: usize, m: usize) -> usize {
 fn below(v: usize, m: usize) -> usize {
     ((v / m) * m).max(m)
 }
-
 
 /// A model file and what it says about itself (its `smoke_seg.*` metadata).
 #[derive(Clone, Debug, PartialEq)]

@@ -21,8 +21,8 @@ use smoke_seg_msgs::diagnostic_msgs::DiagnosticArray;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::RosMessage;
 
-use smoke_seg_core::params::{InputQos, NodeConfig};
 use crate::security::Security;
+use smoke_seg_core::params::{InputQos, NodeConfig};
 
 /// How long a loop waits on DDS before it looks at its stop flag again.
 pub(crate) const POLL: Duration = Duration::from_millis(100);
@@ -33,7 +33,11 @@ const DRAIN_MAX: usize = 10_000;
 /// Takes everything a subscription or service holds now: each sample or request to `each`; one
 /// that cannot be read (its CDR) to `bad`, and the next one is taken (a bad sample is consumed
 /// by the read that refuses it). Returns how many were bad.
-pub(crate) fn drain<T, E>(mut take: impl FnMut() -> Result<Option<T>, E>, mut each: impl FnMut(T), mut bad: impl FnMut(E)) -> usize {
+pub(crate) fn drain<T, E>(
+    mut take: impl FnMut() -> Result<Option<T>, E>,
+    mut each: impl FnMut(T),
+    mut bad: impl FnMut(E),
+) -> usize {
     let mut errors = 0;
     for _ in 0..DRAIN_MAX {
         match take() {

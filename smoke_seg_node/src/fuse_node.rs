@@ -182,7 +182,11 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
                 |e| {
                     unreadable += 1;
                     if warn.allow(topic) {
-                        tracing::warn!(topic, total = unreadable, "dropped a bearing array that could not be read: {e:?}");
+                        tracing::warn!(
+                            topic,
+                            total = unreadable,
+                            "dropped a bearing array that could not be read: {e:?}"
+                        );
                     }
                 },
             );

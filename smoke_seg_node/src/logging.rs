@@ -234,7 +234,10 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
 /// A program's start: its ROS command line parsed and the logging it asks for installed (the
 /// node's name, else `default_node`, names the node's own logger); the message to print before
 /// exiting with status 2 otherwise.
-pub fn start(args: impl IntoIterator<Item = String>, default_node: &str) -> Result<smoke_seg_core::ros_args::RosArgs, String> {
+pub fn start(
+    args: impl IntoIterator<Item = String>,
+    default_node: &str,
+) -> Result<smoke_seg_core::ros_args::RosArgs, String> {
     let args = smoke_seg_core::ros_args::parse(args).map_err(|e| e.to_string())?;
     let directives = filter_directives(&args.log_levels, args.node_name.as_deref().unwrap_or(default_node))
         .map_err(|e| e.to_string())?;

@@ -2,9 +2,9 @@
 
 use std::process::ExitCode;
 
-use smoke_seg_node::logging;
 use smoke_seg_core::messages::Output;
 use smoke_seg_core::params::{parameter_table, NodeConfig};
+use smoke_seg_node::logging;
 
 const HELP: &str = "smoke_seg_node: ROS 2 wildfire smoke segmentation (an exported smoke_seg model in ONNX Runtime;
 embedded: EfficientNet-Lite0 + FPN, the default, fp32 or -p precision:=int8, and the method's PIDNet-S: -p model:=pidnet_s)

@@ -22,11 +22,11 @@ use smoke_seg_msgs::lifecycle_msgs::{
 use smoke_seg_msgs::std_msgs::Header;
 
 use crate::dds::{diagnostics_publisher, publisher, service, POLL};
-use smoke_seg_core::lifecycle::{self, Primary, Step};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
-use smoke_seg_core::params::NodeConfig;
 use crate::ros::{open_model, Pipeline};
+use smoke_seg_core::lifecycle::{self, Primary, Step};
+use smoke_seg_core::params::NodeConfig;
 
 /// The lifecycle services and event topic of one node.
 struct Services {
@@ -70,21 +70,37 @@ impl Services {
     /// Answers the read-only queries waiting.
     fn answer_queries(&self, state: Primary) {
         use crate::dds::{sent, serve_requests};
-        serve_requests("get_state", || self.get_state.receive_request(), |(id, _)| {
-            sent("get_state", self.get_state.send_response(id, GetStateResponse { current_state: state.state() }));
-        });
-        serve_requests("get_available_states", || self.available_states.receive_request(), |(id, _)| {
-            let r = GetAvailableStatesResponse { available_states: lifecycle::all_states() };
-            sent("get_available_states", self.available_states.send_response(id, r));
-        });
-        serve_requests("get_available_transitions", || self.available_transitions.receive_request(), |(id, _)| {
-            let r = GetAvailableTransitionsResponse { available_transitions: state.available() };
-            sent("get_available_transitions", self.available_transitions.send_response(id, r));
-        });
-        serve_requests("get_transition_graph", || self.transition_graph.receive_request(), |(id, _)| {
-            let r = GetAvailableTransitionsResponse { available_transitions: lifecycle::graph() };
-            sent("get_transition_graph", self.transition_graph.send_response(id, r));
-        });
+        serve_requests(
+            "get_state",
+            || self.get_state.receive_request(),
+            |(id, _)| {
+                sent("get_state", self.get_state.send_response(id, GetStateResponse { current_state: state.state() }));
+            },
+        );
+        serve_requests(
+            "get_available_states",
+            || self.available_states.receive_request(),
+            |(id, _)| {
+                let r = GetAvailableStatesResponse { available_states: lifecycle::all_states() };
+                sent("get_available_states", self.available_states.send_response(id, r));
+            },
+        );
+        serve_requests(
+            "get_available_transitions",
+            || self.available_transitions.receive_request(),
+            |(id, _)| {
+                let r = GetAvailableTransitionsResponse { available_transitions: state.available() };
+                sent("get_available_transitions", self.available_transitions.send_response(id, r));
+            },
+        );
+        serve_requests(
+            "get_transition_graph",
+            || self.transition_graph.receive_request(),
+            |(id, _)| {
+                let r = GetAvailableTransitionsResponse { available_transitions: lifecycle::graph() };
+                sent("get_transition_graph", self.transition_graph.send_response(id, r));
+            },
+        );
     }
 }
 
@@ -170,7 +186,10 @@ fn unconfigured(cfg: &NodeConfig, state: Primary) -> DiagnosticArray {
         hardware_id: fq.clone(),
         values: vec![KeyValue { key: "lifecycle_state".into(), value: state.state().label }],
     };
-    DiagnosticArray { header: Header { stamp: smoke_seg_core::clock::now(), frame_id: String::new() }, status: vec![status] }
+    DiagnosticArray {
+        header: Header { stamp: smoke_seg_core::clock::now(), frame_id: String::new() },
+        status: vec![status],
+    }
 }
 
 /// Serves the lifecycle until `shutdown` (or SIGINT/SIGTERM).
@@ -201,10 +220,17 @@ pub fn run(
         if poll.poll(&mut events, Some(POLL)).is_err() {
             continue;
         }
-        crate::dds::serve_requests("change_state", || services.change_state.receive_request(), |(id, req)| {
-            let success = m.change_state(&req, &services.events);
-            crate::dds::sent("change_state", services.change_state.send_response(id, ChangeStateResponse { success }));
-        });
+        crate::dds::serve_requests(
+            "change_state",
+            || services.change_state.receive_request(),
+            |(id, req)| {
+                let success = m.change_state(&req, &services.events);
+                crate::dds::sent(
+                    "change_state",
+                    services.change_state.send_response(id, ChangeStateResponse { success }),
+                );
+            },
+        );
         services.answer_queries(m.state);
         params.serve(m.node, m.live);
         crate::dds::follow_clock(m.node, &mut clock);

@@ -11,8 +11,8 @@ use ros2_client::dds::rustdds::mio1::{Events, Poll};
 use crate::dds::{diagnostics_publisher, follow_clock, start_node, POLL};
 use crate::live_params::LiveParams;
 use crate::param_services::ParamServices;
-use smoke_seg_core::params::NodeConfig;
 use crate::ros::{open_model, Pipeline};
+use smoke_seg_core::params::NodeConfig;
 
 /// Set by SIGINT/SIGTERM.
 fn interrupted() -> Result<Arc<AtomicBool>> {

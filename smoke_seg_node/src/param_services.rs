@@ -122,32 +122,56 @@ impl ParamServices {
     pub fn serve(&self, node: &Node, live: &LiveParams) {
         let value = |n: &String| node.get_parameter(n).unwrap_or(ParameterValue::NotSet);
         use crate::dds::{sent, serve_requests};
-        serve_requests("get_parameters", || self.get.receive_request(), |(id, req)| {
-            let values = req.names.iter().map(|n| value(n).into()).collect();
-            sent("get_parameters", self.get.send_response(id, GetParametersResponse { values }));
-        });
-        serve_requests("get_parameter_types", || self.types.receive_request(), |(id, req)| {
-            let values = req.names.iter().map(|n| ParameterValue::to_parameter_type_raw(&value(n))).collect();
-            sent("get_parameter_types", self.types.send_response(id, GetParameterTypesResponse { values }));
-        });
-        serve_requests("set_parameters", || self.set.receive_request(), |(id, req)| {
-            let results =
-                req.parameter.into_iter().map(|p| result(node.set_parameter(&p.name, p.value.into()))).collect();
-            sent("set_parameters", self.set.send_response(id, SetParametersResponse { results }));
-        });
-        serve_requests("set_parameters_atomically", || self.set_atomically.receive_request(), |(id, req)| {
-            let r = live.set_all_or_none(node, req.parameter);
-            let response = SetParametersAtomicallyResponse { result: result(r) };
-            sent("set_parameters_atomically", self.set_atomically.send_response(id, response));
-        });
-        serve_requests("list_parameters", || self.list.receive_request(), |(id, req)| {
-            let result = list(node.list_parameters(), &req);
-            sent("list_parameters", self.list.send_response(id, ListParametersResponse { result }));
-        });
-        serve_requests("describe_parameters", || self.describe.receive_request(), |(id, req)| {
-            let values = req.names.iter().map(|n| descriptor(n, node.get_parameter(n).as_ref())).collect();
-            sent("describe_parameters", self.describe.send_response(id, DescribeParametersResponse { values }));
-        });
+        serve_requests(
+            "get_parameters",
+            || self.get.receive_request(),
+            |(id, req)| {
+                let values = req.names.iter().map(|n| value(n).into()).collect();
+                sent("get_parameters", self.get.send_response(id, GetParametersResponse { values }));
+            },
+        );
+        serve_requests(
+            "get_parameter_types",
+            || self.types.receive_request(),
+            |(id, req)| {
+                let values = req.names.iter().map(|n| ParameterValue::to_parameter_type_raw(&value(n))).collect();
+                sent("get_parameter_types", self.types.send_response(id, GetParameterTypesResponse { values }));
+            },
+        );
+        serve_requests(
+            "set_parameters",
+            || self.set.receive_request(),
+            |(id, req)| {
+                let results =
+                    req.parameter.into_iter().map(|p| result(node.set_parameter(&p.name, p.value.into()))).collect();
+                sent("set_parameters", self.set.send_response(id, SetParametersResponse { results }));
+            },
+        );
+        serve_requests(
+            "set_parameters_atomically",
+            || self.set_atomically.receive_request(),
+            |(id, req)| {
+                let r = live.set_all_or_none(node, req.parameter);
+                let response = SetParametersAtomicallyResponse { result: result(r) };
+                sent("set_parameters_atomically", self.set_atomically.send_response(id, response));
+            },
+        );
+        serve_requests(
+            "list_parameters",
+            || self.list.receive_request(),
+            |(id, req)| {
+                let result = list(node.list_parameters(), &req);
+                sent("list_parameters", self.list.send_response(id, ListParametersResponse { result }));
+            },
+        );
+        serve_requests(
+            "describe_parameters",
+            || self.describe.receive_request(),
+            |(id, req)| {
+                let values = req.names.iter().map(|n| descriptor(n, node.get_parameter(n).as_ref())).collect();
+                sent("describe_parameters", self.describe.send_response(id, DescribeParametersResponse { values }));
+            },
+        );
     }
 }
 

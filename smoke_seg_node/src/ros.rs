@@ -27,14 +27,14 @@ use smoke_seg_msgs::tf2_msgs::TFMessage;
 use smoke_seg_msgs::vision_msgs::{Detection2DArray, LabelInfo, VisionClass};
 
 use crate::dds::{input_qos, output_qos, publisher, readers_of, subscription, POLL};
-use smoke_seg_core::frame::{FrameProcessor, PoseAt};
 use crate::live_params::LiveParams;
+use smoke_seg_core::frame::{FrameProcessor, PoseAt};
 use smoke_seg_core::locate::{pose_topics, PoseBuffer, PoseKind, PoseRejected};
 use smoke_seg_core::messages::{fire_fixes, location_array, Output};
 use smoke_seg_core::params::{camera_info_topic, input_names, output_name, NodeConfig};
 use smoke_seg_core::pipeline::{Doorbell, Inferred, Prepared, RateLimiter, Slot, StageTimes, Stats};
-use smoke_seg_core::tf::{TfBuffer, TF_TOPICS};
 use smoke_seg_core::sync::LockRecovered;
+use smoke_seg_core::tf::{TfBuffer, TF_TOPICS};
 
 /// Seconds of `/tf` samples kept (tf2's listener default).
 const TF_KEEP_S: f64 = 10.0;
@@ -425,10 +425,7 @@ fn output_loop(shared: Arc<Shared>, context: Context, out: Outputs, mut frames: 
             overlay_on = t.publish_overlay;
         }
         let Some(out) = out.inputs.get(frame.input) else { continue };
-        let pose: PoseAt = out
-            .located
-            .as_ref()
-            .map(|_| frames.pose_at(&shared.poses.locked(), &frame.header));
+        let pose: PoseAt = out.located.as_ref().map(|_| frames.pose_at(&shared.poses.locked(), &frame.header));
         shared.stats.pose.locked().count(&pose);
         if out.located.is_some() {
             let tf = shared.tf.locked();

@@ -319,8 +319,10 @@ fn onnx_files_that_are_not_smoke_seg_exports_are_refused_by_name() {
     let y = g.relu("x");
     let path = dir.join("relu.onnx");
     write_model(&smoke_seg_train::onnx::export::fragment_model(g, 3, &y), &path).expect("write");
-    let msg =
-        smoke_seg_infer::SmokeModel::load(&path, None, &Default::default()).err().expect("not a smoke_seg export").to_string();
+    let msg = smoke_seg_infer::SmokeModel::load(&path, None, &Default::default())
+        .err()
+        .expect("not a smoke_seg export")
+        .to_string();
     assert!(
         msg.contains("relu.onnx") && msg.contains("not a smoke_seg model export") && msg.contains("image"),
         "{msg}"

@@ -9,14 +9,14 @@ use anyhow::{Context, Result};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use serde_json::Value;
+use smoke_seg_core::bag::{BagSource, BagWriter};
+use smoke_seg_core::fuse::{FuseConfig, Fuser};
 use smoke_seg_geo::{EnuFrame, Geodetic, Mount, Pose};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::geometry_msgs::Quaternion;
 use smoke_seg_msgs::sensor_msgs::{Image, Imu, NavSatFix, NavSatStatus};
 use smoke_seg_msgs::smoke_seg_msgs::{SmokeBearing, SmokeBearingArray, SmokeLocation, SmokeLocationArray};
 use smoke_seg_msgs::std_msgs::Header;
-use smoke_seg_core::bag::{BagSource, BagWriter};
-use smoke_seg_core::fuse::{FuseConfig, Fuser};
 use smoke_seg_tests::{
     all_smoke_model, assert_quiet_log, cargo_bin, colcon_env, run_python_in_netns_with, scratch_dir, shared_dir,
     NO_NOVELTY_RULE,

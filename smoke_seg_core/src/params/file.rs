@@ -1,6 +1,11 @@
 //! Parameter files in the `ros__parameters` format (`--params-file`): the entries for this node.
 
-use super::*;
+use std::path::Path;
+
+use serde_yaml_ng::Value;
+
+use super::table::describe;
+use super::values::ParamError;
 
 /// Flattens nested maps into ROS dotted names (`a: {b: 1}` is `a.b`).
 pub(super) fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {

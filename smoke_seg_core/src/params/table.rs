@@ -3,7 +3,15 @@
 //! [`Builtin`]), and the checks a value passes on the command line, in a file and from
 //! `ros2 param set`. A new parameter is one row here.
 
-use super::*;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use serde_yaml_ng::Value;
+use smoke_seg_infer::decode::InputLimits;
+use smoke_seg_infer::postprocess::PostConfig;
+use smoke_seg_infer::temporal::TemporalConfig;
+
+use super::values::{EmbeddedModel, EmbeddedPrecision, InputQos, ParamError, PoseSource, Provider};
 
 #[derive(Clone, Copy)]
 pub(super) enum Kind {

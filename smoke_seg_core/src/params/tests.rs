@@ -45,10 +45,7 @@ fn bad_values_name_the_parameter() {
     assert!(e.contains("'input_width'") && e.contains("multiple of 8"), "{e}");
     let e = config("--ros-args -p output_qos:=fast").expect_err("qos").to_string();
     assert!(e.contains("'output_qos'") && e.contains("sensor_data, reliable"), "{e}");
-    assert_eq!(
-        config("--ros-args -p output_qos:=sensor_data").expect("qos").startup.output_qos,
-        InputQos::SensorData
-    );
+    assert_eq!(config("--ros-args -p output_qos:=sensor_data").expect("qos").startup.output_qos, InputQos::SensorData);
     let e = config("--ros-args -p confirm_k:=6").expect_err("k > n").to_string();
     assert!(e.contains("confirm_k"), "{e}");
     // Enum-valued parameters: their choices come from the table, into the error and the
@@ -130,8 +127,8 @@ fn the_temporal_defaults_are_the_filters() {
 
 #[test]
 fn names_remaps_and_camera_info() {
-    let c = config("--ros-args -r __ns:=/uav1 -r __node:=det -r ~/mask:=/smoke/mask -r image:=/cam0/image")
-        .expect("cfg");
+    let c =
+        config("--ros-args -r __ns:=/uav1 -r __node:=det -r ~/mask:=/smoke/mask -r image:=/cam0/image").expect("cfg");
     assert_eq!(c.topic("~/mask"), "/smoke/mask");
     assert_eq!(c.topic("~/alert"), "/uav1/det/alert");
     assert_eq!(c.topic("image"), "/cam0/image");

@@ -1,7 +1,12 @@
 //! What a replay records: one [`TimelineRecord`] per frame (`--timeline`), and the summary it
 //! prints.
 
-use super::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::pipeline::PoseStats;
 
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TimelineDetection {

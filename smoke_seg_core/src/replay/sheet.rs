@@ -1,6 +1,6 @@
 //! The contact sheet of a replay: the frames with detections, and the strip around ignition.
 
-use super::*;
+use std::path::Path;
 
 /// Frames on a contact sheet: the first frames with detections, and the ignition strip.
 pub(super) const SHEET_DETECTIONS: usize = 12;
@@ -30,7 +30,7 @@ impl SheetTiles {
     }
 
     /// The sheet: detections first, then the ignition strip, four tiles a row.
-    pub(super) fn write(self, path: &Path) -> Result<()> {
+    pub(super) fn write(self, path: &Path) -> image::ImageResult<()> {
         let mut tiles = self.detections;
         if !self.strip.is_empty() {
             // The strip starts on a new row.
@@ -40,6 +40,6 @@ impl SheetTiles {
             tiles.extend(self.strip);
         }
         let sheet = smoke_seg_infer::sheet::gallery(&tiles, 4, TILE.0, TILE.1);
-        sheet.save(path).map_err(|e| ReplayError::write(path, e))
+        sheet.save(path)
     }
 }

@@ -89,10 +89,7 @@ fn a_plume_that_grows_three_times_a_frame_and_splits_keeps_one_track() {
         let (x0, y0) = ((900.0 - w / 2.0) as u32, (600.0 - h) as u32);
         let regions = if i == 3 {
             let half = (w / 2.0) as u32;
-            vec![
-                region_box(x0, y0, half - 4, h as u32, 0.9),
-                region_box(x0 + half + 4, y0, half - 4, h as u32, 0.9),
-            ]
+            vec![region_box(x0, y0, half - 4, h as u32, 0.9), region_box(x0 + half + 4, y0, half - 4, h as u32, 0.9)]
         } else {
             vec![region_box(x0, y0, w as u32, h as u32, 0.9)]
         };

@@ -283,16 +283,14 @@ fn run(cli: Cli) -> Result<()> {
             };
             Ok(smoke_seg_core::alert_eval::run(&cfg, &opts)?)
         }
-        Command::Play { input, rate, loop_forever, topics, wait, clock } => {
-            play(smoke_seg_node::play::PlayOptions {
-                input,
-                rate,
-                loop_forever,
-                topics,
-                wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)),
-                clock_hz: clock,
-            })
-        }
+        Command::Play { input, rate, loop_forever, topics, wait, clock } => play(smoke_seg_node::play::PlayOptions {
+            input,
+            rate,
+            loop_forever,
+            topics,
+            wait_for_subscribers: Duration::from_secs_f64(wait.max(0.0)),
+            clock_hz: clock,
+        }),
         Command::Bag {
             command: BagCommand::FromImages { dir, out, topic, compressed, fps, stamps_from_names, frame_id, crop },
         } => from_images(smoke_seg_core::from_images::FromImagesOptions {

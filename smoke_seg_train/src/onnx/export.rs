@@ -17,8 +17,8 @@ use crate::graph::{Graph, OnnxError, OnnxResult, Precision};
 use crate::net::{Arch, OnnxNet};
 use crate::pidnet::PidNet;
 
-pub use smoke_seg_infer::contract::{INPUT_NAME, OUTPUT_NAME};
 use smoke_seg_infer::contract::{format_triplet, key, FORMAT_VERSION};
+pub use smoke_seg_infer::contract::{INPUT_NAME, OUTPUT_NAME};
 pub const OPSET: i64 = 17;
 /// ONNX IR version matching opset 17.
 pub const IR_VERSION: i64 = 8;
@@ -78,7 +78,10 @@ pub fn default_metadata(net: &impl OnnxNet, opts: &ExportOptions) -> BTreeMap<St
     [
         (key::FORMAT, FORMAT_VERSION.to_string()),
         (key::VARIANT, net.arch().to_string()),
-        (key::INPUT, format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of {multiple}")),
+        (
+            key::INPUT,
+            format!("{INPUT_NAME}: float32 NCHW RGB, (pixel / 255 - mean) / std; H and W multiples of {multiple}"),
+        ),
         (key::MEAN, format_triplet(&MEAN)),
         (key::STD, format_triplet(&STD)),
         (

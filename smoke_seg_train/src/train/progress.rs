@@ -1,6 +1,22 @@
-//! An epoch's running loss and its progress display.
+//! An epoch's running loss and its progress display, and where an epoch stood when saved.
 
-use super::*;
+use std::time::Instant;
+
+/// Where an epoch stood when a checkpoint within it was written: enough for `--resume` to
+/// continue after its last batch with the numbers of an unbroken run (the model and optimiser
+/// are in the same file; the epoch's random stream is replayed through the batches done).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PartialEpoch {
+    pub epoch: usize,
+    /// Batches (chunks of the epoch's draws) trained.
+    pub batches_done: usize,
+    /// The running sums of the epoch's loss and terms, weighted by images, and the images.
+    pub loss_sum: f64,
+    pub terms: Vec<(String, f64)>,
+    pub images: usize,
+    /// Training seconds of the epoch so far (the work a cut lost after the save not counted).
+    pub seconds: f64,
+}
 
 /// An epoch's running loss and its progress display (a bar, or without a terminal a line
 /// every tenth of the epoch).

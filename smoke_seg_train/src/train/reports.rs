@@ -1,7 +1,18 @@
 //! What a run writes for people after each epoch: metrics.csv, per_view.csv, thresholds.csv,
 //! timing.csv and curves.png; and `--show-augment`'s grid.
 
-use super::*;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+
+use super::augment::{self, Op};
+use super::config::TrainConfig;
+use super::rows::{csv_header, csv_line, has_sweep, per_view_csv, thresholds_csv, write_atomic, EpochRow};
+use super::run_data::load_data;
+use super::samples::{draw_sample, CropConfig};
+use super::trainer::Trainer;
+use crate::pictures::{line_chart, save_png, Series};
 
 impl Trainer {
     pub(super) fn write_reports(&self, timing: &[(usize, f64, f64)]) -> Result<()> {

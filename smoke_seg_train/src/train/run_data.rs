@@ -8,9 +8,9 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use tch::Tensor;
 
+use super::config::{Target, TrainConfig};
 use super::rows::write_atomic;
 use super::samples::{self, Item};
-use super::{Target, TrainConfig};
 use crate::data::masks::read_mask;
 
 /// Training and validation data of a run.
@@ -114,7 +114,9 @@ pub fn load_data(cfg: &TrainConfig) -> Result<RunData> {
     let val = if val_on_train { train_items.clone() } else { val_items };
     let val_human = match &cfg.human_masks {
         None => (0..val.len()).map(|_| None).collect(),
-        Some(dir) => val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions(), &mut skipped)).collect(),
+        Some(dir) => {
+            val.iter().map(|it| human_mask(dir, &it.name, it.sample.image.dimensions(), &mut skipped)).collect()
+        }
     };
     let val_view = val.iter().map(|it| views.get(&it.name).cloned().unwrap_or_default()).collect();
     let negatives = match cfg.negatives.is_empty() {

@@ -1,23 +1,21 @@
 //! A run's state on disk: `state.safetensors` (weights, optimiser, rows, the epoch in
 //! progress, the settings that wrote it) and `best.safetensors`, written and read back.
 
-use super::*;
+use std::collections::BTreeMap;
+use std::path::Path;
 
-/// Where an epoch stood when a checkpoint within it was written: enough for `--resume` to
-/// continue after its last batch with the numbers of an unbroken run (the model and optimiser
-/// are in the same file; the epoch's random stream is replayed through the batches done).
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PartialEpoch {
-    pub epoch: usize,
-    /// Batches (chunks of the epoch's draws) trained.
-    pub batches_done: usize,
-    /// The running sums of the epoch's loss and terms, weighted by images, and the images.
-    pub loss_sum: f64,
-    pub terms: Vec<(String, f64)>,
-    pub images: usize,
-    /// Training seconds of the epoch so far (the work a cut lost after the save not counted).
-    pub seconds: f64,
-}
+use anyhow::{bail, Context, Result};
+use smoke_seg_infer::contract::key;
+use tch::nn::VarStore;
+use tch::Tensor;
+
+use super::config::{Target, TrainConfig};
+use super::mimic;
+use super::optim;
+use super::progress::PartialEpoch;
+use super::rows::EpochRow;
+use super::trainer::Trainer;
+use crate::checkpoint::{self, Checkpoint, META_VARIANT};
 
 /// Metadata key of [`PartialEpoch`] in `state.safetensors`.
 pub(super) const META_PARTIAL: &str = "smoke_seg.partial";
@@ -41,62 +39,67 @@ pub fn is_scaffolding(name: &str) -> bool {
 /// and score, and the epoch in progress when it was saved within one.
 pub(super) type RunState = (Vec<EpochRow>, Option<(usize, f64)>, Option<PartialEpoch>);
 
-/// Loads a run's `state.safetensors` into `vs` and `opt` (refused when other settings wrote
-/// it) and says where the run resumes.
-pub(super) fn read_state(cfg: &TrainConfig, state: &Path, vs: &VarStore, opt: &mut optim::AdamW) -> Result<RunState> {
-    let ck = Checkpoint::read(state)?;
-    let stored = ck
-        .metadata
-        .get(META_RUN_CONFIG)
-        .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
-        .map(|c| c.fingerprint());
-    if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
-        bail!(
-            "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
-            state.display(),
-            cfg.out.join("config.json").display()
-        );
-    }
-    let model: BTreeMap<String, Tensor> = ck
-        .tensors
-        .iter()
-        .filter(|(k, _)| !k.starts_with("adamw."))
-        .map(|(k, v)| (k.clone(), v.shallow_clone()))
-        .collect();
-    Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(vs, false)?;
-    let step = ck.metadata.get(META_STEP).and_then(|s| s.parse().ok()).unwrap_or(0);
-    opt.load_state(&ck.tensors, step);
-    let json = |key: &str| ck.metadata.get(key).map(String::as_str);
-    let rows: Vec<EpochRow> = json(META_ROWS)
-        .map(serde_json::from_str)
-        .transpose()
-        .context("reading the rows of the run's state")?
-        .unwrap_or_default();
-    let best: Option<(usize, f64)> =
-        json(META_BEST).map(serde_json::from_str).transpose().context("reading the best epoch")?.flatten();
-    let partial: Option<PartialEpoch> = json(META_PARTIAL)
-        .map(serde_json::from_str)
-        .transpose()
-        .context("reading the epoch in progress of the run's state")?;
-    match &partial {
-        Some(p) if p.epoch == rows.len() + 1 => eprintln!(
-            "resuming {} in epoch {} after batch {} (its state saved within the epoch)",
-            cfg.out.display(),
-            p.epoch,
-            p.batches_done
-        ),
-        Some(p) => bail!(
-            "{} holds epoch {} in progress after {} finished epochs; the file is inconsistent: use another --out",
-            state.display(),
-            p.epoch,
-            rows.len()
-        ),
-        None => eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len()),
-    }
-    Ok((rows, best, partial))
-}
-
 impl Trainer {
+    /// Loads a run's `state.safetensors` into `vs` and `opt` (refused when other settings wrote
+    /// it) and says where the run resumes.
+    pub(super) fn read_state(
+        cfg: &TrainConfig,
+        state: &Path,
+        vs: &VarStore,
+        opt: &mut optim::AdamW,
+    ) -> Result<RunState> {
+        let ck = Checkpoint::read(state)?;
+        let stored = ck
+            .metadata
+            .get(META_RUN_CONFIG)
+            .and_then(|c| serde_json::from_str::<TrainConfig>(c).ok())
+            .map(|c| c.fingerprint());
+        if stored.as_deref() != Some(cfg.fingerprint().as_str()) {
+            bail!(
+                "{} was written by a run with other settings (see {}); resume with the same flags, or use another --out",
+                state.display(),
+                cfg.out.join("config.json").display()
+            );
+        }
+        let model: BTreeMap<String, Tensor> = ck
+            .tensors
+            .iter()
+            .filter(|(k, _)| !k.starts_with("adamw."))
+            .map(|(k, v)| (k.clone(), v.shallow_clone()))
+            .collect();
+        Checkpoint { path: ck.path.clone(), tensors: model, metadata: BTreeMap::new() }.load_into(vs, false)?;
+        let step = ck.metadata.get(META_STEP).and_then(|s| s.parse().ok()).unwrap_or(0);
+        opt.load_state(&ck.tensors, step);
+        let json = |key: &str| ck.metadata.get(key).map(String::as_str);
+        let rows: Vec<EpochRow> = json(META_ROWS)
+            .map(serde_json::from_str)
+            .transpose()
+            .context("reading the rows of the run's state")?
+            .unwrap_or_default();
+        let best: Option<(usize, f64)> =
+            json(META_BEST).map(serde_json::from_str).transpose().context("reading the best epoch")?.flatten();
+        let partial: Option<PartialEpoch> = json(META_PARTIAL)
+            .map(serde_json::from_str)
+            .transpose()
+            .context("reading the epoch in progress of the run's state")?;
+        match &partial {
+            Some(p) if p.epoch == rows.len() + 1 => eprintln!(
+                "resuming {} in epoch {} after batch {} (its state saved within the epoch)",
+                cfg.out.display(),
+                p.epoch,
+                p.batches_done
+            ),
+            Some(p) => bail!(
+                "{} holds epoch {} in progress after {} finished epochs; the file is inconsistent: use another --out",
+                state.display(),
+                p.epoch,
+                rows.len()
+            ),
+            None => eprintln!("resuming {} after epoch {}", cfg.out.display(), rows.len()),
+        }
+        Ok((rows, best, partial))
+    }
+
     pub(super) fn metadata(&self, epoch: usize) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();
         m.insert(META_VARIANT.to_string(), self.cfg.variant.to_string());

@@ -1,7 +1,17 @@
 //! Validation after each epoch (loss, mIoU against targets and human masks, the threshold
 //! sweep, per view) and PreciseBN's re-estimated BatchNorm statistics before it.
 
-use super::*;
+use std::collections::BTreeMap;
+
+use rand::SeedableRng;
+use tch::{Device, Kind, Tensor};
+
+use super::config::BestBy;
+use super::rows;
+use super::run_data::{same_size_runs, RunData};
+use super::samples::{batch, draw_sample, CropConfig};
+use super::trainer::{mix, Trainer};
+use crate::metrics::{Counts, MetricsAcc};
 
 /// Pixel counts of a `[1, 1, H, W]` 0/1 prediction against a label of the same shape.
 pub(super) fn counts(pred: &Tensor, label: &Tensor) -> Counts {
