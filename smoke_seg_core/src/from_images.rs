@@ -78,6 +78,17 @@ pub fn stamp_from_name(path: &Path) -> Option<i64> {
     path.file_stem()?.to_str()?.split(['_', '.']).next()?.parse().ok()
 }
 
+/// The frames' rate (`--fps`), or `None` to stamp them from their names.
+fn frame_rate(opts: &FromImagesOptions) -> Result<Option<f64>, FromImagesError> {
+    let usage = |m: &str| Err(FromImagesError::Usage(m.into()));
+    match (opts.fps, opts.stamps_from_names) {
+        (Some(f), false) if f > 0.0 => Ok(Some(f)),
+        (None, true) => Ok(None),
+        (None, false) => usage("give --fps F or --stamps-from-names"),
+        _ => usage("--fps must be positive and cannot be combined with --stamps-from-names"),
+    }
+}
+
 /// Turns an image folder into a bag; returns the number of frames written.
 pub fn from_images(opts: &FromImagesOptions) -> Result<u64, FromImagesError> {
     let read = |path: &Path, e: std::io::Error| FromImagesError::Image { path: path.into(), message: e.to_string() };
@@ -88,13 +99,7 @@ pub fn from_images(opts: &FromImagesOptions) -> Result<u64, FromImagesError> {
             message: "holds no .jpg, .jpeg or .png image".into(),
         });
     }
-    let usage = |m: &str| Err(FromImagesError::Usage(m.into()));
-    let fps = match (opts.fps, opts.stamps_from_names) {
-        (Some(f), false) if f > 0.0 => Some(f),
-        (None, true) => None,
-        (None, false) => return usage("give --fps F or --stamps-from-names"),
-        _ => return usage("--fps must be positive and cannot be combined with --stamps-from-names"),
-    };
+    let fps = frame_rate(opts)?;
     let topic = opts.topic.clone().unwrap_or_else(|| {
         if opts.compressed {
             "/camera/image_raw/compressed".into()

@@ -136,19 +136,23 @@ pub(crate) fn publisher<M: RosMessage>(
     publisher_resolved(node, &cfg.topic(name), qos)
 }
 
+/// The DDS topic of the fully resolved name `resolved`, typed `M`.
+fn topic_of<M: RosMessage>(
+    node: &mut Node,
+    resolved: &str,
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic> {
+    let name = Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?;
+    node.create_topic(&name, type_name::<M>(), qos).with_context(|| format!("creating topic {resolved}"))
+}
+
 /// A publisher of the fully resolved topic `resolved`.
 pub(crate) fn publisher_resolved<M: RosMessage>(
     node: &mut Node,
     resolved: &str,
     qos: &QosProfile,
 ) -> Result<Publisher<M>> {
-    let topic = node
-        .create_topic(
-            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
-            type_name::<M>(),
-            qos,
-        )
-        .with_context(|| format!("creating topic {resolved}"))?;
+    let topic = topic_of::<M>(node, resolved, qos)?;
     node.create_publisher::<M>(&topic, None).with_context(|| format!("publishing {resolved}"))
 }
 
@@ -157,13 +161,7 @@ pub(crate) fn subscription<M: RosMessage + 'static>(
     resolved: &str,
     qos: &QosProfile,
 ) -> Result<Subscription<M>> {
-    let topic = node
-        .create_topic(
-            &Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?,
-            type_name::<M>(),
-            qos,
-        )
-        .with_context(|| format!("creating topic {resolved}"))?;
+    let topic = topic_of::<M>(node, resolved, qos)?;
     node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {resolved}"))
 }
 
