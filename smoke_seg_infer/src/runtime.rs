@@ -15,7 +15,7 @@ pub enum RuntimeError {
     #[error(
         "ONNX Runtime {ORT_VERSION} was not found (tried: {tried}). Run `make setup` (scripts/setup.sh fetches \
          libonnxruntime.so.{ORT_VERSION} from the PyPI onnxruntime=={ORT_VERSION} wheel), or point ORT_DYLIB_PATH \
-         or the onnxruntime_path setting at libonnxruntime.so.{ORT_VERSION}"
+         or the node's onnxruntime_path parameter (the trainer's --ort-path) at libonnxruntime.so.{ORT_VERSION}"
     )]
     NotFound { tried: String },
     #[error("cannot load ONNX Runtime from {path}: {message}. It must be ONNX Runtime {ORT_VERSION} or newer")]

@@ -1,6 +1,8 @@
-//! The exported graph: `image` (float32 NCHW RGB, normalised with the ImageNet mean and std,
-//! H and W dynamic multiples of 8) -> `smoke_prob` (float32 N x 1 x H x W), the sigmoid of the
-//! main logit upsampled bilinearly to the input size. BatchNorm is folded away; opset 17.
+//! The exported graph, as the model contract states it (`smoke_seg_infer::contract`): `image`
+//! (float32 NCHW RGB, normalised with the ImageNet mean and std, H and W dynamic multiples of
+//! the architecture's `smoke_seg.size_multiple`, 8 or 32) -> `smoke_prob` (float32 N x 1 x H x W),
+//! the sigmoid of the main logit upsampled bilinearly to the input size. BatchNorm is folded
+//! away; opset 17.
 
 use std::collections::BTreeMap;
 use std::path::Path;
