@@ -106,23 +106,7 @@ pub fn map_picture(input: &MapInput<'_>) -> Option<RgbImage> {
             draw_text(&mut img, x as i32 + 6, y as i32 - 4, name, colour, 1);
         }
     }
-    for ((p, c), f) in fires.iter().zip(&input.fires) {
-        draw_ellipse(&mut img, &view, &p.xy(), c);
-        let (x, y) = view.px(&p.xy());
-        draw_filled_circle_mut(&mut img, (x as i32, y as i32), 5, Rgb(FIRE));
-        draw_hollow_circle_mut(&mut img, (x as i32, y as i32), 8, Rgb(FIRE));
-        let sigma = (c.trace().max(0.0) / 2.0).sqrt();
-        // a few fires are labelled in full, many by number
-        let label = if input.fires.len() <= 4 {
-            format!(
-                "fire {}: {:.5}, {:.5} +-{sigma:.0} m ({} bearings)",
-                f.track_id, f.latitude, f.longitude, f.bearing_count
-            )
-        } else {
-            f.track_id.to_string()
-        };
-        draw_text(&mut img, x as i32 + 10, y as i32 + 6, &label, FIRE, 1);
-    }
+    draw_fires(&mut img, &view, &fires, &input.fires);
     draw_text(&mut img, 10, 10, input.title, [20, 20, 20], 2);
     scale_bar(&mut img, span);
     Some(img)
@@ -199,6 +183,28 @@ pub fn write_map(path: &std::path::Path, input: &MapInput<'_>) -> std::io::Resul
     write_atomic(path, |tmp| img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other))?;
     write_bytes_atomic(&geojson_path(path), json)?;
     Ok(true)
+}
+
+/// Each located fire: its 95 % ellipse, a mark and its label (in full for a few fires, by
+/// number for many).
+fn draw_fires(img: &mut RgbImage, view: &View, fires: &[(Vector3<f64>, Matrix2<f64>)], located: &[SmokeLocation]) {
+    for ((p, c), f) in fires.iter().zip(located) {
+        draw_ellipse(img, view, &p.xy(), c);
+        let (x, y) = view.px(&p.xy());
+        draw_filled_circle_mut(img, (x as i32, y as i32), 5, Rgb(FIRE));
+        draw_hollow_circle_mut(img, (x as i32, y as i32), 8, Rgb(FIRE));
+        let sigma = (c.trace().max(0.0) / 2.0).sqrt();
+        // a few fires are labelled in full, many by number
+        let label = if located.len() <= 4 {
+            format!(
+                "fire {}: {:.5}, {:.5} +-{sigma:.0} m ({} bearings)",
+                f.track_id, f.latitude, f.longitude, f.bearing_count
+            )
+        } else {
+            f.track_id.to_string()
+        };
+        draw_text(img, x as i32 + 10, y as i32 + 6, &label, FIRE, 1);
+    }
 }
 
 /// A scale bar of a round length and a north arrow, bottom left.

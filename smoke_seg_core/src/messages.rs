@@ -2,7 +2,7 @@
 //! the temporal filter's verdicts and the input header.
 
 use smoke_seg_infer::camera::CameraModel;
-use smoke_seg_infer::postprocess::Segmentation;
+use smoke_seg_infer::postprocess::{Region, Segmentation};
 use smoke_seg_infer::temporal::{AlertState, TrackState};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::sensor_msgs::{Image, NavSatFix, NavSatStatus, RegionOfInterest};
@@ -150,6 +150,55 @@ pub struct BearingSource {
     pub from_camera_info: bool,
 }
 
+/// A region as a vision_msgs detection of class [`SMOKE_CLASS`], its id the track's.
+fn detection(header: &Header, r: &Region, t: &TrackState) -> Detection2D {
+    let (w, h) = (r.width() as f64, r.height() as f64);
+    Detection2D {
+        header: header.clone(),
+        results: vec![ObjectHypothesisWithPose {
+            hypothesis: ObjectHypothesis { class_id: SMOKE_CLASS.into(), score: f64::from(r.score) },
+            pose: Default::default(),
+        }],
+        bbox: BoundingBox2D {
+            center: Pose2D { position: Point2D { x: r.x0 as f64 + w / 2.0, y: r.y0 as f64 + h / 2.0 }, theta: 0.0 },
+            size_x: w,
+            size_y: h,
+        },
+        id: t.track_id.to_string(),
+    }
+}
+
+/// A region as the project's detection: its track, scores, box, plume base and its bearing.
+fn smoke_detection(r: &Region, t: &TrackState, bearing: &BearingSource) -> SmokeDetection {
+    let (az, el) = bearing.camera.bearing(f64::from(r.base.0), f64::from(r.base.1));
+    SmokeDetection {
+        track_id: t.track_id,
+        score: r.score,
+        peak: r.peak,
+        bbox: RegionOfInterest {
+            x_offset: r.x0,
+            y_offset: r.y0,
+            height: r.height(),
+            width: r.width(),
+            do_rectify: false,
+        },
+        area_pixels: r.area_pixels,
+        area_fraction: r.area_fraction,
+        centroid_x: r.centroid.0,
+        centroid_y: r.centroid.1,
+        base_x: r.base.0,
+        base_y: r.base.1,
+        base_azimuth: az,
+        base_elevation: el,
+        bearing_from_intrinsics: bearing.from_camera_info,
+        frames_seen: t.frames_seen,
+        first_seen: Time::from_nanos(t.first_seen_ns),
+        confirmed: t.confirmed,
+    }
+}
+
+/// Every message of one processed frame but the located ones (`bearings`, `locations`: the
+/// caller adds them when the frame has a pose).
 pub fn frame_messages(
     header: &Header,
     seg: &Segmentation,
@@ -167,49 +216,9 @@ pub fn frame_messages(
         step: seg.width as u32,
         data: seg.mask.clone(),
     };
-    let mut detections = Vec::with_capacity(seg.regions.len());
-    let mut smoke = Vec::with_capacity(seg.regions.len());
-    for (r, t) in seg.regions.iter().zip(tracks) {
-        let (w, h) = (r.width() as f64, r.height() as f64);
-        detections.push(Detection2D {
-            header: header.clone(),
-            results: vec![ObjectHypothesisWithPose {
-                hypothesis: ObjectHypothesis { class_id: SMOKE_CLASS.into(), score: f64::from(r.score) },
-                pose: Default::default(),
-            }],
-            bbox: BoundingBox2D {
-                center: Pose2D { position: Point2D { x: r.x0 as f64 + w / 2.0, y: r.y0 as f64 + h / 2.0 }, theta: 0.0 },
-                size_x: w,
-                size_y: h,
-            },
-            id: t.track_id.to_string(),
-        });
-        let (az, el) = bearing.camera.bearing(f64::from(r.base.0), f64::from(r.base.1));
-        smoke.push(SmokeDetection {
-            track_id: t.track_id,
-            score: r.score,
-            peak: r.peak,
-            bbox: RegionOfInterest {
-                x_offset: r.x0,
-                y_offset: r.y0,
-                height: r.height(),
-                width: r.width(),
-                do_rectify: false,
-            },
-            area_pixels: r.area_pixels,
-            area_fraction: r.area_fraction,
-            centroid_x: r.centroid.0,
-            centroid_y: r.centroid.1,
-            base_x: r.base.0,
-            base_y: r.base.1,
-            base_azimuth: az,
-            base_elevation: el,
-            bearing_from_intrinsics: bearing.from_camera_info,
-            frames_seen: t.frames_seen,
-            first_seen: Time::from_nanos(t.first_seen_ns),
-            confirmed: t.confirmed,
-        });
-    }
+    let pairs = || seg.regions.iter().zip(tracks);
+    let detections = pairs().map(|(r, t)| detection(header, r, t)).collect();
+    let smoke = pairs().map(|(r, t)| smoke_detection(r, t, bearing)).collect();
     FrameMessages {
         mask,
         detections: Detection2DArray { header: header.clone(), detections },
