@@ -30,26 +30,18 @@ pub(crate) const POLL: Duration = Duration::from_millis(100);
 /// The most samples one [`drain`] takes, so that a reader that keeps failing cannot hold its loop.
 const DRAIN_MAX: usize = 10_000;
 
-/// Takes everything a subscription or service holds now: each sample or request to `each`; one
-/// that cannot be read (its CDR) to `bad`, and the next one is taken (a bad sample is consumed
-/// by the read that refuses it). Returns how many were bad.
-pub(crate) fn drain<T, E>(
-    mut take: impl FnMut() -> Result<Option<T>, E>,
-    mut each: impl FnMut(T),
-    mut bad: impl FnMut(E),
-) -> usize {
-    let mut errors = 0;
+/// Takes everything a subscription or service holds now, in order, to `each`: a sample or
+/// request, or the error of one that could not be read (its CDR), after which the next one is
+/// taken (a bad sample is consumed by the read that refuses it). Every take loop of the node
+/// and the fuse node goes through here.
+pub(crate) fn drain<T, E>(mut take: impl FnMut() -> Result<Option<T>, E>, mut each: impl FnMut(Result<T, E>)) {
     for _ in 0..DRAIN_MAX {
         match take() {
-            Ok(Some(t)) => each(t),
+            Ok(Some(t)) => each(Ok(t)),
             Ok(None) => break,
-            Err(e) => {
-                errors += 1;
-                bad(e);
-            }
+            Err(e) => each(Err(e)),
         }
     }
-    errors
 }
 
 /// Requests that could not be read, since start-up, over every service of the process.
@@ -64,12 +56,15 @@ static BAD_REQUEST_LOG: std::sync::LazyLock<smoke_seg_core::pipeline::RateLimite
 pub(crate) fn serve_requests<T, E: std::fmt::Debug>(
     service: &str,
     take: impl FnMut() -> Result<Option<T>, E>,
-    answer: impl FnMut(T),
+    mut answer: impl FnMut(T),
 ) {
-    drain(take, answer, |e| {
-        let total = BAD_REQUESTS.fetch_add(1, Ordering::Relaxed) + 1;
-        if BAD_REQUEST_LOG.allow(service) {
-            tracing::warn!(service, total, "dropped a request that could not be read: {e:?}");
+    drain(take, |request| match request {
+        Ok(r) => answer(r),
+        Err(e) => {
+            let total = BAD_REQUESTS.fetch_add(1, Ordering::Relaxed) + 1;
+            if BAD_REQUEST_LOG.allow(service) {
+                tracing::warn!(service, total, "dropped a request that could not be read: {e:?}");
+            }
         }
     });
 }
@@ -284,18 +279,18 @@ fn clock_loop(mut sub: Subscription<Clock>, stop: &AtomicBool) {
         if poll.poll(&mut events, Some(POLL)).is_err() {
             continue;
         }
-        loop {
-            match sub.take() {
-                Ok(Some((m, _))) => smoke_seg_core::clock::tick(m.clock),
-                Ok(None) => break,
+        drain(
+            || sub.take(),
+            |m| match m {
+                Ok((m, _)) => smoke_seg_core::clock::tick(m.clock),
                 Err(e) => {
                     refused += 1;
                     if refused == 1 {
                         tracing::warn!("an undecodable /clock message was skipped (logged once): {e:?}");
                     }
                 }
-            }
-        }
+            },
+        );
     }
 }
 
@@ -343,10 +338,10 @@ mod tests {
     }
 
     #[test]
-    fn drain_goes_past_a_bad_sample_and_counts_it() {
+    fn drain_goes_past_a_bad_sample_in_order_and_stops_when_empty() {
         let mut queue = vec![Ok(Some(3)), Err("bad cdr"), Ok(Some(1)), Ok(None), Ok(Some(9))].into_iter();
-        let (mut got, mut bad) = (Vec::new(), Vec::new());
-        let errors = drain(|| queue.next().unwrap_or(Ok(None)), |v| got.push(v), |e| bad.push(e));
-        assert_eq!((got, bad, errors), (vec![3, 1], vec!["bad cdr"], 1));
+        let mut got = Vec::new();
+        drain(|| queue.next().unwrap_or(Ok(None)), |v| got.push(v));
+        assert_eq!(got, vec![Ok(3), Err("bad cdr"), Ok(1)]);
     }
 }

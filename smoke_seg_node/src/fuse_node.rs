@@ -169,24 +169,26 @@ pub fn run(cfg: &FuseNodeConfig, stop: &AtomicBool) -> Result<()> {
         for (i, (s, topic)) in subs.iter().zip(&cfg.bearing_topics).enumerate() {
             crate::dds::drain(
                 || s.take(),
-                |(m, _): (SmokeBearingArray, _)| {
-                    refused += fuser.add(i, &m, &cfg.fuse);
-                    fresh = true;
-                    if cfg.map_path.is_some() {
-                        for_map[i].extend(m.bearings.into_iter().filter(|b| b.confirmed));
-                        while for_map[i].len() > MAP_BEARINGS {
-                            for_map[i].pop_front();
+                |taken| match taken {
+                    Ok((m, _)) => {
+                        refused += fuser.add(i, &m, &cfg.fuse);
+                        fresh = true;
+                        if cfg.map_path.is_some() {
+                            for_map[i].extend(m.bearings.into_iter().filter(|b| b.confirmed));
+                            while for_map[i].len() > MAP_BEARINGS {
+                                for_map[i].pop_front();
+                            }
                         }
                     }
-                },
-                |e| {
-                    unreadable += 1;
-                    if warn.allow(topic) {
-                        tracing::warn!(
-                            topic,
-                            total = unreadable,
-                            "dropped a bearing array that could not be read: {e:?}"
-                        );
+                    Err(e) => {
+                        unreadable += 1;
+                        if warn.allow(topic) {
+                            tracing::warn!(
+                                topic,
+                                total = unreadable,
+                                "dropped a bearing array that could not be read: {e:?}"
+                            );
+                        }
                     }
                 },
             );

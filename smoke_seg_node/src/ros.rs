@@ -127,30 +127,29 @@ fn receive_loop(
             let info_topic = || camera_info_topic(&topic);
             crate::dds::drain(
                 || s.take(),
-                |(info, _)| camera_info = Some(info),
-                |e| shared.bad_input(&info_topic(), &BadInput::Cdr(format!("{e:?}"))),
+                |m| match m {
+                    Ok((info, _)) => camera_info = Some(info),
+                    Err(e) => shared.bad_input(&info_topic(), &BadInput::Cdr(format!("{e:?}"))),
+                },
             );
         }
         // Drain: the newest message wins, older ones of the burst are dropped.
         let mut latest: Option<(CameraMessage, Instant)> = None;
         let mut n = 0u64;
-        loop {
-            let taken = match &sub {
-                InputSub::Image(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Image(m))),
-                InputSub::Compressed(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Compressed(m))),
-            };
-            match taken {
-                Ok(Some(raw)) => {
-                    n += 1;
-                    latest = Some((raw, Instant::now()));
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    shared.stats.count_received(index, 1);
-                    shared.bad_input(&topic, &BadInput::Cdr(format!("{e:?}")));
-                }
+        let take = || match &sub {
+            InputSub::Image(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Image(m))),
+            InputSub::Compressed(s) => s.take().map(|o| o.map(|(m, _)| CameraMessage::Compressed(m))),
+        };
+        crate::dds::drain(take, |taken| match taken {
+            Ok(raw) => {
+                n += 1;
+                latest = Some((raw, Instant::now()));
             }
-        }
+            Err(e) => {
+                shared.stats.count_received(index, 1);
+                shared.bad_input(&topic, &BadInput::Cdr(format!("{e:?}")));
+            }
+        });
         if n == 0 {
             continue;
         }
@@ -186,17 +185,17 @@ where
     M: 'static + serde::de::DeserializeOwned,
 {
     let mut refused = Vec::new();
-    loop {
-        match sub.take() {
-            Ok(Some((m, _))) => {
+    crate::dds::drain(
+        || sub.take(),
+        |m| match m {
+            Ok((m, _)) => {
                 if let Err(e) = push(&m) {
                     refused.push(e.to_string());
                 }
             }
-            Ok(None) => break,
             Err(e) => refused.push(format!("undecodable: {e:?}")),
-        }
-    }
+        },
+    );
     refused
 }
 
