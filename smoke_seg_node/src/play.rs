@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
 use ros2_client::qos::{History, WhenFull};
-use ros2_client::{Name, Node, Publisher, QosProfile};
+use ros2_client::{Node, Publisher, QosProfile};
 use smoke_seg_msgs::builtin_interfaces::Time;
 use smoke_seg_msgs::rosgraph_msgs::Clock;
 use smoke_seg_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
@@ -14,16 +14,12 @@ use smoke_seg_msgs::RosMessage;
 
 use smoke_seg_core::bag::BagSource;
 
+use crate::dds::publisher_resolved;
+
 enum AnyPublisher {
     Image(Publisher<Image>),
     Compressed(Publisher<CompressedImage>),
     Info(Publisher<CameraInfo>),
-}
-
-/// A publisher of `M` on the topic `name`.
-fn publisher_of<M: RosMessage>(node: &mut Node, name: &Name, qos: &QosProfile) -> Result<Publisher<M>> {
-    let topic = node.create_topic(name, crate::dds::type_name::<M>(), qos)?;
-    Ok(node.create_publisher(&topic, None)?)
 }
 
 pub struct PlayOptions {
@@ -52,8 +48,10 @@ impl ClockOut {
         let qos = QosProfile::publisher_default()
             .reliability_reliable(WhenFull::DEFAULT)
             .history(History::KeepLast { depth: 1 });
-        let name = Name::parse("/clock").map_err(|e| anyhow::anyhow!("/clock: {e:?}"))?;
-        Ok(ClockOut { publisher: publisher_of::<Clock>(node, &name, &qos)?, period: Duration::from_secs_f64(1.0 / hz) })
+        Ok(ClockOut {
+            publisher: publisher_resolved::<Clock>(node, "/clock", &qos)?,
+            period: Duration::from_secs_f64(1.0 / hz),
+        })
     }
 
     fn publish(&self, bag_nanos: u64) {
@@ -167,14 +165,13 @@ fn publishers(
         if !only.is_empty() && !only.contains(topic) {
             continue;
         }
-        let name = Name::parse(topic).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))?;
         let ty = ty.as_str();
         let p = if Image::has_type_name(ty) {
-            AnyPublisher::Image(publisher_of::<Image>(node, &name, &qos)?)
+            AnyPublisher::Image(publisher_resolved::<Image>(node, topic, &qos)?)
         } else if CompressedImage::has_type_name(ty) {
-            AnyPublisher::Compressed(publisher_of::<CompressedImage>(node, &name, &qos)?)
+            AnyPublisher::Compressed(publisher_resolved::<CompressedImage>(node, topic, &qos)?)
         } else if CameraInfo::has_type_name(ty) {
-            AnyPublisher::Info(publisher_of::<CameraInfo>(node, &name, &qos)?)
+            AnyPublisher::Info(publisher_resolved::<CameraInfo>(node, topic, &qos)?)
         } else {
             eprintln!("play: skipping topic {topic} of unsupported type {ty}");
             continue;
