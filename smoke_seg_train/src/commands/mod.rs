@@ -147,11 +147,7 @@ pub fn export(
     let (_vs, net, ckpt) = load_network(checkpoint, arch, allow_partial)?;
     let graph_precision = if precision == ExportPrecision::Fp16 { Precision::F16 } else { Precision::F32 };
     let mut opts = ExportOptions { precision: graph_precision, ..Default::default() };
-    for k in [key::TRAINING_DATA, key::TRAINED, key::THRESHOLD] {
-        if let Some(v) = ckpt.metadata.get(k) {
-            opts.metadata.insert(k.to_string(), v.clone());
-        }
-    }
+    opts.carry_from(&ckpt.metadata);
     if let Some(t) = threshold {
         if !(0.0..=1.0).contains(&t) {
             bail!("--threshold {t} is outside 0..1");

@@ -42,6 +42,22 @@ impl Default for ExportOptions {
     }
 }
 
+/// The keys an export carries over from the checkpoint it is made of: what the network was
+/// trained on, and its operating point when the checkpoint has one (`smoke_seg_train export
+/// --threshold`'s, kept by a re-export).
+pub const CARRIED_KEYS: [&str; 3] = [key::TRAINING_DATA, key::TRAINED, key::THRESHOLD];
+
+impl ExportOptions {
+    /// Takes [`CARRIED_KEYS`] from a checkpoint's metadata, where it has them.
+    pub fn carry_from(&mut self, checkpoint_metadata: &BTreeMap<String, String>) {
+        for k in CARRIED_KEYS {
+            if let Some(v) = checkpoint_metadata.get(k) {
+                self.metadata.insert(k.to_string(), v.clone());
+            }
+        }
+    }
+}
+
 pub fn dim(name: &str) -> Dimension {
     Dimension { value: Some(dimension::Value::DimParam(name.into())), ..Default::default() }
 }

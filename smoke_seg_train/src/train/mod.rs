@@ -34,7 +34,6 @@ mod trainer;
 mod validate;
 
 use anyhow::{Context, Result};
-use smoke_seg_infer::contract::key;
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
@@ -88,11 +87,7 @@ pub fn train(cfg: TrainConfig, resume: bool) -> Result<()> {
         let net = Net::new(&vs.root(), t.cfg.variant, true);
         ck.load_into(&vs, false)?;
         let mut opts = crate::onnx::ExportOptions::default();
-        for k in [key::TRAINING_DATA, key::TRAINED] {
-            if let Some(v) = ck.metadata.get(k) {
-                opts.metadata.insert(k.to_string(), v.clone());
-            }
-        }
+        opts.carry_from(&ck.metadata);
         let model = crate::onnx::export_net(&net, &opts).context("building the ONNX graph")?;
         crate::onnx::write_model(&model, &t.cfg.out.join("model.onnx"))?;
         eprintln!("exported {}", t.cfg.out.join("model.onnx").display());
